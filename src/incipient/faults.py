@@ -1,0 +1,188 @@
+"""Fault shapes and fault locations, with the true fault trajectory as ground truth.
+
+A fault is a *shape* (how its size evolves in time) placed at a *location* (paper §2.2, Eq. 9):
+
+- actuator: u = u0 + f;
+- component: a named model input x_i = x_i0 + sign * f (e.g. an air-flow reduction, sign = -1);
+- sensor: y_measured = y + f.
+
+Shapes are small frozen dataclasses whose :meth:`value` maps time (s) to fault size; ``a + b`` sums them.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validate import finite_array, non_negative, positive
+
+__all__ = [
+    "FaultShape",
+    "Ramp",
+    "Step",
+    "RampHold",
+    "Intermittent",
+    "SumOfShapes",
+    "Fault",
+    "actuator_fault",
+    "component_fault",
+    "sensor_fault",
+]
+
+
+class FaultShape:
+    """Base class: a fault size as a function of time in seconds."""
+
+    def value(self, t_s):
+        """Fault size at times ``t_s`` (array, seconds)."""
+        raise NotImplementedError
+
+    def __add__(self, other):
+        if not isinstance(other, FaultShape):
+            return NotImplemented
+        return SumOfShapes((self, other))
+
+
+@dataclass(frozen=True)
+class Ramp(FaultShape):
+    """Incipient fault growing at ``rate_per_s`` (fault units per second) from ``start_s``."""
+
+    rate_per_s: float
+    start_s: float = 0.0
+
+    def __post_init__(self):
+        non_negative("start_s", self.start_s)
+        finite_array("rate_per_s", [self.rate_per_s])
+
+    def value(self, t_s):
+        t = np.asarray(t_s, dtype=float)
+        return self.rate_per_s * np.maximum(t - self.start_s, 0.0)
+
+
+@dataclass(frozen=True)
+class Step(FaultShape):
+    """Abrupt fault of ``size`` from ``start_s`` on."""
+
+    size: float
+    start_s: float = 0.0
+
+    def __post_init__(self):
+        non_negative("start_s", self.start_s)
+        finite_array("size", [self.size])
+
+    def value(self, t_s):
+        t = np.asarray(t_s, dtype=float)
+        return np.where(t >= self.start_s, float(self.size), 0.0)
+
+
+@dataclass(frozen=True)
+class RampHold(FaultShape):
+    """Ramp at ``rate_per_s`` from ``start_s`` that stops growing at ``hold_s`` and then holds."""
+
+    rate_per_s: float
+    start_s: float
+    hold_s: float
+
+    def __post_init__(self):
+        non_negative("start_s", self.start_s)
+        finite_array("rate_per_s", [self.rate_per_s])
+        if not self.hold_s >= self.start_s:
+            raise ValueError(f"hold_s must be >= start_s={self.start_s!r}, got {self.hold_s!r}")
+
+    def value(self, t_s):
+        t = np.clip(np.asarray(t_s, dtype=float), self.start_s, self.hold_s)
+        return self.rate_per_s * (t - self.start_s)
+
+
+@dataclass(frozen=True)
+class Intermittent(FaultShape):
+    """Fault of ``size`` present for ``duty`` of each ``period_s`` from ``start_s`` on."""
+
+    size: float
+    period_s: float
+    duty: float = 0.5
+    start_s: float = 0.0
+
+    def __post_init__(self):
+        positive("period_s", self.period_s)
+        non_negative("start_s", self.start_s)
+        finite_array("size", [self.size])
+        if not 0.0 < self.duty < 1.0:
+            raise ValueError(f"duty must lie in (0, 1), got {self.duty!r}")
+
+    def value(self, t_s):
+        t = np.asarray(t_s, dtype=float)
+        phase = np.mod(t - self.start_s, self.period_s) / self.period_s
+        on = (t >= self.start_s) & (phase < self.duty)
+        return np.where(on, float(self.size), 0.0)
+
+
+@dataclass(frozen=True)
+class SumOfShapes(FaultShape):
+    """Sum of several shapes (e.g. a step offset plus a slow drift)."""
+
+    parts: tuple
+
+    def value(self, t_s):
+        t = np.asarray(t_s, dtype=float)
+        total = np.zeros_like(t)
+        for part in self.parts:
+            total = total + part.value(t)
+        return total
+
+
+_LOCATIONS = ("actuator", "component", "sensor")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A fault shape at a location; ``input_name`` names the model input for component faults.
+
+    ``sign`` maps fault size to the input change: x_i = x_i0 + sign * f.
+    """
+
+    location: str
+    shape: FaultShape
+    input_name: str | None = None
+    sign: float = 1.0
+
+    def __post_init__(self):
+        if self.location not in _LOCATIONS:
+            raise ValueError(f"location must be one of {_LOCATIONS}, got {self.location!r}")
+        if self.location == "component" and not self.input_name:
+            raise ValueError("input_name is required for a component fault")
+        if not isinstance(self.shape, FaultShape):
+            raise TypeError(f"shape must be a FaultShape, got {type(self.shape).__name__}")
+        if self.sign not in (1.0, -1.0):
+            raise ValueError(f"sign must be +1 or -1, got {self.sign!r}")
+
+    def value(self, t_s):
+        """True fault size at ``t_s`` (the ground truth)."""
+        return self.shape.value(t_s)
+
+    def apply_to_input(self, name, t_s, x):
+        """Input ``name`` as the plant sees it: x + sign * f where this fault acts on it, else x."""
+        hits = (self.location == "actuator" and name == "u") or (
+            self.location == "component" and name == self.input_name
+        )
+        x = np.asarray(x, dtype=float)
+        return x + self.sign * self.value(t_s) if hits else x
+
+    def apply_to_output(self, t_s, y):
+        """Measured output: y + f for a sensor fault, else y."""
+        y = np.asarray(y, dtype=float)
+        return y + self.value(t_s) if self.location == "sensor" else y
+
+
+def actuator_fault(shape):
+    """Actuator fault u = u0 + f (paper §2.2)."""
+    return Fault("actuator", shape)
+
+
+def component_fault(input_name, shape, sign=1.0):
+    """Component fault on model input ``input_name``: x = x0 + sign * f."""
+    return Fault("component", shape, input_name=input_name, sign=sign)
+
+
+def sensor_fault(shape):
+    """Sensor fault y_measured = y + f."""
+    return Fault("sensor", shape)

@@ -1,0 +1,16 @@
+"""Static nonlinearity of the Hammerstein benchmark (paper Eq. 27)."""
+
+import math
+
+from numba import njit
+
+__all__ = ["log_static_gain"]
+
+
+@njit(cache=True)
+def log_static_gain(u, scale, divisor):
+    """Eq. 27: q(u) = ln(scale * u + 1) / divisor (paper: scale 30, divisor 3.433).
+
+    ``u`` must satisfy ``scale * u + 1 > 0``; callers saturate u to the actuator range first.
+    """
+    return math.log(scale * u + 1.0) / divisor

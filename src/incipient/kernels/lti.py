@@ -1,0 +1,54 @@
+"""Discrete single-input single-output linear filter in direct form II transposed.
+
+The state vector ``z`` has the same meaning as the ``zi``/``zf`` of :func:`scipy.signal.lfilter`, so a
+filter's state can be checked against scipy directly.
+"""
+
+import numpy as np
+from numba import njit
+
+__all__ = ["df2t_step", "df2t_run"]
+
+
+@njit(cache=True)
+def df2t_step(b, a, z, u):
+    """Advance a discrete transfer function b(z)/a(z) by one sample (direct form II transposed).
+
+    Implements y(k) = sum_i b_i u(k-i) - sum_{i>=1} a_i y(k-i) with ``a[0] == 1``.
+
+    Parameters
+    ----------
+    b, a : ndarray, shape (n+1,)
+        Numerator and normalised denominator coefficients (``a[0] == 1``), equal length.
+    z : ndarray, shape (n,)
+        Filter state, updated in place.
+    u : float
+        Input sample.
+
+    Returns
+    -------
+    float
+        Output sample y(k).
+    """
+    n = z.shape[0]
+    if n == 0:
+        return b[0] * u
+    y = b[0] * u + z[0]
+    for i in range(n - 1):
+        z[i] = b[i + 1] * u + z[i + 1] - a[i + 1] * y
+    z[n - 1] = b[n] * u - a[n] * y
+    return y
+
+
+@njit(cache=True)
+def df2t_run(b, a, z, u, y):
+    """Filter a whole array with :func:`df2t_step`; ``z`` is updated in place, ``y`` written.
+
+    Parameters
+    ----------
+    b, a : ndarray, shape (n+1,)
+    z : ndarray, shape (n,)
+    u, y : ndarray, shape (N,)
+    """
+    for k in range(u.shape[0]):
+        y[k] = df2t_step(b, a, z, u[k])
