@@ -51,6 +51,8 @@ def finite_array(name, values, ndim=1):
     arr = np.ascontiguousarray(values, dtype=np.float64)
     if arr.ndim != ndim:
         raise ValueError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
+    if arr.size and np.isfinite(arr.sum()):  # a finite sum means every element is finite (fast path)
+        return arr
     bad = ~np.isfinite(arr)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])

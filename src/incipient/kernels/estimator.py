@@ -19,8 +19,8 @@ from .switching import sliding_surface, switching_term
 __all__ = ["observer_fine_step", "run_hammerstein_estimator", "N_PARAMS", "N_MEM"]
 
 # params
-P_C1, P_C2, P_DT, P_KIND, P_GAIN, P_ON, P_OFF, P_HIGH, P_LOW, P_FAULT_GAIN, P_INJECTION_GAIN = range(11)
-N_PARAMS = 11
+P_C1, P_C2, P_INV_DT, P_ON, P_OFF, P_HIGH, P_LOW, P_HOLD, P_FHAT_SCALE, P_INJECTION_GAIN = range(10)
+N_PARAMS = 10
 # mem
 M_E_PREV, M_STARTED, M_NU_PREV, M_AAF_OUT = range(4)
 N_MEM = 4
@@ -28,8 +28,11 @@ N_MEM = 4
 OUTPUT_CHANNEL = -1
 
 
-@njit(cache=True)
-def observer_fine_step(y, yhat_d, params, mem, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z):
+@njit(cache=True, error_model="numpy", inline="always")
+def observer_fine_step(
+    y, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold, fhat_scale,
+    rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+):
     """One fine step of Fig. 4: RF, output error, sliding surface (Eq. 29), switching (Eq. 14), AaF
     (Eq. 16) and FEF (Eq. 15).
 
@@ -39,8 +42,10 @@ def observer_fine_step(y, yhat_d, params, mem, rf_b, rf_a, rf_z, aaf_b, aaf_a, a
         Measured plant output at this fine step.
     yhat_d : float
         Discrete model output held (zero-order hold) over the model sample.
-    params, mem : ndarray
-        Settings and memory vectors (``mem`` updated in place).
+    e_prev, started, nu_prev : float, bool, float
+        Previous output error, whether a previous step exists, previous switching term.
+    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale : float
+        Surface coefficients, 1/dt, switching settings (see :func:`switching_term`) and G_n / D.
     rf_*, aaf_*, fef_* : ndarray
         Coefficients and states (updated in place) of the reconstruction, anti-aliasing and fault
         estimation filters.
@@ -48,26 +53,20 @@ def observer_fine_step(y, yhat_d, params, mem, rf_b, rf_a, rf_z, aaf_b, aaf_a, a
     Returns
     -------
     tuple of float
-        (yhat, e, S, nu, fhat): reconstructed model output, output error e = y - yhat, sliding surface,
-        switching term and fault estimate fhat = FEF(nu) * G_n / D  (Eq. 12, 15).
+        (yhat, e, S, nu, fhat, aaf_out): reconstructed model output, output error e = y - yhat, sliding
+        surface, switching term, fault estimate fhat = FEF(nu) G_n / D (Eq. 12, 15) and AaF output.
     """
     yhat = df2t_step(rf_b, rf_a, rf_z, yhat_d)
     e = y - yhat
-    de = (e - mem[M_E_PREV]) / params[P_DT] if mem[M_STARTED] > 0.0 else 0.0
-    s = sliding_surface(e, de, params[P_C1], params[P_C2])
-    nu = switching_term(
-        s, int(params[P_KIND]), params[P_GAIN], params[P_ON], params[P_OFF], params[P_HIGH],
-        params[P_LOW], mem[M_NU_PREV],
-    )
-    mem[M_AAF_OUT] = df2t_step(aaf_b, aaf_a, aaf_z, nu)
-    fhat = df2t_step(fef_b, fef_a, fef_z, nu) * params[P_INJECTION_GAIN] / params[P_FAULT_GAIN]
-    mem[M_E_PREV] = e
-    mem[M_STARTED] = 1.0
-    mem[M_NU_PREV] = nu
-    return yhat, e, s, nu, fhat
+    de = (e - e_prev) * inv_dt if started else 0.0
+    s = sliding_surface(e, de, c1, c2)
+    nu = switching_term(s, on, off, high, low, hold, nu_prev)
+    aaf_out = df2t_step(aaf_b, aaf_a, aaf_z, nu)
+    fhat = df2t_step(fef_b, fef_a, fef_z, nu) * fhat_scale
+    return yhat, e, s, nu, fhat, aaf_out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_hammerstein_estimator(
     y, exog, m, params, mem,
     model_b, model_a, model_z, q_scale, q_divisor, u_lo, u_hi, channel,
@@ -88,11 +87,17 @@ def run_hammerstein_estimator(
         Model input u at the model sample instants.
     m : int
         Fine steps per model sample (1 for the single-rate loop).
+    params, mem : ndarray
+        Settings (``P_*`` layout) and memory (``M_*`` layout, updated in place).
     out_* : ndarray, shape (K * m,)
         Written with yhat, e, S, nu, fhat per fine step.
     """
+    c1, c2, inv_dt = params[P_C1], params[P_C2], params[P_INV_DT]
+    on, off, high, low, hold = params[P_ON], params[P_OFF], params[P_HIGH], params[P_LOW], params[P_HOLD]
+    fhat_scale, g_n = params[P_FHAT_SCALE], params[P_INJECTION_GAIN]
+    e_prev, started, nu_prev, aaf_out = mem[M_E_PREV], mem[M_STARTED] > 0.0, mem[M_NU_PREV], mem[M_AAF_OUT]
     for k in range(exog.shape[0]):
-        v = params[P_INJECTION_GAIN] * mem[M_AAF_OUT]
+        v = g_n * aaf_out
         w = exog[k, 0]
         if channel == 0:
             w += v
@@ -102,11 +107,14 @@ def run_hammerstein_estimator(
             yhat_d += v
         for j in range(m):
             i = k * m + j
-            yh, e, s, nu, fh = observer_fine_step(
-                y[i], yhat_d, params, mem, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z
+            yh, e, s, nu, fh, aaf_out = observer_fine_step(
+                y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
             )
+            e_prev, started, nu_prev = e, True, nu
             out_yhat[i] = yh
             out_e[i] = e
             out_s[i] = s
             out_nu[i] = nu
             out_fhat[i] = fh
+    mem[M_E_PREV], mem[M_STARTED], mem[M_NU_PREV], mem[M_AAF_OUT] = e_prev, 1.0 if started else 0.0, nu_prev, aaf_out

@@ -7,7 +7,7 @@ from numba import njit
 __all__ = ["log_static_gain"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def log_static_gain(u, scale, divisor):
     """Eq. 27: q(u) = ln(scale * u + 1) / divisor (paper: scale 30, divisor 3.433).
 

@@ -8,7 +8,7 @@ from .lti import df2t_step
 __all__ = ["unit_vector_injection", "run_linear_smo"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def unit_vector_injection(e_y, P, gain):
     """Eq. 14: nu = -gain * P e_y / ||P e_y|| for e_y != 0, else 0 (gain = rho ||D||)."""
     pe = P @ e_y
@@ -18,7 +18,7 @@ def unit_vector_injection(e_y, P, gain):
     return -gain * pe / norm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_linear_smo(
     plant_ad, plant_bd, C, obs_ad, obs_bd, P, gain, lpf_b, lpf_a, lpf_z,
     x, x_hat, w_plant, u, f_in, f_out, out_y, out_e, out_nu_eq,

@@ -10,7 +10,7 @@ from numba import njit
 __all__ = ["df2t_step", "df2t_run"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def df2t_step(b, a, z, u):
     """Advance a discrete transfer function b(z)/a(z) by one sample (direct form II transposed).
 
@@ -40,7 +40,7 @@ def df2t_step(b, a, z, u):
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def df2t_run(b, a, z, u, y):
     """Filter a whole array with :func:`df2t_step`; ``z`` is updated in place, ``y`` written.
 

@@ -17,7 +17,6 @@ import numpy as np
 from .._validate import finite_array, multiple_of, non_negative, positive
 from ..blocks.filters import ContinuousTF, DiscreteFilter, first_order_lag, low_pass
 from ..kernels import estimator as K
-from ..kernels.switching import RELAY, SIGN
 from ..results import EstimationResult
 
 __all__ = ["SignSwitching", "HysteresisRelay", "EstimatorState", "SlidingModeFaultEstimator"]
@@ -33,7 +32,8 @@ class SignSwitching:
         positive("M (switching gain)", self.gain)
 
     def encode(self):
-        return (SIGN, self.gain, 0.0, 0.0, self.gain, -self.gain)
+        """(on, off, high, low, hold) for :func:`~incipient.kernels.switching.switching_term`."""
+        return (0.0, 0.0, self.gain, -self.gain, 0.0)
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,8 @@ class HysteresisRelay:
             raise ValueError(f"relay low={self.low!r} must be < high={self.high!r}")
 
     def encode(self):
-        return (RELAY, 0.0, self.switch_on, self.switch_off, self.high, self.low)
+        """(on, off, high, low, hold) for :func:`~incipient.kernels.switching.switching_term`."""
+        return (self.switch_on, self.switch_off, self.high, self.low, 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,12 +180,10 @@ class SlidingModeFaultEstimator:
         return rf, self.aaf.discretise(dt, self.discretisation), self.fef.discretise(dt, self.discretisation)
 
     def _params(self, dt):
-        kind, gain, on, off, high, low = self.switching.encode()
         p = np.zeros(K.N_PARAMS)
-        p[[K.P_C1, K.P_C2, K.P_DT, K.P_KIND, K.P_GAIN, K.P_ON, K.P_OFF, K.P_HIGH, K.P_LOW]] = (
-            self.c1, self.c2, dt, kind, gain, on, off, high, low,
-        )
-        p[K.P_FAULT_GAIN] = self.fault_gain
+        p[[K.P_C1, K.P_C2, K.P_INV_DT]] = (self.c1, self.c2, 1.0 / dt)
+        p[[K.P_ON, K.P_OFF, K.P_HIGH, K.P_LOW, K.P_HOLD]] = self.switching.encode()
+        p[K.P_FHAT_SCALE] = self.injection_gain / self.fault_gain
         p[K.P_INJECTION_GAIN] = self.injection_gain
         return p
 

@@ -114,7 +114,7 @@ class HammersteinPlant:
         sub = int(substeps)
         filt = self.linear_part.discretise(dt / sub, "zoh")
         y_true, _ = filt.filter(np.repeat(w, sub), filt.initial_state(w[0]))
-        y_true = y_true[sub - 1 :: sub] if sub > 1 else y_true
+        y_true = y_true[::sub]
         # The filter output at step k reflects inputs up to k-1; the first sample is the steady state.
         y_meas = fault.apply_to_output(t, y_true) if fault is not None else y_true
         return PlantResponse(
