@@ -1,0 +1,292 @@
+"""Fuzzy relational model kernels (paper §2.1.1, Eq. 3-5) and global recursive least squares (Eq. 4).
+
+Conventions.  Each antecedent i has a triangular partition on [0, 1] given by its breakpoints
+``bp[bp_off[i]:bp_off[i+1]]`` (strictly increasing, first 0, last 1); a value fires the two sets of the
+segment it falls in, so exactly ``2**n_ante`` rules fire per sample ("corners").  Rule index is the
+mixed-radix number sum_i set_i * strides[i].  R has one row per rule and one column per output set, and the
+output sets have centres ``centres`` and areas ``areas`` on the normalised output.
+"""
+
+import numpy as np
+from numba import njit
+
+from . import estimator as E
+from .estimator import observer_fine_step
+
+__all__ = [
+    "fire", "compose_defuzzify", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
+    "unvisited_weight", "grls_run", "frm_simulate",
+    "run_frm_estimator", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
+]
+
+SUM_PRODUCT, MAX_MIN, MAX_PRODUCT = 0, 1, 2
+HEIGHT, CENTRE_OF_GRAVITY = 0, 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _segment(x, bp, lo, hi):
+    """Segment s of x in bp[lo:hi] and the membership of its left set (triangular, sums to one)."""
+    s = lo
+    while s < hi - 2 and x > bp[s + 1]:
+        s += 1
+    width = bp[s + 1] - bp[s]
+    mu_left = (bp[s + 1] - x) / width
+    return s - lo, mu_left
+
+
+@njit(cache=True, error_model="numpy")
+def fire(xn, bp, bp_off, strides, idx, w):
+    """Eq. 3 antecedent part: firing strengths of the 2**n rules that a normalised sample ``xn`` fires.
+
+    Parameters
+    ----------
+    xn : ndarray (n,)  normalised antecedent values, already in [0, 1]
+    idx : ndarray int64 (2**n,)  written with rule indices
+    w : ndarray (2**n,)  written with firing strengths (product of memberships; they sum to one)
+    """
+    n = xn.shape[0]
+    ncorner = 1 << n
+    for c in range(ncorner):
+        idx[c] = 0
+        w[c] = 1.0
+    for i in range(n):
+        s, mu = _segment(xn[i], bp, bp_off[i], bp_off[i + 1])
+        for c in range(ncorner):
+            if (c >> i) & 1:
+                idx[c] += (s + 1) * strides[i]
+                w[c] *= 1.0 - mu
+            else:
+                idx[c] += s * strides[i]
+                w[c] *= mu
+
+
+@njit(cache=True, error_model="numpy")
+def compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out):
+    """Eq. 3/5 composition Y = R o X and defuzzification (height or centre of gravity).
+
+    ``composition``: SUM_PRODUCT (Y_j = sum_r w_r R_rj), MAX_MIN (max_r min(w_r, R_rj)) or MAX_PRODUCT
+    (max_r w_r R_rj).  ``defuzz``: HEIGHT (sum_j Y_j c_j / sum_j Y_j) or CENTRE_OF_GRAVITY (the centroid of
+    the scaled output sets, sum_j Y_j a_j c_j / sum_j Y_j a_j).  ``fuzzy_out`` (J,) is scratch / the fuzzy
+    output.  Returns the normalised crisp output.
+    """
+    J = R.shape[1]
+    for j in range(J):
+        fuzzy_out[j] = 0.0
+    for c in range(idx.shape[0]):
+        r = idx[c]
+        for j in range(J):
+            if composition == SUM_PRODUCT:
+                fuzzy_out[j] += w[c] * R[r, j]
+            elif composition == MAX_MIN:
+                fuzzy_out[j] = max(fuzzy_out[j], min(w[c], R[r, j]))
+            else:
+                fuzzy_out[j] = max(fuzzy_out[j], w[c] * R[r, j])
+    num = 0.0
+    den = 0.0
+    for j in range(J):
+        a = 1.0 if defuzz == HEIGHT else areas[j]
+        num += fuzzy_out[j] * a * centres[j]
+        den += fuzzy_out[j] * a
+    return num / den if den > 0.0 else 0.5
+
+
+@njit(cache=True, error_model="numpy")
+def grls_update(P, theta, idx, w, target, lam, trace_max, p_phi):
+    """Eq. 4, GRLS update on a sparse regressor (only the fired rules ``idx`` with strengths ``w``).
+
+    theta(t) = theta(t-1) + L(t) [y(t) - phi^T theta(t-1)],  L = P phi / (lam + phi^T P phi),
+    P(t) = (P - P phi phi^T P / (lam + phi^T P phi)) / lam.
+
+    One P serves every output-set column of ``theta`` (the same regressor).  Wind-up protection (bounded
+    trace): the division by ``lam`` is skipped whenever it would take trace(P) above ``trace_max``, so P
+    stays bounded on data that do not excite every rule.  ``p_phi`` is scratch of length n_rules.
+    Returns the a-priori error of the first column.
+    """
+    n = P.shape[0]
+    J = theta.shape[1]
+    for i in range(n):
+        acc = 0.0
+        for c in range(idx.shape[0]):
+            acc += P[i, idx[c]] * w[c]
+        p_phi[i] = acc
+    denom = lam
+    for c in range(idx.shape[0]):
+        denom += w[c] * p_phi[idx[c]]
+    err0 = 0.0
+    for j in range(J):
+        pred = 0.0
+        for c in range(idx.shape[0]):
+            pred += w[c] * theta[idx[c], j]
+        err = target[j] - pred
+        if j == 0:
+            err0 = err
+        g = err / denom
+        for i in range(n):
+            theta[i, j] += p_phi[i] * g
+    trace = 0.0
+    for i in range(n):
+        trace += P[i, i] - p_phi[i] * p_phi[i] / denom
+    scale = 1.0 / lam if trace / lam <= trace_max else 1.0
+    inv = 1.0 / denom
+    for i in range(n):
+        a = p_phi[i] * inv
+        for k in range(n):
+            P[i, k] = (P[i, k] - a * p_phi[k]) * scale
+    return err0
+
+
+@njit(cache=True, error_model="numpy")
+def grls_run(X, T, bp, bp_off, strides, P, theta, lam, trace_max, errors):
+    """GRLS (Eq. 4) over rows of normalised antecedents ``X`` (N, n) and output-set targets ``T`` (N, J)."""
+    n = X.shape[1]
+    idx = np.empty(1 << n, dtype=np.int64)
+    w = np.empty(1 << n)
+    p_phi = np.empty(P.shape[0])
+    for k in range(X.shape[0]):
+        fire(X[k], bp, bp_off, strides, idx, w)
+        errors[k] = grls_update(P, theta, idx, w, T[k], lam, trace_max, p_phi)
+
+
+@njit(cache=True, error_model="numpy")
+def accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, excitation):
+    """Batch least squares: add phi phi^T into G, phi t^T into B and phi into ``excitation`` for each row,
+    touching only the 2**n x 2**n block of fired rules."""
+    n = X.shape[1]
+    idx = np.empty(1 << n, dtype=np.int64)
+    w = np.empty(1 << n)
+    J = T.shape[1]
+    for k in range(X.shape[0]):
+        fire(X[k], bp, bp_off, strides, idx, w)
+        for a in range(idx.shape[0]):
+            ra = idx[a]
+            wa = w[a]
+            excitation[ra] += wa
+            for j in range(J):
+                B[ra, j] += wa * T[k, j]
+            for b in range(idx.shape[0]):
+                G[ra, idx[b]] += wa * w[b]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _normalise(x, lo, hi):
+    v = (x - lo) / (hi - lo)
+    return min(max(v, 0.0), 1.0)
+
+
+@njit(cache=True, error_model="numpy")
+def frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres, areas,
+                     composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out):
+    """Crisp model output y(k) from the history ``hist`` (row l-1 = values at k-l; last column the output).
+
+    Antecedent i reads ``hist[ante_lag[i] - 1, ante_var[i]]`` and is normalised (clipped) to [0, 1].
+    """
+    for i in range(ante_var.shape[0]):
+        xn[i] = _normalise(hist[ante_lag[i] - 1, ante_var[i]], ante_lo[i], ante_hi[i])
+    fire(xn, bp, bp_off, strides, idx, w)
+    yn = compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
+    return y_lo + yn * (y_hi - y_lo)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _push(hist, exog_row, y):
+    for l in range(hist.shape[0] - 1, 0, -1):
+        for v in range(hist.shape[1]):
+            hist[l, v] = hist[l - 1, v]
+    for v in range(exog_row.shape[0]):
+        hist[0, v] = exog_row[v]
+    hist[0, hist.shape[1] - 1] = y
+
+
+@njit(cache=True, error_model="numpy")
+def frm_simulate(exog, y_meas, feedback, hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R,
+                 centres, areas, composition, defuzz, y_lo, y_hi, out):
+    """Run the FRM over ``exog`` (N, n_exog).  ``feedback``: free-run (own outputs fed back, Eq. 25's
+    T'_ao) if True, else one-step-ahead with the measured ``y_meas`` in the output history."""
+    n = ante_var.shape[0]
+    xn = np.empty(n)
+    idx = np.empty(1 << n, dtype=np.int64)
+    w = np.empty(1 << n)
+    fuzzy_out = np.empty(R.shape[1])
+    for k in range(exog.shape[0]):
+        y = frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres,
+                             areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+        out[k] = y
+        _push(hist, exog[k], y if feedback else y_meas[k])
+
+
+@njit(cache=True, error_model="numpy")
+def run_frm_estimator(
+    y, exog, m, params, mem,
+    ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres, areas, composition, defuzz,
+    hist, y_lo, y_hi, channel,
+    rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+    out_yhat, out_e, out_s, out_nu, out_fhat,
+):
+    """FRSMO (Eq. 10): the estimator loop of Fig. 4 with the fuzzy relational model in the model slot.
+
+    The injection v = G_n AaF(nu), sampled at each model instant, is added to exogenous input ``channel``
+    (or, for ``channel == -1``, to the model output) before it enters the model's history.  Shapes as in
+    :func:`incipient.kernels.estimator.run_hammerstein_estimator`; ``hist`` is the model state.
+    """
+    c1, c2, inv_dt = params[E.P_C1], params[E.P_C2], params[E.P_INV_DT]
+    on, off, high, low, hold = params[E.P_ON], params[E.P_OFF], params[E.P_HIGH], params[E.P_LOW], params[E.P_HOLD]
+    fhat_scale, g_n = params[E.P_FHAT_SCALE], params[E.P_INJECTION_GAIN]
+    e_prev, started, nu_prev, aaf_out = mem[E.M_E_PREV], mem[E.M_STARTED] > 0.0, mem[E.M_NU_PREV], mem[E.M_AAF_OUT]
+    n = ante_var.shape[0]
+    xn = np.empty(n)
+    idx = np.empty(1 << n, dtype=np.int64)
+    w = np.empty(1 << n)
+    fuzzy_out = np.empty(R.shape[1])
+    row = np.empty(exog.shape[1])
+    for k in range(exog.shape[0]):
+        v = g_n * aaf_out
+        yhat_d = frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres,
+                                  areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+        for c in range(exog.shape[1]):
+            row[c] = exog[k, c]
+        if channel >= 0:
+            row[channel] += v
+        _push(hist, row, yhat_d)
+        if channel < 0:
+            yhat_d += v
+        for j in range(m):
+            i = k * m + j
+            yh, e, s, nu, fh, aaf_out = observer_fine_step(
+                y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+            )
+            e_prev, started, nu_prev = e, True, nu
+            out_yhat[i] = yh
+            out_e[i] = e
+            out_s[i] = s
+            out_nu[i] = nu
+            out_fhat[i] = fh
+    mem[E.M_E_PREV], mem[E.M_STARTED], mem[E.M_NU_PREV], mem[E.M_AAF_OUT] = (
+        e_prev, 1.0 if started else 0.0, nu_prev, aaf_out)
+
+
+@njit(cache=True, error_model="numpy")
+def accumulate_excitation(X, bp, bp_off, strides, excitation):
+    """Add each row's firing strengths into ``excitation`` (n_rules,)."""
+    n = X.shape[1]
+    idx = np.empty(1 << n, dtype=np.int64)
+    w = np.empty(1 << n)
+    for k in range(X.shape[0]):
+        fire(X[k], bp, bp_off, strides, idx, w)
+        for c in range(idx.shape[0]):
+            excitation[idx[c]] += w[c]
+
+
+@njit(cache=True, error_model="numpy")
+def unvisited_weight(X, bp, bp_off, strides, unvisited, out):
+    """Per row, the summed firing strength that falls on rules flagged ``unvisited``."""
+    n = X.shape[1]
+    idx = np.empty(1 << n, dtype=np.int64)
+    w = np.empty(1 << n)
+    for k in range(X.shape[0]):
+        fire(X[k], bp, bp_off, strides, idx, w)
+        acc = 0.0
+        for c in range(idx.shape[0]):
+            if unvisited[idx[c]]:
+                acc += w[c]
+        out[k] = acc

@@ -1,0 +1,381 @@
+"""The fuzzy relational model (FRM, paper §2.1.1, Eq. 3-5) identified by batch least squares or by global
+recursive least squares (GRLS, Eq. 4), scikit-learn style.
+
+Data are mappings ``name -> 1-D array`` (a dict or a pandas DataFrame) sampled at ``sample_time_s``.  The
+output's own lags are antecedents too (e.g. Eq. 25: T_ao(n) = R o U(n-1) o m_a(n-1) o T_ao(n-1) o
+T_ao(n-2)).  Identification regresses the fuzzified output (its memberships in the output sets) on the
+firing strengths of the rules (sum-product inference, which is linear in R); R is the projection of the
+least-squares estimate onto the confidence constraints (each entry in [0, 1], each rule row summing to
+one).  Rules the data never excited (excitation below ``min_excitation``) are filled from their excited
+neighbours on the rule grid and reported in ``unvisited_``.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._validate import finite_array, in_range, positive
+from ..kernels import frm as K
+from .fuzzy_sets import FuzzyVariable, triangular_memberships
+
+__all__ = ["FuzzyRelationalModel"]
+
+_COMPOSITIONS = {"sum-product": K.SUM_PRODUCT, "max-min": K.MAX_MIN, "max-product": K.MAX_PRODUCT}
+_DEFUZZ = {"height": K.HEIGHT, "cog": K.CENTRE_OF_GRAVITY}
+
+
+@dataclass(eq=False)
+class FuzzyRelationalModel:
+    """MISO fuzzy relational model.
+
+    Parameters
+    ----------
+    output : str
+        Name of the output variable.
+    antecedents : tuple of (str, int)
+        (variable, lag >= 1) pairs, e.g. (("u", 1), ("m_air", 1), ("t_ao", 1), ("t_ao", 2)).
+    variables : dict
+        name -> :class:`FuzzyVariable` for every variable named in ``antecedents`` and the output.  The
+        output's partition gives the output sets (default two, at the universe's ends).
+    sample_time_s : float
+        Sample time of the data (10 s for the coil, §3.2).
+    composition : {'sum-product', 'max-min', 'max-product'}
+        Fuzzy compositional inference for prediction (identification is always sum-product, Eq. 4).
+    defuzzification : {'height', 'cog'}
+    forgetting : float
+        GRLS forgetting factor lambda in (0, 1] (Eq. 4).
+    initial_covariance : float
+        P(0) = initial_covariance * I for :meth:`partial_fit` from scratch; batch fits use the matching
+        ridge 1 / initial_covariance towards the prior, so batch and recursive agree.
+    trace_max : float
+        Wind-up bound: forgetting pauses while trace(P) would exceed it.
+    min_excitation : float
+        Summed firing strength below which a rule counts as unvisited.
+    output_sets : FuzzyVariable or None
+        Universe and partition of the output's fuzzy sets (the consequents; §3.2 uses two).  Default: two
+        sets at the ends of the output universe widened by one span on each side, [lo - span, hi + span]:
+        a model that is linear in its output lags (as a second-order plant is) needs rule confidences that
+        extrapolate past the data's range, and with the default they stay inside [0, 1].
+    min_samples : int
+        Fewer regressor rows than this is an error.
+    """
+
+    output: str
+    antecedents: tuple
+    variables: dict
+    sample_time_s: float = 10.0
+    composition: str = "sum-product"
+    defuzzification: str = "height"
+    forgetting: float = 1.0
+    initial_covariance: float = 1e4
+    trace_max: float = 1e6
+    min_excitation: float = 1e-3
+    min_samples: int = 10
+    output_sets: FuzzyVariable | None = None
+    input_names: tuple = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self.antecedents = tuple((str(v), int(l)) for v, l in self.antecedents)
+        names = [v for v, _ in self.antecedents]
+        self.input_names = tuple(dict.fromkeys(v for v in names if v != self.output))
+
+    # ------------------------------------------------------------------ structure
+    def _check(self):
+        if not self.antecedents:
+            raise ValueError("antecedents must name at least one (variable, lag) pair")
+        for var, lag in self.antecedents:
+            if lag < 1:
+                raise ValueError(f"antecedent lag must be >= 1, got {lag} for {var!r}")
+            if var not in self.variables:
+                raise ValueError(f"antecedent variable {var!r} has no entry in variables")
+        if self.output not in self.variables:
+            raise ValueError(f"output {self.output!r} has no entry in variables")
+        for name, v in self.variables.items():
+            if not isinstance(v, FuzzyVariable):
+                raise TypeError(f"variables[{name!r}] must be a FuzzyVariable, got {type(v).__name__}")
+        if self.composition not in _COMPOSITIONS:
+            raise ValueError(f"composition must be one of {sorted(_COMPOSITIONS)}, got {self.composition!r}")
+        if self.defuzzification not in _DEFUZZ:
+            raise ValueError(f"defuzzification must be one of {sorted(_DEFUZZ)}, got {self.defuzzification!r}")
+        lam = in_range("forgetting", self.forgetting, 0.0, 1.0)
+        if lam == 0.0:
+            raise ValueError("forgetting must lie in (0, 1], got 0")
+        positive("initial_covariance", self.initial_covariance)
+        positive("sample_time_s", self.sample_time_s)
+        return lam
+
+    @property
+    def max_lag(self):
+        return max(l for _, l in self.antecedents)
+
+    @property
+    def n_rules(self):
+        return int(np.prod([self.variables[v].n_sets for v, _ in self.antecedents]))
+
+    @property
+    def consequent(self):
+        """The output's fuzzy sets (``output_sets`` or the widened two-set default)."""
+        if self.output_sets is not None:
+            return self.output_sets
+        v = self.variables[self.output]
+        span = v.hi - v.lo
+        return FuzzyVariable(v.lo - span, v.hi + span, (0.0, 1.0))
+
+    @property
+    def n_output_sets(self):
+        return self.consequent.n_sets
+
+    def _grid(self):
+        sizes = np.array([self.variables[v].n_sets for v, _ in self.antecedents], dtype=np.int64)
+        strides = np.ones(len(sizes), dtype=np.int64)
+        for i in range(len(sizes) - 2, -1, -1):
+            strides[i] = strides[i + 1] * sizes[i + 1]
+        bp = np.concatenate([self.variables[v].breakpoints for v, _ in self.antecedents])
+        bp_off = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        return sizes, strides, np.ascontiguousarray(bp, dtype=float), bp_off
+
+    def _output_sets(self):
+        c = np.array(self.consequent.breakpoints)
+        # areas of triangles with peaks at c (half triangles at the ends)
+        left = np.diff(c, prepend=c[0])
+        right = np.diff(c, append=c[-1])
+        return np.ascontiguousarray(c), np.ascontiguousarray(0.5 * (left + right))
+
+    # ------------------------------------------------------------------ data
+    def _series(self, data, name):
+        if name not in data:
+            raise ValueError(f"data has no column {name!r} (columns: {list(data.keys())})")
+        return finite_array(f"column {name!r}", np.asarray(data[name], dtype=float))
+
+    def _regressors(self, data):
+        """Normalised antecedent rows X (N', n), output-set targets T (N', J), raw y, count clipped."""
+        cols = {v: self._series(data, v) for v in {*dict(self.antecedents), self.output}}
+        lengths = {k: len(v) for k, v in cols.items()}
+        if len(set(lengths.values())) != 1:
+            raise ValueError(f"columns must have equal lengths, got {lengths}")
+        n = next(iter(lengths.values()))
+        L = self.max_lag
+        if n - L < self.min_samples:
+            raise ValueError(f"too few samples: {n} rows give {n - L} regressor rows, need >= {self.min_samples}")
+        X = np.empty((n - L, len(self.antecedents)))
+        clipped = 0
+        for i, (v, lag) in enumerate(self.antecedents):
+            X[:, i], c = self.variables[v].normalise(cols[v][L - lag : n - lag], name=f"column {v!r}")
+            clipped += c
+        _, c = self.variables[self.output].normalise(cols[self.output][L:], name=f"column {self.output!r}")
+        clipped += c
+        yn, _ = self.consequent.normalise(cols[self.output][L:], name=f"column {self.output!r}")
+        T = triangular_memberships(yn, self.consequent.breakpoints)
+        return np.ascontiguousarray(X), np.ascontiguousarray(T), cols, clipped
+
+    # ------------------------------------------------------------------ identification
+    def _prior(self):
+        return np.full((self.n_rules, self.n_output_sets), 1.0 / self.n_output_sets)
+
+    def fit(self, data):
+        """Batch least squares (accumulated 2**n x 2**n blocks, solved once); returns self."""
+        self._check()
+        X, T, _, clipped = self._regressors(data)
+        sizes, strides, bp, bp_off = self._grid()
+        nr = self.n_rules
+        G = np.zeros((nr, nr))
+        B = np.zeros((nr, self.n_output_sets))
+        exc = np.zeros(nr)
+        K.accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, exc)
+        ridge = 1.0 / self.initial_covariance
+        prior = self._prior()
+        theta = np.linalg.solve(G + ridge * np.eye(nr), B + ridge * prior)
+        self._set_learned(theta, exc, clipped, X.shape[0], P=None)
+        return self
+
+    def partial_fit(self, data):
+        """GRLS (Eq. 4) over ``data``, continuing from the current estimate (or from the prior); returns self."""
+        lam = self._check()
+        X, T, _, clipped = self._regressors(data)
+        _, strides, bp, bp_off = self._grid()
+        if not hasattr(self, "theta_"):
+            self.theta_ = self._prior()
+            self.P_ = self.initial_covariance * np.eye(self.n_rules)
+            self.excitation_ = np.zeros(self.n_rules)
+            self.n_clipped_ = 0
+            self.n_samples_ = 0
+        if self.P_ is None:  # after a batch fit: the batch information matrix is not kept; start P afresh
+            self.P_ = self.initial_covariance * np.eye(self.n_rules)
+        errors = np.empty(X.shape[0])
+        K.grls_run(X, T, bp, bp_off, strides, self.P_, self.theta_, lam, float(self.trace_max), errors)
+        exc = np.zeros(self.n_rules)
+        K.accumulate_excitation(X, bp, bp_off, strides, exc)
+        self._set_learned(self.theta_, self.excitation_ + exc, self.n_clipped_ + clipped,
+                          self.n_samples_ + X.shape[0], P=self.P_)
+        self.last_errors_ = errors
+        return self
+
+    def _set_learned(self, theta, excitation, clipped, n_samples, P):
+        sizes, *_ = self._grid()
+        if not np.any(excitation >= self.min_excitation):
+            raise ValueError("the data excite no rule of the model (check ranges and partitions)")
+        self.theta_ = theta
+        self.P_ = P
+        self.excitation_ = excitation
+        self.n_clipped_ = int(clipped)
+        self.n_samples_ = int(n_samples)
+        self.unvisited_ = excitation < self.min_excitation
+        self.n_confidences_clipped_ = int(np.sum((theta < 0.0) | (theta > 1.0)))
+        R = np.clip(theta, 0.0, 1.0)
+        R = _fill_from_neighbours(R, self.unvisited_, sizes)
+        sums = R.sum(axis=1, keepdims=True)
+        R = np.where(sums > 0, R / np.where(sums > 0, sums, 1.0), 1.0 / R.shape[1])
+        self.R_ = np.ascontiguousarray(R)
+
+    # ------------------------------------------------------------------ prediction
+    def _kernel_args(self):
+        _, strides, bp, bp_off = self._grid()
+        names = self.input_names
+        ante_var = np.array([names.index(v) if v != self.output else len(names) for v, _ in self.antecedents],
+                            dtype=np.int64)
+        ante_lag = np.array([l for _, l in self.antecedents], dtype=np.int64)
+        lo = np.array([self.variables[v].lo for v, _ in self.antecedents])
+        hi = np.array([self.variables[v].hi for v, _ in self.antecedents])
+        centres, areas = self._output_sets()
+        yv = self.consequent
+        return (ante_var, ante_lag, lo, hi, bp, bp_off, strides, self.R_, centres, areas,
+                _COMPOSITIONS[self.composition], _DEFUZZ[self.defuzzification], float(yv.lo), float(yv.hi))
+
+    def _history(self, cols, n0):
+        """History rows for the first prediction at index n0 (rows: lag 1..max_lag)."""
+        names = self.input_names
+        hist = np.empty((self.max_lag, len(names) + 1))
+        for l in range(1, self.max_lag + 1):
+            for c, v in enumerate(names):
+                hist[l - 1, c] = cols[v][n0 - l]
+            hist[l - 1, -1] = cols[self.output][n0 - l]
+        return hist
+
+    def predict(self, data, mode="one-step"):
+        """Predicted output for rows max_lag.. of ``data``: 'one-step' (measured output lags) or
+        'free-run' (simulation feeding back its own outputs).  Returns an array of length N - max_lag."""
+        self._require_fitted()
+        if mode not in ("one-step", "free-run"):
+            raise ValueError(f"mode must be 'one-step' or 'free-run', got {mode!r}")
+        cols = {v: self._series(data, v) for v in (*self.input_names, self.output)}
+        n = len(cols[self.output])
+        L = self.max_lag
+        if n <= L:
+            raise ValueError(f"too few samples: need more than max_lag={L}, got {n}")
+        exog = np.ascontiguousarray(np.column_stack([cols[v] for v in self.input_names])[L:]) if self.input_names \
+            else np.zeros((n - L, 0))
+        out = np.empty(n - L)
+        K.frm_simulate(exog, cols[self.output][L:], mode == "free-run", self._history(cols, L), *self._kernel_args(),
+                       out)
+        return out
+
+    def score(self, data, mode="free-run"):
+        """Root-mean-square prediction error in output units (lower is better)."""
+        y = self._series(data, self.output)[self.max_lag :]
+        return float(np.sqrt(np.mean((self.predict(data, mode) - y) ** 2)))
+
+    def unvisited_fraction(self, data):
+        """Per-sample share of firing strength on unvisited rules (flag predictions with it > 0.5)."""
+        self._require_fitted()
+        X, _, _, _ = self._regressors(data)
+        _, strides, bp, bp_off = self._grid()
+        out = np.empty(X.shape[0])
+        K.unvisited_weight(X, bp, bp_off, strides, self.unvisited_, out)
+        return out
+
+    def _require_fitted(self):
+        if not hasattr(self, "R_"):
+            raise RuntimeError("the model is not fitted: call fit() or partial_fit() first")
+
+    # ------------------------------------------------------------------ estimator slot
+    def initial_state(self, exog0):
+        """History at rest: every lag holds ``exog0`` and the steady-state output (found by free-run)."""
+        self._require_fitted()
+        exog0 = np.asarray(exog0, dtype=float).reshape(-1)
+        yv = self.variables[self.output]
+        hist = np.empty((self.max_lag, len(self.input_names) + 1))
+        hist[:, :-1] = exog0
+        hist[:, -1] = 0.5 * (yv.lo + yv.hi)
+        out = np.empty(500)
+        K.frm_simulate(np.tile(exog0, (500, 1)), out, True, hist, *self._kernel_args(), out)
+        return hist
+
+    def channel_index(self, name):
+        if name == "output":
+            return -1
+        if name not in self.input_names:
+            raise ValueError(f"fault_channel must be one of {self.input_names + ('output',)}, got {name!r}")
+        return self.input_names.index(name)
+
+    def estimator_kernel(self):
+        args = self._kernel_args()
+        return K.run_frm_estimator, args[:-2], args[-2:]
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path):
+        """Write structure and learned arrays to ``.npz`` (exact round trip)."""
+        self._require_fitted()
+        meta = {
+            "output": self.output, "antecedents": [list(a) for a in self.antecedents],
+            "variables": {k: [v.lo, v.hi, list(v.breakpoints), v.out_of_range] for k, v in self.variables.items()},
+            "sample_time_s": self.sample_time_s, "composition": self.composition,
+            "defuzzification": self.defuzzification, "forgetting": self.forgetting,
+            "initial_covariance": self.initial_covariance, "trace_max": self.trace_max,
+            "min_excitation": self.min_excitation, "min_samples": self.min_samples,
+            "output_sets": None if self.output_sets is None else
+            [self.output_sets.lo, self.output_sets.hi, list(self.output_sets.breakpoints), self.output_sets.out_of_range],
+        }
+        import json
+
+        arrays = {"theta": self.theta_, "excitation": self.excitation_, "R": self.R_}
+        if self.P_ is not None:
+            arrays["P"] = self.P_
+        np.savez(Path(path), meta=np.array(json.dumps(meta)), n=np.array([self.n_clipped_, self.n_samples_]),
+                 **arrays)
+        return Path(path)
+
+    @classmethod
+    def load(cls, path):
+        import json
+
+        with np.load(Path(path), allow_pickle=False) as f:
+            meta = json.loads(str(f["meta"]))
+            variables = {k: FuzzyVariable(lo, hi, tuple(bp), oor) for k, (lo, hi, bp, oor) in meta.pop("variables").items()}
+            os_ = meta.pop("output_sets")
+            output_sets = None if os_ is None else FuzzyVariable(os_[0], os_[1], tuple(os_[2]), os_[3])
+            model = cls(variables=variables, output_sets=output_sets, **meta)
+            model.theta_ = f["theta"].copy()
+            model.excitation_ = f["excitation"].copy()
+            model.R_ = f["R"].copy()
+            model.P_ = f["P"].copy() if "P" in f else None
+            model.n_clipped_, model.n_samples_ = (int(x) for x in f["n"])
+            model.unvisited_ = model.excitation_ < model.min_excitation
+        return model
+
+
+def _fill_from_neighbours(R, unvisited, sizes):
+    """Give each unvisited rule the mean of its visited (or already filled) grid neighbours, sweeping
+    outwards until every rule has a value."""
+    R = R.copy()
+    known = ~unvisited
+    shape = tuple(int(s) for s in sizes)
+    Rg = R.reshape(*shape, R.shape[1])
+    kg = known.reshape(shape)
+    while not kg.all():
+        acc = np.zeros_like(Rg)
+        cnt = np.zeros(shape)
+        for ax in range(len(shape)):
+            for shift in (1, -1):
+                rolled_k = np.roll(kg, shift, axis=ax)
+                rolled_r = np.roll(Rg, shift, axis=ax)
+                edge = [slice(None)] * len(shape)
+                edge[ax] = 0 if shift == 1 else -1
+                rolled_k = rolled_k.copy()
+                rolled_k[tuple(edge)] = False  # no wrap-around
+                acc += np.where(rolled_k[..., None], rolled_r, 0.0)
+                cnt += rolled_k
+        new = (~kg) & (cnt > 0)
+        Rg[new] = acc[new] / cnt[new][:, None]
+        kg = kg | new
+    return Rg.reshape(R.shape)
