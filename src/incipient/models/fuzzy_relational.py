@@ -68,7 +68,7 @@ class FuzzyRelationalModel:
     composition: str = "sum-product"
     defuzzification: str = "height"
     forgetting: float = 1.0
-    initial_covariance: float = 1e4
+    initial_covariance: float = 1e6
     trace_max: float = 1e6
     min_excitation: float = 1e-3
     min_samples: int = 10
