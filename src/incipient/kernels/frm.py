@@ -104,11 +104,14 @@ def grls_update(P, theta, idx, w, target, lam, trace_max, p_phi):
     """
     n = P.shape[0]
     J = theta.shape[1]
+    # P is symmetric: P phi = sum_c w_c P[idx_c, :], read row by row (contiguous)
     for i in range(n):
-        acc = 0.0
-        for c in range(idx.shape[0]):
-            acc += P[i, idx[c]] * w[c]
-        p_phi[i] = acc
+        p_phi[i] = 0.0
+    for c in range(idx.shape[0]):
+        row = idx[c]
+        wc = w[c]
+        for i in range(n):
+            p_phi[i] += wc * P[row, i]
     denom = lam
     for c in range(idx.shape[0]):
         denom += w[c] * p_phi[idx[c]]

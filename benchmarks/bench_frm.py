@@ -1,0 +1,57 @@
+"""Throughput of the fuzzy relational model: batch identification, GRLS, compiled prediction.
+
+Model: 4 antecedents x 5 sets (625 rules), 2 output sets, one year of 10 s samples (3.15 M).  The last
+stdout line is a JSON object with batch_fit_seconds_one_year, grls_updates_per_s, predict_samples_per_s.
+
+    python benchmarks/bench_frm.py
+"""
+
+import json
+import time
+
+import numpy as np
+
+from incipient import HammersteinPlant
+from incipient.models import FuzzyRelationalModel, FuzzyVariable
+
+
+def main():
+    n = 3_153_600
+    rng = np.random.default_rng(0)
+    plant = HammersteinPlant()
+    levels = np.repeat(rng.uniform(0, 1, n // 30 + 1), 30)[:n]
+    r = plant.simulate(n * 10.0, levels, dt_s=10.0)
+    data = {"u": r.u, "m": rng.uniform(0, 1, n), "y": r.y}
+    model = FuzzyRelationalModel(
+        output="y", antecedents=(("u", 1), ("m", 1), ("y", 1), ("y", 2)),
+        variables={"u": FuzzyVariable.uniform(0, 1, 5), "m": FuzzyVariable.uniform(0, 1, 5),
+                   "y": FuzzyVariable.uniform(0, 1.05, 5)},
+    )
+    small = {k: v[:1000] for k, v in data.items()}
+    model.fit(small)  # compile
+    t0 = time.perf_counter()
+    model.fit(data)
+    fit_s = time.perf_counter() - t0
+
+    n_grls = 20_000
+    grls = FuzzyRelationalModel(**{k: getattr(model, k) for k in ("output", "antecedents", "variables")},
+                                forgetting=0.999)
+    grls.partial_fit(small)
+    chunk = {k: v[1000 : 1000 + n_grls] for k, v in data.items()}
+    t0 = time.perf_counter()
+    grls.partial_fit(chunk)
+    grls_rate = (n_grls - grls.max_lag) / (time.perf_counter() - t0)
+
+    model.predict(small, "one-step")
+    t0 = time.perf_counter()
+    model.predict(data, "one-step")
+    predict_rate = (n - model.max_lag) / (time.perf_counter() - t0)
+    print(f"batch fit, one year ({n:,} samples, {model.n_rules} rules): {fit_s:.2f} s")
+    print(f"GRLS: {grls_rate:,.0f} updates/s ({model.n_rules} rules)")
+    print(f"one-step prediction: {predict_rate:,.0f} samples/s")
+    print(json.dumps({"batch_fit_seconds_one_year": fit_s, "grls_updates_per_s": grls_rate,
+                      "predict_samples_per_s": predict_rate}))
+
+
+if __name__ == "__main__":
+    main()
