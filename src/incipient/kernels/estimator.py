@@ -16,7 +16,7 @@ from .hammerstein import log_static_gain
 from .lti import df2t_step
 from .switching import sliding_surface, switching_term
 
-__all__ = ["observer_fine_step", "run_hammerstein_estimator", "N_PARAMS", "N_MEM"]
+__all__ = ["observer_fine_step", "observer_period", "run_hammerstein_estimator", "N_PARAMS", "N_MEM"]
 
 # params
 P_C1, P_C2, P_INV_DT, P_ON, P_OFF, P_HIGH, P_LOW, P_HOLD, P_FHAT_SCALE, P_INJECTION_GAIN = range(10)
@@ -66,6 +66,30 @@ def observer_fine_step(
     return yhat, e, s, nu, fhat, aaf_out
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def observer_period(
+    y, i0, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold, fhat_scale,
+    rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+    out_yhat, out_e, out_s, out_nu, out_fhat,
+):
+    """The ``m`` fine steps of one model sample (:func:`observer_fine_step` each), writing outputs from
+    index ``i0``; shared by every model's estimator loop.  Returns (e_prev, started, nu_prev, aaf_out)."""
+    aaf_out = 0.0
+    for j in range(m):
+        i = i0 + j
+        yh, e, s, nu, fh, aaf_out = observer_fine_step(
+            y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+            fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+        )
+        e_prev, started, nu_prev = e, True, nu
+        out_yhat[i] = yh
+        out_e[i] = e
+        out_s[i] = s
+        out_nu[i] = nu
+        out_fhat[i] = fh
+    return e_prev, started, nu_prev, aaf_out
+
+
 @njit(cache=True, error_model="numpy")
 def run_hammerstein_estimator(
     y, exog, m, params, mem,
@@ -105,16 +129,9 @@ def run_hammerstein_estimator(
         yhat_d = df2t_step(model_b, model_a, model_z, log_static_gain(w, q_scale, q_divisor))
         if channel == OUTPUT_CHANNEL:
             yhat_d += v
-        for j in range(m):
-            i = k * m + j
-            yh, e, s, nu, fh, aaf_out = observer_fine_step(
-                y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-            )
-            e_prev, started, nu_prev = e, True, nu
-            out_yhat[i] = yh
-            out_e[i] = e
-            out_s[i] = s
-            out_nu[i] = nu
-            out_fhat[i] = fh
+        e_prev, started, nu_prev, aaf_out = observer_period(
+            y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+            fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+            out_yhat, out_e, out_s, out_nu, out_fhat,
+        )
     mem[M_E_PREV], mem[M_STARTED], mem[M_NU_PREV], mem[M_AAF_OUT] = e_prev, 1.0 if started else 0.0, nu_prev, aaf_out

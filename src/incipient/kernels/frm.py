@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from . import estimator as E
-from .estimator import observer_fine_step
+from .estimator import observer_period
 
 __all__ = [
     "fire", "compose_defuzzify", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
@@ -252,18 +252,11 @@ def run_frm_estimator(
         _push(hist, row, yhat_d)
         if channel < 0:
             yhat_d += v
-        for j in range(m):
-            i = k * m + j
-            yh, e, s, nu, fh, aaf_out = observer_fine_step(
-                y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-            )
-            e_prev, started, nu_prev = e, True, nu
-            out_yhat[i] = yh
-            out_e[i] = e
-            out_s[i] = s
-            out_nu[i] = nu
-            out_fhat[i] = fh
+        e_prev, started, nu_prev, aaf_out = observer_period(
+            y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+            fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+            out_yhat, out_e, out_s, out_nu, out_fhat,
+        )
     mem[E.M_E_PREV], mem[E.M_STARTED], mem[E.M_NU_PREV], mem[E.M_AAF_OUT] = (
         e_prev, 1.0 if started else 0.0, nu_prev, aaf_out)
 

@@ -18,6 +18,7 @@ import numpy as np
 from .._validate import finite_array, in_range, positive
 from ..kernels import frm as K
 from .fuzzy_sets import FuzzyVariable, triangular_memberships
+from .slot import fault_channel_index
 
 __all__ = ["FuzzyRelationalModel"]
 
@@ -302,11 +303,8 @@ class FuzzyRelationalModel:
         return hist
 
     def channel_index(self, name):
-        if name == "output":
-            return -1
-        if name not in self.input_names:
-            raise ValueError(f"fault_channel must be one of {self.input_names + ('output',)}, got {name!r}")
-        return self.input_names.index(name)
+        """Index of the fault channel ``name`` (an input name or 'output')."""
+        return fault_channel_index(self.input_names, name)
 
     def estimator_kernel(self):
         args = self._kernel_args()

@@ -7,6 +7,7 @@ import numpy as np
 from .._validate import positive
 from ..blocks.filters import DiscreteFilter
 from ..kernels.estimator import run_hammerstein_estimator
+from .slot import fault_channel_index
 
 __all__ = ["HammersteinModel"]
 
@@ -53,11 +54,7 @@ class HammersteinModel:
 
     def channel_index(self, name):
         """Index of the fault channel ``name`` ('u' or 'output')."""
-        if name == "output":
-            return -1
-        if name not in self.input_names:
-            raise ValueError(f"fault_channel must be one of {self.input_names + ('output',)}, got {name!r}")
-        return self.input_names.index(name)
+        return fault_channel_index(self.input_names, name)
 
     def estimator_kernel(self):
         """The compiled estimator loop for this model family and its model-specific arguments."""

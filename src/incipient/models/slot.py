@@ -1,0 +1,19 @@
+"""What a model offers the sliding-mode estimator's model slot.
+
+A model provides ``sample_time_s``, ``input_names``, ``initial_state(exog0)``, ``channel_index(name)`` and
+``estimator_kernel()`` -> (compiled loop, model arrays, model scalars), called as
+``loop(y, exog, m, params, mem, *arrays, model_state, *scalars, channel, filters..., outputs...)``.
+"""
+
+__all__ = ["fault_channel_index", "OUTPUT_CHANNEL"]
+
+OUTPUT_CHANNEL = -1
+
+
+def fault_channel_index(input_names, name):
+    """Column of ``input_names`` that the fault enters, or OUTPUT_CHANNEL for 'output' (a sensor fault)."""
+    if name == "output":
+        return OUTPUT_CHANNEL
+    if name not in input_names:
+        raise ValueError(f"fault_channel must be one of {tuple(input_names) + ('output',)}, got {name!r}")
+    return tuple(input_names).index(name)
