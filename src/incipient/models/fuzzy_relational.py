@@ -10,6 +10,7 @@ one).  Rules the data never excited (excitation below ``min_excitation``) are fi
 neighbours on the rule grid and reported in ``unvisited_``.
 """
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -324,8 +325,6 @@ class FuzzyRelationalModel:
             "output_sets": None if self.output_sets is None else
             [self.output_sets.lo, self.output_sets.hi, list(self.output_sets.breakpoints), self.output_sets.out_of_range],
         }
-        import json
-
         arrays = {"theta": self.theta_, "excitation": self.excitation_, "R": self.R_}
         if self.P_ is not None:
             arrays["P"] = self.P_
@@ -335,8 +334,7 @@ class FuzzyRelationalModel:
 
     @classmethod
     def load(cls, path):
-        import json
-
+        """Read a model written by :meth:`save`."""
         with np.load(Path(path), allow_pickle=False) as f:
             meta = json.loads(str(f["meta"]))
             variables = {k: FuzzyVariable(lo, hi, tuple(bp), oor) for k, (lo, hi, bp, oor) in meta.pop("variables").items()}
