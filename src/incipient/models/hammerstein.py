@@ -7,6 +7,7 @@ import numpy as np
 from .._validate import positive
 from ..blocks.filters import DiscreteFilter
 from ..kernels.estimator import run_hammerstein_estimator
+from ..kernels.hammerstein import log_static_gain
 from .slot import fault_channel_index
 
 __all__ = ["HammersteinModel"]
@@ -44,13 +45,11 @@ class HammersteinModel:
         """(numerator, denominator) of G(z) in descending powers of z, leading zeros of b dropped."""
         return np.trim_zeros(self.transfer.b, "f"), self.transfer.a
 
-    def static_gain(self, u):
-        u = np.clip(np.asarray(u, dtype=float), *self.u_range)
-        return np.log(self.scale * u + 1.0) / self.divisor
-
     def initial_state(self, exog0):
-        """Model state in steady state at the input ``exog0`` (shape (1,))."""
-        return self.transfer.initial_state(float(self.static_gain(exog0[0])))
+        """Model state in steady state at the input ``exog0`` (shape (1,)), through the same Eq. 27 kernel
+        the estimator loop uses."""
+        u0 = min(max(float(exog0[0]), self.u_range[0]), self.u_range[1])
+        return self.transfer.initial_state(log_static_gain(u0, float(self.scale), float(self.divisor)))
 
     def channel_index(self, name):
         """Index of the fault channel ``name`` ('u' or 'output')."""
