@@ -104,33 +104,48 @@ def _case_settings(c):
             "u_a": c.u_a, "rate_per_s": c.rate_per_s, "mode": c.mode}
 
 
-def fig9(duration_s=DURATION_S):
+def _cases(levels, overrides):
+    """Table 1 varied one factor at a time: {label: Table 1 with ``overrides(level)`` applied}."""
     base = HammersteinCase()
-    cases = {k: replace(base, c1=c1, c2=c2) for k, (c1, c2) in SURFACES.items()}
-    return _compare("fig9", cases, duration_s, "Effect of the sliding surface S = c1 de/dt + c2 e")
+    return {label: replace(base, **overrides(level)) for label, level in levels.items()}
+
+
+def _surface(cs):
+    return {"c1": cs[0], "c2": cs[1]}
+
+
+def _gain(g):
+    return {"gain": g}
+
+
+def _aaf(t):
+    return {"tau_aaf_s": t}
+
+
+def _fef(t):
+    return {"tau_fef_s": t}
+
+
+def fig9(duration_s=DURATION_S):
+    return _compare("fig9", _cases(SURFACES, _surface), duration_s,
+                    "Effect of the sliding surface S = c1 de/dt + c2 e")
 
 
 def fig10(duration_s=DURATION_S):
-    base = HammersteinCase()
-    cases = {k: replace(base, gain=g) for k, g in GAINS.items()}
-    return _compare("fig10", cases, duration_s, "Effect of the switching gain M")
+    return _compare("fig10", _cases(GAINS, _gain), duration_s, "Effect of the switching gain M")
 
 
 def fig11(duration_s=DURATION_S):
-    base = HammersteinCase()
-    cases = {k: replace(base, tau_aaf_s=t) for k, t in AAF_TAUS.items()}
-    return _compare("fig11", cases, duration_s, "Effect of the anti-aliasing filter (Table 2)")
+    return _compare("fig11", _cases(AAF_TAUS, _aaf), duration_s, "Effect of the anti-aliasing filter (Table 2)")
 
 
 def fig12(duration_s=DURATION_S):
-    base = HammersteinCase()
-    cases = {k: replace(base, tau_fef_s=t) for k, t in FEF_TAUS.items()}
-    return _compare("fig12", cases, duration_s, "Effect of the fault estimation filter (Table 3)")
+    return _compare("fig12", _cases(FEF_TAUS, _fef), duration_s,
+                    "Effect of the fault estimation filter (Table 3)")
 
 
 def fig13(duration_s=DURATION_S):
-    base = HammersteinCase()
-    cases = {k: replace(base, rate_per_s=r) for k, r in RATES.items()}
+    cases = _cases(RATES, lambda r: {"rate_per_s": r})
     result = _compare("fig13", cases, duration_s, "Fault estimates for two fault rates")
     per_rate = {k: {key: result.metrics["cases"][k][key] for key in ("final_error", "mean_abs_error", "rmse")}
                 for k in cases}
@@ -143,14 +158,12 @@ def table4(duration_s=DURATION_S):
     """Sensitivity: for each factor, the spread (max - min) of the relative RMSE (RMSE / final fault size)
     over the factor's levels, the others at Table 1.  'sensitive' when the spread exceeds
     SENSITIVITY_THRESHOLD (10 % of the fault size)."""
-    base = HammersteinCase()
     factors = {
-        "parameter_settings": {**{k: replace(base, c1=a, c2=b) for k, (a, b) in SURFACES.items()},
-                               **{k: replace(base, gain=g) for k, g in GAINS.items()}},
-        "fault_rate": {f"{r:g}": replace(base, rate_per_s=r) for r in (0.2e-6, 0.5e-6, 1e-6, 2e-6)},
-        "control_signal": {f"u={u:g}": replace(base, u_a=u) for u in (0.1, 0.3, 0.5, 0.7)},
-        "aaf": {k: replace(base, tau_aaf_s=t) for k, t in AAF_TAUS.items()},
-        "fef": {k: replace(base, tau_fef_s=t) for k, t in FEF_TAUS.items()},
+        "parameter_settings": {**_cases(SURFACES, _surface), **_cases(GAINS, _gain)},
+        "fault_rate": _cases({f"{r:g}": r for r in (0.2e-6, 0.5e-6, 1e-6, 2e-6)}, lambda r: {"rate_per_s": r}),
+        "control_signal": _cases({f"u={u:g}": u for u in (0.1, 0.3, 0.5, 0.7)}, lambda u: {"u_a": u}),
+        "aaf": _cases(AAF_TAUS, _aaf),
+        "fef": _cases(FEF_TAUS, _fef),
     }
     paper = {"parameter_settings": False, "fault_rate": False, "control_signal": True, "aaf": True, "fef": True}
     metrics, frames, runs = {}, [], {}
