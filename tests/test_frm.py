@@ -78,7 +78,31 @@ def test_partial_fit_in_chunks_equals_one_call():
     two.partial_fit({k: v[:1000] for k, v in data.items()})
     two.partial_fit({k: v[998:] for k, v in data.items()})
     np.testing.assert_allclose(two.theta_, one.theta_, atol=1e-9)
-    np.testing.assert_allclose(two.P_, one.P_, rtol=1e-9, atol=1e-9)
+    # the chunk boundary moves where the deferred corrections are folded into P, which changes only the
+    # order of the floating-point sums: agreement to 1e-12 of P's scale (P starts at 1e6 I)
+    np.testing.assert_allclose(two.P_, one.P_, rtol=1e-9, atol=1e-12 * np.abs(one.P_).max())
+
+
+def test_grls_run_is_the_eq4_recursion():
+    """The fast GRLS (deferred rank-one corrections, BLAS folds) equals the step-by-step Eq. 4 form."""
+    from incipient.kernels import frm as K
+
+    data = _hammerstein_data(1500, 9)
+    fast = _model(forgetting=0.995, trace_max=5e6).partial_fit(data)
+    ref = _model(forgetting=0.995, trace_max=5e6)
+    X, T, _, _ = ref._regressors(data)
+    _, strides, bp, bp_off = ref._grid()
+    P = ref.initial_covariance * np.eye(ref.n_rules)
+    theta = np.full((ref.n_rules, ref.n_output_sets), 1.0 / ref.n_output_sets)
+    idx, w, scratch = np.empty(1 << X.shape[1], np.int64), np.empty(1 << X.shape[1]), np.empty(ref.n_rules)
+    errors = np.empty(X.shape[0])
+    for k in range(X.shape[0]):
+        K.fire(X[k], bp, bp_off, strides, idx, w)
+        errors[k] = K.grls_update(P, theta, idx, w, T[k], 0.995, 5e6, scratch)
+    np.testing.assert_allclose(fast.theta_, theta, atol=1e-8)
+    # entries of P come down from 1e6 by cancellation; both orders of summation round at ~1e-12 of that
+    np.testing.assert_allclose(fast.P_, P, rtol=1e-8, atol=1e-10 * np.abs(P).max())
+    np.testing.assert_allclose(fast.last_errors_, errors, atol=1e-8)
 
 
 def test_save_load_round_trip(tmp_path):

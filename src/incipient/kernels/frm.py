@@ -34,7 +34,7 @@ def _segment(x, bp, lo, hi):
     return s - lo, mu_left
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def fire(xn, bp, bp_off, strides, idx, w):
     """Eq. 3 antecedent part: firing strengths of the 2**n rules that a normalised sample ``xn`` fires.
 
@@ -45,22 +45,22 @@ def fire(xn, bp, bp_off, strides, idx, w):
     w : ndarray (2**n,)  written with firing strengths (product of memberships; they sum to one)
     """
     n = xn.shape[0]
-    ncorner = 1 << n
-    for c in range(ncorner):
-        idx[c] = 0
-        w[c] = 1.0
-    for i in range(n):
+    idx[0] = 0
+    w[0] = 1.0
+    half = 1
+    for i in range(n):  # corner c has bit i set when it takes the upper set of antecedent i
         s, mu = _segment(xn[i], bp, bp_off[i], bp_off[i + 1])
-        for c in range(ncorner):
-            if (c >> i) & 1:
-                idx[c] += (s + 1) * strides[i]
-                w[c] *= 1.0 - mu
-            else:
-                idx[c] += s * strides[i]
-                w[c] *= mu
+        lo_off = s * strides[i]
+        hi_off = lo_off + strides[i]
+        for c in range(half):
+            idx[c + half] = idx[c] + hi_off
+            w[c + half] = w[c] * (1.0 - mu)
+            idx[c] += lo_off
+            w[c] *= mu
+        half *= 2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out):
     """Eq. 3/5 composition Y = R o X and defuzzification (height or centre of gravity).
 
@@ -72,15 +72,18 @@ def compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
     J = R.shape[1]
     for j in range(J):
         fuzzy_out[j] = 0.0
-    for c in range(idx.shape[0]):
-        r = idx[c]
-        for j in range(J):
-            if composition == SUM_PRODUCT:
-                fuzzy_out[j] += w[c] * R[r, j]
-            elif composition == MAX_MIN:
-                fuzzy_out[j] = max(fuzzy_out[j], min(w[c], R[r, j]))
-            else:
-                fuzzy_out[j] = max(fuzzy_out[j], w[c] * R[r, j])
+    if composition == SUM_PRODUCT:
+        for c in range(idx.shape[0]):
+            for j in range(J):
+                fuzzy_out[j] += w[c] * R[idx[c], j]
+    elif composition == MAX_MIN:
+        for c in range(idx.shape[0]):
+            for j in range(J):
+                fuzzy_out[j] = max(fuzzy_out[j], min(w[c], R[idx[c], j]))
+    else:
+        for c in range(idx.shape[0]):
+            for j in range(J):
+                fuzzy_out[j] = max(fuzzy_out[j], w[c] * R[idx[c], j])
     num = 0.0
     den = 0.0
     for j in range(J):
@@ -92,40 +95,20 @@ def compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
 
 @njit(cache=True, error_model="numpy")
 def grls_update(P, theta, idx, w, target, lam, trace_max, p_phi):
-    """Eq. 4, GRLS update on a sparse regressor (only the fired rules ``idx`` with strengths ``w``).
+    """Eq. 4, one GRLS update on a sparse regressor (only the fired rules ``idx`` with strengths ``w``).
 
     theta(t) = theta(t-1) + L(t) [y(t) - phi^T theta(t-1)],  L = P phi / (lam + phi^T P phi),
     P(t) = (P - P phi phi^T P / (lam + phi^T P phi)) / lam.
 
-    One P serves every output-set column of ``theta`` (the same regressor).  Wind-up protection (bounded
-    trace): the division by ``lam`` is skipped whenever it would take trace(P) above ``trace_max``, so P
-    stays bounded on data that do not excite every rule.  ``p_phi`` is scratch of length n_rules.
-    Returns the a-priori error of the first column.
+    The reference form, O(n_rules**2) per update; :func:`grls_run` computes the same recursion with the
+    rank-one corrections deferred.  One P serves every output-set column of ``theta`` (the same
+    regressor).  Wind-up protection (bounded trace): the division by ``lam`` is skipped whenever it would
+    take trace(P) above ``trace_max``.  ``p_phi`` is scratch of length n_rules.  Returns the a-priori error
+    of the first column.
     """
     n = P.shape[0]
-    J = theta.shape[1]
-    # P is symmetric: P phi = sum_c w_c P[idx_c, :], read row by row (contiguous)
-    for i in range(n):
-        p_phi[i] = 0.0
-    for c in range(idx.shape[0]):
-        row = idx[c]
-        wc = w[c]
-        for i in range(n):
-            p_phi[i] += wc * P[row, i]
-    denom = lam
-    for c in range(idx.shape[0]):
-        denom += w[c] * p_phi[idx[c]]
-    err0 = 0.0
-    for j in range(J):
-        pred = 0.0
-        for c in range(idx.shape[0]):
-            pred += w[c] * theta[idx[c], j]
-        err = target[j] - pred
-        if j == 0:
-            err0 = err
-        g = err / denom
-        for i in range(n):
-            theta[i, j] += p_phi[i] * g
+    _sparse_times(P, idx, w, p_phi)
+    denom, err0 = _gain_and_theta(p_phi, theta, idx, w, target, lam)
     trace = 0.0
     for i in range(n):
         trace += P[i, i] - p_phi[i] * p_phi[i] / denom
@@ -138,22 +121,111 @@ def grls_update(P, theta, idx, w, target, lam, trace_max, p_phi):
     return err0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _sparse_times(P, idx, w, out):
+    """out = P phi for the sparse phi (rules ``idx``, strengths ``w``), P symmetric: read by rows."""
+    for i in range(P.shape[0]):
+        out[i] = 0.0
+    for c in range(idx.shape[0]):
+        row = idx[c]
+        wc = w[c]
+        for i in range(P.shape[0]):
+            out[i] += wc * P[row, i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gain_and_theta(p_phi, theta, idx, w, target, lam):
+    """Shared part of Eq. 4: the theta update.  Returns the denominator lam + phi^T P phi and the a-priori
+    error of column 0."""
+    denom = lam
+    for c in range(idx.shape[0]):
+        denom += w[c] * p_phi[idx[c]]
+    err0 = 0.0
+    for j in range(theta.shape[1]):
+        pred = 0.0
+        for c in range(idx.shape[0]):
+            pred += w[c] * theta[idx[c], j]
+        err = target[j] - pred
+        if j == 0:
+            err0 = err
+        g = err / denom
+        for i in range(theta.shape[0]):
+            theta[i, j] += p_phi[i] * g
+    return denom, err0
+
+
 @njit(cache=True, error_model="numpy")
-def grls_run(X, T, bp, bp_off, strides, P, theta, lam, trace_max, errors):
-    """GRLS (Eq. 4) over rows of normalised antecedents ``X`` (N, n) and output-set targets ``T`` (N, J)."""
+def grls_run(X, T, bp, bp_off, strides, P, theta, lam, trace_max, errors, rank):
+    """GRLS (Eq. 4) over rows of normalised antecedents ``X`` (N, n) and output-set targets ``T`` (N, J).
+
+    Exactly the recursion of :func:`grls_update`, organised for speed: P is held as c (Q - U^T U), where
+    the rows of U (at most ``rank``) are the deferred rank-one corrections p / sqrt(c d) and c the
+    accumulated 1/lam factors.  P phi then costs O(2**n n_rules + rank n_rules) instead of a full
+    O(n_rules**2) rewrite of P each step, and every ``rank`` steps the corrections are folded into Q by one
+    matrix product (BLAS).  On return ``P`` holds the updated covariance.  The bounded-trace wind-up rule
+    uses the trace, tracked exactly (trace(P) - |P phi|**2 / d per step, recomputed at each fold).
+    """
     n = X.shape[1]
+    nr = P.shape[0]
     idx = np.empty(1 << n, dtype=np.int64)
     w = np.empty(1 << n)
-    p_phi = np.empty(P.shape[0])
+    p = np.empty(nr)
+    U = np.zeros((rank, nr))
+    coef = np.empty(rank)
+    m = 0
+    c = 1.0
+    trace = 0.0
+    for i in range(nr):
+        trace += P[i, i]
     for k in range(X.shape[0]):
         fire(X[k], bp, bp_off, strides, idx, w)
-        errors[k] = grls_update(P, theta, idx, w, T[k], lam, trace_max, p_phi)
+        _sparse_times(P, idx, w, p)
+        for r in range(m):
+            acc = 0.0
+            for cc in range(idx.shape[0]):
+                acc += w[cc] * U[r, idx[cc]]
+            coef[r] = acc
+        for r in range(m):
+            a = coef[r]
+            for i in range(nr):
+                p[i] -= a * U[r, i]
+        for i in range(nr):
+            p[i] *= c
+        denom, errors[k] = _gain_and_theta(p, theta, idx, w, T[k], lam)
+        pp = 0.0
+        for i in range(nr):
+            pp += p[i] * p[i]
+        trace -= pp / denom
+        scale = 1.0 / lam if trace / lam <= trace_max else 1.0
+        inv = 1.0 / np.sqrt(c * denom)
+        for i in range(nr):
+            U[m, i] = p[i] * inv
+        m += 1
+        c *= scale
+        trace *= scale
+        if m == rank or k == X.shape[0] - 1:
+            _fold(P, U, m, c)
+            m = 0
+            c = 1.0
+            trace = 0.0
+            for i in range(nr):
+                trace += P[i, i]
+
+
+@njit(cache=True, error_model="numpy")
+def _fold(P, U, m, c):
+    """P <- c (P - U[:m]^T U[:m]) (one BLAS product), then zero the used rows of U."""
+    Um = U[:m]
+    P -= np.dot(Um.T, Um)
+    P *= c
+    U[:m] = 0.0
 
 
 @njit(cache=True, error_model="numpy")
 def accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, excitation):
     """Batch least squares: add phi phi^T into G, phi t^T into B and phi into ``excitation`` for each row,
-    touching only the 2**n x 2**n block of fired rules."""
+    touching only the 2**n x 2**n block of fired rules (each unordered pair once, G symmetrised at the end,
+    so G must start symmetric, e.g. zero)."""
     n = X.shape[1]
     idx = np.empty(1 << n, dtype=np.int64)
     w = np.empty(1 << n)
@@ -166,8 +238,14 @@ def accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, excitation):
             excitation[ra] += wa
             for j in range(J):
                 B[ra, j] += wa * T[k, j]
-            for b in range(idx.shape[0]):
+            G[ra, ra] += wa * wa
+            for b in range(a + 1, idx.shape[0]):  # each off-diagonal pair once; mirrored below
                 G[ra, idx[b]] += wa * w[b]
+    for i in range(G.shape[0]):
+        for k in range(i + 1, G.shape[0]):
+            g = G[i, k] + G[k, i]
+            G[i, k] = g
+            G[k, i] = g
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -23,6 +23,10 @@ from .slot import fault_channel_index
 
 __all__ = ["FuzzyRelationalModel"]
 
+#: GRLS folds its deferred rank-one corrections into P every this many updates (speed only: the
+#: recursion is the same; 64 measured fastest for 625 rules on the reference machine).
+GRLS_FOLD_RANK = 64
+
 _COMPOSITIONS = {"sum-product": K.SUM_PRODUCT, "max-min": K.MAX_MIN, "max-product": K.MAX_PRODUCT}
 _DEFUZZ = {"height": K.HEIGHT, "cog": K.CENTRE_OF_GRAVITY}
 
@@ -205,7 +209,8 @@ class FuzzyRelationalModel:
         if self.P_ is None:  # after a batch fit: the batch information matrix is not kept; start P afresh
             self.P_ = self.initial_covariance * np.eye(self.n_rules)
         errors = np.empty(X.shape[0])
-        K.grls_run(X, T, bp, bp_off, strides, self.P_, self.theta_, lam, float(self.trace_max), errors)
+        K.grls_run(X, T, bp, bp_off, strides, self.P_, self.theta_, lam, float(self.trace_max), errors,
+                   GRLS_FOLD_RANK)
         exc = np.zeros(self.n_rules)
         K.accumulate_excitation(X, bp, bp_off, strides, exc)
         self._set_learned(self.theta_, self.excitation_ + exc, self.n_clipped_ + clipped,
