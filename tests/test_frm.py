@@ -157,3 +157,67 @@ def test_bad_data():
         _model().fit({k: v[:5] for k, v in good.items()})
     with pytest.raises(ValueError, match="no column 'u'"):
         _model().fit({"y": good["y"]})
+
+
+def _tiny(composition, defuzz):
+    """One antecedent u(n-1) with sets at 0, 0.5, 1; three output sets at 0, 0.5, 1 on y in [0, 1]."""
+    return FuzzyRelationalModel(output="y", antecedents=(("u", 1),),
+                                variables={"u": FuzzyVariable(0.0, 1.0, (0.0, 0.5, 1.0)), "y": FuzzyVariable(0.0, 1.0)},
+                                output_sets=FuzzyVariable(0.0, 1.0, (0.0, 0.5, 1.0)),
+                                composition=composition, defuzzification=defuzz)
+
+
+@pytest.mark.parametrize("composition", ["sum-product", "max-min", "max-product"])
+@pytest.mark.parametrize("defuzz", ["height", "cog"])
+def test_compositions_and_defuzzification_by_hand(composition, defuzz):
+    rng = np.random.default_rng(0)
+    m = _tiny(composition, defuzz).fit({"u": rng.uniform(0, 1, 400), "y": rng.uniform(0, 1, 400)})
+    R = np.array([[0.7, 0.3, 0.0], [0.1, 0.6, 0.3], [0.0, 0.2, 0.8]])
+    m.R_ = R
+    u = 0.3  # fires set 0 with 0.4 and set 1 with 0.6
+    w = np.array([0.4, 0.6])
+    Y = {"sum-product": w @ R[:2],
+         "max-min": np.max(np.minimum(w[:, None], R[:2]), axis=0),
+         "max-product": np.max(w[:, None] * R[:2], axis=0)}[composition]
+    c, a = np.array([0.0, 0.5, 1.0]), np.array([0.25, 0.5, 0.25])  # half triangles at the ends
+    expected = Y @ c / Y.sum() if defuzz == "height" else (Y * a) @ c / (Y * a).sum()
+    got = m.predict({"u": np.array([u, u]), "y": np.array([0.0, 0.0])}, "one-step")
+    np.testing.assert_allclose(got, [expected], atol=1e-12)
+
+
+def test_firing_strengths_per_sample():
+    m = _model().fit(_hammerstein_data(3000, 3))
+    data = _hammerstein_data(50, 8)
+    idx, w = m.firing_strengths(data)
+    assert idx.shape == w.shape == (48, 16)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-12)
+    assert np.all(w >= 0) and np.all((idx >= 0) & (idx < m.n_rules))
+    # row k fires the rule of its own sets: u(n-1) in segment s -> rules s and s+1 along the first axis
+    sizes = [m.variables[v].n_sets for v, _ in m.antecedents]
+    seg_u = np.searchsorted(U_BREAKS, data["u"][1], side="left") - 1
+    first_axis = np.unravel_index(idx[0], sizes)[0]
+    assert set(first_axis) == {max(seg_u, 0), max(seg_u, 0) + 1}
+
+
+def test_unvisited_rules_are_filled_and_flagged():
+    """Data with u only below 0.4: rules for large u are never excited; they are filled from neighbours,
+    reported in ``unvisited_``, and predictions there are finite and flagged by unvisited_fraction."""
+    rng = np.random.default_rng(1)
+    levels = np.repeat(rng.uniform(0.0, 0.4, 400), 25)
+    r = HammersteinPlant().simulate(levels.size * 1.0, levels, dt_s=1.0)
+    m = _model().fit({"u": r.u[::10], "y": r.y[::10]})
+    assert 0 < m.unvisited_.sum() < m.n_rules
+    high = _hammerstein_data(300, 11)
+    high["u"] = np.clip(high["u"] + 0.5, 0, 1)
+    frac = m.unvisited_fraction(high)
+    assert np.all(np.isfinite(m.predict(high, "one-step")))
+    assert frac.max() > 0.5 and np.all((frac >= 0) & (frac <= 1 + 1e-12))
+    assert np.all((m.R_ >= 0) & (m.R_ <= 1))
+    np.testing.assert_allclose(m.R_.sum(axis=1), 1.0, atol=1e-12)
+
+
+def test_data_that_excite_nothing_in_range_are_an_error():
+    m = FuzzyRelationalModel(output="y", antecedents=(("u", 1),),
+                             variables={"u": FuzzyVariable(0.0, 1.0, out_of_range="error"), "y": FuzzyVariable(0.0, 1.0)})
+    with pytest.raises(ValueError, match="outside"):
+        m.fit({"u": np.full(100, 2.0), "y": np.full(100, 0.5)})

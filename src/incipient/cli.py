@@ -46,7 +46,7 @@ def demo(out_dir, duration_s):
     click.echo(f"  picture: {png}")
 
 
-STUDY_IDS = ["fig9", "fig10", "fig11", "fig12", "fig13", "table4"]
+STUDY_IDS = ["fig9", "fig10", "fig11", "fig12", "fig13", "table4", "frm-hammerstein", "frm-two-tank"]
 
 
 @main.command()
@@ -55,14 +55,13 @@ STUDY_IDS = ["fig9", "fig10", "fig11", "fig12", "fig13", "table4"]
 @click.option("--smoke", is_flag=True, help="Short runs (a smoke test of the pipeline, not the paper's numbers).")
 def reproduce(study, out_dir, smoke):
     """Regenerate a figure or table of the paper: DIR/<id>.png, .csv and .json."""
-    from .experiments import hammerstein as H
+    from .experiments import STUDIES
     from .plotting import plot_study
 
     ids = STUDY_IDS if study == "all" else [study]
-    duration = H.SMOKE_DURATION_S if smoke else H.DURATION_S
     for sid in tqdm(ids, desc="reproduce", unit="study", disable=len(ids) == 1):
         t0 = time.perf_counter()
-        result = H.HAMMERSTEIN_STUDIES[sid](duration)
+        result = STUDIES[sid](smoke)
         result.save(out_dir)
         plot_study(result, Path(out_dir) / f"{sid}.png")
         click.echo(f"{sid}: {time.perf_counter() - t0:.2f} s -> {Path(out_dir) / sid}.{{png,csv,json}}")
@@ -75,4 +74,10 @@ def _headline(result):
         return {k: {"spread": round(v["spread"], 4), "sensitive": v["sensitive"]} for k, v in m.items()}
     if result.id == "fig13":
         return {k: m[k] for k in ("f1", "f2")}
+    if result.id == "frm-two-tank":
+        return {"free_run_rmse_percent_of_range": round(m["identification"]["free_run_rmse_percent_of_range"], 3)}
+    if result.id == "frm-hammerstein":
+        return {"free_run_rmse_percent_of_range": round(m["identification"]["free_run_rmse_percent_of_range"], 3),
+                "rmse_ideal": round(m["ideal_model"]["rmse"], 7), "rmse_frm": round(m["frm"]["rmse"], 7),
+                "final_f_hat": m["final_f_hat"]}
     return {k: round(v["rmse"], 7) for k, v in m["cases"].items()}

@@ -1,6 +1,19 @@
-"""Reproductions of the paper's figures and tables, each a function returning a StudyResult."""
+"""Reproductions of the paper's figures and tables, each a function returning a StudyResult.
 
+``STUDIES`` maps a study id to a callable ``run(smoke: bool) -> StudyResult``.
+"""
+
+from . import hammerstein as _h
+from . import identification as _i
 from .hammerstein import HAMMERSTEIN_STUDIES, run_hammerstein_case
 from .study import StudyResult
 
-__all__ = ["HAMMERSTEIN_STUDIES", "StudyResult", "run_hammerstein_case"]
+
+def _timed(fn):
+    return lambda smoke=False: fn(_h.SMOKE_DURATION_S if smoke else _h.DURATION_S)
+
+
+STUDIES = {**{k: _timed(f) for k, f in HAMMERSTEIN_STUDIES.items()},
+           "frm-hammerstein": _i.frm_hammerstein, "frm-two-tank": _i.frm_two_tank}
+
+__all__ = ["HAMMERSTEIN_STUDIES", "STUDIES", "StudyResult", "run_hammerstein_case"]

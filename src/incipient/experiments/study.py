@@ -19,6 +19,7 @@ class StudyResult:
     metrics: dict
     series: pd.DataFrame
     runs: dict = field(default_factory=dict, repr=False)
+    plot: str = "estimates"  # 'estimates' (fault and f_hat per run) or 'fit' (measured vs model output)
 
     def to_dataframe(self):
         return self.series

@@ -14,7 +14,7 @@ from . import estimator as E
 from .estimator import observer_period
 
 __all__ = [
-    "fire", "compose_defuzzify", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
+    "fire", "fire_rows", "compose_defuzzify", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
     "unvisited_weight", "grls_run", "frm_simulate",
     "run_frm_estimator", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
 ]
@@ -337,6 +337,13 @@ def run_frm_estimator(
         )
     mem[E.M_E_PREV], mem[E.M_STARTED], mem[E.M_NU_PREV], mem[E.M_AAF_OUT] = (
         e_prev, 1.0 if started else 0.0, nu_prev, aaf_out)
+
+
+@njit(cache=True, error_model="numpy")
+def fire_rows(X, bp, bp_off, strides, idx, w):
+    """Per-row firing: rule indices ``idx`` (N, 2**n) and strengths ``w`` (N, 2**n) of each row of ``X``."""
+    for k in range(X.shape[0]):
+        fire(X[k], bp, bp_off, strides, idx[k], w[k])
 
 
 @njit(cache=True, error_model="numpy")

@@ -282,6 +282,19 @@ class FuzzyRelationalModel:
         y = self._series(data, self.output)[self.max_lag :]
         return float(np.sqrt(np.mean((self.predict(data, mode) - y) ** 2)))
 
+    def firing_strengths(self, data):
+        """Per-sample firing (Eq. 3's X): rule indices (N', 2**n) and strengths (N', 2**n), N' = N - max_lag.
+
+        Only the 2**n rules around a sample fire; their strengths are products of memberships and sum to
+        one.  A rule's index is its mixed-radix number over the antecedents, last antecedent fastest
+        (``np.ravel_multi_index`` order)."""
+        X, _, _, _ = self._regressors(data)
+        _, strides, bp, bp_off = self._grid()
+        nc = 1 << X.shape[1]
+        idx, w = np.empty((X.shape[0], nc), dtype=np.int64), np.empty((X.shape[0], nc))
+        K.fire_rows(X, bp, bp_off, strides, idx, w)
+        return idx, w
+
     def unvisited_fraction(self, data):
         """Per-sample share of firing strength on unvisited rules (flag predictions with it > 0.5)."""
         self._require_fitted()
