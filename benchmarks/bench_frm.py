@@ -9,6 +9,7 @@ stdout line is a JSON object with batch_fit_seconds_one_year, grls_updates_per_s
 import json
 import time
 
+import numba
 import numpy as np
 
 from incipient import HammersteinPlant
@@ -29,6 +30,12 @@ def main():
     )
     small = {k: v[:1000] for k, v in data.items()}
     model.fit(small)  # compile
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    t0 = time.perf_counter()
+    model.fit(data)
+    fit_1_s = time.perf_counter() - t0
+    numba.set_num_threads(threads)
     t0 = time.perf_counter()
     model.fit(data)
     fit_s = time.perf_counter() - t0
@@ -46,10 +53,12 @@ def main():
     t0 = time.perf_counter()
     model.predict(data, "one-step")
     predict_rate = (n - model.max_lag) / (time.perf_counter() - t0)
-    print(f"batch fit, one year ({n:,} samples, {model.n_rules} rules): {fit_s:.2f} s")
+    print(f"batch fit, one year ({n:,} samples, {model.n_rules} rules): {fit_s:.2f} s on {threads} threads,"
+          f" {fit_1_s:.2f} s on one")
     print(f"GRLS: {grls_rate:,.0f} updates/s ({model.n_rules} rules)")
     print(f"one-step prediction: {predict_rate:,.0f} samples/s")
-    print(json.dumps({"batch_fit_seconds_one_year": fit_s, "grls_updates_per_s": grls_rate,
+    print(json.dumps({"batch_fit_seconds_one_year": fit_s, "batch_fit_seconds_one_year_one_thread": fit_1_s,
+                      "threads": threads, "grls_updates_per_s": grls_rate,
                       "predict_samples_per_s": predict_rate}))
 
 

@@ -8,7 +8,7 @@ output sets have centres ``centres`` and areas ``areas`` on the normalised outpu
 """
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from . import estimator as E
 from .estimator import observer_period
@@ -221,16 +221,13 @@ def _fold(P, U, m, c):
     U[:m] = 0.0
 
 
-@njit(cache=True, error_model="numpy")
-def accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, excitation):
-    """Batch least squares: add phi phi^T into G, phi t^T into B and phi into ``excitation`` for each row,
-    touching only the 2**n x 2**n block of fired rules (each unordered pair once, G symmetrised at the end,
-    so G must start symmetric, e.g. zero)."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _accumulate_rows(X, T, k0, k1, bp, bp_off, strides, G, B, excitation):
     n = X.shape[1]
     idx = np.empty(1 << n, dtype=np.int64)
     w = np.empty(1 << n)
     J = T.shape[1]
-    for k in range(X.shape[0]):
+    for k in range(k0, k1):
         fire(X[k], bp, bp_off, strides, idx, w)
         for a in range(idx.shape[0]):
             ra = idx[a]
@@ -239,13 +236,37 @@ def accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, excitation):
             for j in range(J):
                 B[ra, j] += wa * T[k, j]
             G[ra, ra] += wa * wa
-            for b in range(a + 1, idx.shape[0]):  # each off-diagonal pair once; mirrored below
+            for b in range(a + 1, idx.shape[0]):  # each off-diagonal pair once; mirrored at the end
                 G[ra, idx[b]] += wa * w[b]
-    for i in range(G.shape[0]):
-        for k in range(i + 1, G.shape[0]):
-            g = G[i, k] + G[k, i]
-            G[i, k] = g
-            G[k, i] = g
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, excitation, n_blocks):
+    """Batch least squares: add phi phi^T into G, phi t^T into B and phi into ``excitation`` for each row,
+    touching only the 2**n x 2**n block of fired rules (each unordered pair once, then symmetrised).
+
+    The rows are split into ``n_blocks`` blocks (numba's thread count, say), run in parallel, each
+    accumulating into its own G, B and excitation, summed at the end: the result depends on ``n_blocks``
+    only at round-off."""
+    nt = max(min(n_blocks, X.shape[0] // 10_000), 1)
+    nr = G.shape[0]
+    Gs = np.zeros((nt, nr, nr))
+    Bs = np.zeros((nt, nr, B.shape[1]))
+    Es = np.zeros((nt, nr))
+    size = (X.shape[0] + nt - 1) // nt
+    for t in prange(nt):
+        _accumulate_rows(X, T, t * size, min((t + 1) * size, X.shape[0]), bp, bp_off, strides, Gs[t], Bs[t],
+                         Es[t])
+    for t in range(nt):
+        for i in range(nr):
+            excitation[i] += Es[t, i]
+            for j in range(B.shape[1]):
+                B[i, j] += Bs[t, i, j]
+            G[i, i] += Gs[t, i, i]
+            for k in range(i + 1, nr):
+                g = Gs[t, i, k] + Gs[t, k, i]
+                G[i, k] += g
+                G[k, i] += g
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -14,6 +14,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from .._validate import finite_array, in_range, positive
@@ -188,7 +189,7 @@ class FuzzyRelationalModel:
         G = np.zeros((nr, nr))
         B = np.zeros((nr, self.n_output_sets))
         exc = np.zeros(nr)
-        K.accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, exc)
+        K.accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, exc, numba.get_num_threads())
         ridge = 1.0 / self.initial_covariance
         prior = self._prior()
         theta = np.linalg.solve(G + ridge * np.eye(nr), B + ridge * prior)
