@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import click
+import numpy as np
 from tqdm import tqdm
 
 __all__ = ["main"]
@@ -44,6 +45,52 @@ def demo(out_dir, duration_s):
     click.echo(f"  mean absolute error {m['mean_abs_error']:.3e}")
     click.echo(f"  RMSE                {m['rmse']:.3e}")
     click.echo(f"  picture: {png}")
+
+
+@main.command()
+@click.option("--design", default="D1", show_default=True, help="Coil subsystem design, D1..D9.")
+@click.option("--fault", "fault_name", default="fouling", show_default=True,
+              help="Fault scenario: none, fouling, fouling-ua, actuator-drift, actuator-stuck, actuator-slowed, "
+                   "sensor-bias, sensor-drift.")
+@click.option("--days", type=float, default=730.0, show_default=True, help="Simulated days.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seeds the set-point schedule and noise.")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), default="coil.parquet", show_default=True,
+              help="Output file, .parquet or .csv.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              help="Also write a PNG (time series up to 3 days, daily statistics beyond).")
+def simulate(design, fault_name, days, seed, out_path, plot_path):
+    """Simulate the cooling-coil subsystem in closed loop (10 s records, set point moving 12-30 degC)."""
+    from .plants.coil import CoolingCoilSubsystem
+    from .plants.coil.faults import preset
+
+    if not str(out_path).lower().endswith((".parquet", ".csv")):
+        raise click.BadParameter(f"must end in .parquet or .csv, got {out_path!r}", param_hint="--out")
+    try:
+        sub = CoolingCoilSubsystem(design)
+        faults = preset(fault_name)
+    except ValueError as err:
+        raise click.UsageError(str(err)) from None
+    if not days > 0:
+        raise click.BadParameter(f"must be positive, got {days!r}", param_hint="--days")
+    duration = round(days * 86_400.0 / sub.output_step_s) * sub.output_step_s
+    t0 = time.perf_counter()
+    with tqdm(total=duration / 86_400.0, unit="day", desc=f"simulate {sub.design.name}", leave=False) as bar:
+        try:
+            record = sub.simulate(duration, faults=faults, seed=seed, progress=lambda s: bar.update(s / 86_400.0))
+        except ValueError as err:
+            raise click.UsageError(str(err)) from None
+    path = record.save(out_path)
+    df = record.to_dataframe()
+    click.echo(f"{sub.design.name}, fault {fault_name}, {days:g} days in {time.perf_counter() - t0:.1f} s -> {path}"
+               f" ({len(df):,} rows)")
+    click.echo(f"  T_ao tracking error (RMS) {np.sqrt(np.mean((df.t_ao_degc - df.t_aod_degc) ** 2)):.3f} K;"
+               f" air flow {df.m_air_kg_s.iloc[0]:.3f} -> {df.m_air_kg_s.iloc[-1]:.3f} kg/s;"
+               f" mean duty {df.q_coil_w.mean() / 1e3:.1f} kW")
+    if plot_path:
+        from .plotting import plot_coil_record
+
+        plot_coil_record(df, plot_path, title=f"{sub.design.name}, fault: {fault_name}, {days:g} days, seed {seed}")
+        click.echo(f"  picture: {plot_path}")
 
 
 STUDY_IDS = ["fig9", "fig10", "fig11", "fig12", "fig13", "table4", "frm-hammerstein", "frm-two-tank"]

@@ -7,7 +7,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["plot_estimate", "plot_study", "plot_fit"]
+__all__ = ["plot_estimate", "plot_study", "plot_fit", "plot_coil_record"]
 
 
 def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
@@ -66,6 +66,56 @@ def plot_fit(study, path, hours=48.0):
     ax_e.set_ylabel("error")
     ax_e.set_xlabel("time [h]")
     ax_e.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_coil_record(df, path, title="Cooling-coil subsystem"):
+    """A simulated coil record (DataFrame with the simulator's columns): up to three days as time series
+    (set point, measured and true T_ao, control signal, duty); longer records as daily statistics (air
+    flow and fouling, valve position, duty, tracking error)."""
+    days = (df["t_s"].iloc[-1] - df["t_s"].iloc[0]) / 86_400.0
+    if days <= 3.0:
+        t = (df["t_s"] - df["t_s"].iloc[0]) / 3600.0
+        fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True, height_ratios=[3, 1.5, 1.5])
+        a1.plot(t, df["t_aod_degc"], "k--", lw=1.0, label="set point T_aoD")
+        a1.plot(t, df["t_ao_degc"], "C0-", lw=1.0, label="measured T_ao")
+        a1.plot(t, df["t_ao_true_degc"], "C1-", lw=0.7, alpha=0.7, label="true T_ao")
+        a1.set_ylabel("°C")
+        a1.legend(loc="upper right", fontsize=8)
+        a2.plot(t, df["u_v"], "C2-", lw=0.8, label="control signal [V]")
+        a2.plot(t, 10 * df["valve_position"], "C4-", lw=0.8, label="valve position ×10")
+        a2.set_ylabel("V")
+        a2.legend(loc="upper right", fontsize=8)
+        a3.plot(t, df["q_coil_w"] / 1e3, "C3-", lw=0.8)
+        a3.set_ylabel("duty [kW]")
+        a3.set_xlabel("time [h]")
+        axes = (a1, a2, a3)
+    else:
+        g = df.groupby(((df["t_s"] - df["t_s"].iloc[0]) // 86_400.0).astype(int))
+        d = g.agg(m_air=("m_air_kg_s", "mean"), design=("m_air_design_kg_s", "mean"),
+                  fault=("fault_air_flow_reduction", "mean"), valve=("valve_position", "mean"),
+                  q95=("q_coil_w", lambda q: q.quantile(0.95)), q=("q_coil_w", "mean"))
+        err = (df["t_ao_degc"] - df["t_aod_degc"]).abs().groupby(g.ngroup()).mean()
+        fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+        a1.plot(d.index, d["design"], "k--", lw=1.0, label="design air flow")
+        a1.plot(d.index, d["m_air"], "C0-", lw=1.2, label="air flow")
+        a1.set_ylabel("kg/s")
+        ax_f = a1.twinx()
+        ax_f.plot(d.index, 100 * d["fault"], "C3:", lw=1.0)
+        ax_f.set_ylabel("air-flow reduction [%]", color="C3")
+        a1.legend(loc="lower left", fontsize=8)
+        a2.plot(d.index, d["q"] / 1e3, "C1-", lw=0.8, label="daily mean duty")
+        a2.plot(d.index, d["q95"] / 1e3, "C3-", lw=0.8, label="daily 95th-percentile duty")
+        a2.set_ylabel("kW")
+        a2.legend(loc="lower left", fontsize=8)
+        a3.plot(d.index, d["valve"], "C4-", lw=0.8, label="mean valve position")
+        a3.plot(err.index, err, "C2-", lw=0.8, label="mean |T_ao − T_aoD| [K]")
+        a3.set_xlabel("day")
+        a3.legend(loc="upper left", fontsize=8)
+        axes = (a1, a2, a3)
+    axes[0].set_title(title)
+    for a in axes:
+        a.grid(alpha=0.3)
     return _save(fig, path)
 
 

@@ -54,7 +54,7 @@ class TwoTankPlant:
         bad = (u < 0.0) | (u > 1.0)
         if bad.any():
             i = int(np.argmax(bad))
-            raise ValueError(f"u must lie in [0, 1]; row {i} is {u[i]!r}")
+            raise ValueError(f"u must lie in [0, 1]; row {i} is {float(u[i])!r}")
         substeps = max(int(np.ceil(dt_s / self.rk4_step_s)), 1)
         h1, h2 = self.steady_levels(u[0])
         out1, out2 = np.empty(n), np.empty(n)

@@ -1,0 +1,160 @@
+import numpy as np
+import psychrolib
+import pytest
+from dataclasses import replace
+
+from incipient.faults import Ramp
+from incipient.kernels.coil import CP_WATER
+from incipient.plants.coil import (DESIGNS, ActuatorFault, Coil, CoilFaults, CoolingCoilSubsystem, FoulingFault,
+                                   InletConditions, SensorFault, SetPointSchedule, read_record)
+from incipient.plants.coil.faults import SECONDS_PER_YEAR
+from incipient.plants.coil.psychrometrics import saturation_tables
+
+psychrolib.SetUnitSystem(psychrolib.SI)
+DAY = 86_400.0
+
+
+def _sm21():
+    # Mitchell & Braun (2012) example SM-2-1, as used by the Modelica Buildings library's validation
+    return Coil(m_air_nom_kg_s=2.646, m_water_nom_kg_s=3.78, ha_air_nom_w_k=9495.5, ha_water_nom_w_k=9495.5)
+
+
+@pytest.mark.parametrize("w_ai, reference_w", [(0.0035383, 44_200.0), (0.01765, 82_700.0)])
+def test_mitchell_braun_sm_2_1_duty(w_ai, reference_w):
+    out = _sm21().steady_state(2.646, 3.78, 26.7, w_ai, 5.6)
+    assert abs(out["q_w"] / reference_w - 1.0) < 0.02  # measured 44.62 kW (+0.9 %), 82.73 kW (+0.04 %)
+    assert out["wet"] == (w_ai > 0.01)
+
+
+@pytest.mark.parametrize("design", ["D1", "D3", "D8"])
+@pytest.mark.parametrize("x", [0.05, 0.3, 1.0])
+def test_steady_air_and_water_side_duties_agree(design, x):
+    s = CoolingCoilSubsystem(design).steady_state(x)
+    h_in = psychrolib.GetMoistAirEnthalpy(s["t_ai_degc"], s["w_ai"])
+    h_out = psychrolib.GetMoistAirEnthalpy(s["t_ao_degc"], s["w_ao"])
+    q_air = s["m_air_kg_s"] * (h_in - h_out)
+    q_water = s["m_water_kg_s"] * CP_WATER * (s["t_wo_degc"] - s["t_cws_degc"])
+    assert abs(q_air / q_water - 1.0) < 0.005
+    # and the outlet air is physical: not supersaturated, not colder than the water
+    assert s["w_ao"] <= psychrolib.GetSatHumRatio(s["t_ao_degc"], 101_325.0) * (1 + 1e-3)
+    assert s["t_ao_degc"] > s["t_cws_degc"]
+
+
+def test_saturation_tables_match_psychrolib():
+    tab = saturation_tables()
+    from incipient.kernels.coil import h_sat, t_sat, w_sat
+    for t in (-5.0, 0.37, 7.123, 15.0, 29.99, 45.5):
+        assert h_sat(t, tab.grid, tab.h_sat) == pytest.approx(psychrolib.GetSatAirEnthalpy(t, 101_325.0), rel=1e-5)
+        assert w_sat(t, tab.grid, tab.w_sat) == pytest.approx(psychrolib.GetSatHumRatio(t, 101_325.0), rel=1e-5)
+        assert t_sat(psychrolib.GetSatAirEnthalpy(t, 101_325.0), tab.grid, tab.t_of_h) == pytest.approx(t, abs=2e-3)
+
+
+@pytest.mark.parametrize("design", list(DESIGNS))
+def test_valve_nonlinearity(design):
+    s = CoolingCoilSubsystem(design)
+    closed, half, full = (s.steady_state(x)["t_ao_degc"] for x in (0.0, 0.5, 1.0))
+    assert closed - half > half - full > 0  # D1: 13.3 K over the first half, 7.4 K over the second
+
+
+def _step_63(sub, a, b):
+    n = 360
+    vals = tuple(np.r_[a, np.full(n - 1, b)])
+    r = sub.simulate(n * 10.0, SetPointSchedule(values=vals), state=sub.initial_state(a))
+    frac = (r["t_ao_true_degc"] - a) / (b - a)
+    return r["t_s"][np.argmax(frac >= 1 - np.exp(-1))] - 10.0, frac.max() - 1.0
+
+
+@pytest.mark.parametrize("a, b", [(18.0, 22.0), (22.0, 18.0), (13.0, 15.0), (24.0, 20.0)])
+def test_d1_closed_loop_dominant_time_constant(a, b):
+    t63, overshoot = _step_63(CoolingCoilSubsystem("D1"), a, b)
+    assert 60.0 <= t63 <= 150.0  # measured 70, 70, 90, 100 s
+    assert overshoot < 0.05
+
+
+def test_fouling_lowers_air_flow_and_capacity():
+    sub = CoolingCoilSubsystem("D1")
+    rec = sub.simulate(2 * DAY, faults=CoilFaults(fouling=FoulingFault(Ramp(0.12 / DAY))), seed=1)
+    ratio = rec["m_air_kg_s"] / 4.0
+    np.testing.assert_allclose(1.0 - ratio, rec["fault_air_flow_reduction"], atol=1e-12)
+    np.testing.assert_allclose(rec["fault_air_flow_reduction"][-1], 0.24, atol=1e-6)
+    full = sub.steady_state(1.0)["q_w"]
+    fouled = sub.steady_state(1.0, m_air_kg_s=4.0 * 0.76)["q_w"]
+    assert fouled < 0.95 * full
+    f = FoulingFault(ua_loss_at_reference=0.1)
+    red, factor = f.trajectory(np.array([0.0, SECONDS_PER_YEAR]))
+    np.testing.assert_allclose(red, [0.0, 0.12])
+    c = sub.design.coil
+    ha = c.ha_air_nom_w_k * factor[1]  # the air-side conductance has lost the configured 10 %
+    assert ha == pytest.approx(0.9 * c.ha_air_nom_w_k, rel=1e-12)
+    with_loss = c.steady_state(4.0 * 0.88, sub.steady_state(1.0)["m_water_kg_s"], 32.0,
+                               sub.steady_state(1.0)["w_ai"], 6.0, ua_air_factor=factor[1])["q_w"]
+    assert with_loss < sub.steady_state(1.0, m_air_kg_s=4.0 * 0.88)["q_w"]
+
+
+def test_d3_differs_from_d1():
+    d1, d3 = CoolingCoilSubsystem("D1"), CoolingCoilSubsystem("D3")
+    diff = [abs(d1.steady_state(x)["t_ao_degc"] - d3.steady_state(x)["t_ao_degc"]) for x in np.linspace(0, 1, 11)]
+    assert max(diff) > 2.0
+
+
+def test_split_run_equals_whole_run():
+    sub = CoolingCoilSubsystem("D1")
+    rng = np.random.default_rng(4)
+    vals = tuple(np.repeat(rng.uniform(12, 30, 96), 180))
+    st = sub.initial_state(vals[0])
+    whole = sub.simulate(2 * DAY, SetPointSchedule(values=vals), state=st)
+    a = sub.simulate(DAY, SetPointSchedule(values=vals[:8640]), state=st)
+    b = sub.simulate(DAY, SetPointSchedule(values=vals[8640:]), state=a.final_state)
+    for col in ("t_ao_degc", "u_v", "valve_position", "q_coil_w", "t_s"):
+        np.testing.assert_allclose(np.r_[a[col], b[col]], whole[col], rtol=1e-12, atol=1e-9)
+
+
+def test_same_seed_same_file_and_metadata(tmp_path):
+    sub = CoolingCoilSubsystem("D2")
+    faults = CoilFaults(fouling=FoulingFault(), sensor=SensorFault(noise_std_k=0.05))
+    p1 = sub.simulate(DAY, faults=faults, seed=7).save(tmp_path / "a.parquet")
+    p2 = sub.simulate(DAY, faults=faults, seed=7).save(tmp_path / "b.parquet")
+    p3 = sub.simulate(DAY, faults=faults, seed=8).save(tmp_path / "c.parquet")
+    assert p1.read_bytes() == p2.read_bytes() != p3.read_bytes()
+    df, meta = read_record(p1)
+    assert meta["design"] == "D2" and meta["seed"] == 7 and "FoulingFault" in meta["faults"]["fouling"]
+    assert "version" in meta and {"t_ao_degc", "m_air_kg_s", "u_v", "fault_air_flow_reduction"} <= set(df.columns)
+    csv = sub.simulate(DAY, faults=faults, seed=7).save(tmp_path / "a.csv")
+    df_csv, meta_csv = read_record(csv)
+    assert meta_csv["seed"] == 7
+    np.testing.assert_allclose(df_csv["t_ao_degc"], df["t_ao_degc"], rtol=1e-9)
+
+
+def test_actuator_and_sensor_faults():
+    sub = CoolingCoilSubsystem("D1")
+    stuck = sub.simulate(DAY, faults=CoilFaults(actuator=ActuatorFault(stuck_at=0.3, start_s=3600.0)), seed=2)
+    after = stuck["t_s"] > 3600.0
+    np.testing.assert_allclose(stuck["valve_position"][after], 0.3)
+    drift = sub.simulate(DAY, faults=CoilFaults(actuator=ActuatorFault(offset=Ramp(0.1 / DAY))), seed=2)
+    np.testing.assert_allclose(drift["fault_actuator_offset"][-1], 0.1, rtol=1e-9)
+    biased = sub.simulate(DAY, faults=CoilFaults(sensor=SensorFault(bias_k=1.0)), seed=2)
+    late = biased["t_s"] > 3 * 3600.0
+    # the loop holds the reading on the set point, so the true outlet runs 1 K cold
+    err_true = biased["t_ao_true_degc"][late] - biased["t_aod_degc"][late]
+    assert np.median(err_true) == pytest.approx(-1.0, abs=0.1)
+    rev = sub.simulate(DAY, faults=CoilFaults(actuator=ActuatorFault(reversed=True)), seed=2)
+    assert np.sqrt(np.mean((rev["t_ao_degc"] - rev["t_aod_degc"]) ** 2)) > 3.0  # a reversed loop cannot track
+
+
+def test_bad_inputs_name_the_value():
+    with pytest.raises(ValueError, match="unknown design 'D10'"):
+        CoolingCoilSubsystem("D10")
+    with pytest.raises(ValueError, match="m_air_nom_kg_s"):
+        Coil(m_air_nom_kg_s=-1.0, m_water_nom_kg_s=3.0, ha_air_nom_w_k=1e4, ha_water_nom_w_k=1e4)
+    with pytest.raises(ValueError, match="t_cws_degc = 35.0 must be below t_ai_degc"):
+        InletConditions(t_cws_degc=35.0)
+    with pytest.raises(ValueError, match="rh_ai_pct must lie in \\[0, 100\\]"):
+        InletConditions(rh_ai_pct=120.0)
+    with pytest.raises(ValueError, match=">= 100 %"):
+        CoolingCoilSubsystem().simulate(3 * DAY, faults=CoilFaults(fouling=FoulingFault(Ramp(0.5 / DAY))))
+    with pytest.raises(ValueError, match="set point 35.0 degC at row 2"):
+        SetPointSchedule(values=(20.0, 21.0, 35.0))
+    with pytest.raises(ValueError, match="hi_degc = 31"):
+        SetPointSchedule(hi_degc=31.0)
+    with pytest.raises(ValueError, match="one value per output step"):
+        CoolingCoilSubsystem().simulate(100.0, SetPointSchedule(values=(20.0, 21.0)))
