@@ -1,12 +1,22 @@
 import json
 
+import numpy as np
+
 from click.testing import CliRunner
 
 from incipient.cli import main
 
 
+def test_demo_coil_smoke(tmp_path):
+    res = CliRunner().invoke(main, ["demo", "--out", str(tmp_path), "--days", "20", "--schedule", "1,5"])
+    assert res.exit_code == 0, res.output
+    m = json.loads((tmp_path / "demo.json").read_text())
+    assert m["final_fault"] > 0.1 and m["rmse"] < 0.03
+    assert (tmp_path / "demo.png").stat().st_size > 10_000
+
+
 def test_demo_writes_picture_and_numbers(tmp_path):
-    res = CliRunner().invoke(main, ["demo", "--out", str(tmp_path), "--duration", "2000"])
+    res = CliRunner().invoke(main, ["demo", "--plant", "hammerstein", "--out", str(tmp_path), "--duration", "2000"])
     assert res.exit_code == 0, res.output
     assert "RMSE" in res.output
     assert (tmp_path / "demo.png").stat().st_size > 10_000
@@ -51,3 +61,73 @@ def test_simulate_bad_arguments():
     assert res.exit_code == 2 and "unknown fault 'mould'" in res.output
     res = CliRunner().invoke(main, ["simulate", "--days", "1", "--out", "x.txt"])
     assert res.exit_code == 2 and ".parquet or .csv" in res.output
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_fit_estimate_round_trip_coil(tmp_path):
+    from incipient.faults import Ramp
+    from incipient.plants.coil import AirFlowSchedule, CoilFaults, CoolingCoilSubsystem, FoulingFault
+
+    sub = CoolingCoilSubsystem("D1")
+    sub.simulate(14 * 86400.0, air_flow=AirFlowSchedule(0.6, 1.05), seed=11).save(tmp_path / "train.parquet")
+    faults = CoilFaults(fouling=FoulingFault(Ramp(0.1 / (10 * 86400.0))))
+    sub.simulate(10 * 86400.0, faults=faults, seed=5).save(tmp_path / "test.csv")
+    runner = CliRunner()
+    res = runner.invoke(main, ["fit", "--data", str(tmp_path / "train.parquet"), "--config",
+                               str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "m.npz")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "m.npz"), "--data", str(tmp_path / "test.csv"),
+                               "--out", str(tmp_path / "est.csv")])
+    assert res.exit_code == 0, res.output
+    import pandas as pd
+
+    est = pd.read_csv(tmp_path / "est.csv")
+    assert {"t_s", "f_hat", "residual", "fault"} <= set(est.columns) and len(est) == 86_400
+    # kg/s: the fault reaches 0.4 kg/s (10 % of 4 kg/s); the estimate follows it
+    assert abs(est["f_hat"].iloc[-1] - est["fault"].iloc[-1]) < 0.1
+    assert (tmp_path / "est.png").stat().st_size > 10_000
+    res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "m.npz"), "--data", str(tmp_path / "test.csv"),
+                               "--out", str(tmp_path / "est2.csv"), "--online", "1,3"])
+    assert res.exit_code == 0, res.output
+    assert set(pd.read_csv(tmp_path / "est2.csv")["stage"]) == {"MI", "FE"}
+
+
+def test_fit_estimate_round_trip_hammerstein(tmp_path):
+    import pandas as pd
+
+    from incipient import HammersteinPlant, Ramp, actuator_fault
+    from incipient.experiments.identification import excitation_record
+
+    p = HammersteinPlant()
+    pd.DataFrame(excitation_record(p, 50_000, seed=1)).to_csv(tmp_path / "train.csv", index=False)
+    r = p.simulate(100_000.0, 0.3, dt_s=10.0, fault=actuator_fault(Ramp(0.2e-6)))
+    pd.DataFrame({"t_s": r.t_s, "u": r.u, "y": r.y, "fault": r.fault}).to_csv(tmp_path / "test.csv", index=False)
+    runner = CliRunner()
+    res = runner.invoke(main, ["fit", "--data", str(tmp_path / "train.csv"), "--config",
+                               str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "h.npz")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "h.npz"), "--data", str(tmp_path / "test.csv"),
+                               "--out", str(tmp_path / "h.csv")])
+    assert res.exit_code == 0, res.output
+    est = pd.read_csv(tmp_path / "h.csv")
+    # measured on 200 000 s: final 0.032 for 0.040, RMSE 0.0053
+    assert 0.5 * est["fault"].iloc[-1] < est["f_hat"].iloc[-1] < 1.5 * est["fault"].iloc[-1]
+
+
+def test_fit_reports_bad_config_and_data(tmp_path):
+    import pandas as pd
+
+    cfg = (EXAMPLES / "hammerstein_model.toml").read_text()
+    pd.DataFrame({"t_s": [0.0, 10.0, 25.0, 35.0] * 5, "u": [0.1] * 20, "y": [0.2] * 20}).to_csv(tmp_path / "gap.csv",
+                                                                                              index=False)
+    (tmp_path / "c.toml").write_text(cfg)
+    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "gap.csv"), "--config", str(tmp_path / "c.toml")])
+    assert res.exit_code == 2 and "rows 1 and 2 are 15 s apart" in res.output
+    (tmp_path / "bad.toml").write_text(cfg.replace("[columns.y]", "[columns.z]"))
+    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "gap.csv"), "--config", str(tmp_path / "bad.toml")])
+    assert res.exit_code == 2 and "column 'y' is used but has no [columns.y] table" in res.output
+    pd.DataFrame({"t_s": np.arange(20) * 10.0, "u": [0.1] * 20}).to_csv(tmp_path / "noy.csv", index=False)
+    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "noy.csv"), "--config", str(tmp_path / "c.toml")])
+    assert res.exit_code == 2 and "lacks column(s) ['y']" in res.output

@@ -33,6 +33,7 @@ def plot_study(study, path):
     study with ``plot == 'fit'``, the measured and model outputs: :func:`plot_fit`)."""
     if study.plot == "fit":
         return plot_fit(study, path)
+    days = study.plot == "estimates-days"
     fig, ax = plt.subplots(figsize=(8, 5))
     truths = {}
     for i, (label, r) in enumerate(study.runs.items()):
@@ -40,7 +41,7 @@ def plot_study(study, path):
         truths.setdefault(round(float(r.fault[-1]), 12), r)
     for j, r in enumerate(truths.values()):
         ax.plot(r.t_s, r.fault, "k--", lw=1.2, label="actual fault" if j == 0 else None)
-    ax.set_xlabel("time [s]")
+    ax.set_xlabel("time [day]" if days else "time [s]")
     ax.set_ylabel("fault size")
     ax.set_title(f"{study.id}: {study.settings.get('title', '')}")
     ax.grid(alpha=0.3)
@@ -92,12 +93,12 @@ def plot_coil_record(df, path, title="Cooling-coil subsystem"):
         axes = (a1, a2, a3)
     else:
         g = df.groupby(((df["t_s"] - df["t_s"].iloc[0]) // 86_400.0).astype(int))
-        d = g.agg(m_air=("m_air_kg_s", "mean"), design=("m_air_design_kg_s", "mean"),
+        d = g.agg(m_air=("m_air_kg_s", "mean"), desired=("m_air_desired_kg_s", "mean"),
                   fault=("fault_air_flow_reduction", "mean"), valve=("valve_position", "mean"),
                   q95=("q_coil_w", lambda q: q.quantile(0.95)), q=("q_coil_w", "mean"))
         err = (df["t_ao_degc"] - df["t_aod_degc"]).abs().groupby(g.ngroup()).mean()
         fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-        a1.plot(d.index, d["design"], "k--", lw=1.0, label="design air flow")
+        a1.plot(d.index, d["desired"], "k--", lw=1.0, label="desired air flow (fault-free)")
         a1.plot(d.index, d["m_air"], "C0-", lw=1.2, label="air flow")
         a1.set_ylabel("kg/s")
         ax_f = a1.twinx()

@@ -3,6 +3,7 @@
 ``STUDIES`` maps a study id to a callable ``run(smoke: bool) -> StudyResult``.
 """
 
+from . import coil as _c
 from . import hammerstein as _h
 from . import identification as _i
 from .hammerstein import HAMMERSTEIN_STUDIES, run_hammerstein_case
@@ -14,6 +15,7 @@ def _timed(fn):
 
 
 STUDIES = {**{k: _timed(f) for k, f in HAMMERSTEIN_STUDIES.items()},
-           "frm-hammerstein": _i.frm_hammerstein, "frm-two-tank": _i.frm_two_tank}
+           "frm-hammerstein": _i.frm_hammerstein, "frm-two-tank": _i.frm_two_tank,
+           "fig14": _c.fig14, "fig15": _c.fig15, "table6": _c.table6, "coil-actuator": _c.coil_actuator}
 
 __all__ = ["HAMMERSTEIN_STUDIES", "STUDIES", "StudyResult", "run_hammerstein_case"]

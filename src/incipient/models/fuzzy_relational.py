@@ -283,6 +283,25 @@ class FuzzyRelationalModel:
         y = self._series(data, self.output)[self.max_lag :]
         return float(np.sqrt(np.mean((self.predict(data, mode) - y) ** 2)))
 
+    def stage_excitation(self, data):
+        """Summed firing strength of each rule over ``data`` (n_rules,), without learning anything."""
+        X, _, _, _ = self._regressors(data)
+        _, strides, bp, bp_off = self._grid()
+        exc = np.zeros(self.n_rules)
+        K.accumulate_excitation(X, bp, bp_off, strides, exc)
+        return exc
+
+    def set_confidences(self, theta):
+        """Replace the estimated confidences (n_rules, n_output_sets) and rebuild R_ from them (clipped to
+        [0, 1], unvisited rules filled, rows normalised); the covariance and counts are kept."""
+        self._require_fitted()
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self.n_rules, self.n_output_sets):
+            raise ValueError(f"theta must have shape {(self.n_rules, self.n_output_sets)}, got {theta.shape}")
+        finite_array("theta", theta.ravel())
+        self._set_learned(theta.copy(), self.excitation_, self.n_clipped_, self.n_samples_, self.P_)
+        return self
+
     def firing_strengths(self, data):
         """Per-sample firing (Eq. 3's X): rule indices (N', 2**n) and strengths (N', 2**n), N' = N - max_lag.
 
@@ -331,8 +350,9 @@ class FuzzyRelationalModel:
         return K.run_frm_estimator, args[:-2], args[-2:]
 
     # ------------------------------------------------------------------ persistence
-    def save(self, path):
-        """Write structure and learned arrays to ``.npz`` (exact round trip)."""
+    def save(self, path, extra=None):
+        """Write structure and learned arrays to ``.npz`` (exact round trip).  ``extra``: a JSON-able dict
+        stored beside them (e.g. the estimator configuration), read back as ``saved_extra_``."""
         self._require_fitted()
         meta = {
             "output": self.output, "antecedents": [list(a) for a in self.antecedents],
@@ -348,7 +368,7 @@ class FuzzyRelationalModel:
         if self.P_ is not None:
             arrays["P"] = self.P_
         np.savez(Path(path), meta=np.array(json.dumps(meta)), n=np.array([self.n_clipped_, self.n_samples_]),
-                 **arrays)
+                 extra=np.array(json.dumps(extra or {})), **arrays)
         return Path(path)
 
     @classmethod
@@ -366,6 +386,9 @@ class FuzzyRelationalModel:
             model.P_ = f["P"].copy() if "P" in f else None
             model.n_clipped_, model.n_samples_ = (int(x) for x in f["n"])
             model.unvisited_ = model.excitation_ < model.min_excitation
+            model.saved_extra_ = json.loads(str(f["extra"])) if "extra" in f else {}
+        sizes, *_ = model._grid()
+        model.n_confidences_clipped_ = int(np.sum((model.theta_ < 0.0) | (model.theta_ > 1.0)))
         return model
 
 

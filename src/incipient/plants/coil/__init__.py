@@ -14,9 +14,9 @@ from .designs import DESIGNS, CoilDesign, get_design
 from .faults import ActuatorFault, CoilFaults, FoulingFault, SensorFault
 from .inlet import InletConditions
 from .record import CoilRecord, read_record
-from .schedule import SetPointSchedule
+from .schedule import AirFlowSchedule, SetPointSchedule
 from .subsystem import CoilState, CoolingCoilSubsystem
 
 __all__ = ["Actuator", "Coil", "MixingValve", "PIController", "TemperatureSensor", "DESIGNS", "CoilDesign",
            "get_design", "ActuatorFault", "CoilFaults", "FoulingFault", "SensorFault", "InletConditions",
-           "CoilRecord", "read_record", "SetPointSchedule", "CoilState", "CoolingCoilSubsystem"]
+           "CoilRecord", "read_record", "SetPointSchedule", "AirFlowSchedule", "CoilState", "CoolingCoilSubsystem"]

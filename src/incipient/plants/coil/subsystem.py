@@ -13,7 +13,7 @@ from .faults import CoilFaults
 from .inlet import InletConditions
 from .psychrometrics import relative_humidity, saturation_tables
 from .record import CoilRecord
-from .schedule import SetPointSchedule
+from .schedule import AirFlowSchedule, SetPointSchedule
 
 __all__ = ["CoolingCoilSubsystem", "CoilState"]
 
@@ -111,7 +111,7 @@ class CoolingCoilSubsystem:
         return CoilState(values)
 
     def simulate(self, duration_s, set_point=None, faults=None, seed=0, state=None, progress=None,
-                 chunk_s=86_400.0):
+                 chunk_s=86_400.0, air_flow=None):
         """Simulate ``duration_s`` (a multiple of the output step) and return a :class:`CoilRecord`.
 
         Parameters
@@ -120,12 +120,15 @@ class CoolingCoilSubsystem:
             Default: random steps between 12 and 30 degC held 15-60 min.
         faults : CoilFaults or None
         seed : int
-            Seeds the set-point schedule and the sensor noise (same seed, same record).
+            Seeds the set-point and air-flow schedules and the sensor noise (same seed, same record).
         state : CoilState or None
             Start here (e.g. a previous record's ``final_state``); default the closed-loop rest at the
             first set point.  Times continue from the state's clock.
         progress : callable(n_seconds_done) or None
             Called after each chunk of ``chunk_s`` simulated seconds.
+        air_flow : AirFlowSchedule or None
+            Commanded (fault-free) air flow as a fraction of nominal; default constant nominal.  Fouling
+            reduces the actual flow below it: m_air = m_nom a(t) (1 - f(t)).
         """
         dt = self.output_step_s
         n = multiple_of("duration_s", positive("duration_s", duration_s), dt, "output_step_s")
@@ -135,7 +138,10 @@ class CoolingCoilSubsystem:
         faults = CoilFaults() if faults is None else faults
         if not isinstance(faults, CoilFaults):
             raise TypeError(f"faults must be CoilFaults, got {type(faults).__name__}")
-        rng_sp, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+        air_flow = AirFlowSchedule() if air_flow is None else air_flow
+        if not isinstance(air_flow, AirFlowSchedule):
+            raise TypeError(f"air_flow must be an AirFlowSchedule, got {type(air_flow).__name__}")
+        rng_sp, rng_noise, rng_air = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
         t0 = 0.0 if state is None else state.t_s
         t = t0 + np.arange(1, n + 1) * dt  # record k holds the values at the end of output step k
         sp = schedule.sample(t - t0, rng_sp)
@@ -145,7 +151,8 @@ class CoolingCoilSubsystem:
             reduction, ua_factor = faults.fouling.trajectory(t)
         else:
             reduction, ua_factor = np.zeros(n), np.ones(n)
-        m_air = c.m_air_nom_kg_s * (1.0 - reduction)
+        m_air_cmd = c.m_air_nom_kg_s * air_flow.sample(t - t0, rng_air)
+        m_air = m_air_cmd * (1.0 - reduction)
         if faults.actuator is not None:
             act_offset, act_gain, act_stroke, act_stuck, act_rev = faults.actuator.arrays(t)
         else:
@@ -179,7 +186,7 @@ class CoolingCoilSubsystem:
             "u_v": 10.0 * outs["u"],
             "valve_position": outs["x"],
             "m_air_kg_s": m_air,
-            "m_air_design_kg_s": np.full(n, c.m_air_nom_kg_s),
+            "m_air_desired_kg_s": m_air_cmd,
             "m_water_kg_s": outs["m_w"],
             "q_coil_w": outs["q"],
             "t_ao_true_degc": outs["t_ao"],
@@ -191,10 +198,11 @@ class CoolingCoilSubsystem:
             "w_ai_kg_kg": w_ai,
             "t_cws_degc": t_cws,
             "fault_air_flow_reduction": reduction,
+            "fault_air_flow_reduction_kg_s": m_air_cmd - m_air,
             "fault_actuator_offset": act_offset,
             "fault_sensor_offset_k": sens,
         }
         meta = {"design": self.design.name, "faults": faults.describe(), "seed": int(seed),
-                "set_point": repr(schedule), "inlet": repr(self.inlet), "output_step_s": dt,
+                "set_point": repr(schedule), "air_flow": repr(air_flow), "inlet": repr(self.inlet), "output_step_s": dt,
                 "internal_step_s": self.internal_step_s, "start_s": t0}
         return CoilRecord(columns, meta, CoilState(s))

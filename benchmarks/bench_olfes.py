@@ -1,0 +1,44 @@
+"""Time of the three-schedule two-year OLFES experiment (Table 5 schedules, Model A on D1, 24 % flow
+reduction): simulation, off-line training and the three OLFES runs, the schedules in parallel on the
+machine's cores.  The last stdout line is a JSON object with olfes_three_schedules_seconds.
+
+    python benchmarks/bench_olfes.py
+"""
+
+import copy
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from incipient.experiments import coil as C
+from incipient.learning import TABLE5_SCHEDULES, OnlineLearning
+
+
+def _run(args):
+    name, model, y, exog, truth = args
+    t0 = time.perf_counter()
+    r = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), TABLE5_SCHEDULES[name]).run(y, exog, truth)
+    return name, r.rmse(), time.perf_counter() - t0
+
+
+def main():
+    t0 = time.perf_counter()
+    sub, rec = C.fouling_record("D1", C.FIG15_DAYS, 0.12)
+    y, exog, truth = C.model_inputs(rec, sub.design)
+    t_sim = time.perf_counter() - t0
+    model = C.train_coil_model()
+    t_train = time.perf_counter() - t0 - t_sim
+    workers = min(len(TABLE5_SCHEDULES), os.cpu_count() or 1)
+    with ProcessPoolExecutor(workers) as pool:
+        results = list(pool.map(_run, [(n, model, y, exog, truth) for n in TABLE5_SCHEDULES]))
+    total = time.perf_counter() - t0
+    for name, rmse, sec in results:
+        print(f"{name:10s} RMSE {rmse:.4f}  ({sec:.1f} s)")
+    print(f"simulation {t_sim:.1f} s, training {t_train:.1f} s, total {total:.1f} s on {workers} processes")
+    print(json.dumps({"olfes_three_schedules_seconds": total, "simulation_seconds": t_sim, "workers": workers,
+                      **{f"rmse_{n.replace('-', '_')}": r for n, r, _ in results}}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,144 @@
+"""Model configuration files (TOML) for ``incipient fit`` / ``incipient estimate``: any plant whose inputs
+and output are columns of a data file.
+
+A configuration declares the output column, the antecedents (column, lag), each column's range and
+partition, the fault channel and the estimator settings.  The README has a worked example; the keys:
+
+``sample_time_s``      sample time of the data, s (rows must be equally spaced at it)
+``output``             output column
+``[[antecedents]]``    ``column`` and ``lag`` (>= 1); the output's own lags are antecedents too
+``[columns.NAME]``     ``range = [lo, hi]`` in the column's units and either ``sets = n`` (uniform) or
+                       ``breakpoints = [...]`` (normalised, 0 ... 1); optional ``out_of_range``
+                       ('clip' or 'error')
+``[fault]``            ``column`` the fault enters (an input column, or "output" for a sensor fault),
+                       ``gain`` D (x = x_0 + D f; -1 for a reduction), ``injection_gain`` G_n in the
+                       column's units per unit of switching output (its sign must make a positive
+                       injection raise the model output)
+``[estimator]``        ``c1``, ``c2`` (S = c1 de/dt + c2 e), ``switching`` 'relay' (``relay = [on, off,
+                       high, low]``) or 'sign' (``gain``), ``aaf_tau_s``, ``fef_tau_s``
+``[training]``         optional: ``forgetting``, ``initial_covariance``
+``[truth]``            optional: ``column`` holding the true fault, for the error figures
+"""
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..blocks.filters import low_pass
+from ..models.fuzzy_relational import FuzzyRelationalModel
+from ..models.fuzzy_sets import FuzzyVariable
+from ..observers.sliding_mode import HysteresisRelay, SignSwitching, SlidingModeFaultEstimator
+
+__all__ = ["ModelConfig", "load_config"]
+
+_ESTIMATOR_DEFAULTS = {"c1": 5.0, "c2": 1.0, "switching": "relay", "relay": [0.001, -0.001, 0.5, -0.5],
+                       "gain": 0.5, "aaf_tau_s": 200.0, "fef_tau_s": 3600.0}
+
+
+def _need(table, key, where):
+    if key not in table:
+        raise ValueError(f"{where}: missing key {key!r}")
+    return table[key]
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """A parsed configuration (see the module docstring); ``raw`` is the TOML as a dict."""
+
+    raw: dict = field(repr=False)
+
+    @classmethod
+    def from_dict(cls, raw):
+        cfg = cls(raw)
+        cfg.model()  # validates structure and ranges
+        cfg.estimator(cfg.model())
+        return cfg
+
+    @property
+    def output(self):
+        return _need(self.raw, "output", "config")
+
+    @property
+    def sample_time_s(self):
+        return float(_need(self.raw, "sample_time_s", "config"))
+
+    @property
+    def input_columns(self):
+        return sorted({a["column"] for a in self.raw["antecedents"]} - {self.output})
+
+    @property
+    def truth_column(self):
+        return self.raw.get("truth", {}).get("column")
+
+    def _variable(self, name):
+        cols = self.raw.get("columns", {})
+        if name not in cols:
+            raise ValueError(f"config: column {name!r} is used but has no [columns.{name}] table")
+        c = cols[name]
+        lo, hi = _need(c, "range", f"[columns.{name}]")
+        oor = c.get("out_of_range", "clip")
+        if "breakpoints" in c:
+            return FuzzyVariable(float(lo), float(hi), tuple(c["breakpoints"]), oor)
+        return FuzzyVariable.uniform(float(lo), float(hi), int(_need(c, "sets", f"[columns.{name}]")), out_of_range=oor)
+
+    def model(self):
+        """An unfitted FuzzyRelationalModel with the configured structure."""
+        ants = _need(self.raw, "antecedents", "config")
+        if not ants:
+            raise ValueError("config: antecedents must not be empty")
+        antecedents = tuple((_need(a, "column", "[[antecedents]]"), int(_need(a, "lag", "[[antecedents]]")))
+                            for a in ants)
+        names = {c for c, _ in antecedents} | {self.output}
+        training = self.raw.get("training", {})
+        return FuzzyRelationalModel(output=self.output, antecedents=antecedents,
+                                    variables={n: self._variable(n) for n in sorted(names)},
+                                    sample_time_s=self.sample_time_s, **training)
+
+    def estimator(self, model):
+        """The FRSMO around ``model`` (single-rate at the sample time), as configured."""
+        fault = _need(self.raw, "fault", "config")
+        e = {**_ESTIMATOR_DEFAULTS, **self.raw.get("estimator", {})}
+        if e["switching"] == "relay":
+            switching = HysteresisRelay(*(float(v) for v in e["relay"]))
+        elif e["switching"] == "sign":
+            switching = SignSwitching(float(e["gain"]))
+        else:
+            raise ValueError(f"[estimator] switching must be 'relay' or 'sign', got {e['switching']!r}")
+        return SlidingModeFaultEstimator(
+            model, c1=float(e["c1"]), c2=float(e["c2"]), switching=switching, mode="single-rate",
+            fault_channel=_need(fault, "column", "[fault]"), fault_gain=float(fault.get("gain", 1.0)),
+            injection_gain=float(fault.get("injection_gain", 1.0)), aaf=low_pass(float(e["aaf_tau_s"]), 1),
+            fef=low_pass(float(e["fef_tau_s"]), 2))
+
+    def arrays(self, df, model):
+        """(y, exog in the model's input order) from a DataFrame, with clear errors for missing columns,
+        gaps in time and non-finite values."""
+        needed = [self.output, *model.input_names]
+        missing = [c for c in needed if c not in df.columns]
+        if missing:
+            raise ValueError(f"data file lacks column(s) {missing} (has {list(df.columns)})")
+        if "t_s" in df.columns and len(df) > 1:
+            dt = np.diff(df["t_s"].to_numpy(dtype=float))
+            bad = np.abs(dt - self.sample_time_s) > 1e-6 * self.sample_time_s
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise ValueError(f"rows must be {self.sample_time_s:g} s apart (sample_time_s); rows {i} and "
+                                 f"{i + 1} are {dt[i]:g} s apart")
+        for c in needed:
+            v = df[c].to_numpy(dtype=float)
+            if not np.all(np.isfinite(v)):
+                i = int(np.argmax(~np.isfinite(v)))
+                raise ValueError(f"column {c!r} has a missing or non-finite value at row {i}")
+        return df[self.output].to_numpy(dtype=float), df[list(model.input_names)].to_numpy(dtype=float)
+
+
+def load_config(path):
+    """Parse a TOML configuration file into a validated ModelConfig."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path}: not valid TOML ({err})") from None
+    return ModelConfig.from_dict(raw)
