@@ -5,14 +5,19 @@ machine's cores.  The last stdout line is a JSON object with olfes_three_schedul
     python benchmarks/bench_olfes.py
 """
 
-import copy
-import json
 import os
-import time
-from concurrent.futures import ProcessPoolExecutor
 
-from incipient.experiments import coil as C
-from incipient.learning import TABLE5_SCHEDULES, OnlineLearning
+# one BLAS thread per worker process: the schedules already use both cores
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import copy  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+from concurrent.futures import ProcessPoolExecutor  # noqa: E402
+
+from incipient.experiments import coil as C  # noqa: E402
+from incipient.learning import TABLE5_SCHEDULES, OnlineLearning  # noqa: E402
 
 
 def _run(args):

@@ -30,23 +30,43 @@ def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
 
 def plot_study(study, path):
     """Plot every run of a StudyResult: actual fault(s) and the estimates, one line per case (or, for a
-    study with ``plot == 'fit'``, the measured and model outputs: :func:`plot_fit`)."""
+    study with ``plot == 'fit'``, the measured and model outputs: :func:`plot_fit`).  Long coil studies
+    (``plot == 'estimates-days'``, time in days) are drawn as daily means, one panel per model when the
+    run labels start with 'A:' / 'B:'."""
     if study.plot == "fit":
         return plot_fit(study, path)
     days = study.plot == "estimates-days"
-    fig, ax = plt.subplots(figsize=(8, 5))
-    truths = {}
-    for i, (label, r) in enumerate(study.runs.items()):
-        ax.plot(r.t_s, r.f_hat, color=f"C{i % 10}", lw=1.0, label=f"{label} estimate")
-        truths.setdefault(round(float(r.fault[-1]), 12), r)
-    for j, r in enumerate(truths.values()):
-        ax.plot(r.t_s, r.fault, "k--", lw=1.2, label="actual fault" if j == 0 else None)
-    ax.set_xlabel("time [day]" if days else "time [s]")
-    ax.set_ylabel("fault size")
-    ax.set_title(f"{study.id}: {study.settings.get('title', '')}")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2 if len(study.runs) > 6 else 1, loc="upper left")
+    groups = {}
+    for label, r in study.runs.items():
+        key = label.split(":", 1)[0] if days and ":" in label else ""
+        groups.setdefault(key, {})[label] = r
+    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 4.5 * len(groups)), sharex=True, squeeze=False)
+    for ax, (key, runs) in zip(axes[:, 0], groups.items()):
+        truths = {}
+        for i, (label, r) in enumerate(runs.items()):
+            t, f_hat = _daily(r.t_s, r.f_hat) if days else (r.t_s, r.f_hat)
+            ax.plot(t, f_hat, color=f"C{i % 10}", lw=1.0, label=f"{label} estimate" + (" (daily mean)" if days else ""))
+            truths.setdefault(round(float(r.fault[-1]), 12), _daily(r.t_s, r.fault) if days else (r.t_s, r.fault))
+        for j, (tt, ff) in enumerate(truths.values()):
+            ax.plot(tt, ff, "k--", lw=1.2, label="actual fault" if j == 0 else None)
+        ax.set_ylabel("fault size")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2 if len(runs) > 6 else 1, loc="upper left")
+        if key:
+            ax.set_title(f"Model {key}", fontsize=10)
+    axes[-1, 0].set_xlabel("time [day]" if days else "time [s]")
+    fig.suptitle(f"{study.id}: {study.settings.get('title', '')}")
     return _save(fig, path)
+
+
+def _daily(t_day, x):
+    """Daily means of a series sampled in days."""
+    import numpy as np
+
+    day = np.floor(np.asarray(t_day)).astype(int)
+    counts = np.bincount(day)
+    keep = counts > 0
+    return np.flatnonzero(keep) + 0.5, np.bincount(day, weights=np.asarray(x, dtype=float))[keep] / counts[keep]
 
 
 def plot_fit(study, path, hours=48.0):
