@@ -158,3 +158,16 @@ def test_bad_inputs_name_the_value():
         SetPointSchedule(hi_degc=31.0)
     with pytest.raises(ValueError, match="one value per output step"):
         CoolingCoilSubsystem().simulate(100.0, SetPointSchedule(values=(20.0, 21.0)))
+
+
+def test_inlet_conditions_can_follow_a_schedule():
+    """T_ai, RH_ai and T_cws may be functions of time: a warmer afternoon raises the coil's duty."""
+    warm = InletConditions(t_ai_degc=lambda t: 28.0 + 4.0 * (t > 12 * 3600.0), rh_ai_pct=lambda t: 0 * t + 45.0)
+    sub = CoolingCoilSubsystem("D1", inlet=warm)
+    rec = sub.simulate(DAY, SetPointSchedule.constant(16.0), seed=1)
+    t_ai = rec["t_ai_degc"]
+    assert t_ai[0] == 28.0 and t_ai[-1] == 32.0
+    early = (rec["t_s"] > 6 * 3600) & (rec["t_s"] < 12 * 3600)
+    late = rec["t_s"] > 18 * 3600
+    assert rec["q_coil_w"][late].mean() > rec["q_coil_w"][early].mean() * 1.1
+    np.testing.assert_allclose(rec["t_ao_degc"][late].mean(), 16.0, atol=0.05)

@@ -22,6 +22,8 @@ Choices (NOTES.md open points), each a parameter below:
   both in fractions of design air flow.
 """
 
+from functools import lru_cache
+
 import numpy as np
 
 from ..blocks.filters import low_pass  # noqa: F401  (re-exported for studies)
@@ -177,9 +179,7 @@ def fig14(smoke=False):
     return StudyResult("fig14", settings, out, _series(runs), runs, plot="estimates-days")
 
 
-_OLFES_CACHE = {}
-
-
+@lru_cache(maxsize=2)
 def olfes_runs(smoke=False):
     """The OLFES experiment of Table 6 / Fig. 15: Model A on D1 (and Model B on D3) over two years of
     fouling (-24 %), each Table 5 schedule with on-line learning, beside the off-line model alone and the
@@ -189,8 +189,6 @@ def olfes_runs(smoke=False):
 
     from ..learning import TABLE5_SCHEDULES, OnlineLearning
 
-    if smoke in _OLFES_CACHE:
-        return _OLFES_CACHE[smoke]
     days = _days(smoke, FIG15_DAYS)
     rate = _rate(smoke, FIG15_DAYS, 0.12)
     base = train_coil_model()
@@ -208,8 +206,7 @@ def olfes_runs(smoke=False):
             key = f"{model_label}:{kind}" + ("" if kind == "offline" else f":{sched}")
             timings[key] = time.perf_counter() - t0
             results[key] = r
-    _OLFES_CACHE[smoke] = (days, rate, results, timings)
-    return _OLFES_CACHE[smoke]
+    return days, rate, results, timings
 
 
 def table6(smoke=False):

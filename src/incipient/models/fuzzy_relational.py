@@ -387,7 +387,6 @@ class FuzzyRelationalModel:
             model.n_clipped_, model.n_samples_ = (int(x) for x in f["n"])
             model.unvisited_ = model.excitation_ < model.min_excitation
             model.saved_extra_ = json.loads(str(f["extra"])) if "extra" in f else {}
-        sizes, *_ = model._grid()
         model.n_confidences_clipped_ = int(np.sum((model.theta_ < 0.0) | (model.theta_ > 1.0)))
         return model
 
