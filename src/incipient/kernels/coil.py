@@ -223,7 +223,6 @@ def coil_subsystem_run(state, params, substeps, set_point, t_ai, w_ai, t_cws, m_
     w_ao = 0.0
     m_w = 0.0
     wet = False
-    x_last = -1.0
     t_target = t_s
     for k in range(set_point.shape[0]):
         ma = m_air[k]
@@ -247,7 +246,7 @@ def coil_subsystem_run(state, params, substeps, set_point, t_ai, w_ai, t_cws, m_
                 m_w = params[P_MW_NOM] * valve_coil_fraction(x, params[P_R], params[P_LEAK], params[P_XLIN],
                                                              params[P_AUTH])
                 ua_w = conductance(params[P_HA_W], m_w / params[P_MW_NOM], params[P_NW], params[P_RLIN])
-                q_ss, t_ao_ss, w_ao_ss, t_wo, t_target, wet = coil_steady_state(
+                _, _, _, _, t_target, wet = coil_steady_state(
                     ma, m_w, t_ai[k], w_ai[k], t_cws[k], ua_a, ua_w, config, grid, h_tab, w_tab, t_of_h)
                 x_last = x
             t_s += (t_target - t_s) * a_coil

@@ -8,6 +8,7 @@ import pandas as pd
 from .._validate import finite_array, in_range, multiple_of, positive
 from ..blocks.filters import ContinuousTF
 from ..faults import Fault
+from ..kernels.hammerstein import log_static_gain_array
 
 __all__ = ["HammersteinPlant", "PlantResponse"]
 
@@ -69,7 +70,10 @@ class HammersteinPlant:
     def static_gain(self, u):
         """Eq. 27: q(u) on the saturated control signal."""
         u = np.clip(np.asarray(u, dtype=float), *self.u_range)
-        return np.log(self.scale * u + 1.0) / self.divisor
+        flat = np.ascontiguousarray(u.ravel())
+        out = np.empty_like(flat)
+        log_static_gain_array(flat, float(self.scale), float(self.divisor), out)
+        return out.reshape(u.shape)
 
     def steady_output(self, u0):
         """Steady-state output for a constant control signal (G(0) = 1)."""

@@ -16,7 +16,7 @@ import psychrolib
 from ..._validate import finite_array, positive
 
 __all__ = ["SaturationTables", "saturation_tables", "humidity_ratio", "relative_humidity",
-           "moist_air_enthalpy", "STANDARD_PRESSURE_PA"]
+           "STANDARD_PRESSURE_PA"]
 
 psychrolib.SetUnitSystem(psychrolib.SI)
 STANDARD_PRESSURE_PA = 101_325.0
@@ -67,9 +67,3 @@ def relative_humidity(t_db_degc, w, pressure_pa=STANDARD_PRESSURE_PA):
     w = np.maximum(np.asarray(w, dtype=float), 1e-9)
     rh = np.asarray(psychrolib.GetRelHumFromHumRatio(np.asarray(t_db_degc, dtype=float), w, pressure_pa))
     return np.minimum(100.0 * rh, 100.0)
-
-
-def moist_air_enthalpy(t_db_degc, w):
-    """Moist-air enthalpy, J/kg dry air (psychrolib.GetMoistAirEnthalpy)."""
-    return np.asarray(psychrolib.GetMoistAirEnthalpy(np.asarray(t_db_degc, dtype=float),
-                                                     np.asarray(w, dtype=float)), dtype=float)
