@@ -35,14 +35,16 @@ def test_coil_model_is_eq25_and_fits(coil_case):
 
 
 def test_smoke_olfes_tracks_fouling_and_guards_against_the_trap(coil_case):
-    """Measured (30 days, MI 1 day / FE 3 days): guarded RMSE 0.015, final 0.100 for 0.120; the unguarded
-    scheme (later MI stages re-fit every rule) absorbs the fault: RMSE 0.038, final 0.045."""
+    """Measured (30 days, MI 1 day / FE 3 days): guarded RMSE 0.0061, final 0.117 for 0.120; the unguarded
+    scheme (later MI stages re-fit every rule) absorbs the fault: RMSE 0.016, final 0.089.  (On this
+    compressed fault the first MI day already sees 0.004 of fault; over two years OLFES beats the
+    off-line model, REPRODUCTION.md.)"""
     model, (y, exog, truth) = coil_case
     sched = Schedule(DAY, 3 * DAY, "smoke")
     guarded = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), sched).run(y, exog, truth)
     unguarded = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), sched, later_stages="all").run(y, exog, truth)
-    assert guarded.rmse() < 0.025
-    assert abs(guarded.f_hat[-1] - truth[-1]) < 0.03
+    assert guarded.rmse() < 0.012
+    assert abs(guarded.f_hat[-1] - truth[-1]) < 0.015
     assert unguarded.rmse() > 1.5 * guarded.rmse()
     assert len(guarded.updates) == 8 and guarded.updates[0]["first"]
     assert set(np.unique(guarded.stage)) == {"MI", "FE"}
@@ -74,8 +76,8 @@ def test_actuator_fault_through_u(coil_case):
     truth = rec["fault_actuator_offset"]
     r = C.coil_estimator(model, fault_channel="u", fault_gain=1.0,
                          injection_gain=C.ACTUATOR_INJECTION_GAIN).run(y, exog, fault=truth)
-    assert np.sqrt(np.mean((r.f_hat - truth) ** 2)) < 0.02  # measured 0.0086 over a year at 0.1 / year
-    assert abs(r.f_hat[-1] - truth[-1]) < 0.03
+    assert np.sqrt(np.mean((r.f_hat - truth) ** 2)) < 0.01  # measured 0.0027 (a year at 0.1 / year: 0.0038)
+    assert abs(r.f_hat[-1] - truth[-1]) < 0.015
 
 
 def test_bad_olfes_settings(coil_case):

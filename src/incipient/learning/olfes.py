@@ -125,9 +125,9 @@ class OlfesResult:
 class OnlineLearning:
     """OLFES around a :class:`~incipient.observers.SlidingModeFaultEstimator` whose model is a fitted
     :class:`~incipient.models.FuzzyRelationalModel` (updated in place by the MI stages; pass a copy to keep
-    the original).  ``fault_column``: the model input the fault reduces (ṁ_a = ṁ_aD - f, D = -1 in the
-    estimator), so MI trains on ``exog[fault_column] - f̂``; for an actuator fault the sign is the
-    estimator's ``fault_gain``.  Guards: see the module docstring."""
+    the original).  The fault enters the estimator's ``fault_channel`` as x = x_0 + D f (D its
+    ``fault_gain``: -1 for the air-flow reduction ṁ_a = ṁ_aD - f, +1 for an actuator offset), so MI trains
+    on that column plus D f̂.  Guards: see the module docstring."""
 
     estimator: object
     schedule: Schedule = field(default_factory=lambda: TABLE5_SCHEDULES["weekly"])
@@ -167,7 +167,7 @@ class OnlineLearning:
         state = est.initial_state(y[0], exog[0])
         f_hat = np.empty(n)
         e = np.empty(n)
-        stage = np.empty(n, dtype=object)
+        stage = np.empty(n, dtype="<U2")
         updates = []
         held = 0.0
         for kind, a, b in self.schedule.stages(n * dt, dt):
@@ -191,7 +191,7 @@ class OnlineLearning:
                     "mi_tie_fault_antecedent": self.mi_tie_fault_antecedent, "later_stages": self.later_stages,
                     "mi_novel_excitation": self.mi_novel_excitation,
                     "estimator": est.settings()}
-        return OlfesResult(np.arange(n) * dt, f_true, f_hat, stage.astype(str), e, updates, settings)
+        return OlfesResult(np.arange(n) * dt, f_true, f_hat, stage, e, updates, settings)
 
     def _identify(self, model, names, channel, fault_gain, y, exog, a, b, held, first):
         """One MI stage: regularised GRLS on rows [a - max_lag, b) with the fault input held at f̂."""
