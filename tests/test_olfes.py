@@ -93,6 +93,6 @@ def test_bad_olfes_settings(coil_case):
 def test_table6_full_olfes_beats_offline():
     t6 = C.table6(smoke=False)
     m = t6.metrics
-    for key in ("rmse_once_only", "rmse_weekly", "rmse_two_week"):
-        assert m[key] < m["rmse_offline_model_a"]
+    for key in ("once_only", "weekly", "two_week"):
+        assert m[f"rmse_{key}"] < m[f"rmse_offline_{key}"]
     assert m["runs"]["A:unguarded:weekly"]["rmse"] > 2 * m["rmse_weekly"]

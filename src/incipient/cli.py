@@ -285,7 +285,8 @@ def _headline(result):
     if result.id == "fig14":
         return {k: round(m[k], 4) for k in ("offset_model_a", "offset_model_b", "rmse_model_a", "rmse_model_b")}
     if result.id in ("table6", "fig15"):
-        return {k: round(m[k], 4) for k in ("rmse_once_only", "rmse_weekly", "rmse_two_week", "rmse_offline_model_a")}
+        return {k: round(m[k], 4) for k in ("rmse_once_only", "rmse_weekly", "rmse_two_week", "rmse_offline_once_only",
+                                            "rmse_offline_weekly", "rmse_offline_two_week")}
     if result.id == "coil-actuator":
         return {"rmse_offline": round(m["offline"]["rmse"], 4), "rmse_olfes_two_week": round(m["olfes_two_week"]["rmse"], 4)}
     if result.id == "frm-two-tank":

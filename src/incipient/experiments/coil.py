@@ -188,8 +188,9 @@ def fig14(smoke=False):
 @lru_cache(maxsize=2)
 def olfes_runs(smoke=False):
     """The OLFES experiment of Table 6 / Fig. 15: Model A on D1 (and Model B on D3) over two years of
-    fouling (-24 %), each Table 5 schedule with on-line learning, beside the off-line model alone and the
-    unguarded scheme (later MI stages may re-fit every rule).  Cached per process (fig15 and table6 share it)."""
+    fouling (-24 %), each Table 5 schedule with on-line learning and the same schedule with the off-line
+    model and no learning (f̂ held through the MI days likewise), and the unguarded scheme (later MI stages
+    may re-fit every rule).  Cached per process (fig15 and table6 share it)."""
     import copy
     import time
 
@@ -201,15 +202,14 @@ def olfes_runs(smoke=False):
     results, timings = {}, {}
     for model_label, design in (("A", "D1"), ("B", "D3")):
         y, exog, truth = _fouling_case(design, smoke, FIG15_DAYS)
-        variants = [("offline", "weekly", {"learn": False})]
-        variants += [("olfes", s, {}) for s in TABLE5_SCHEDULES]
+        variants = [(kind, s, {"learn": kind == "olfes"}) for s in TABLE5_SCHEDULES for kind in ("olfes", "offline")]
         if model_label == "A" or not smoke:
             variants += [("unguarded", "weekly", {"later_stages": "all"})]
         for kind, sched, kw in variants:
             ol = OnlineLearning(coil_estimator(copy.deepcopy(base)), TABLE5_SCHEDULES[sched], **kw)
             t0 = time.perf_counter()
             r = ol.run(y, exog, truth)
-            key = f"{model_label}:{kind}" + ("" if kind == "offline" else f":{sched}")
+            key = f"{model_label}:{kind}:{sched}"
             timings[key] = time.perf_counter() - t0
             results[key] = r
     return days, rate, results, timings
@@ -223,8 +223,9 @@ def table6(smoke=False):
     m = {k: {"rmse": r.rmse(), "offset": r.offset(), "final_f_hat": float(r.f_hat[-1]),
              "mi_stages": len(r.updates), "seconds": timings[k]} for k, r in results.items()}
     out = {"rmse_once_only": m["A:olfes:once-only"]["rmse"], "rmse_weekly": m["A:olfes:weekly"]["rmse"],
-           "rmse_two_week": m["A:olfes:two-week"]["rmse"], "rmse_offline_model_a": m["A:offline"]["rmse"],
-           "rmse_offline_model_b": m["B:offline"]["rmse"],
+           "rmse_two_week": m["A:olfes:two-week"]["rmse"],
+           **{f"rmse_offline_{s.replace('-', '_')}": m[f"A:offline:{s}"]["rmse"] for s in ("once-only", "weekly", "two-week")},
+           "rmse_offline_model_a": m["A:offline:weekly"]["rmse"], "rmse_offline_model_b": m["B:offline:weekly"]["rmse"],
            "paper": {k: PAPER[k] for k in ("rmse_once_only", "rmse_weekly", "rmse_two_week")}, "runs": m,
            "olfes_seconds_three_schedules_model_a": sum(timings[f"A:olfes:{s}"] for s in ("once-only", "weekly", "two-week"))}
     runs = {k: _trace(r.t_s, r.fault, r.f_hat) for k, r in results.items()}

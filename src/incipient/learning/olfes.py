@@ -226,8 +226,11 @@ class OnlineLearning:
         return info
 
 
-def _project_out_fault(model, data, column, eps=0.01):
-    """Remove from the output the part a constant error of the fault input would explain (guard 4)."""
+def _project_out_fault(model, data, column, rel_eps=0.01):
+    """Remove from the output the part a constant error of the fault input would explain (guard 4); the
+    sensitivity is a central difference over 1 % of the fault input's universe."""
+    v = model.variables[column]
+    eps = rel_eps * (v.hi - v.lo)
     L = model.max_lag
     y_hat = model.predict(data, "one-step")
     up = dict(data, **{column: data[column] + eps})
