@@ -2,8 +2,8 @@
 
 Units: SI, temperatures in degC, enthalpies in J/kg dry air, humidity ratios in kg/kg dry air, flows in
 kg/s, conductances in W/K.  Moist-air properties come from tables built with psychrolib (see
-``incipient.plants.coil.psychrometrics``), passed in as ``tab``: a uniform temperature grid of saturated
-enthalpy and humidity ratio and a uniform enthalpy grid of saturation temperature.
+``incipient.plants.coil.psychrometrics``), passed in as ``grid``, ``h_tab`` (saturated enthalpy on a
+uniform temperature grid) and ``t_of_h`` (saturation temperature on a uniform enthalpy grid).
 """
 
 import numpy as np
@@ -21,7 +21,7 @@ CP_VAPOUR = 1860.0  # J/(kg K)
 H_FG0 = 2_501_000.0  # J/kg, latent heat at 0 degC
 COUNTER_FLOW, CROSS_FLOW_UNMIXED = 0, 1
 
-# table layout: tab[0] = (t_min, dt, n) header, then rows; see plants.coil.psychrometrics.SaturationTables
+# grid = (t_min, t_step, h_min, h_step) of the uniform tables; see plants.coil.psychrometrics.SaturationTables
 T_MIN, T_STEP, H_MIN, H_STEP = 0, 1, 2, 3
 
 
@@ -46,6 +46,7 @@ def h_sat(t, grid, h_tab):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def w_sat(t, grid, w_tab):
+    """Saturated humidity ratio at t (table lookup)."""
     return _interp_uniform(t, grid[T_MIN], grid[T_STEP], w_tab)
 
 
@@ -87,7 +88,7 @@ def conductance(ha_nom, ratio, exponent, ratio_lin):
 
 
 @njit(cache=True, error_model="numpy")
-def coil_steady_state(m_a, m_w, t_ai, w_ai, t_wi, ua_a, ua_w, configuration, grid, h_tab, w_tab, t_of_h):
+def coil_steady_state(m_a, m_w, t_ai, w_ai, t_wi, ua_a, ua_w, configuration, grid, h_tab, t_of_h):
     """Steady state of the coil: duty and outlet states, dry or wet, whichever gives the larger duty.
 
     Dry: eps-NTU on UA = 1/(1/UA_a + 1/UA_w) with capacities m_a cp_ma and m_w cp_w,
@@ -198,7 +199,7 @@ N_PARAM = 19
 @njit(cache=True, error_model="numpy")
 def coil_subsystem_run(state, params, substeps, set_point, t_ai, w_ai, t_cws, m_air, ua_air_factor,
                        act_gain, act_offset, act_stroke_factor, act_stuck, act_reversed, sensor_offset,
-                       grid, h_tab, w_tab, t_of_h,
+                       grid, h_tab, t_of_h,
                        out_t_ao_meas, out_t_ao, out_w_ao, out_u, out_x, out_m_w, out_q, out_t_surface, out_wet):
     """Closed loop of Fig. 7 over N output steps of ``substeps`` internal steps each (step ``params[P_DT]``).
 
@@ -247,7 +248,7 @@ def coil_subsystem_run(state, params, substeps, set_point, t_ai, w_ai, t_cws, m_
                                                              params[P_AUTH])
                 ua_w = conductance(params[P_HA_W], m_w / params[P_MW_NOM], params[P_NW], params[P_RLIN])
                 _, _, _, _, t_target, wet = coil_steady_state(
-                    ma, m_w, t_ai[k], w_ai[k], t_cws[k], ua_a, ua_w, config, grid, h_tab, w_tab, t_of_h)
+                    ma, m_w, t_ai[k], w_ai[k], t_cws[k], ua_a, ua_w, config, grid, h_tab, t_of_h)
                 x_last = x
             t_s += (t_target - t_s) * a_coil
             t_ao = t_s + (t_ai[k] - t_s) * decay

@@ -34,7 +34,8 @@ class SaturationTables:
     t_of_h: np.ndarray
 
     def arrays(self):
-        return self.grid, self.h_sat, self.w_sat, self.t_of_h
+        """(grid, h_sat, t_of_h): what the coil kernels take."""
+        return self.grid, self.h_sat, self.t_of_h
 
 
 @lru_cache(maxsize=8)
