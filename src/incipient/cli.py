@@ -42,6 +42,7 @@ def demo(out_dir, plant, days, schedule, duration_s):
     from .experiments import coil as C
     from .learning import OnlineLearning
     from .plotting import plot_estimate
+    from .results import FaultTrace
 
     t0 = time.perf_counter()
     sched = _schedule(schedule)
@@ -60,12 +61,8 @@ def demo(out_dir, plant, days, schedule, duration_s):
                           "stage": r.stage[::every]})
     table.to_csv(out / "demo.csv", index=False)
 
-    class _Hourly:
-        pass
-
-    h = _Hourly()
-    h.t_s, h.fault, h.f_hat = r.t_s[::every], r.fault[::every], r.f_hat[::every]
-    png = plot_estimate(h, out / "demo.png", time_unit="day",
+    hourly = FaultTrace(r.t_s[::every], r.fault[::every], r.f_hat[::every])
+    png = plot_estimate(hourly, out / "demo.png", time_unit="day",
                         title=f"Cooling coil D1: air-flow reduction (fouling), OLFES {sched.name or schedule}")
     m = {"rmse": r.rmse(), "offset": r.offset(), "final_fault": float(r.fault[-1]), "final_f_hat": float(r.f_hat[-1]),
          "days": days, "schedule": sched.name or schedule, "mi_stages": len(r.updates)}
@@ -209,7 +206,7 @@ def estimate(model_path, data_path, out_path, online):
     from .learning import OnlineLearning
     from .models import FuzzyRelationalModel
     from .plotting import plot_estimate
-    from .results import error_metrics
+    from .results import FaultTrace, error_metrics
 
     model = FuzzyRelationalModel.load(model_path)
     if "config" not in model.saved_extra_:
@@ -238,11 +235,7 @@ def estimate(model_path, data_path, out_path, online):
     out.to_csv(out_path, index=False)
     png = str(Path(out_path).with_suffix(".png"))
 
-    class _R:
-        pass
-
-    res = _R()
-    res.t_s, res.fault, res.f_hat = t_s, truth, f_hat
+    res = FaultTrace(t_s, truth, f_hat)
     unit = "day" if t_s[-1] - t_s[0] > 3 * 86_400.0 else "s"
     plot_estimate(res, png, title=f"{Path(data_path).name}: fault estimate" + (f" (OLFES {online})" if online else ""),
                   time_unit=unit)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["EstimationResult", "error_metrics"]
+__all__ = ["EstimationResult", "FaultTrace", "error_metrics"]
 
 
 def error_metrics(t_s, fault, f_hat, start_s=0.0):
@@ -27,6 +27,16 @@ def error_metrics(t_s, fault, f_hat, start_s=0.0):
         "window_start_s": float(start_s),
         "window_end_s": float(t_s[-1]),
     }
+
+
+@dataclass(frozen=True)
+class FaultTrace:
+    """A fault estimate against its truth: ``t_s`` (or days, as the owner says), ``fault``, ``f_hat`` —
+    what the plots read (e.g. a decimated view of a long run)."""
+
+    t_s: np.ndarray
+    fault: np.ndarray
+    f_hat: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -31,12 +31,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..blocks.filters import low_pass  # noqa: F401  (re-exported for studies)
+from ..blocks.filters import low_pass
+from ..faults import Ramp
 from ..models.fuzzy_relational import FuzzyRelationalModel
 from ..models.fuzzy_sets import FuzzyVariable
 from ..observers.sliding_mode import HysteresisRelay, SlidingModeFaultEstimator
 from ..plants.coil import AirFlowSchedule, CoilFaults, CoolingCoilSubsystem, FoulingFault
 from ..plants.coil.faults import SECONDS_PER_YEAR
+from ..results import FaultTrace
 
 __all__ = ["coil_frm", "training_record", "model_inputs", "coil_estimator", "train_coil_model",
            "fouling_record", "fig14", "fig15", "table6", "coil_actuator", "olfes_runs", "U_BREAKPOINTS",
@@ -101,8 +103,6 @@ def coil_estimator(model, fault_channel="m_air", fault_gain=-1.0, **kw):
 
 def fouling_record(design, days, reduction_per_year=0.12, seed=5):
     """The fouling test record: constant nominal air flow, flow reduction ramping at ``reduction_per_year``."""
-    from ..faults import Ramp
-
     sub = CoolingCoilSubsystem(design)
     faults = CoilFaults(fouling=FoulingFault(Ramp(reduction_per_year / SECONDS_PER_YEAR)))
     return sub, sub.simulate(days * DAY_S, faults=faults, seed=seed)
@@ -115,13 +115,6 @@ ACTUATOR_DRIFT_PER_YEAR = 0.1  # of travel (1 V on the 0-10 V signal)
 SERIES_EVERY = 360  # CSV and plots keep one sample per hour
 PAPER = {"offset_model_a": 0.03, "offset_model_b": 0.11, "rmse_once_only": 0.0018, "rmse_weekly": 0.0013,
          "rmse_two_week": 0.0010}
-
-
-class _Run:
-    """A decimated fault-estimate trace for StudyResult.runs (t_s, fault, f_hat)."""
-
-    def __init__(self, t_s, fault, f_hat):
-        self.t_s, self.fault, self.f_hat = t_s, fault, f_hat
 
 
 def _days(smoke, full):
@@ -141,7 +134,7 @@ def _fouling_case(design, smoke, full_days):
 
 
 def _trace(t_s, fault, f_hat):
-    return _Run(t_s[::SERIES_EVERY] / DAY_S, fault[::SERIES_EVERY], f_hat[::SERIES_EVERY])
+    return FaultTrace(t_s[::SERIES_EVERY] / DAY_S, fault[::SERIES_EVERY], f_hat[::SERIES_EVERY])
 
 
 def _metrics(t_s, fault, f_hat):
@@ -252,7 +245,6 @@ def coil_actuator(smoke=False):
     the fault entering through the U antecedent, off-line Model A and OLFES (two-week)."""
     import copy
 
-    from ..faults import Ramp
     from ..learning import TABLE5_SCHEDULES, OnlineLearning
     from ..plants.coil import ActuatorFault
     from .study import StudyResult
