@@ -13,8 +13,7 @@ Choices (NOTES.md open points), each a parameter below:
   The air-flow universe is 0.55-1.05 with three sets: with the nominal flow on the universe's edge (0.5-1.0,
   training to 1.0) the fault estimate's RMSE over a year was 0.043 instead of 0.016 (measured).
 - FE: single-rate at the 10 s sample time (trend-log data have nothing finer), S = 5 de/dt + e, relay
-  on/off at +/-0.001 with outputs +/-0.5 (§4.3), AaF 1/(1800 s + 1) (below) and FEF 1/(3600 s + 1)^2
-  (Table 1).
+  on/off at +/-0.001 with outputs +/-0.5 (§4.3), AaF 1/(1800 s + 1) and FEF 1/(4 h s + 1)^2 (below).
   The relay's +/-0.5 is read on the model's normalised air-flow input (the paper normalises every input
   to [0, 1]), i.e. G_n = 0.5 of nominal flow per unit: +/-0.25 of design flow, enough for the 24 % fault.
   With G_n = 1 (+/-0.5 of design flow) the limit cycle is larger and the estimate of a zero fault is
@@ -22,7 +21,9 @@ Choices (NOTES.md open points), each a parameter below:
 - AaF: §4.3 gives no filters for the coil; Table 1's 1/(200 s + 1) lets the relay's limit cycle through
   the concave T_ao(ṁ_a) bias the estimate: constant faults of 0.1 / 0.2 were estimated at 0.082 / 0.171.
   A slower AaF, 1/(1800 s + 1), gives 0.096 / 0.191 (600 s: 0.092 / 0.185; 3600 s: 0.097 / 0.192) and its
-  lag is nothing beside a fault that grows over months.  The FEF stays 1/(3600 s + 1)^2.
+  lag is nothing beside a fault that grows over months.
+- FEF: for the same reason 1/(4 h s + 1)^2 instead of Table 1's 1/(3600 s + 1)^2: over a year of D1 the
+  RMSE fell from 0.0045 to 0.0031 (12 h: 0.0029) while its lag (8 h) costs 1e-4 at 12 % per year.
 - "Offset" (Fig. 14) is the mean of f̂ - f after the first day; RMSE (Table 6) is over the whole record,
   both in fractions of design air flow.
 """
@@ -52,6 +53,7 @@ TRAIN_AIR_FLOW = (0.6, 1.05)
 T_AO_UNIVERSE_DEGC = (12.0, 30.0)  # §3.2: five equally spaced sets
 INJECTION_GAIN = 0.5
 AAF_TAU_S = 1800.0
+FEF_TAU_S = 4 * 3600.0
 TRAIN_DAYS = 28
 TRAIN_SEED = 11
 
@@ -96,7 +98,7 @@ def coil_estimator(model, fault_channel="m_air", fault_gain=-1.0, **kw):
     """FRSMO with the §4.3 settings; the fault reduces the ``fault_channel`` input (D = -1)."""
     settings = dict(c1=5.0, c2=1.0, switching=HysteresisRelay(0.001, -0.001, 0.5, -0.5), mode="single-rate",
                     fault_channel=fault_channel, fault_gain=fault_gain, aaf=low_pass(AAF_TAU_S, 1),
-                    fef=low_pass(3600.0, 2), injection_gain=INJECTION_GAIN)
+                    fef=low_pass(FEF_TAU_S, 2), injection_gain=INJECTION_GAIN)
     settings.update(kw)
     return SlidingModeFaultEstimator(model, **settings)
 
