@@ -14,7 +14,7 @@ from . import estimator as E
 from .estimator import observer_period
 
 __all__ = [
-    "fire", "fire_rows", "compose_defuzzify", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
+    "fire", "fire_rows", "compose_defuzzify", "normalise_into", "memberships_into", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
     "unvisited_weight", "grls_run", "frm_simulate",
     "run_frm_estimator", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
 ]
@@ -267,6 +267,30 @@ def accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, excitation, n_b
                 g = Gs[t, i, k] + Gs[t, k, i]
                 G[i, k] += g
                 G[k, i] += g
+
+
+@njit(cache=True, error_model="numpy")
+def normalise_into(x, lo, hi, out):
+    """out = clip((x - lo) / (hi - lo), 0, 1) (out may be a strided column); returns how many were outside."""
+    outside = 0
+    for k in range(x.shape[0]):
+        v = (x[k] - lo) / (hi - lo)
+        if v < 0.0 or v > 1.0:
+            outside += 1
+        out[k] = min(max(v, 0.0), 1.0)
+    return outside
+
+
+@njit(cache=True, error_model="numpy")
+def memberships_into(xn, bp, out):
+    """Triangular memberships (N, n_sets) of normalised values ``xn`` (clipped to [0, 1]) in the partition
+    with peaks ``bp``: the two sets of each value's segment, summing to one (the rule ``fire`` uses)."""
+    for k in range(xn.shape[0]):
+        for j in range(out.shape[1]):
+            out[k, j] = 0.0
+        s, mu = _segment(min(max(xn[k], 0.0), 1.0), bp, 0, bp.shape[0])
+        out[k, s] = mu
+        out[k, s + 1] += 1.0 - mu
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -168,13 +168,14 @@ class FuzzyRelationalModel:
         X = np.empty((n - L, len(self.antecedents)))
         clipped = 0
         for i, (v, lag) in enumerate(self.antecedents):
-            X[:, i], c = self.variables[v].normalise(cols[v][L - lag : n - lag], name=f"column {v!r}")
+            _, c = self.variables[v].normalise(cols[v][L - lag : n - lag], name=f"column {v!r}", out=X[:, i])
             clipped += c
-        _, c = self.variables[self.output].normalise(cols[self.output][L:], name=f"column {self.output!r}")
+        yn = np.empty(n - L)
+        _, c = self.variables[self.output].normalise(cols[self.output][L:], name=f"column {self.output!r}", out=yn)
         clipped += c
-        yn, _ = self.consequent.normalise(cols[self.output][L:], name=f"column {self.output!r}")
+        self.consequent.normalise(cols[self.output][L:], name=f"column {self.output!r}", out=yn)
         T = triangular_memberships(yn, self.consequent.breakpoints)
-        return np.ascontiguousarray(X), np.ascontiguousarray(T), cols, clipped
+        return X, T, cols, clipped
 
     # ------------------------------------------------------------------ identification
     def _prior(self):

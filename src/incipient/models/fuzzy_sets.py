@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import finite_array
+from ..kernels.frm import memberships_into, normalise_into
 
 __all__ = ["FuzzyVariable", "triangular_memberships"]
 
@@ -12,14 +13,10 @@ __all__ = ["FuzzyVariable", "triangular_memberships"]
 def triangular_memberships(xn, breakpoints):
     """Memberships (N, n_sets) of normalised values ``xn`` in the triangular partition with peaks at
     ``breakpoints``; adjacent sets overlap so each row sums to one (the kernels use the same rule)."""
-    xn = np.clip(np.asarray(xn, dtype=float), 0.0, 1.0)
-    bp = np.asarray(breakpoints, dtype=float)
-    mu = np.zeros((xn.size, bp.size))
-    seg = np.clip(np.searchsorted(bp, xn, side="left") - 1, 0, bp.size - 2)
-    left = (bp[seg + 1] - xn.ravel()) / (bp[seg + 1] - bp[seg])
-    rows = np.arange(xn.size)
-    mu[rows, seg] = left
-    mu[rows, seg + 1] += 1.0 - left
+    xn = np.ascontiguousarray(np.asarray(xn, dtype=float).ravel())
+    bp = np.ascontiguousarray(breakpoints, dtype=float)
+    mu = np.empty((xn.size, bp.size))
+    memberships_into(xn, bp, mu)
     return mu
 
 
@@ -58,13 +55,14 @@ class FuzzyVariable:
     def n_sets(self):
         return len(self.breakpoints)
 
-    def normalise(self, x, name="value"):
-        """(x - lo)/(hi - lo) clipped to [0, 1]; returns (xn, n_outside).  Raises under 'error'."""
-        x = np.asarray(x, dtype=float)
-        xn = (x - self.lo) / (self.hi - self.lo)
-        outside = (xn < 0.0) | (xn > 1.0)
-        n_out = int(outside.sum())
+    def normalise(self, x, name="value", out=None):
+        """(x - lo)/(hi - lo) clipped to [0, 1]; returns (xn, n_outside).  Raises under 'error'.  ``out``: a
+        1-D array (or strided column) to write into."""
+        flat = np.ascontiguousarray(np.asarray(x, dtype=float).ravel())
+        out = np.empty(flat.size) if out is None else out
+        n_out = int(normalise_into(flat, float(self.lo), float(self.hi), out))
         if n_out and self.out_of_range == "error":
-            i = int(np.argmax(outside))
-            raise ValueError(f"{name} has {n_out} value(s) outside [{self.lo}, {self.hi}], first {x.ravel()[i]!r} at row {i}")
-        return np.clip(xn, 0.0, 1.0), n_out
+            i = int(np.argmax((flat < self.lo) | (flat > self.hi)))
+            raise ValueError(f"{name} has {n_out} value(s) outside [{self.lo}, {self.hi}], first {float(flat[i])!r} "
+                             f"at row {i}")
+        return out, n_out
