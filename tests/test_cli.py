@@ -116,6 +116,15 @@ def test_fit_estimate_round_trip_hammerstein(tmp_path):
     assert 0.5 * est["fault"].iloc[-1] < est["f_hat"].iloc[-1] < 1.5 * est["fault"].iloc[-1]
 
 
+def test_fit_warns_when_the_fault_input_never_moves(tmp_path):
+    from incipient.plants.coil import CoolingCoilSubsystem
+
+    CoolingCoilSubsystem("D1").simulate(2 * 86400.0, seed=1).save(tmp_path / "flat.parquet")  # constant air flow
+    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "flat.parquet"), "--config",
+                                    str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "m.npz")])
+    assert res.exit_code == 0 and "WARNING: the fault column 'm_air_desired_kg_s' spans only 0.0 %" in res.output
+
+
 def test_fit_reports_bad_config_and_data(tmp_path):
     import pandas as pd
 

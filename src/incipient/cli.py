@@ -170,6 +170,14 @@ def fit(data_path, config_path, out_path):
     except ValueError as err:
         raise click.UsageError(str(err)) from None
     model.save(out_path, extra={"config": cfg.raw})
+    fault_col = cfg.raw.get("fault", {}).get("column")
+    if fault_col in model.variables and fault_col != model.output:
+        v = model.variables[fault_col]
+        spread = float(np.ptp(data[fault_col])) / (v.hi - v.lo)
+        if spread < 0.05:
+            click.echo(f"WARNING: the fault column {fault_col!r} spans only {100 * spread:.1f} % of its range in the "
+                       "training data, so the model cannot know how a fault there changes the output; fault "
+                       "estimates from it will be meaningless. Train on data where that input moves.", err=True)
     span = float(np.ptp(y))
     free = model.score(data, "free-run")
     click.echo(f"fitted {model.n_rules} rules on {len(y):,} rows of {data_path} -> {out_path}")
