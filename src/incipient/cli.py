@@ -50,7 +50,8 @@ def demo(out_dir, plant, days, schedule, duration_s):
     model = C.train_coil_model()
     click.echo(f"2/3 simulating {days:g} days of D1 with air-side fouling (-12 % of design air flow per year) ...")
     rate = 0.12 if days >= 60 else 0.12 * 365.0 / days  # short demos compress a year's fouling
-    sub, rec = C.fouling_record("D1", days, rate)
+    with tqdm(total=days, unit="day", desc="simulate D1", leave=False) as bar:
+        sub, rec = C.fouling_record("D1", days, rate, progress=lambda s: bar.update(s / 86_400.0))
     y, exog, truth = C.model_inputs(rec, sub.design)
     click.echo(f"3/3 estimating it with OLFES ({sched.name or schedule}: MI {sched.mi_s / 86_400:g} day, FE "
                f"{'the rest' if sched.fe_s is None else f'{sched.fe_s / 86_400:g} days'}) ...")

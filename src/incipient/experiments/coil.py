@@ -103,11 +103,12 @@ def coil_estimator(model, fault_channel="m_air", fault_gain=-1.0, **kw):
     return SlidingModeFaultEstimator(model, **settings)
 
 
-def fouling_record(design, days, reduction_per_year=0.12, seed=5):
-    """The fouling test record: constant nominal air flow, flow reduction ramping at ``reduction_per_year``."""
+def fouling_record(design, days, reduction_per_year=0.12, seed=5, progress=None):
+    """The fouling test record: constant nominal air flow, flow reduction ramping at ``reduction_per_year``.
+    ``progress(seconds_done)`` is passed to the simulator."""
     sub = CoolingCoilSubsystem(design)
     faults = CoilFaults(fouling=FoulingFault(Ramp(reduction_per_year / SECONDS_PER_YEAR)))
-    return sub, sub.simulate(days * DAY_S, faults=faults, seed=seed)
+    return sub, sub.simulate(days * DAY_S, faults=faults, seed=seed, progress=progress)
 
 
 # ---------------------------------------------------------------------------------------------- studies
