@@ -111,9 +111,9 @@ def test_result_round_trip(tmp_path):
     ],
 )
 def test_bad_settings(kwargs, match):
-    est = SlidingModeFaultEstimator(MODEL, **kwargs)
+    """Settings are validated once, when the estimator is made (not on first use)."""
     with pytest.raises(ValueError, match=match):
-        est.initial_state(0.67, [0.3])
+        SlidingModeFaultEstimator(MODEL, **kwargs)
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.5])

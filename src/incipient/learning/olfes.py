@@ -9,7 +9,7 @@ The scheme alternates two stages on the incoming record:
 The sliding-mode estimator runs through both stages (its filters stay continuous; in an MI stage it
 works with the model as it was at the start of the stage), so the switch back to FE is bumpless.
 
-The trap (issue 5): MI re-fits the model with the fault input held at f̂, so an error f - f̂ present
+The trap: MI re-fits the model with the fault input held at f̂, so an error f - f̂ present
 during MI can be absorbed into the model and then confirmed by the next FE stage.  The MI stage here is
 therefore a regularised update, with three documented guards:
 
@@ -42,6 +42,7 @@ and two that address the trap itself:
    change every excited rule (the paper's scheme, guards 1-5 only).
 """
 
+import copy
 import logging
 from dataclasses import dataclass, field
 
@@ -49,11 +50,12 @@ import numpy as np
 import pandas as pd
 
 from .._validate import finite_array, in_range, positive
+from ..results import error_metrics
+from ..units import DAY_S
 
-__all__ = ["Schedule", "TABLE5_SCHEDULES", "OnlineLearning", "OlfesResult"]
+__all__ = ["Schedule", "TABLE5_SCHEDULES", "OnlineLearning", "LearningState", "OlfesResult"]
 
 log = logging.getLogger(__name__)
-DAY_S = 86_400.0
 
 
 @dataclass(frozen=True)
@@ -70,20 +72,29 @@ class Schedule:
         if self.fe_s is not None:
             positive("fe_s", self.fe_s)
 
+    def lengths(self, step_s):
+        """(MI samples, FE samples or None for 'the rest') at the sample time ``step_s``."""
+        mi = max(int(round(self.mi_s / step_s)), 1)
+        fe = None if self.fe_s is None else max(int(round(self.fe_s / step_s)), 1)
+        return mi, fe
+
     def stages(self, duration_s, step_s):
         """[(kind, first_index, end_index)] over a record of ``duration_s`` sampled every ``step_s``."""
         n = int(round(duration_s / step_s))
-        mi = max(int(round(self.mi_s / step_s)), 1)
+        mi, fe_len = self.lengths(step_s)
         out, k = [], 0
         while k < n:
             out.append(("MI", k, min(k + mi, n)))
             k += mi
             if k >= n:
                 break
-            fe = n - k if self.fe_s is None else max(int(round(self.fe_s / step_s)), 1)
+            fe = n - k if fe_len is None else fe_len
             out.append(("FE", k, min(k + fe, n)))
             k += fe
         return out
+
+    def to_dict(self):
+        return {"mi_s": float(self.mi_s), "fe_s": None if self.fe_s is None else float(self.fe_s), "name": self.name}
 
 
 #: Table 5 of the paper.
@@ -94,10 +105,40 @@ TABLE5_SCHEDULES = {
 }
 
 
+@dataclass(frozen=True, eq=False)
+class LearningState:
+    """Where the scheme is between two calls of :meth:`OnlineLearning.update` (a value: never mutated).
+
+    Attributes
+    ----------
+    model : the model in use (after the MI stages so far; an MI stage makes a new one, it never changes
+        this one)
+    stage : 'MI' or 'FE'; pos : samples already spent in it; mi_done : MI stages completed
+    held : the f̂ reported while an MI stage runs (the last FE estimate)
+    tail_y, tail_exog : the last ``max_lag`` samples seen (the lag prefix of the next MI stage)
+    buf_y, buf_exog : tuples of arrays, the data of the MI stage in progress after its lag prefix
+    """
+
+    model: object
+    stage: str = "MI"
+    pos: int = 0
+    mi_done: int = 0
+    held: float = 0.0
+    tail_y: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tail_exog: np.ndarray | None = None
+    buf_y: tuple = ()
+    buf_exog: tuple = ()
+
+    def buffered(self):
+        """(y, exog) of the MI stage in progress, lag prefix included."""
+        return (np.concatenate(self.buf_y) if self.buf_y else np.zeros(0),
+                np.concatenate(self.buf_exog) if self.buf_exog else None)
+
+
 @dataclass(frozen=True)
 class OlfesResult:
-    """One OLFES run: per model sample the time, true fault, f̂, stage ('MI'/'FE') and output error; per
-    MI stage what the update did (``updates``)."""
+    """One OLFES run: per model sample the time, true fault (NaN where unknown), f̂, stage ('MI'/'FE') and
+    output error; per MI stage what the update did (``updates``); ``model`` the model after the run."""
 
     t_s: np.ndarray
     fault: np.ndarray
@@ -106,31 +147,46 @@ class OlfesResult:
     e: np.ndarray
     updates: list = field(default_factory=list)
     settings: dict = field(default_factory=dict)
+    model: object = field(default=None, repr=False, compare=False)
 
     def to_dataframe(self):
         return pd.DataFrame({"t_s": self.t_s, "fault": self.fault, "f_hat": self.f_hat, "stage": self.stage,
                              "e": self.e})
 
-    def rmse(self, start_s=0.0):
-        sel = self.t_s >= start_s
-        return float(np.sqrt(np.mean((self.f_hat[sel] - self.fault[sel]) ** 2)))
+    def metrics(self, start_s=None):
+        """:func:`~incipient.results.error_metrics` against the truth, or ``None`` when it is unknown."""
+        if not np.all(np.isfinite(self.fault)):
+            return None
+        return error_metrics(self.t_s, self.fault, self.f_hat, self.t_s[0] if start_s is None else start_s)
 
-    def offset(self, start_s=DAY_S):
-        """Mean of f̂ - f from ``start_s`` on (after the first MI day by default)."""
-        sel = self.t_s >= start_s
+    def rmse(self, start_s=None):
+        """RMSE of f̂ against the truth from ``start_s`` (default: the whole run)."""
+        m = self.metrics(start_s)
+        if m is None:
+            raise ValueError("the true fault is unknown in this result; the RMSE needs ground truth")
+        return m["rmse"]
+
+    def offset(self, start_s=None):
+        """Mean of f̂ - f from ``start_s`` on (default: after the first MI day of the run)."""
+        start = self.t_s[0] + DAY_S if start_s is None else start_s
+        sel = self.t_s >= start
         return float(np.mean(self.f_hat[sel] - self.fault[sel]))
 
 
-@dataclass
+@dataclass(frozen=True)
 class OnlineLearning:
     """OLFES around a :class:`~incipient.observers.SlidingModeFaultEstimator` whose model is a fitted
-    :class:`~incipient.models.FuzzyRelationalModel` (updated in place by the MI stages; pass a copy to keep
-    the original).  The fault enters the estimator's ``fault_channel`` as x = x_0 + D f (D its
-    ``fault_gain``: -1 for the air-flow reduction ṁ_a = ṁ_aD - f, +1 for an actuator offset), so MI trains
-    on that column plus D f̂.  Guards: see the module docstring."""
+    :class:`~incipient.models.FuzzyRelationalModel`.  The fault enters the estimator's ``fault_channel`` as
+    x = x_0 + D f (D its ``fault_gain``: -1 for the air-flow reduction ṁ_a = ṁ_aD - f, +1 for an actuator
+    offset), so MI trains on that column plus D f̂.  Guards: see the module docstring.
+
+    ``schedule=None`` is fault estimation alone (no MI stage); ``learn=False`` runs the schedule (f̂ held
+    through the MI stages) without changing the model, the off-line baseline of Table 6.  Nothing given to
+    the scheme is changed: the model it learns is a new object in the :class:`LearningState`.
+    """
 
     estimator: object
-    schedule: Schedule = field(default_factory=lambda: TABLE5_SCHEDULES["weekly"])
+    schedule: Schedule | None = field(default_factory=lambda: TABLE5_SCHEDULES["weekly"])
     mi_covariance: float = 10.0
     mi_min_excitation: float = 20.0
     mi_max_change: float = 0.05
@@ -147,59 +203,128 @@ class OnlineLearning:
         if self.later_stages not in ("novel-rules", "all"):
             raise ValueError(f"later_stages must be 'novel-rules' or 'all', got {self.later_stages!r}")
         in_range("mi_novel_excitation", self.mi_novel_excitation, 0.0, 1e12)
-        if not isinstance(self.schedule, Schedule):
-            raise TypeError(f"schedule must be a Schedule, got {type(self.schedule).__name__}")
+        if self.schedule is not None and not isinstance(self.schedule, Schedule):
+            raise TypeError(f"schedule must be a Schedule or None, got {type(self.schedule).__name__}")
+        if self.estimator.substeps != 1:
+            raise ValueError("OLFES runs the estimator single-rate at the model sample time (mode='single-rate')")
 
-    def run(self, y, exog, fault=None, progress=None):
-        """Run over a record at the model sample time (single-rate estimator): ``y`` (N,), ``exog`` (N,
-        n_inputs) in the model's input order, ``fault`` the truth if known.  Returns an OlfesResult."""
+    # ------------------------------------------------------------------ state
+    def initial_state(self):
+        """At the start of monitoring: the first stage (MI, or FE when there is no schedule), nothing
+        learned yet, f̂ held at 0."""
+        n_in = len(self.estimator.model.input_names)
+        return LearningState(model=self.estimator.model, stage="FE" if self.schedule is None else "MI",
+                             tail_exog=np.zeros((0, n_in)))
+
+    def _stage_length(self, kind):
+        if self.schedule is None:
+            return None
+        mi, fe = self.schedule.lengths(self.estimator.model.sample_time_s)
+        return mi if kind == "MI" else fe
+
+    def settings(self):
+        """Plain-data description of the policy (schedule and guards) and the estimator settings."""
+        return {"schedule": None if self.schedule is None else self.schedule.to_dict(),
+                "learn": self.learn, "mi_covariance": self.mi_covariance,
+                "mi_min_excitation": self.mi_min_excitation, "mi_max_change": self.mi_max_change,
+                "mi_fault_projection": self.mi_fault_projection,
+                "mi_tie_fault_antecedent": self.mi_tie_fault_antecedent, "later_stages": self.later_stages,
+                "mi_novel_excitation": self.mi_novel_excitation, "estimator": self.estimator.settings()}
+
+    # ------------------------------------------------------------------ stepping
+    def update(self, y, exog, est_state, state):
+        """Advance the scheme over consecutive samples ``y`` (N,), ``exog`` (N, n_inputs).
+
+        Returns ``(out, est_state, state, updates)``: ``out`` holds per sample ``f_hat`` (held during MI),
+        ``stage``, ``e`` (output error) and ``y_hat``; ``updates`` lists what each MI stage completed here
+        did.  Nothing passed in is changed.  Consecutive calls give exactly the numbers of one call over the
+        whole record (stages are counted in samples; an MI stage learns when its last sample arrives).
+        """
+        n = len(y)
+        f_hat, e, y_hat = np.empty(n), np.empty(n), np.empty(n)
+        stage = np.empty(n, dtype="<U2")
+        updates = []
+        model = state.model
+        est = self.estimator if model is self.estimator.model else self.estimator.with_model(model)
+        kind, pos, mi_done, held = state.stage, state.pos, state.mi_done, state.held
+        tail_y, tail_exog = state.tail_y, state.tail_exog
+        buf_y, buf_exog = state.buf_y, state.buf_exog
+        L = getattr(model, "max_lag", 0)
+        i = 0
+        while i < n:
+            length = self._stage_length(kind)
+            j = n if length is None else min(n, i + length - pos)
+            out, est_state = est.update(y[i:j], exog[i:j], est_state)
+            e[i:j] = out["e"]
+            y_hat[i:j] = out["y_hat"]
+            stage[i:j] = kind
+            if kind == "FE":
+                f_hat[i:j] = out["f_hat"]
+                held = float(out["f_hat"][-1])
+            else:
+                f_hat[i:j] = held
+                if self.learn:
+                    buf_y, buf_exog = buf_y + (y[i:j],), buf_exog + (exog[i:j],)
+            pos += j - i
+            if L:
+                tail_y = np.concatenate([tail_y, y[i:j]])[-L:]
+                tail_exog = np.concatenate([tail_exog, exog[i:j]])[-L:]
+            i = j
+            if length is not None and pos == length:
+                if kind == "MI":
+                    if self.learn:
+                        model, info = self._identify(model, np.concatenate(buf_y), np.concatenate(buf_exog),
+                                                     held, first=mi_done == 0,
+                                                     start_s=est_state.t_s - length * model.sample_time_s)
+                        updates.append(info)
+                        est = self.estimator.with_model(model)
+                    mi_done += 1
+                    kind, buf_y, buf_exog = "FE", (), ()
+                else:
+                    kind = "MI"
+                    buf_y, buf_exog = ((tail_y,), (tail_exog,)) if self.learn else ((), ())
+                pos = 0
+        new = LearningState(model, kind, pos, mi_done, held, tail_y, tail_exog, buf_y, buf_exog)
+        return {"f_hat": f_hat, "stage": stage, "e": e, "y_hat": y_hat}, est_state, new, updates
+
+    def run(self, y, exog, fault=None, progress=None, t0_s=0.0, chunk_s=DAY_S):
+        """Run over a whole record at the model sample time from the start of monitoring: ``y`` (N,),
+        ``exog`` (N, n_inputs) in the model's input order, ``fault`` the truth if known.  It is
+        :meth:`update` over the record (in chunks of ``chunk_s`` for ``progress(seconds_done)``, which
+        does not change a number).  Returns an :class:`OlfesResult`."""
         est = self.estimator
         model = est.model
-        if est.substeps != 1:
-            raise ValueError("OLFES runs the estimator single-rate at the model sample time (mode='single-rate')")
         y = finite_array("y", y)
         exog = finite_array("exog", np.asarray(exog, dtype=float).reshape(len(y), -1), ndim=2)
         n = y.shape[0]
         f_true = np.full(n, np.nan) if fault is None else finite_array("fault", fault)
         dt = model.sample_time_s
-        channel = model.channel_index(est.fault_channel)
-        names = model.input_names
-        state = est.initial_state(y[0], exog[0])
-        f_hat = np.empty(n)
-        e = np.empty(n)
-        stage = np.empty(n, dtype="<U2")
-        updates = []
-        held = 0.0
-        for kind, a, b in self.schedule.stages(n * dt, dt):
-            out, state = est.update(y[a:b], exog[a:b], state)
-            e[a:b] = out["e"]
-            stage[a:b] = kind
-            if kind == "FE":
-                f_hat[a:b] = out["f_hat"]
-                held = float(out["f_hat"][-1])
-            else:
-                f_hat[a:b] = held
-                if self.learn:
-                    updates.append(self._identify(model, names, channel, est.fault_gain, y, exog, a, b, held,
-                                                  first=not updates))
+        est_state = est.initial_state(y[0], exog[0], t0_s)
+        state = self.initial_state()
+        parts, updates = [], []
+        step = max(int(round(chunk_s / dt)), 1)
+        for a in range(0, n, step):
+            b = min(a + step, n)
+            out, est_state, state, ups = self.update(y[a:b], exog[a:b], est_state, state)
+            parts.append(out)
+            updates += ups
             if progress is not None:
                 progress((b - a) * dt)
-        settings = {"schedule": {"name": self.schedule.name, "mi_s": self.schedule.mi_s, "fe_s": self.schedule.fe_s},
-                    "learn": self.learn, "mi_covariance": self.mi_covariance,
-                    "mi_min_excitation": self.mi_min_excitation, "mi_max_change": self.mi_max_change,
-                    "mi_fault_projection": self.mi_fault_projection,
-                    "mi_tie_fault_antecedent": self.mi_tie_fault_antecedent, "later_stages": self.later_stages,
-                    "mi_novel_excitation": self.mi_novel_excitation,
-                    "estimator": est.settings()}
-        return OlfesResult(np.arange(n) * dt, f_true, f_hat, stage, e, updates, settings)
+        cat = {k: np.concatenate([p[k] for p in parts]) for k in ("f_hat", "stage", "e")}
+        return OlfesResult(t0_s + np.arange(n) * dt, f_true, cat["f_hat"], cat["stage"], cat["e"], updates,
+                           self.settings(), model=state.model)
 
-    def _identify(self, model, names, channel, fault_gain, y, exog, a, b, held, first):
-        """One MI stage: regularised GRLS on rows [a - max_lag, b) with the fault input held at f̂."""
-        lo = max(a - model.max_lag, 0)
-        data = {name: exog[lo:b, i].copy() for i, name in enumerate(names)}
-        data[model.output] = y[lo:b]
+    def _identify(self, model, y, exog, held, first, start_s):
+        """One MI stage: regularised GRLS on the stage's rows (with their lag prefix) with the fault input
+        held at f̂.  Returns a new model and what the update did; ``model`` is not changed."""
+        est = self.estimator
+        names = model.input_names
+        channel = model.channel_index(est.fault_channel)
+        data = {name: exog[:, i].copy() for i, name in enumerate(names)}
+        data[model.output] = y
         if channel >= 0:
-            data[names[channel]] = data[names[channel]] + fault_gain * held
+            data[names[channel]] = data[names[channel]] + est.fault_gain * held
+        model = copy.deepcopy(model)
         before = model.R_.copy()  # the confidences in use (constrained, filled)
         known = model.excitation_.copy()  # accumulated before this stage
         delta_fault = 0.0
@@ -218,12 +343,12 @@ class OnlineLearning:
         largest = float(np.max(np.abs(delta))) if delta.size else 0.0
         scale = 1.0 if largest <= self.mi_max_change or largest == 0.0 else self.mi_max_change / largest
         model.set_confidences(before + scale * delta)
-        info = {"start_s": a * model.sample_time_s, "first": first, "f_hat_held": held,
+        info = {"start_s": float(start_s), "first": first, "f_hat_held": held,
                 "fault_input_error": delta_fault,
-                "rules_updated":
-                int(np.sum(np.any(delta != 0.0, axis=1))), "largest_change": largest, "scale": scale}
+                "rules_updated": int(np.sum(np.any(delta != 0.0, axis=1))), "largest_change": largest,
+                "scale": scale}
         log.info("MI stage at %.0f s: %s", info["start_s"], info)
-        return info
+        return model, info
 
 
 def _project_out_fault(model, data, column, rel_eps=0.01):

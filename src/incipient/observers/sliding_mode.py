@@ -10,7 +10,9 @@ Loop timing (NOTES.md, open choice): ``mode='multi-rate'`` (default) runs surfac
 the model sample time and, by default, without a reconstruction filter.
 """
 
+import copy
 from dataclasses import asdict, dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -82,6 +84,20 @@ class EstimatorState:
         )
 
 
+_UNSET = object()
+
+
+class _Setup(NamedTuple):
+    dt: float
+    m: int
+    channel: int
+    rf: DiscreteFilter
+    aaf: DiscreteFilter
+    fef: DiscreteFilter
+    params: np.ndarray
+    n_inputs: int
+
+
 def _default_aaf():
     return low_pass(200.0, 1)
 
@@ -142,7 +158,13 @@ class SlidingModeFaultEstimator:
     discretisation: str = "zoh"
 
     # ------------------------------------------------------------------ validation and set-up
-    def _validated(self):
+    def __post_init__(self):
+        # Validated once: the settings are immutable, so the filters are discretised and the parameter
+        # vector built here, not on every update (a streaming caller may update one sample at a time).
+        object.__setattr__(self, "_setup", self._build_setup())
+        object.__setattr__(self, "_kernel_cache", [_UNSET, None])
+
+    def _build_setup(self):
         c1 = non_negative("c1", self.c1)
         c2 = non_negative("c2", self.c2)
         if c1 == 0.0 and c2 == 0.0:
@@ -155,6 +177,11 @@ class SlidingModeFaultEstimator:
             value = finite_array(name, [getattr(self, name)])[0]
             if value == 0.0:
                 raise ValueError(f"{name} must be non-zero, got {value!r}")
+        for name in ("aaf", "fef"):
+            if not isinstance(getattr(self, name), ContinuousTF):
+                raise TypeError(f"{name} must be a ContinuousTF (e.g. low_pass(tau_s)), got {getattr(self, name)!r}")
+        if self.rf is not None and not isinstance(self.rf, ContinuousTF):
+            raise TypeError(f"rf must be a ContinuousTF or None, got {self.rf!r}")
         T = positive("model sample time", self.model.sample_time_s)
         if self.mode == "single-rate":
             dt, m = T, 1
@@ -162,17 +189,22 @@ class SlidingModeFaultEstimator:
             dt = positive("fine_step_s", self.fine_step_s)
             m = multiple_of("model sample time", T, dt, "fine_step_s")
         channel = self.model.channel_index(self.fault_channel)
-        return dt, m, channel
+        rf, aaf, fef = self._filters(dt)
+        return _Setup(dt, m, channel, rf, aaf, fef, self._params(dt), len(self.model.input_names))
+
+    def _validated(self):
+        s = self._setup
+        return s.dt, s.m, s.channel
 
     @property
     def substeps(self):
         """Fine steps per model sample (1 in single-rate mode)."""
-        return self._validated()[1]
+        return self._setup.m
 
     @property
     def step_s(self):
         """The estimator's fine step in seconds."""
-        return self._validated()[0]
+        return self._setup.dt
 
     def _filters(self, dt):
         rf_tf = self.rf if self.mode == "multi-rate" else None
@@ -186,6 +218,27 @@ class SlidingModeFaultEstimator:
         p[K.P_FHAT_SCALE] = self.injection_gain / self.fault_gain
         p[K.P_INJECTION_GAIN] = self.injection_gain
         return p
+
+    def _kernel(self):
+        """The model's compiled loop and arguments, rebuilt only when the model's confidences were replaced
+        (a fitted FRM swaps its ``R_`` array whenever it learns; other models never change)."""
+        key = getattr(self.model, "R_", None)
+        cache = self._kernel_cache
+        if cache[0] is not key:
+            cache[1] = self.model.estimator_kernel()
+            cache[0] = key
+        return cache[1]
+
+    def with_model(self, model):
+        """The same settings around ``model`` (same structure and sample time as this one's model, e.g. the
+        same FRM after on-line learning); the discretised filters are shared, not rebuilt."""
+        if tuple(model.input_names) != tuple(self.model.input_names) or \
+                float(model.sample_time_s) != float(self.model.sample_time_s):
+            raise ValueError("with_model needs a model with the same inputs and sample time")
+        new = copy.copy(self)
+        object.__setattr__(new, "model", model)
+        object.__setattr__(new, "_kernel_cache", [_UNSET, None])
+        return new
 
     def settings(self):
         """Plain-data description of the settings (for results and JSON files)."""
@@ -201,17 +254,62 @@ class SlidingModeFaultEstimator:
         }
         return d
 
+    def to_dict(self):
+        """Every setting as plain data (filters as their continuous coefficients): :meth:`from_dict` with the
+        same model rebuilds an identical estimator."""
+        def tf(t):
+            return None if t is None else {"num": list(t.num), "den": list(t.den), "label": t.label}
+
+        return {"c1": float(self.c1), "c2": float(self.c2),
+                "switching": {"type": type(self.switching).__name__, **asdict(self.switching)},
+                "aaf": tf(self.aaf), "fef": tf(self.fef), "rf": tf(self.rf), "fine_step_s": float(self.fine_step_s),
+                "mode": self.mode, "fault_channel": self.fault_channel, "fault_gain": float(self.fault_gain),
+                "injection_gain": float(self.injection_gain), "discretisation": self.discretisation}
+
+    @classmethod
+    def from_dict(cls, model, d):
+        """Inverse of :meth:`to_dict`; unknown or missing keys are an error naming them."""
+        d = dict(d)
+        expected = {"c1", "c2", "switching", "aaf", "fef", "rf", "fine_step_s", "mode", "fault_channel",
+                    "fault_gain", "injection_gain", "discretisation"}
+        if set(d) != expected:
+            raise ValueError(f"estimator settings: unknown keys {sorted(set(d) - expected)}, missing keys "
+                             f"{sorted(expected - set(d))}")
+        sw = dict(d.pop("switching"))
+        kind = sw.pop("type", None)
+        if kind not in ("SignSwitching", "HysteresisRelay"):
+            raise ValueError(f"estimator settings: switching type must be SignSwitching or HysteresisRelay, got {kind!r}")
+        switching = (SignSwitching if kind == "SignSwitching" else HysteresisRelay)(**sw)
+
+        def tf(t):
+            return None if t is None else ContinuousTF(tuple(t["num"]), tuple(t["den"]), t.get("label", ""))
+
+        return cls(model, switching=switching, aaf=tf(d.pop("aaf")), fef=tf(d.pop("fef")), rf=tf(d.pop("rf")), **d)
+
     # ------------------------------------------------------------------ state and stepping
-    def initial_state(self, y0, exog0, t0_s=0.0):
-        """State at rest: model in steady state at ``exog0`` and RF at ``y0``; no injection."""
-        dt, _, _ = self._validated()
-        rf, aaf, fef = self._filters(dt)
-        exog0 = finite_array("exog0", np.atleast_1d(exog0))
+    def initial_state(self, y0, exog0, t0_s=0.0, f_hat0=0.0):
+        """State at rest: model in steady state at ``exog0`` and RF at ``y0``.
+
+        With ``f_hat0`` = 0 (default) there is no injection.  Otherwise the estimator starts as if it had
+        been estimating a constant fault ``f_hat0`` for a long time: the switching term's mean nu0 =
+        f_hat0 D / (G_n FEF(0)) fills the AaF and FEF, the injection G_n AaF(0) nu0 enters the model's fault
+        channel, and the first fault estimate is ``f_hat0`` (a restart after a gap with f̂ held)."""
+        s = self._setup
+        exog0 = finite_array("exog0", np.atleast_1d(np.asarray(exog0, dtype=float))).copy()
         y0 = finite_array("y0", [y0])[0]
+        f0 = finite_array("f_hat0", [f_hat0])[0]
+        nu0 = 0.0
         mem = np.zeros(K.N_MEM)
+        if f0 != 0.0:
+            nu0 = f0 / (s.params[K.P_FHAT_SCALE] * s.fef.dc_gain)
+            v = s.params[K.P_INJECTION_GAIN] * s.aaf.dc_gain * nu0
+            if s.channel >= 0:
+                exog0[s.channel] += v
+            mem[K.M_AAF_OUT] = s.aaf.dc_gain * nu0
+            mem[K.M_NU_PREV] = nu0
         return EstimatorState(
             model=np.asarray(self.model.initial_state(exog0), dtype=float).copy(),
-            rf=rf.initial_state(y0), aaf=aaf.initial_state(0.0), fef=fef.initial_state(0.0), mem=mem,
+            rf=s.rf.initial_state(y0), aaf=s.aaf.initial_state(nu0), fef=s.fef.initial_state(nu0), mem=mem,
             t_s=float(t0_s),
         )
 
@@ -220,30 +318,37 @@ class SlidingModeFaultEstimator:
 
         Returns ``(outputs, new_state)`` where ``outputs`` is a dict of arrays (y_hat, e, s, nu, f_hat), one
         value per fine step.  ``state`` is not modified.  Calling ``update`` on consecutive chunks gives
-        the same numbers as one call on the whole record.
+        the same numbers as one call on the whole record (bit for bit: it is the same compiled loop).
         """
-        dt, m, channel = self._validated()
-        exog = finite_array("exog", np.asarray(exog, dtype=float).reshape(len(exog), -1), ndim=2)
-        y = finite_array("y", y)
-        n_inputs = len(self.model.input_names)
-        if exog.shape[1] != n_inputs:
-            raise ValueError(f"exog must have {n_inputs} column(s) {self.model.input_names}, got {exog.shape[1]}")
-        if y.shape[0] != exog.shape[0] * m:
+        s = self._setup
+        exog = np.asarray(exog, dtype=float)
+        if exog.ndim != 2:
+            exog = exog.reshape(len(exog), -1)
+        y = np.asarray(y, dtype=float)
+        if y.ndim != 1:
+            raise ValueError(f"y must be 1-D, got shape {y.shape}")
+        if exog.shape[1] != s.n_inputs:
+            raise ValueError(f"exog must have {s.n_inputs} column(s) {self.model.input_names}, got {exog.shape[1]}")
+        if y.shape[0] != exog.shape[0] * s.m:
             raise ValueError(
-                f"y must have {m} fine steps per model sample: expected {exog.shape[0] * m} values, got {y.shape[0]}"
+                f"y must have {s.m} fine steps per model sample: expected {exog.shape[0] * s.m} values, got {y.shape[0]}"
             )
+        if not (np.isfinite(y).all() and np.isfinite(exog).all()):
+            finite_array("y", y)
+            finite_array("exog", exog.ravel())
         if not isinstance(state, EstimatorState):
             raise TypeError(f"state must be an EstimatorState, got {type(state).__name__}")
         new = state.copy()
-        rf, aaf, fef = self._filters(dt)
-        kernel, model_arrays, model_scalars = self.model.estimator_kernel()
-        out = {name: np.empty(y.shape[0]) for name in ("y_hat", "e", "s", "nu", "f_hat")}
+        kernel, model_arrays, model_scalars = self._kernel()
+        n = y.shape[0]
+        y_hat, e, sv, nu, f_hat = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         kernel(
-            y, exog, m, self._params(dt), new.mem, *model_arrays, new.model, *model_scalars, channel,
-            rf.b, rf.a, new.rf, aaf.b, aaf.a, new.aaf, fef.b, fef.a, new.fef,
-            out["y_hat"], out["e"], out["s"], out["nu"], out["f_hat"],
+            y, exog, s.m, s.params, new.mem, *model_arrays, new.model, *model_scalars, s.channel,
+            s.rf.b, s.rf.a, new.rf, s.aaf.b, s.aaf.a, new.aaf, s.fef.b, s.fef.a, new.fef,
+            y_hat, e, sv, nu, f_hat,
         )
-        return out, EstimatorState(new.model, new.rf, new.aaf, new.fef, new.mem, state.t_s + y.shape[0] * dt)
+        out = {"y_hat": y_hat, "e": e, "s": sv, "nu": nu, "f_hat": f_hat}
+        return out, EstimatorState(new.model, new.rf, new.aaf, new.fef, new.mem, state.t_s + n * s.dt)
 
     def run(self, y, exog, fault=None, t0_s=0.0, state=None):
         """Batch run from rest (or from ``state``): returns an :class:`~incipient.results.EstimationResult`.
