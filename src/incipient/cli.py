@@ -199,60 +199,194 @@ def _schedule(text):
     return Schedule(mi * 86_400.0, fe * 86_400.0, text)
 
 
+def _echo_warnings(caught):
+    for w in caught:
+        click.echo(f"WARNING: {w.message}", err=True)
+
+
 @main.command()
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False), required=True,
               help="A model written by `incipient fit`.")
 @click.option("--data", "data_path", type=click.Path(exists=True, dir_okay=False), required=True,
-              help="Data to monitor, .csv or .parquet, with the columns the model was fitted on.")
-@click.option("--out", "out_path", type=click.Path(dir_okay=False), default="estimates.csv", show_default=True)
+              help="Data to estimate on, .csv or .parquet, with the columns the model was fitted on (a true-fault "
+                   "column is optional).")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), default="estimates.csv", show_default=True,
+              help="Estimates per sample (.csv or .parquet): t_s, f_hat, stage, residual, y, y_hat, filled "
+                   "[, fault]; a PNG beside it.")
 @click.option("--online", "online", default=None,
-              help="On-line learning (OLFES) schedule: once-only, weekly, two-week, or MI_DAYS,FE_DAYS.")
+              help="On-line learning (OLFES) schedule: once-only, weekly, two-week, or MI_DAYS,FE_DAYS. "
+                   "Default: none (fault estimation only, the model is not changed).")
 def estimate(model_path, data_path, out_path, online):
-    """Estimate the fault size per sample with the FRSMO (optionally with on-line learning); CSV + PNG."""
-    import pandas as pd
+    """Estimate the fault size per sample with the FRSMO (optionally with on-line learning), from rest; for a
+    unit watched day after day use `incipient monitor`."""
+    import warnings
 
-    from .io import ModelConfig, read_table
-    from .learning import OnlineLearning
-    from .models import FuzzyRelationalModel
-    from .plotting import plot_estimate
-    from .results import FaultTrace, error_metrics
+    from .monitor import schedule_from_text
+    from .monitor.unit import estimate_file, spec_from_model_file
+    from .plotting import plot_monitor
+    from .results import error_metrics
 
-    model = FuzzyRelationalModel.load(model_path)
-    if "config" not in model.saved_extra_:
-        raise click.UsageError(f"{model_path} has no configuration: write it with `incipient fit`")
-    cfg = ModelConfig.from_dict(model.saved_extra_["config"])
-    try:
-        df = read_table(data_path)
-        y, exog = cfg.arrays(df, model)
-        truth = df[cfg.truth_column].to_numpy(dtype=float) if cfg.truth_column in df else np.full(len(y), np.nan)
-        est = cfg.estimator(model)
-        t_s = df["t_s"].to_numpy(dtype=float) if "t_s" in df else np.arange(len(y)) * cfg.sample_time_s
-        t0 = time.perf_counter()
-        if online:
-            with tqdm(total=len(y) * cfg.sample_time_s / 86_400.0, unit="day", desc="OLFES", leave=False) as bar:
-                r = OnlineLearning(est, _schedule(online)).run(y, exog, truth,
-                                                                 progress=lambda s: bar.update(s / 86_400.0))
-            f_hat, e, stage = r.f_hat, r.e, r.stage
-        else:
-            r = est.run(y, exog, fault=truth)
-            f_hat, e, stage = r.f_hat, r.e, np.full(len(y), "FE")
-    except ValueError as err:
-        raise click.UsageError(str(err)) from None
-    out = pd.DataFrame({"t_s": t_s, "f_hat": f_hat, "residual": e, "stage": stage, "y": y})
-    if np.isfinite(truth).all():
-        out["fault"] = truth
-    out.to_csv(out_path, index=False)
-    png = str(Path(out_path).with_suffix(".png"))
-
-    res = FaultTrace(t_s, truth, f_hat)
-    unit = "day" if t_s[-1] - t_s[0] > 3 * 86_400.0 else "s"
-    plot_estimate(res, png, title=f"{Path(data_path).name}: fault estimate" + (f" (OLFES {online})" if online else ""),
-                  time_unit=unit)
-    click.echo(f"{len(y):,} samples in {time.perf_counter() - t0:.1f} s -> {out_path}, {png}")
+    out_path = Path(out_path)
+    if out_path.suffix.lower() not in (".csv", ".parquet"):
+        raise click.BadParameter(f"must end in .csv or .parquet, got {out_path.name!r}", param_hint="--out")
+    if not out_path.parent.exists():
+        raise click.BadParameter(f"directory {out_path.parent} does not exist", param_hint="--out")
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            spec = spec_from_model_file(model_path, schedule_from_text(online))
+            with tqdm(unit="row", desc="estimate", leave=False, unit_scale=True) as bar:
+                parts, _ = estimate_file(spec, data_path, out_path, progress=bar.update)
+        except ValueError as err:
+            raise click.UsageError(str(err)) from None
+    _echo_warnings(caught)
+    t = np.concatenate([p.t_s for p in parts])
+    f_hat = np.concatenate([p.f_hat for p in parts])
+    truth = np.concatenate([p.fault for p in parts]) if parts[0].has_truth else np.full(len(t), np.nan)
+    png = out_path.with_suffix(".png")
+    every = max(len(t) // 20_000, 1)
+    cat = {k: np.concatenate([getattr(p, k) for p in parts])[::every] for k in ("stage", "residual")}
+    plot_monitor(t[::every], f_hat[::every], cat["stage"], cat["residual"], png, fault=truth[::every],
+                 title=f"{Path(data_path).name}: fault estimate" + (f" (OLFES {online})" if online else ""))
+    click.echo(f"{len(t):,} samples in {time.perf_counter() - t0:.1f} s -> {out_path}, {png}")
     click.echo(f"  final estimate f_hat = {f_hat[-1]:.4g}")
-    if np.isfinite(truth).all():
-        m = error_metrics(t_s, truth, f_hat)
-        click.echo(f"  true fault at end {truth[-1]:.4g}; RMSE {m['rmse']:.4g}; mean absolute error {m['mean_abs_error']:.4g}")
+    known = np.isfinite(truth)
+    if known.any():
+        m = error_metrics(t[known], truth[known], f_hat[known], float(t[known][0]))
+        click.echo(f"  true fault at end {truth[known][-1]:.4g}; RMSE {m['rmse']:.4g}; mean absolute error "
+                   f"{m['mean_abs_error']:.4g}")
+
+
+@main.group()
+def monitor():
+    """Watch a unit day after day: its whole state in one file, updated with each new data file.
+
+    \b
+    incipient monitor start  --model M.npz --out UNIT.state [--online SCHEDULE]
+    incipient monitor update UNIT.state --data NEW.parquet [--out NEW_EST.csv]
+    incipient monitor show   UNIT.state [--json]
+    incipient monitor plot   UNIT.state --out UNIT.png
+    """
+
+
+@monitor.command("start")
+@click.option("--model", "model_path", type=click.Path(dir_okay=False), required=True,
+              help="A model written by `incipient fit` (its configuration gives the estimator settings).")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), required=True,
+              help="The unit's state file to create, ending in .state (its history goes to UNIT.history/).")
+@click.option("--online", default=None,
+              help="On-line learning (OLFES) schedule: once-only, weekly, two-week or MI_DAYS,FE_DAYS. "
+                   "Default: none (fault estimation only).")
+@click.option("--c1", type=float, default=None, help="Override the sliding surface's c1 (S = c1 de/dt + c2 e).")
+@click.option("--c2", type=float, default=None, help="Override c2.")
+@click.option("--aaf-tau-s", type=float, default=None, help="Override the anti-aliasing filter's time constant, s.")
+@click.option("--fef-tau-s", type=float, default=None,
+              help="Override the fault estimation filter's time constant, s (slower for faults that grow over "
+                   "days).")
+@click.option("--injection-gain", type=float, default=None, help="Override G_n, the injection gain.")
+@click.option("--max-gap-s", type=float, default=60.0, show_default=True,
+              help="Gaps up to this long are bridged by interpolation; longer ones restart the estimator with "
+                   "f_hat held.")
+@click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
+def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, max_gap_s, force):
+    """Create a unit to monitor from a fitted model."""
+    from .monitor import schedule_from_text
+    from .monitor.unit import spec_from_model_file, start_unit
+
+    try:
+        spec = spec_from_model_file(model_path, schedule_from_text(online),
+                                    {"c1": c1, "c2": c2, "aaf_tau_s": aaf_tau_s, "fef_tau_s": fef_tau_s,
+                                     "injection_gain": injection_gain}, max_gap_s=max_gap_s)
+        path = start_unit(spec, out_path, force=force)
+    except (ValueError, OSError) as err:
+        raise click.UsageError(str(err)) from None
+    sched = spec.schedule
+    click.echo(f"started {path}: {spec.output} from {', '.join(spec.inputs)}, fault on "
+               f"{spec.estimator.fault_channel!r}; "
+               + ("fault estimation only" if sched is None else f"OLFES {sched.name or online}"))
+
+
+@monitor.command("update")
+@click.argument("state_path", type=click.Path(dir_okay=False))
+@click.option("--data", "data_path", type=click.Path(dir_okay=False), required=True,
+              help="New data, .csv or .parquet: rows after the last the unit has seen.")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), default=None,
+              help="Also write the new rows' estimates here (.csv or .parquet).")
+@click.option("--wait", "wait_s", type=float, default=60.0, show_default=True,
+              help="Seconds to wait for another update of the same unit to finish.")
+def monitor_update(state_path, data_path, out_path, wait_s):
+    """Estimate the new rows, append them to the unit's history and save its state (all or nothing)."""
+    import warnings
+
+    from .monitor.unit import update_unit
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            with tqdm(unit="row", desc="update", leave=False, unit_scale=True) as bar:
+                s = update_unit(state_path, data_path, out_path, wait_s=wait_s, progress=bar.update)
+        except (ValueError, OSError, RuntimeError) as err:
+            raise click.UsageError(str(err)) from None
+    _echo_warnings(caught)
+    u = s["update"]
+    click.echo(f"{state_path}: +{u['rows']:,} samples ({s['days_seen']:.2f} days seen), f_hat {s['f_hat']:.4g}, "
+               f"stage {s['stage']}" + (f", {u['mi_stages']} MI stage(s) learned" if u["mi_stages"] else "")
+               + (f", {len(u['restarts'])} restart(s) after gaps" if u["restarts"] else ""))
+
+
+@monitor.command("show")
+@click.argument("state_path", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def monitor_show(state_path, as_json):
+    """Print the unit's current f_hat, stage, samples and time seen, and metrics if it has a truth history."""
+    from .monitor.store import load_unit
+    from .monitor.unit import unit_summary
+
+    try:
+        s = unit_summary(load_unit(state_path), state_path)
+    except (ValueError, OSError) as err:
+        raise click.UsageError(str(err)) from None
+    if as_json:
+        click.echo(json.dumps(s, indent=2, default=float))
+        return
+    click.echo(f"unit {state_path}")
+    click.echo(f"  f_hat             {s['f_hat']:.6g}")
+    click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "
+               "stages done)")
+    click.echo(f"  samples seen      {s['samples']:,} ({s['days_seen']:.2f} days)")
+    last = "-" if s["last_t_s"] is None else f"{s['last_t_s']:g} s"
+    click.echo(f"  last sample at    {last}")
+    click.echo(f"  gaps              {s['filled_samples']} samples bridged, {s['restarts']} restarts; "
+               f"{s['dropped_rows']} rows dropped")
+    if "metrics" in s:
+        m = s["metrics"]
+        click.echo(f"  against the truth RMSE {m['rmse']:.4g}, mean absolute error {m['mean_abs_error']:.4g}, "
+                   f"final error {m['final_error']:.4g}")
+
+
+@monitor.command("plot")
+@click.argument("state_path", type=click.Path(dir_okay=False))
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), required=True, help="PNG to write.")
+def monitor_plot(state_path, out_path):
+    """Picture of the unit's history: f_hat (and the truth if known) and the stages."""
+    from .monitor.store import load_unit, read_history
+    from .plotting import plot_monitor
+
+    if not str(out_path).lower().endswith(".png"):
+        raise click.BadParameter(f"must end in .png, got {out_path!r}", param_hint="--out")
+    try:
+        unit = load_unit(state_path)
+    except (ValueError, OSError) as err:
+        raise click.UsageError(str(err)) from None
+    h = read_history(state_path, unit.parts, columns=["t_s", "f_hat", "stage", "residual", "fault"])
+    if not len(h):
+        raise click.UsageError(f"{state_path} has no history yet: run `incipient monitor update` first")
+    every = max(len(h) // 20_000, 1)
+    h = h.iloc[::every]
+    plot_monitor(h["t_s"].to_numpy(), h["f_hat"].to_numpy(), h["stage"].to_numpy(), h["residual"].to_numpy(),
+                 out_path, fault=h["fault"].to_numpy(), title=f"{Path(state_path).stem}: fault estimate")
+    click.echo(f"picture: {out_path}")
 
 
 STUDY_IDS = ["fig9", "fig10", "fig11", "fig12", "fig13", "table4", "frm-hammerstein", "frm-two-tank", "fig14",

@@ -3,11 +3,12 @@
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["plot_estimate", "plot_study", "plot_fit", "plot_coil_record"]
+__all__ = ["plot_estimate", "plot_monitor", "plot_study", "plot_fit", "plot_coil_record"]
 
 
 def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
@@ -25,6 +26,44 @@ def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
     ax_e.set_ylabel("f − f̂")
     ax_e.set_xlabel(f"time [{time_unit}]")
     ax_e.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault estimate", time_unit=None,
+                 label="fault size"):
+    """A monitored unit's estimates: f̂ (and the true fault when known, with the error f - f̂) with the MI
+    stages shaded, and the output residual y - ŷ below.  Arrays of equal length; ``fault`` may be None or
+    NaN where unknown.  ``time_unit`` defaults to days for records over three days, else hours."""
+    t_s = np.asarray(t_s, dtype=float)
+    if time_unit is None:
+        time_unit = "day" if t_s[-1] - t_s[0] > 3 * 86_400.0 else "h"
+    scale = {"s": 1.0, "h": 3600.0, "day": 86400.0}[time_unit]
+    has_truth = fault is not None and np.isfinite(np.asarray(fault, dtype=float)).any()
+    rows = 3 if has_truth else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.2 * rows + 1.4), sharex=True,
+                             height_ratios=[3, 1, 1][:rows])
+    ax = axes[0]
+    t = t_s / scale
+    mi = np.asarray(stage) == "MI"
+    if mi.any():
+        edges = np.flatnonzero(np.diff(np.r_[0, mi.astype(int), 0]))
+        for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+            ax.axvspan(t[a], t[min(b, len(t) - 1)], color="0.85", lw=0, label="MI (model learning)" if k == 0 else None)
+    if has_truth:
+        ax.plot(t, fault, "k-", lw=1.5, label="actual fault f")
+    ax.plot(t, f_hat, "C0-", lw=1.0, label="estimate f̂")
+    ax.set_ylabel(label)
+    ax.set_title(title)
+    ax.legend(loc="upper left")
+    ax.grid(alpha=0.3)
+    if has_truth:
+        axes[1].plot(t, np.asarray(fault) - np.asarray(f_hat), "C3-", lw=0.8)
+        axes[1].set_ylabel("f − f̂")
+        axes[1].grid(alpha=0.3)
+    axes[-1].plot(t, residual, "C2-", lw=0.5)
+    axes[-1].set_ylabel("residual y − ŷ")
+    axes[-1].set_xlabel(f"time [{time_unit}]")
+    axes[-1].grid(alpha=0.3)
     return _save(fig, path)
 
 

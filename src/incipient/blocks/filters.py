@@ -10,14 +10,29 @@ and whole-array filtering both run the compiled kernel :func:`incipient.kernels.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from .._validate import finite_array, positive
 from ..kernels.lti import df2t_run, df2t_step
 
-__all__ = ["ContinuousTF", "DiscreteFilter", "low_pass", "first_order_lag", "lead_lag"]
+__all__ = ["ContinuousTF", "DiscreteFilter", "low_pass", "first_order_lag", "lead_lag", "remember_discretisation"]
 
 _METHODS = {"zoh": "zoh", "tustin": "bilinear", "bilinear": "bilinear"}
+
+#: (num, den, dt, method) -> discrete (b, a): each transfer function is discretised once per process, and a
+#: saved monitor re-seeds this memo with the coefficients it stored (:func:`remember_discretisation`)
+_DISCRETISED = {}
+
+
+def remember_discretisation(tf, dt, method, b, a):
+    """Seed the discretisation memo with coefficients computed earlier by :meth:`ContinuousTF.discretise`
+    (e.g. read back from a saved monitor), so that loading a monitor does not load scipy.signal."""
+    if method not in _METHODS:
+        raise ValueError(f"method must be one of {sorted(_METHODS)}, got {method!r}")
+    b = np.asarray(b, dtype=float).ravel()
+    a = np.asarray(a, dtype=float).ravel()
+    if not (np.isfinite(b).all() and np.isfinite(a).all()) or a.size == 0 or a[0] == 0.0:
+        raise ValueError(f"stored discrete filter coefficients are invalid: b={b}, a={a}")
+    _DISCRETISED.setdefault((tf.num, tf.den, float(dt), _METHODS[method]), (b, a))
 
 
 @dataclass(frozen=True)
@@ -53,8 +68,14 @@ class ContinuousTF:
         dt = positive("dt", dt)
         if method not in _METHODS:
             raise ValueError(f"method must be one of {sorted(_METHODS)}, got {method!r}")
-        numd, dend, _ = signal.cont2discrete((self.num, self.den), dt, method=_METHODS[method])
-        return DiscreteFilter(b=np.ravel(numd), a=np.ravel(dend), dt=dt, method=method, source=self)
+        key = (self.num, self.den, dt, _METHODS[method])
+        if key not in _DISCRETISED:
+            from scipy import signal  # imported on first need: scipy.signal costs about a second to load
+
+            numd, dend, _ = signal.cont2discrete((self.num, self.den), dt, method=_METHODS[method])
+            _DISCRETISED[key] = (np.ravel(numd), np.ravel(dend))
+        b, a = _DISCRETISED[key]
+        return DiscreteFilter(b=b.copy(), a=a.copy(), dt=dt, method=method, source=self)
 
 
 def low_pass(tau_s, order=1):
@@ -118,6 +139,8 @@ class DiscreteFilter:
         """State in which a constant input ``u0`` gives the steady-state output ``dc_gain * u0``."""
         if self.order == 0:
             return np.zeros(0)
+        from scipy import signal
+
         return signal.lfilter_zi(self.b, self.a) * float(u0)
 
     def step(self, u, state):

@@ -1,22 +1,117 @@
-"""Reading data tables: CSV or Parquet, with or without incipient's metadata line."""
+"""Reading and writing data tables: CSV or Parquet, with or without incipient's metadata line; every write
+is atomic (a temporary file beside the target, flushed, then renamed over it)."""
 
+import os
+from contextlib import contextmanager
 from pathlib import Path
 
-import pandas as pd
+__all__ = ["read_table", "read_columns", "write_table", "atomic_path", "TABLE_SUFFIXES"]
 
-__all__ = ["read_table"]
+TABLE_SUFFIXES = (".csv", ".parquet")
+
+
+def _suffix(path, what="data file"):
+    suffix = Path(path).suffix.lower()
+    if suffix not in TABLE_SUFFIXES:
+        raise ValueError(f"{what} must end in .csv or .parquet, got {Path(path).name!r}")
+    return suffix
+
+
+def _csv_precision():
+    """Exact float parsing: pandas 3 parses round-trip by default (and deprecates the option)."""
+    import pandas as pd
+
+    return {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+
+
+def _csv_skip(path):
+    with Path(path).open() as fh:
+        return 1 if fh.readline().startswith("#") else 0
 
 
 def read_table(path):
     """DataFrame from ``.csv`` (a first line starting with '#' is metadata and skipped) or ``.parquet``."""
+    import pandas as pd
+
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no such data file: {path}")
-    suffix = path.suffix.lower()
+    suffix = _suffix(path)
     if suffix == ".parquet":
         return pd.read_parquet(path)
-    if suffix == ".csv":
-        with path.open() as fh:
-            skip = 1 if fh.readline().startswith("#") else 0
-        return pd.read_csv(path, skiprows=skip)
-    raise ValueError(f"data file must end in .csv or .parquet, got {path.name!r}")
+    return pd.read_csv(path, skiprows=_csv_skip(path), **_csv_precision())
+
+
+def read_columns(path, wanted, optional=(), batch_rows=None):
+    """The columns ``wanted`` (all required) and ``optional`` (if present) of a table, and only those.
+
+    Returns an iterator of dicts name -> float array: one dict for the whole file, or with ``batch_rows``
+    successive blocks of at most that many rows (a Parquet file is read batch by batch, so memory follows
+    the batch, not the file).  A missing required column is an error naming it."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such data file: {path}")
+    suffix = _suffix(path)
+    if suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        pf = pq.ParquetFile(path)
+        have = pf.schema_arrow.names
+        missing = [c for c in wanted if c not in have]
+        if missing:
+            raise ValueError(f"{path.name} lacks column(s) {missing} (has {have})")
+        cols = list(dict.fromkeys([*wanted, *(c for c in optional if c in have)]))
+        if batch_rows is None:
+            t = pf.read(columns=cols)
+            yield {c: t.column(c).to_numpy() for c in cols}
+            return
+        for batch in pf.iter_batches(batch_size=int(batch_rows), columns=cols):
+            yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in cols}
+        return
+    import pandas as pd
+
+    skip = _csv_skip(path)
+    have = list(pd.read_csv(path, skiprows=skip, nrows=0).columns)
+    missing = [c for c in wanted if c not in have]
+    if missing:
+        raise ValueError(f"{path.name} lacks column(s) {missing} (has {have})")
+    cols = list(dict.fromkeys([*wanted, *(c for c in optional if c in have)]))
+    reader = pd.read_csv(path, skiprows=skip, usecols=cols, **_csv_precision(),
+                         chunksize=None if batch_rows is None else int(batch_rows))
+    for df in ([reader] if batch_rows is None else reader):
+        yield {c: df[c].to_numpy() for c in cols}
+
+
+@contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; on success it is flushed to disk and renamed over ``path``,
+    on any error (or interruption) it is removed and ``path`` is left as it was."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_table(columns, path):
+    """Write ``columns`` (name -> array) to ``.csv`` or ``.parquet`` (by suffix) atomically."""
+    import pyarrow as pa
+
+    path = Path(path)
+    suffix = _suffix(path, "output file")
+    table = pa.table({k: v for k, v in columns.items()})
+    with atomic_path(path) as tmp:
+        if suffix == ".parquet":
+            import pyarrow.parquet as pq
+
+            pq.write_table(table, tmp)
+        else:
+            import pyarrow.csv as pcsv
+
+            pcsv.write_csv(table, tmp, write_options=pcsv.WriteOptions(quoting_style="needed"))
+    return path

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy import signal
 
 from .._validate import finite_array, positive
 from ..blocks.filters import low_pass
@@ -130,6 +129,8 @@ class LinearSMO:
         Fi = np.zeros((t.size, q)) if f_i is None else _matrix("f_i", np.asarray(f_i(t)).reshape(t.size, q))
         Fo = np.zeros((t.size, n)) if f_o is None else _matrix("f_o", np.asarray(f_o(t)).reshape(t.size, n))
         G_n = np.eye(n)
+        from scipy import signal
+
         plant = signal.cont2discrete((A, np.hstack([B, D]), C, np.zeros((n, m + q))), dt, "zoh")
         obs = signal.cont2discrete((A, np.hstack([B, -G_l, G_n]), C, np.zeros((n, m + 2 * n))), dt, "zoh")
         lpf = low_pass(self.tau_eq_s, 1).discretise(dt)

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._validate import finite_array, multiple_of, non_negative, positive
-from ..blocks.filters import ContinuousTF, DiscreteFilter, first_order_lag, low_pass
+from ..blocks.filters import ContinuousTF, DiscreteFilter, first_order_lag, low_pass, remember_discretisation
 from ..kernels import estimator as K
 from ..results import EstimationResult
 
@@ -260,7 +260,10 @@ class SlidingModeFaultEstimator:
         def tf(t):
             return None if t is None else {"num": list(t.num), "den": list(t.den), "label": t.label}
 
-        return {"c1": float(self.c1), "c2": float(self.c2),
+        s = self._setup
+        discrete = [{"num": list(f.source.num), "den": list(f.source.den), "dt": float(f.dt), "method": f.method,
+                     "b": f.b.tolist(), "a": f.a.tolist()} for f in (s.rf, s.aaf, s.fef) if f.source is not None]
+        return {"c1": float(self.c1), "c2": float(self.c2), "discrete": discrete,
                 "switching": {"type": type(self.switching).__name__, **asdict(self.switching)},
                 "aaf": tf(self.aaf), "fef": tf(self.fef), "rf": tf(self.rf), "fine_step_s": float(self.fine_step_s),
                 "mode": self.mode, "fault_channel": self.fault_channel, "fault_gain": float(self.fault_gain),
@@ -268,8 +271,12 @@ class SlidingModeFaultEstimator:
 
     @classmethod
     def from_dict(cls, model, d):
-        """Inverse of :meth:`to_dict`; unknown or missing keys are an error naming them."""
+        """Inverse of :meth:`to_dict`; unknown or missing keys are an error naming them.  The stored
+        discrete filter coefficients are reused (the filters are not discretised again)."""
         d = dict(d)
+        for f in d.pop("discrete", ()):
+            remember_discretisation(ContinuousTF(tuple(f["num"]), tuple(f["den"])), f["dt"], f["method"], f["b"],
+                                    f["a"])
         expected = {"c1", "c2", "switching", "aaf", "fef", "rf", "fine_step_s", "mode", "fault_channel",
                     "fault_gain", "injection_gain", "discretisation"}
         if set(d) != expected:

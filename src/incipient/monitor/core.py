@@ -1,0 +1,225 @@
+"""The fault monitor: ``result, state = monitor.update(table, state)``, the one code path of every
+estimate (a whole record is one update; a day at a time gives the same numbers)."""
+
+import warnings
+
+import numpy as np
+
+from ..learning import LearningState
+from .result import MonitorResult
+from .spec import MonitorSpec
+from .state import MonitorState
+
+__all__ = ["FaultMonitor", "DataOrderError", "MonitorWarning"]
+
+#: times within this fraction of a sample of the grid count as on it
+_GRID_TOL = 1e-6
+
+
+class DataOrderError(ValueError):
+    """The data overlap or precede what the unit has already seen, or their times go backwards."""
+
+
+class MonitorWarning(UserWarning):
+    """Something in the data the monitor handled by its stated rule (dropped rows, a missing truth column)."""
+
+
+class FaultMonitor:
+    """A fault monitor for one unit, from its :class:`MonitorSpec`.
+
+    >>> monitor = FaultMonitor(spec)
+    >>> state = monitor.start()
+    >>> result, state = monitor.update(day1, state)     # day1: a DataFrame or dict of columns
+    >>> result, state = monitor.update(day2, state)
+
+    The state is a value (nothing passed in is changed); saving and loading it between updates
+    (:mod:`incipient.monitor.store`) gives the same numbers as one update over the whole record.
+    """
+
+    def __init__(self, spec):
+        if not isinstance(spec, MonitorSpec):
+            raise TypeError(f"spec must be a MonitorSpec, got {type(spec).__name__}")
+        self.spec = spec
+
+    def start(self):
+        """The state of a unit that has seen nothing yet."""
+        return MonitorState(estimator=None, learning=self.spec.learning.initial_state())
+
+    # ------------------------------------------------------------------ input
+    def _columns(self, table):
+        spec = self.spec
+        names = (spec.output, *spec.inputs)
+        cols = list(table.keys()) if hasattr(table, "keys") else []
+        missing = [c for c in names if c not in cols]
+        if missing:
+            raise ValueError(f"data lack column(s) {missing} that the model needs (have {cols})")
+        n = len(table[spec.output])
+        data = np.empty((n, len(names)))
+        for j, c in enumerate(names):
+            try:
+                data[:, j] = np.asarray(table[c], dtype=float)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"column {c!r} is not numeric ({err})") from None
+        t = None
+        if spec.time_column in cols:
+            t = np.asarray(table[spec.time_column], dtype=float)
+        truth = None
+        if spec.truth_column is not None:
+            if spec.truth_column in cols:
+                truth = np.asarray(table[spec.truth_column], dtype=float)
+            else:
+                warnings.warn(f"the truth column {spec.truth_column!r} is not in the data: no error metrics",
+                              MonitorWarning, stacklevel=3)
+        return names, data, t, truth
+
+    def _times(self, t, n, state):
+        dt = self.spec.sample_time_s
+        col = self.spec.time_column
+        if t is None:
+            t0 = 0.0 if state.t_next_s is None else state.t_next_s
+            return t0 + np.arange(n) * dt
+        bad = ~np.isfinite(t)
+        if bad.any():
+            raise ValueError(f"column {col!r} has a missing or non-finite time at row {int(np.argmax(bad))}")
+        d = np.diff(t)
+        if (d <= 0).any():
+            i = int(np.argmax(d <= 0))
+            raise DataOrderError(f"column {col!r} must increase: row {i + 1} ({t[i + 1]:g} s) does not come after "
+                                 f"row {i} ({t[i]:g} s)")
+        if state.t_next_s is not None and t[0] < state.t_next_s - _GRID_TOL * dt:
+            raise DataOrderError(
+                f"the data start at {t[0]:g} s, but this unit has already seen samples up to "
+                f"{state.t_next_s - dt:g} s: overlapping or earlier data are refused (nothing was changed)")
+        return t
+
+    # ------------------------------------------------------------------ update
+    def update(self, table, state):
+        """Estimate over the new rows of ``table`` (columns: the model's output and inputs, optionally the
+        time column and the truth column).  Returns ``(MonitorResult, new_state)``."""
+        if not isinstance(state, MonitorState):
+            raise TypeError(f"state must be a MonitorState, got {type(state).__name__}")
+        spec = self.spec
+        dt = spec.sample_time_s
+        names, data, t, truth = self._columns(table)
+        n = data.shape[0]
+        if n == 0:
+            return MonitorResult.empty(truth is not None, spec.describe()), state
+        t = self._times(t, n, state)
+        ok = np.isfinite(data).all(axis=1)
+        dropped = {}
+        if not ok.all():
+            for j, c in enumerate(names):
+                k = int((~np.isfinite(data[:, j])).sum())
+                if k:
+                    dropped[c] = k
+            first = int(np.argmax(~ok))
+            warnings.warn(f"{int((~ok).sum())} row(s) with a missing or non-finite value dropped (per column "
+                          f"{dropped}; first at row {first}); they are handled as gaps", MonitorWarning, stacklevel=2)
+            data, t = data[ok], t[ok]
+            truth = None if truth is None else truth[ok]
+            if data.shape[0] == 0:
+                return MonitorResult.empty(truth is not None, spec.describe()), \
+                    state.replace(n_dropped=state.n_dropped + n)
+        steps = self._grid_steps(t, state, dt)
+        return self._run(data, t, truth, steps, state, n - data.shape[0], dropped)
+
+    def _grid_steps(self, t, state, dt):
+        """Samples from the previous row (or the last one seen) to each row; 0 for the very first row."""
+        prev = np.empty_like(t)
+        prev[1:] = t[:-1]
+        if state.t_next_s is None:
+            prev[0] = t[0]
+        else:
+            prev[0] = state.t_next_s - dt
+        k = (t - prev) / dt
+        steps = np.rint(k)
+        off = np.abs(k - steps) > 1e-6 * np.maximum(1.0, steps)
+        if off.any():
+            i = int(np.argmax(off))
+            raise ValueError(f"row {i} at {t[i]:g} s is not on the {dt:g} s sample grid of the unit "
+                             f"(previous sample at {prev[i]:g} s)")
+        if state.t_next_s is None:
+            steps[0] = 1
+        return steps.astype(np.int64)
+
+    def _run(self, data, t, truth, steps, state, n_dropped, dropped):
+        spec = self.spec
+        dt = spec.sample_time_s
+        learning = spec.learning
+        max_fill = int(np.floor(spec.max_gap_s / dt + 1e-9))
+        est_state, lstate = state.estimator, state.learning
+        last_row, f_last = state.last_row, state.f_hat
+        # split the rows into segments at the long gaps; bridge the short ones
+        breaks = np.flatnonzero((steps > 1 + max_fill) | (steps < 1))
+        if state.estimator is None:
+            breaks = breaks[breaks != 0]
+        bounds = [0, *breaks.tolist(), len(t)]
+        parts, updates, events = [], [], []
+        n_filled = n_restarts = 0
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if a == b:
+                continue
+            restart = est_state is None or steps[a] > 1 + max_fill
+            seg, seg_t, seg_truth, filled = self._bridge(data[a:b], t[a:b], None if truth is None else truth[a:b],
+                                                        steps[a:b], None if restart else last_row, dt)
+            n_filled += int(filled.sum())
+            if restart:
+                f0 = 0.0
+                if est_state is not None:
+                    events.append({"kind": "restart", "t_s": float(seg_t[0]),
+                                   "gap_s": float((steps[a] - 1) * dt), "f_hat_held": float(f_last)})
+                    n_restarts += 1
+                    lstate = _restart_learning(lstate)
+                    f0 = f_last
+                est = learning.estimator if lstate.model is learning.estimator.model else \
+                    learning.estimator.with_model(lstate.model)
+                est_state = est.initial_state(seg[0, 0], seg[0, 1:], seg_t[0], f_hat0=f0)
+            out, est_state, lstate, ups = learning.update(seg[:, 0], np.ascontiguousarray(seg[:, 1:]), est_state,
+                                                          lstate)
+            updates += ups
+            parts.append((seg_t, seg, seg_truth, filled, out))
+            last_row = seg[-1].copy()
+            f_last = float(out["f_hat"][-1])
+        result = MonitorResult.from_parts(parts, truth is not None, updates, events, spec.describe(), dropped)
+        new = MonitorState(est_state, lstate, float(result.t_s[-1] + dt), last_row, f_last,
+                           state.n_samples + len(result.t_s), state.n_filled + n_filled,
+                           state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1)
+        return result, new
+
+    @staticmethod
+    def _bridge(seg, t, truth, steps, left, dt):
+        """Insert linearly interpolated rows into the short gaps of a segment (and, with ``left`` the last
+        row seen before it, into the gap before its first row).  Returns rows, times, truth (NaN on bridged
+        rows) and the ``filled`` flags."""
+        gaps = steps - 1
+        if left is None:
+            gaps = gaps.copy()
+            gaps[0] = 0
+        n = len(t)
+        if not gaps.any():
+            return seg, t, truth, np.zeros(n, dtype=bool)
+        pos = np.arange(n) + np.cumsum(gaps)  # where each original row lands
+        total = int(pos[-1]) + 1
+        rows = np.empty((total, seg.shape[1]))
+        times = np.empty(total)
+        tr = np.full(total, np.nan)
+        filled = np.ones(total, dtype=bool)
+        rows[pos], times[pos], filled[pos] = seg, t, False
+        if truth is not None:
+            tr[pos] = truth
+        for i in np.flatnonzero(gaps):
+            g = int(gaps[i]) + 1
+            prev = left if i == 0 else seg[i - 1]
+            frac = np.arange(1, g)[:, None] / g
+            k = pos[i]
+            rows[k - g + 1 : k] = prev + frac * (seg[i] - prev)
+            times[k - g + 1 : k] = t[i] - dt * np.arange(g - 1, 0, -1)
+        return rows, times, None if truth is None else tr, filled
+
+
+def _restart_learning(ls):
+    """After a long gap: the lag history is gone, and an MI stage in progress starts again."""
+    empty_exog = ls.tail_exog[:0]
+    if ls.stage == "MI":
+        return LearningState(ls.model, "MI", 0, ls.mi_done, ls.held, ls.tail_y[:0], empty_exog, (), ())
+    return LearningState(ls.model, ls.stage, ls.pos, ls.mi_done, ls.held, ls.tail_y[:0], empty_exog, (), ())

@@ -1,0 +1,62 @@
+"""The changing half of a fault monitor: everything it carries from one update to the next, as a value."""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+__all__ = ["MonitorState"]
+
+
+@dataclass(frozen=True, eq=False)
+class MonitorState:
+    """A monitor's state between two updates (never mutated; every update returns a new one).
+
+    Attributes
+    ----------
+    estimator : EstimatorState or None
+        The sliding-mode estimator's model history, filter states and memory; ``None`` before the first
+        sample (the estimator starts from rest at the first row it sees).
+    learning : LearningState
+        The schedule's phase (stage, samples into it, MI stages done), the held f̂, the MI data of the
+        stage in progress and the model in use (the learned confidences after MI stages).
+    t_next_s : float or None
+        Time of the next expected sample (``None`` before the first).
+    last_row : ndarray
+        The last sample seen, [output, inputs...] (the left end of an interpolated gap).
+    f_hat : float
+        The last reported fault estimate.
+    n_samples, n_filled, n_restarts, n_dropped, seq : int
+        Samples estimated (bridged ones included), samples bridged by interpolation, restarts after long
+        gaps, rows dropped for a missing value, and updates applied.
+    """
+
+    estimator: object
+    learning: object
+    t_next_s: float | None = None
+    last_row: np.ndarray | None = None
+    f_hat: float = 0.0
+    n_samples: int = 0
+    n_filled: int = 0
+    n_restarts: int = 0
+    n_dropped: int = 0
+    seq: int = 0
+
+    @property
+    def stage(self):
+        return self.learning.stage
+
+    @property
+    def model(self):
+        return self.learning.model
+
+    def replace(self, **changes):
+        return replace(self, **changes)
+
+    def summary(self, sample_time_s):
+        """Plain-data view: f̂, stage, samples and time seen, last sample time, counters."""
+        last = None if self.t_next_s is None else self.t_next_s - sample_time_s
+        return {"f_hat": float(self.f_hat), "stage": self.learning.stage, "stage_samples_done": int(self.learning.pos),
+                "mi_stages_done": int(self.learning.mi_done), "samples": int(self.n_samples),
+                "time_seen_s": float(self.n_samples * sample_time_s), "last_t_s": last,
+                "filled_samples": int(self.n_filled), "restarts": int(self.n_restarts),
+                "dropped_rows": int(self.n_dropped), "updates": int(self.seq)}

@@ -1,0 +1,273 @@
+"""A monitored unit on disk: its state file, its history, atomic writes and a lock.
+
+``UNIT.state`` is a NumPy ``.npz`` archive read with ``allow_pickle=False`` (format in
+``docs/monitor-state.md``): the spec (estimator settings, learning policy, gap rule, the fitted model) and the
+state (estimator arrays, schedule phase, held f̂, learned confidences, counters).  ``UNIT.history/`` beside it
+holds one Parquet part per update (``part-000001.parquet`` ...); the state records how many parts belong
+to it, so a part left by an interrupted update is ignored and overwritten.  Every file is written to a
+temporary name, flushed and renamed; the state is renamed last, so an update either happens whole or
+not at all.  ``UNIT.state.lock`` serialises updates of one unit across processes.
+"""
+
+import copy
+import errno
+
+import json
+import os
+import tempfile
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..io.tables import atomic_path
+from ..learning import LearningState, OnlineLearning, Schedule
+from ..observers.sliding_mode import EstimatorState, SlidingModeFaultEstimator
+from .spec import MonitorSpec
+from .state import MonitorState
+
+__all__ = ["FORMAT", "VERSION", "StateFileError", "UnitBusyError", "save_unit", "load_unit", "unit_lock",
+           "history_dir", "history_parts", "read_history", "Unit"]
+
+FORMAT = "incipient-monitor-state"
+VERSION = 1
+
+_POLICY_KEYS = ("mi_covariance", "mi_min_excitation", "mi_max_change", "mi_fault_projection",
+                "mi_tie_fault_antecedent", "later_stages", "mi_novel_excitation", "learn")
+
+
+class StateFileError(ValueError):
+    """A state file that is not one, is of another version, or whose contents do not fit together."""
+
+
+class UnitBusyError(RuntimeError):
+    """Another process is updating this unit."""
+
+
+@dataclass(frozen=True, eq=False)
+class Unit:
+    """A unit as stored: its spec, its state and how many history parts belong to it."""
+
+    spec: MonitorSpec
+    state: MonitorState
+    parts: int = 0
+
+
+def history_dir(path):
+    path = Path(path)
+    return path.with_name(path.name.removesuffix(".state") + ".history")
+
+
+def _model_bytes(model):
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "model.npz"
+        model.save(p, extra=getattr(model, "saved_extra_", None))
+        return np.frombuffer(p.read_bytes(), dtype=np.uint8)
+
+
+def _model_from_bytes(raw, where):
+    from ..models import FuzzyRelationalModel
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "model.npz"
+        p.write_bytes(raw.tobytes())
+        try:
+            return FuzzyRelationalModel.load(p)
+        except Exception as err:  # a damaged embedded model: say where
+            raise StateFileError(f"{where}: the embedded model cannot be read ({err})") from None
+
+
+def _spec_dict(spec):
+    ol = spec.learning
+    return {"estimator": spec.estimator.to_dict(),
+            "learning": {"schedule": None if ol.schedule is None else ol.schedule.to_dict(),
+                         **{k: getattr(ol, k) for k in _POLICY_KEYS}},
+            "time_column": spec.time_column, "truth_column": spec.truth_column, "max_gap_s": spec.max_gap_s,
+            "config": spec.config}
+
+
+def _spec_from(d, model):
+    est = SlidingModeFaultEstimator.from_dict(model, d["estimator"])
+    pol = dict(d["learning"])
+    s = pol.pop("schedule")
+    schedule = None if s is None else Schedule(s["mi_s"], s["fe_s"], s.get("name", ""))
+    return MonitorSpec(OnlineLearning(est, schedule=schedule, **pol), time_column=d["time_column"],
+                       truth_column=d["truth_column"], max_gap_s=d["max_gap_s"], config=d.get("config"))
+
+
+def save_unit(path, spec, state, parts=0):
+    """Write spec and state to ``path`` atomically (see the module docstring for the layout)."""
+    ls = state.learning
+    learned = ls.model is not spec.model
+    es = state.estimator
+    buf_y, buf_exog = ls.buffered()
+    n_in = len(spec.inputs)
+    meta = {"t_next_s": state.t_next_s, "f_hat": state.f_hat, "n_samples": state.n_samples,
+            "n_filled": state.n_filled, "n_restarts": state.n_restarts, "n_dropped": state.n_dropped,
+            "seq": state.seq, "parts": int(parts), "started": es is not None,
+            "estimator_t_s": None if es is None else es.t_s, "stage": ls.stage, "pos": ls.pos,
+            "mi_done": ls.mi_done, "held": ls.held, "learned": learned,
+            "learned_counts": [ls.model.n_clipped_, ls.model.n_samples_] if learned else None,
+            "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    z = np.zeros(0)
+    arrays = {
+        "est_model": z if es is None else es.model, "est_rf": z if es is None else es.rf,
+        "est_aaf": z if es is None else es.aaf, "est_fef": z if es is None else es.fef,
+        "est_mem": z if es is None else es.mem,
+        "last_row": z if state.last_row is None else state.last_row,
+        "tail_y": ls.tail_y, "tail_exog": ls.tail_exog if ls.tail_exog is not None else np.zeros((0, n_in)),
+        "buf_y": buf_y, "buf_exog": buf_exog if buf_exog is not None else np.zeros((0, n_in)),
+        "learned_theta": ls.model.theta_ if learned else z, "learned_R": ls.model.R_ if learned else z,
+        "learned_excitation": ls.model.excitation_ if learned else z,
+    }
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        pkg = version("incipient")
+    except PackageNotFoundError:
+        pkg = "unknown"
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, format=np.array(json.dumps({"format": FORMAT, "version": VERSION, "incipient": pkg})),
+                     spec=np.array(json.dumps(_spec_dict(spec))), model=_model_bytes(spec.model),
+                     state=np.array(json.dumps(meta)), **arrays)
+            fh.flush()
+    return path
+
+
+def _check_shape(name, a, shape, where):
+    if a.shape != shape:
+        raise StateFileError(f"{where}: entry {name!r} has shape {a.shape}, expected {shape}")
+
+
+def load_unit(path):
+    """Read a unit written by :func:`save_unit`: a :class:`Unit`.  Errors name the file and what is wrong."""
+    path = Path(path)
+    where = str(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such unit state file: {path} (create one with `incipient monitor start`)")
+    try:
+        f = np.load(path, allow_pickle=False)
+    except Exception:
+        raise StateFileError(f"{where}: not a monitor state file (not a readable .npz archive)") from None
+    with f:
+        names = set(f.files)
+        if "format" not in names:
+            raise StateFileError(f"{where}: not a monitor state file (no 'format' entry)")
+        try:
+            fmt = json.loads(str(f["format"]))
+            spec_d = json.loads(str(f["spec"]))
+            meta = json.loads(str(f["state"]))
+        except (KeyError, ValueError) as err:
+            raise StateFileError(f"{where}: damaged monitor state file ({err})") from None
+        if fmt.get("format") != FORMAT:
+            raise StateFileError(f"{where}: format {fmt.get('format')!r} is not {FORMAT!r}")
+        if fmt.get("version") != VERSION:
+            raise StateFileError(f"{where}: state format version {fmt.get('version')!r}; this incipient reads "
+                                 f"version {VERSION}")
+        needed = {"model", "est_model", "est_rf", "est_aaf", "est_fef", "est_mem", "last_row", "tail_y",
+                  "tail_exog", "buf_y", "buf_exog", "learned_theta", "learned_R", "learned_excitation"}
+        if needed - names:
+            raise StateFileError(f"{where}: damaged monitor state file, missing {sorted(needed - names)}")
+        model = _model_from_bytes(f["model"], where)
+        try:
+            spec = _spec_from(spec_d, model)
+        except (KeyError, TypeError, ValueError) as err:
+            raise StateFileError(f"{where}: the stored monitor settings are invalid ({err})") from None
+        a = {k: f[k].copy() for k in needed - {"model"}}
+    n_in = len(spec.inputs)
+    L = model.max_lag
+    setup = spec.estimator._setup
+    if meta["started"]:
+        _check_shape("est_model", a["est_model"], (L, n_in + 1), where)
+        _check_shape("est_rf", a["est_rf"], (setup.rf.order,), where)
+        _check_shape("est_aaf", a["est_aaf"], (setup.aaf.order,), where)
+        _check_shape("est_fef", a["est_fef"], (setup.fef.order,), where)
+        _check_shape("est_mem", a["est_mem"], (4,), where)
+        _check_shape("last_row", a["last_row"], (n_in + 1,), where)
+        est = EstimatorState(a["est_model"], a["est_rf"], a["est_aaf"], a["est_fef"], a["est_mem"],
+                             float(meta["estimator_t_s"]))
+    else:
+        est = None
+    if a["tail_y"].shape[0] > L or a["tail_exog"].shape != (a["tail_y"].shape[0], n_in):
+        raise StateFileError(f"{where}: entries 'tail_y'/'tail_exog' have shapes {a['tail_y'].shape}/"
+                             f"{a['tail_exog'].shape}, expected (<= {L},) and (same, {n_in})")
+    if a["buf_exog"].shape != (a["buf_y"].shape[0], n_in):
+        raise StateFileError(f"{where}: entries 'buf_y'/'buf_exog' have shapes {a['buf_y'].shape}/"
+                             f"{a['buf_exog'].shape}, expected (k,) and (k, {n_in})")
+    learned_model = model
+    if meta["learned"]:
+        shape = (model.n_rules, model.n_output_sets)
+        _check_shape("learned_R", a["learned_R"], shape, where)
+        _check_shape("learned_theta", a["learned_theta"], shape, where)
+        _check_shape("learned_excitation", a["learned_excitation"], (model.n_rules,), where)
+        learned_model = _with_learned(model, a, meta["learned_counts"])
+    if meta["stage"] not in ("MI", "FE"):
+        raise StateFileError(f"{where}: stage {meta['stage']!r} is not 'MI' or 'FE'")
+    buf = ((a["buf_y"],), (a["buf_exog"],)) if a["buf_y"].shape[0] else ((), ())
+    ls = LearningState(learned_model, meta["stage"], int(meta["pos"]), int(meta["mi_done"]), float(meta["held"]),
+                       a["tail_y"], a["tail_exog"], *buf)
+    state = MonitorState(est, ls, meta["t_next_s"], a["last_row"] if meta["started"] else None, float(meta["f_hat"]),
+                         int(meta["n_samples"]), int(meta["n_filled"]), int(meta["n_restarts"]),
+                         int(meta["n_dropped"]), int(meta["seq"]))
+    return Unit(spec, state, int(meta.get("parts", 0)))
+
+
+def _with_learned(model, a, counts):
+    m = copy.deepcopy(model)
+    m.theta_ = a["learned_theta"]
+    m.R_ = np.ascontiguousarray(a["learned_R"])
+    m.excitation_ = a["learned_excitation"]
+    m.n_clipped_, m.n_samples_ = (int(c) for c in counts)
+    m.unvisited_ = m.excitation_ < m.min_excitation
+    m.n_confidences_clipped_ = int(np.sum((m.theta_ < 0.0) | (m.theta_ > 1.0)))
+    m.P_ = None  # each MI stage starts from mi_covariance * I (guard 1): the covariance is not carried
+    return m
+
+
+@contextmanager
+def unit_lock(path, wait_s=0.0):
+    """Hold the unit's lock (``UNIT.state.lock``) for the block; waits up to ``wait_s`` for another process,
+    then raises :class:`UnitBusyError`."""
+    import fcntl
+
+    lock = Path(str(path) + ".lock")
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    deadline = time.monotonic() + max(float(wait_s), 0.0)
+    try:
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError as err:
+                if err.errno not in (errno.EAGAIN, errno.EACCES):
+                    raise
+                if time.monotonic() >= deadline:
+                    raise UnitBusyError(f"{path} is being updated by another process (lock {lock.name}); "
+                                        "try again when it has finished") from None
+                time.sleep(0.05)
+        yield
+    finally:
+        os.close(fd)
+
+
+def history_parts(path, parts):
+    """The history part files that belong to the unit (the first ``parts``), oldest first."""
+    d = history_dir(path)
+    return [d / f"part-{k:06d}.parquet" for k in range(1, parts + 1) if (d / f"part-{k:06d}.parquet").exists()]
+
+
+def read_history(path, parts, columns=None):
+    """The unit's history as a DataFrame (empty when it has none)."""
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    files = history_parts(path, parts)
+    if not files:
+        return pd.DataFrame()
+    return pd.concat([pq.read_table(f, columns=columns).to_pandas() for f in files], ignore_index=True)
+
+

@@ -1,0 +1,241 @@
+"""Monitoring a unit from files: start a unit from a fitted model, update it with a new data file, show it.
+
+These are what ``incipient monitor start|update|show`` run; they read and write through
+:mod:`incipient.monitor.store` (atomic, locked) and read data files column by column, batch by batch, so
+memory follows the batch, not the record.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from ..units import DAY_S
+from .core import FaultMonitor
+from .spec import DEFAULT_MAX_GAP_S, MonitorSpec
+from .store import Unit, history_dir, load_unit, read_history, save_unit, unit_lock
+
+__all__ = ["spec_from_model_file", "start_unit", "update_unit", "estimate_file", "unit_summary",
+           "ESTIMATOR_OVERRIDES", "BATCH_ROWS"]
+
+#: rows read and estimated at a time (a long record is processed in batches of this many rows)
+BATCH_ROWS = 262_144
+#: estimator settings ``monitor start`` may change without re-fitting: config section and key
+ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
+                       "aaf_tau_s": ("estimator", "aaf_tau_s"), "fef_tau_s": ("estimator", "fef_tau_s"),
+                       "injection_gain": ("fault", "injection_gain")}
+
+
+def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, **guards):
+    """A :class:`MonitorSpec` from a model written by ``incipient fit`` (its configuration is stored in it),
+    with ``schedule`` (None: FE only) and estimator ``overrides`` (keys of :data:`ESTIMATOR_OVERRIDES`)."""
+    from ..io import ModelConfig
+    from ..models import FuzzyRelationalModel
+
+    model = _load_model(model_path)
+    if "config" not in model.saved_extra_:
+        raise ValueError(f"{model_path} has no configuration: write it with `incipient fit`")
+    raw = _deep_copy(model.saved_extra_["config"])
+    for key, value in (overrides or {}).items():
+        if value is None:
+            continue
+        if key not in ESTIMATOR_OVERRIDES:
+            raise ValueError(f"unknown estimator setting {key!r}; known: {sorted(ESTIMATOR_OVERRIDES)}")
+        section, name = ESTIMATOR_OVERRIDES[key]
+        raw.setdefault(section, {})[name] = value
+    cfg = ModelConfig.from_dict(raw)
+    assert isinstance(model, FuzzyRelationalModel)
+    return MonitorSpec.with_schedule(cfg.estimator(model), schedule, truth_column=cfg.truth_column,
+                                     max_gap_s=max_gap_s, config=raw, **guards)
+
+
+def _load_model(path):
+    from ..models import FuzzyRelationalModel
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such model file: {path}")
+    try:
+        return FuzzyRelationalModel.load(path)
+    except Exception as err:
+        raise ValueError(f"{path}: not a model written by `incipient fit` ({type(err).__name__}: {err})") from None
+
+
+def _deep_copy(d):
+    import json
+
+    return json.loads(json.dumps(d))
+
+
+def start_unit(spec, path, force=False):
+    """Create the unit ``path`` (a new state with no samples seen) for ``spec``; refuses to overwrite an
+    existing unit unless ``force`` (which also clears its history)."""
+    path = Path(path)
+    if path.suffix != ".state":
+        raise ValueError(f"a unit state file must end in .state, got {path.name!r}")
+    if not path.parent.exists():
+        raise FileNotFoundError(f"directory {path.parent} does not exist")
+    with unit_lock(path):
+        if path.exists() and not force:
+            raise FileExistsError(f"{path} exists: a unit is already monitored there (use --force to start anew)")
+        hist = history_dir(path)
+        if hist.exists():
+            for p in hist.glob("part-*.parquet"):
+                p.unlink()
+        save_unit(path, spec, FaultMonitor(spec).start(), parts=0)
+    return path
+
+
+def _estimate_batches(monitor, state, data_path, progress=None):
+    """Yield (MonitorResult, state) per batch of the data file."""
+    from ..io.tables import read_columns
+
+    spec = monitor.spec
+    wanted = [spec.output, *spec.inputs]
+    optional = [spec.time_column] + ([spec.truth_column] if spec.truth_column else [])
+    for batch in read_columns(data_path, wanted, optional, batch_rows=BATCH_ROWS):
+        result, state = monitor.update(batch, state)
+        if progress is not None:
+            progress(len(next(iter(batch.values()))))
+        yield result, state
+
+
+class _Writers:
+    """Incremental Parquet/CSV writers to temporary files, renamed into place by :meth:`commit`."""
+
+    def __init__(self):
+        self.items = []  # (tmp, final, writer)
+
+    def add(self, final, table):
+        import pyarrow.csv as pcsv
+        import pyarrow.parquet as pq
+
+        final = Path(final)
+        for i, (tmp, f, w) in enumerate(self.items):
+            if f == final:
+                w.write_table(table) if hasattr(w, "write_table") else w.write(table)
+                return
+        tmp = final.with_name(f".{final.name}.tmp-{__import__('os').getpid()}")
+        if final.suffix.lower() == ".parquet":
+            w = pq.ParquetWriter(tmp, table.schema)
+            w.write_table(table)
+        elif final.suffix.lower() == ".csv":
+            w = pcsv.CSVWriter(tmp, table.schema, write_options=pcsv.WriteOptions(quoting_style="needed"))
+            w.write(table)
+        else:
+            raise ValueError(f"output file must end in .csv or .parquet, got {final.name!r}")
+        self.items.append((tmp, final, w))
+
+    def commit(self):
+        import os
+
+        for tmp, final, w in self.items:
+            w.close()
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
+            os.replace(tmp, final)
+        self.items = []
+
+    def abort(self):
+        for tmp, _, w in self.items:
+            try:
+                w.close()
+            finally:
+                tmp.unlink(missing_ok=True)
+        self.items = []
+
+
+def _arrow(result, history):
+    """The result as an Arrow table: history rows always carry ``fault`` (NaN when unknown)."""
+    import pyarrow as pa
+
+    cols = result.columns()
+    if history and "fault" not in cols:
+        cols["fault"] = np.full(len(result), np.nan)
+    return pa.table(cols)
+
+
+def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
+    """Update the unit ``path`` with the rows of ``data_path``: append them to its history, write their
+    estimates to ``out_path`` (optional, .csv or .parquet), save the new state.  All or nothing: an error or
+    an interruption leaves the unit as it was.  Returns a summary dict (see :func:`unit_summary`) with the
+    update's own figures under ``'update'``."""
+    path = Path(path)
+    if out_path is not None and Path(out_path).suffix.lower() not in (".csv", ".parquet"):
+        raise ValueError(f"--out must end in .csv or .parquet, got {Path(out_path).name!r}")
+    with unit_lock(path, wait_s):
+        unit = load_unit(path)
+        monitor = FaultMonitor(unit.spec)
+        state = unit.state
+        part = unit.parts + 1
+        hist = history_dir(path)
+        hist.mkdir(exist_ok=True)
+        writers = _Writers()
+        n_rows, mi, restarts, dropped, metrics_parts = 0, 0, [], {}, []
+        try:
+            for result, state in _estimate_batches(monitor, state, data_path, progress):
+                if len(result) == 0:
+                    continue
+                n_rows += len(result)
+                mi += len(result.updates)
+                restarts += result.events
+                for k, v in result.dropped.items():
+                    dropped[k] = dropped.get(k, 0) + v
+                writers.add(hist / f"part-{part:06d}.parquet", _arrow(result, True))
+                if out_path is not None:
+                    writers.add(out_path, _arrow(result, False))
+            if n_rows == 0:
+                raise ValueError(f"{data_path} has no rows to estimate")
+            writers.commit()
+            save_unit(path, unit.spec, state, parts=part)
+        except BaseException:
+            writers.abort()
+            raise
+    summary = unit_summary(Unit(unit.spec, state, part), path, metrics=False)
+    summary["update"] = {"rows": n_rows, "mi_stages": mi, "restarts": restarts, "dropped": dropped,
+                         "part": part}
+    return summary
+
+
+def estimate_file(spec, data_path, out_path=None, progress=None):
+    """One monitor update over a whole data file from a fresh state (``incipient estimate``): returns the
+    concatenated :class:`MonitorResult` columns as a dict and the final state; writes ``out_path``."""
+    monitor = FaultMonitor(spec)
+    writers = _Writers()
+    keep = []
+    state = monitor.start()
+    try:
+        for result, state in _estimate_batches(monitor, state, data_path, progress):
+            if len(result):
+                keep.append(result)
+                if out_path is not None:
+                    writers.add(out_path, _arrow(result, False))
+        if not keep:
+            raise ValueError(f"{data_path} has no rows to estimate")
+        writers.commit()
+    except BaseException:
+        writers.abort()
+        raise
+    return keep, state
+
+
+def unit_summary(unit, path, metrics=True):
+    """What ``monitor show`` prints: the spec, the state's figures and, with ``metrics``, error metrics if
+    the history has a truth (this reads the whole history)."""
+    from ..results import error_metrics
+
+    spec, state = unit.spec, unit.state
+    out = {"unit": str(path), **state.summary(spec.sample_time_s), "spec": spec.describe()}
+    out["days_seen"] = out["time_seen_s"] / DAY_S
+    out["history_parts"] = unit.parts
+    if not metrics:
+        return out
+    hist = read_history(path, unit.parts, columns=["t_s", "f_hat", "fault"]) if unit.parts else None
+    out["history_rows"] = 0 if hist is None else len(hist)
+    if hist is not None and len(hist) and np.isfinite(hist["fault"].to_numpy()).any():
+        known = np.isfinite(hist["fault"].to_numpy())
+        h = hist[known]
+        out["metrics"] = error_metrics(h["t_s"].to_numpy(), h["fault"].to_numpy(), h["f_hat"].to_numpy(),
+                                       float(h["t_s"].iloc[0]))
+    return out
+
+
