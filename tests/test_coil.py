@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import psychrolib
 import pytest
@@ -5,8 +7,9 @@ from dataclasses import replace
 
 from incipient.faults import Ramp
 from incipient.kernels.coil import CP_WATER
-from incipient.plants.coil import (DESIGNS, ActuatorFault, Coil, CoilFaults, CoolingCoilSubsystem, FoulingFault,
-                                   InletConditions, SensorFault, SetPointSchedule, read_record)
+from incipient.plants.coil import (DESIGNS, ActuatorFault, AirFlowSchedule, Coil, CoilFaults, CoilState,
+                                   CoolingCoilSubsystem, FoulingFault, InletConditions, SensorFault,
+                                   SetPointSchedule, read_record)
 from incipient.plants.coil.faults import SECONDS_PER_YEAR
 from incipient.plants.coil.psychrometrics import saturation_tables
 
@@ -97,16 +100,86 @@ def test_d3_differs_from_d1():
     assert max(diff) > 2.0
 
 
+def _split_case():
+    """D1 with every random input (set point, air flow, sensor noise) and time-dependent faults."""
+    faults = CoilFaults(fouling=FoulingFault(Ramp(0.12 / (5 * DAY)), ua_loss_at_reference=0.1),
+                        actuator=ActuatorFault(offset=Ramp(0.05 / DAY), start_s=0.3 * DAY),
+                        sensor=SensorFault(bias_k=0.5, drift_k_per_day=0.2, noise_std_k=0.05, start_s=0.2 * DAY))
+    return CoolingCoilSubsystem("D1"), dict(faults=faults, seed=5, air_flow=AirFlowSchedule(0.6, 1.05))
+
+
+def _assert_same_run(pieces, whole):
+    assert whole["t_aod_degc"].std() > 3.0 and whole["m_air_desired_kg_s"].std() > 0.1  # random inputs move
+    assert np.ptp(whole["fault_sensor_offset_k"]) > 0.5
+    for col in whole.columns:
+        assert np.array_equal(np.concatenate([p[col] for p in pieces]), whole[col]), col
+    assert pieces[-1].final_state.to_dict() == whole.final_state.to_dict()
+
+
 def test_split_run_equals_whole_run():
-    sub = CoolingCoilSubsystem("D1")
-    rng = np.random.default_rng(4)
-    vals = tuple(np.repeat(rng.uniform(12, 30, 96), 180))
-    st = sub.initial_state(vals[0])
-    whole = sub.simulate(2 * DAY, SetPointSchedule(values=vals), state=st)
-    a = sub.simulate(DAY, SetPointSchedule(values=vals[:8640]), state=st)
-    b = sub.simulate(DAY, SetPointSchedule(values=vals[8640:]), state=a.final_state)
-    for col in ("t_ao_degc", "u_v", "valve_position", "q_coil_w", "t_s"):
-        np.testing.assert_allclose(np.r_[a[col], b[col]], whole[col], rtol=1e-12, atol=1e-9)
+    """Two pieces split inside a set-point hold (not on a day) are bit for bit the one run."""
+    sub, kw = _split_case()
+    whole = sub.simulate(1.5 * DAY, **kw)
+    a = sub.simulate(47_770.0, **kw)
+    b = sub.simulate(1.5 * DAY - 47_770.0, **kw, state=a.final_state)
+    assert b.metadata["rng_from_state"] and not a.metadata["rng_from_state"]
+    assert a["t_aod_degc"][-1] == b["t_aod_degc"][0] and a["m_air_desired_kg_s"][-1] == b["m_air_desired_kg_s"][0]
+    _assert_same_run([a, b], whole)
+    # the old behaviour (generators re-seeded, a fresh hold at each call) shows up in the set point
+    fresh = sub.simulate(1.5 * DAY - 47_770.0, **kw, state=replace(a.final_state, rng=None, schedules=None))
+    assert not np.array_equal(fresh["t_aod_degc"], b["t_aod_degc"])
+
+
+def test_many_random_pieces_equal_whole_run():
+    sub, kw = _split_case()
+    n = 12_960  # 1.5 days of 10 s steps
+    whole = sub.simulate(n * 10.0, **kw, chunk_s=DAY)
+    cuts = np.sort(np.random.default_rng(3).choice(np.arange(1, n), 9, replace=False))
+    pieces, state = [], None
+    for i, steps in enumerate(np.diff(np.r_[0, cuts, n])):
+        pieces.append(sub.simulate(steps * 10.0, **kw, state=state, chunk_s=600.0 * (i + 1)))
+        state = pieces[-1].final_state
+    _assert_same_run(pieces, whole)
+
+
+def test_state_round_trips_through_json():
+    sub, kw = _split_case()
+    whole = sub.simulate(DAY, **kw)
+    a = sub.simulate(0.4 * DAY, **kw)
+    saved = json.dumps(a.final_state.to_dict())
+    restored = CoilState.from_dict(json.loads(saved))
+    assert restored.to_dict() == a.final_state.to_dict()
+    b = sub.simulate(0.6 * DAY, **{**kw, "seed": 99}, state=restored)  # the state's streams win over the seed
+    _assert_same_run([a, b], whole)
+
+
+def test_state_without_streams_seeds_from_seed():
+    """A state holding only the plant (initial_state, or an old saved one) starts the streams from seed."""
+    sub, kw = _split_case()
+    rest = sub.initial_state(20.0)
+    assert rest.rng is None and rest.t_s == 0.0
+    r1 = sub.simulate(0.2 * DAY, **kw, state=rest)
+    r2 = sub.simulate(0.2 * DAY, **kw, state=CoilState.from_dict({"values": list(rest.values)}))
+    r3 = sub.simulate(0.2 * DAY, **{**kw, "seed": 6}, state=rest)
+    np.testing.assert_array_equal(r1["t_aod_degc"], r2["t_aod_degc"])
+    assert not np.array_equal(r1["t_aod_degc"], r3["t_aod_degc"])
+    np.testing.assert_allclose(r1["t_s"], 10.0 * np.arange(1, len(r1) + 1))
+
+
+@pytest.mark.parametrize("schedule", [SetPointSchedule(), AirFlowSchedule(0.3, 1.2, hold_s=(10.0, 25.0))])
+def test_schedule_draw_continues_across_calls(schedule):
+    t = 10.0 * np.arange(1, 20_001)
+    rng_one = np.random.default_rng(1)
+    one, phase_one = schedule.draw(t, rng_one)
+    rng, phase, parts = np.random.default_rng(1), None, []
+    for piece in np.split(t, [1, 2, 57, 3000, 3001, 19_999]):
+        v, phase = schedule.draw(piece, rng, phase)
+        parts.append(v)
+    assert np.array_equal(np.concatenate(parts), one) and phase == phase_one
+    assert rng.bit_generator.state == rng_one.bit_generator.state  # left just after the last hold drawn
+    np.testing.assert_array_equal(schedule.sample(t, np.random.default_rng(1)), one)
+    lo, hi = (12.0, 30.0) if isinstance(schedule, SetPointSchedule) else (0.3, 1.2)
+    assert lo <= one.min() and one.max() <= hi and np.unique(one).size > 10
 
 
 def test_same_seed_same_file_and_metadata(tmp_path):

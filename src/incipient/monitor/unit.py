@@ -5,6 +5,7 @@ These are what ``incipient monitor start|update|show`` run; they read and write 
 memory follows the batch, not the record.
 """
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -114,7 +115,7 @@ class _Writers:
             if f == final:
                 w.write_table(table) if hasattr(w, "write_table") else w.write(table)
                 return
-        tmp = final.with_name(f".{final.name}.tmp-{__import__('os').getpid()}")
+        tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
         if final.suffix.lower() == ".parquet":
             w = pq.ParquetWriter(tmp, table.schema)
             w.write_table(table)
@@ -126,8 +127,6 @@ class _Writers:
         self.items.append((tmp, final, w))
 
     def commit(self):
-        import os
-
         for tmp, final, w in self.items:
             w.close()
             with open(tmp, "rb+") as fh:
@@ -142,6 +141,20 @@ class _Writers:
             finally:
                 tmp.unlink(missing_ok=True)
         self.items = []
+
+
+def _remove_stale_temporaries(*finals):
+    """Temporary files an interrupted (killed) writer left beside ``finals``: removed if their process is gone."""
+    for final in finals:
+        final = Path(final)
+        for tmp in final.parent.glob(f".{final.name}.tmp-*"):
+            try:
+                pid = int(tmp.name.rsplit("-", 1)[1])
+                os.kill(pid, 0)
+            except (ValueError, ProcessLookupError):
+                tmp.unlink(missing_ok=True)
+            except PermissionError:
+                pass
 
 
 def _arrow(result, history):
@@ -169,6 +182,8 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
         part = unit.parts + 1
         hist = history_dir(path)
         hist.mkdir(exist_ok=True)
+        _remove_stale_temporaries(path, *hist.glob("part-*.parquet"), hist / f"part-{part:06d}.parquet",
+                                  *([out_path] if out_path is not None else []))
         writers = _Writers()
         n_rows, mi, restarts, dropped, metrics_parts = 0, 0, [], {}, []
         try:

@@ -95,7 +95,8 @@ class ActuatorFault:
 
 @dataclass(frozen=True)
 class SensorFault:
-    """Outlet-air sensor reading + bias + drift (t - start) + noise (std, K; seeded by the run)."""
+    """Outlet-air sensor reading + bias + drift (t - start) + noise (std, K; one draw per record from the
+    run's sensor-noise stream, which a continued run carries on)."""
 
     bias_k: float = 0.0
     drift_k_per_day: float = 0.0

@@ -23,7 +23,8 @@ def _version():
 @dataclass(frozen=True)
 class CoilRecord:
     """Columns (name -> array, units in the name: ``t_ao_degc``, ``m_air_kg_s``, ``u_v`` ...), metadata
-    (design, faults, seed, ...) and the simulator state at the end (to continue the run)."""
+    (design, faults, seed, ...) and the simulator state at the end (a ``CoilState``: a run continued from
+    it equals one run; ``final_state.to_dict()`` is JSON-able, to save it)."""
 
     columns: dict
     metadata: dict

@@ -1,5 +1,9 @@
 """Schedules of the loop's commanded inputs: the outlet-air set point T_aoD (the paper's disturbance,
-12-30 degC) and the commanded air flow of a variable-air-volume fan (fraction of the coil's nominal)."""
+12-30 degC) and the commanded air flow of a variable-air-volume fan (fraction of the coil's nominal).
+
+A random schedule is a stream of holds drawn one after the other; its phase (the level in progress and
+when its hold ends) and the generator's state are all it needs to continue, so a run split into calls
+gives the same values as one call (see :meth:`SetPointSchedule.draw`)."""
 
 from dataclasses import dataclass
 
@@ -32,21 +36,58 @@ def _check(what, unit, allowed, lo_name, lo, hi_name, hi, hold_s, values):
             raise ValueError(f"{what} {float(v[i])!r} {unit} at row {i} is outside the allowed range [{a}, {b}]")
 
 
-def _sample(what, lo, hi, hold_s, values, t_s, rng):
+def _random_steps(lo, hi, hold_s, t_s, rng, phase):
+    """Levels at the increasing times ``t_s`` of a random-step process continuing ``phase``.
+
+    The process is a sequence of holds, each a (duration, level) pair drawn from ``rng`` in that order
+    (duration uniform in ``hold_s``, level uniform in [lo, hi]); hold i+1 starts when hold i ends, the end
+    times being summed one hold after the other.  A hold is drawn only once a time reaches the end of the
+    previous one, and ``rng`` is left just after the last hold drawn, so the levels and the generator do
+    not depend on how the times are split into calls.  ``phase`` is None (the first hold starts at
+    ``t_s[0]``) or ``{"level": ..., "until_s": ...}`` of the hold in progress.  Returns (levels, phase).
+    """
+    t_last = float(t_s[-1])
+    if phase is None:
+        end, level = float(t_s[0]), np.nan  # a hold ending at the first time: the first is drawn at once
+    else:
+        end, level = float(phase["until_s"]), float(phase["level"])
+    h0, h1 = float(hold_s[0]), float(hold_s[1])
+    mean = 0.5 * (h0 + h1)
+    ends, levels = [np.array([end])], [np.array([level])]
+    before = m = None
+    while end <= t_last:
+        # draw holds in blocks (no more than can be needed to pass t_last); the unused tail of the last
+        # block is given back below
+        span = t_last - end
+        m = int(min(span / h0, 1.1 * span / mean + 16.0)) + 1
+        before = rng.bit_generator.state
+        u = rng.random(2 * m)
+        e = np.cumsum(np.r_[end, h0 + (h1 - h0) * u[0::2]])[1:]  # sequential sums, as one by one
+        ends.append(e)
+        levels.append(lo + (hi - lo) * u[1::2])
+        end = float(e[-1])
+    ends, levels = np.concatenate(ends), np.concatenate(levels)
+    idx = np.searchsorted(ends, t_s, side="right")  # hold i covers [ends[i-1], ends[i])
+    j = int(idx[-1])
+    unused = ends.size - 1 - j  # drawn beyond the hold in progress at t_last: all in the last block
+    if unused:
+        rng.bit_generator.state = before
+        rng.random(2 * (m - unused))
+    return levels[idx], {"level": float(levels[j]), "until_s": float(ends[j])}
+
+
+def _draw(what, lo, hi, hold_s, values, t_s, rng, phase):
     n = t_s.size
     if values is not None:
         v = np.asarray(values, dtype=float)
         if v.size != n:
             raise ValueError(f"{what} values must have one value per output step ({n}), got {v.size}")
-        return v.copy()
+        return v.copy(), phase
     if lo == hi:
-        return np.full(n, float(lo))
-    span = float(t_s[-1] - t_s[0]) if n > 1 else 0.0
-    n_steps = int(span / hold_s[0]) + 2
-    holds = rng.uniform(hold_s[0], hold_s[1], n_steps)
-    levels = rng.uniform(lo, hi, n_steps)
-    edges = t_s[0] + np.concatenate([[0.0], np.cumsum(holds)])
-    return levels[np.searchsorted(edges, t_s, side="right") - 1]
+        return np.full(n, float(lo)), phase
+    if n == 0:
+        return np.empty(0), phase
+    return _random_steps(float(lo), float(hi), hold_s, np.asarray(t_s, dtype=float), rng, phase)
 
 
 @dataclass(frozen=True)
@@ -69,8 +110,17 @@ class SetPointSchedule:
         return cls(lo_degc=value_degc, hi_degc=value_degc)
 
     def sample(self, t_s, rng):
-        """Set point at each time ``t_s`` (s, increasing, from 0); random steps draw from ``rng``."""
-        return _sample("set point", self.lo_degc, self.hi_degc, self.hold_s, self.values, t_s, rng)
+        """Set point at each time ``t_s`` (s, increasing); random steps draw from ``rng``, the first hold
+        starting at ``t_s[0]``."""
+        return self.draw(t_s, rng)[0]
+
+    def draw(self, t_s, rng, phase=None):
+        """(set point at each time ``t_s``, phase at the last): continues the hold in progress ``phase``
+        (``{"level": ..., "until_s": ...}`` from a previous call, None to start a hold at ``t_s[0]``)
+        and leaves ``rng`` just after the last hold drawn, so that consecutive calls on consecutive
+        times give exactly the values of one call on all of them.  Explicit or constant schedules draw
+        nothing and return ``phase`` unchanged."""
+        return _draw("set point", self.lo_degc, self.hi_degc, self.hold_s, self.values, t_s, rng, phase)
 
 
 @dataclass(frozen=True)
@@ -88,4 +138,9 @@ class AirFlowSchedule:
         _check("air flow", "x nominal", AIR_FLOW_RANGE, "lo", self.lo, "hi", self.hi, self.hold_s, self.values)
 
     def sample(self, t_s, rng):
-        return _sample("air flow", self.lo, self.hi, self.hold_s, self.values, t_s, rng)
+        """Air flow at each time ``t_s``; see :meth:`SetPointSchedule.sample`."""
+        return self.draw(t_s, rng)[0]
+
+    def draw(self, t_s, rng, phase=None):
+        """(air flow at each time ``t_s``, phase at the last); see :meth:`SetPointSchedule.draw`."""
+        return _draw("air flow", self.lo, self.hi, self.hold_s, self.values, t_s, rng, phase)

@@ -1,4 +1,7 @@
-"""The cooling-coil subsystem of Fig. 7 in closed loop: simulate, with faults and ground truth."""
+"""The cooling-coil subsystem of Fig. 7 in closed loop: simulate, with faults and ground truth.
+
+A run may be split into calls: each record's ``final_state`` (:class:`CoilState`: plant, random streams,
+schedule phases, clock) continues it exactly, so pieces run one after the other equal one run."""
 
 import logging
 from dataclasses import dataclass, field
@@ -20,16 +23,108 @@ __all__ = ["CoolingCoilSubsystem", "CoilState"]
 log = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
+_GENERATORS = ("set_point", "sensor_noise", "air_flow")  # the run's random streams, in SeedSequence.spawn order
+
+
+def _bit_generator(state):
+    name = state.get("bit_generator") if isinstance(state, dict) else None
+    cls = getattr(np.random, name, None) if isinstance(name, str) else None
+    if not (isinstance(cls, type) and issubclass(cls, np.random.BitGenerator)):
+        raise ValueError(f"CoilState rng: not a numpy bit-generator state: {state!r}")
+    bg = cls()
+    bg.state = state
+    return bg
+
+
+def _plain(x):
+    """A copy of nested dicts/lists/arrays as JSON-able dicts, lists, ints, floats and strings."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+@dataclass(frozen=True, eq=False)
 class CoilState:
-    """Dynamic state: valve position, coil surface temperature, sensor temperature, PI integral, time and
-    the wet/dry regime (``values`` laid out as ``incipient.kernels.coil.S_*``)."""
+    """Everything a run needs to continue exactly where a previous one stopped.
+
+    - ``values``: the plant and controller state (valve position, coil surface temperature, sensor
+      temperature, PI integral, time of the last record and the wet/dry regime), laid out as
+      ``incipient.kernels.coil.S_*``;
+    - ``rng``: the state (``bit_generator.state``, plain ints and strings) of each of the run's random
+      streams, ``"set_point"``, ``"sensor_noise"`` and ``"air_flow"``;
+    - ``schedules``: the phase of each random-step schedule, ``"set_point"`` and ``"air_flow"``: the
+      level in progress and the time its hold ends, ``{"level": ..., "until_s": ...}`` (None before the
+      first hold);
+    - ``origin_s``, ``steps``, ``step_s``: the record times are ``origin_s + k step_s`` for the
+      ``steps`` output steps done so far, counted (not summed) so that they do not depend on the split.
+
+    A state with only ``values`` (e.g. :meth:`CoolingCoilSubsystem.initial_state`) starts the random
+    streams from the run's ``seed`` and the clock at ``values[S_T]``.  :meth:`to_dict` /
+    :meth:`from_dict` convert to and from JSON-able data.
+    """
 
     values: np.ndarray
+    rng: dict | None = None
+    schedules: dict | None = None
+    origin_s: float | None = None
+    steps: int = 0
+    step_s: float | None = None
+
+    def __post_init__(self):
+        v = np.array(self.values, dtype=float)
+        if v.shape != (K.N_STATE,):
+            raise ValueError(f"CoilState values must have shape ({K.N_STATE},), got {v.shape}")
+        object.__setattr__(self, "values", v)
+        object.__setattr__(self, "rng", _plain(self.rng))  # own copies: states never share mutable parts
+        object.__setattr__(self, "schedules", _plain(self.schedules))
+        if self.rng is not None:
+            missing = [k for k in _GENERATORS if k not in self.rng]
+            if missing:
+                raise ValueError(f"CoilState rng lacks the stream(s) {missing}")
+        if int(self.steps) < 0:
+            raise ValueError(f"CoilState steps must be >= 0, got {self.steps!r}")
 
     @property
     def t_s(self):
         return float(self.values[K.S_T])
+
+    def generators(self):
+        """The random streams ``(set_point, sensor_noise, air_flow)`` as new Generators continuing this
+        state, or None when it holds none."""
+        if self.rng is None:
+            return None
+        return tuple(np.random.Generator(_bit_generator(self.rng[k])) for k in _GENERATORS)
+
+    def clock(self, step_s):
+        """(origin_s, steps) for a run with output step ``step_s``: this state's, or (time of the state, 0)
+        when it holds no clock or one of another step."""
+        if self.origin_s is None or self.step_s is None or float(self.step_s) != float(step_s):
+            return self.t_s, 0
+        return float(self.origin_s), int(self.steps)
+
+    def to_dict(self):
+        """JSON-able dict (lists, floats, ints, strings, None) that :meth:`from_dict` restores exactly."""
+        return {"values": [float(v) for v in self.values], "rng": _plain(self.rng),
+                "schedules": _plain(self.schedules), "origin_s": self.origin_s, "steps": int(self.steps),
+                "step_s": self.step_s}
+
+    @classmethod
+    def from_dict(cls, d):
+        """The state of a :meth:`to_dict` dict (e.g. after ``json.loads``); keys other than ``values`` may
+        be missing (an old state: the run seeds from its ``seed``)."""
+        schedules = d.get("schedules")
+        if schedules is not None:
+            schedules = {k: (None if ph is None else {"level": float(ph["level"]), "until_s": float(ph["until_s"])})
+                         for k, ph in schedules.items()}
+        origin = d.get("origin_s")
+        step = d.get("step_s")
+        return cls(np.asarray(d["values"], dtype=float), rng=_plain(d.get("rng")), schedules=schedules,
+                   origin_s=None if origin is None else float(origin), steps=int(d.get("steps", 0)),
+                   step_s=None if step is None else float(step))
 
 
 @dataclass(frozen=True)
@@ -96,7 +191,9 @@ class CoolingCoilSubsystem:
         return {**out, "m_water_kg_s": m_w, "m_air_kg_s": ma, "t_ai_degc": t_ai, "w_ai": w_ai, "t_cws_degc": t_cws}
 
     def initial_state(self, set_point_degc, settle_s=3600.0):
-        """Closed-loop rest at a constant set point (the loop run for ``settle_s`` from a half-open valve)."""
+        """Closed-loop rest at a constant set point (the loop run for ``settle_s`` from a half-open valve),
+        at time 0.  It holds the plant only: a run started from it seeds its random streams from its
+        ``seed``."""
         n = int(round(settle_s / self.output_step_s))
         state = np.zeros(K.N_STATE)
         state[K.S_X] = 0.5
@@ -114,16 +211,24 @@ class CoolingCoilSubsystem:
                  chunk_s=86_400.0, air_flow=None):
         """Simulate ``duration_s`` (a multiple of the output step) and return a :class:`CoilRecord`.
 
+        A run continued from its ``final_state`` is the same run: ``simulate(d1, ...)`` then
+        ``simulate(d2, ..., state=r1.final_state)`` with the same schedules and faults give, concatenated,
+        exactly the columns of ``simulate(d1 + d2, ...)``, for any split on the output step and any number
+        of pieces (the state carries the plant, the random streams, the schedules' phases and the clock;
+        faults are functions of absolute time).  ``chunk_s`` does not change the result either.
+
         Parameters
         ----------
         set_point : SetPointSchedule or None
             Default: random steps between 12 and 30 degC held 15-60 min.
         faults : CoilFaults or None
         seed : int
-            Seeds the set-point and air-flow schedules and the sensor noise (same seed, same record).
+            Seeds the set-point and air-flow schedules and the sensor noise (same seed, same record) when
+            ``state`` holds no random streams; a state's streams win (``seed`` is then only recorded in
+            the metadata).
         state : CoilState or None
-            Start here (e.g. a previous record's ``final_state``); default the closed-loop rest at the
-            first set point.  Times continue from the state's clock.
+            Start here (e.g. a previous record's ``final_state``, or :meth:`CoilState.from_dict`);
+            default the closed-loop rest at the first set point.  Times continue from the state's clock.
         progress : callable(n_seconds_done) or None
             Called after each chunk of ``chunk_s`` simulated seconds.
         air_flow : AirFlowSchedule or None
@@ -141,17 +246,26 @@ class CoolingCoilSubsystem:
         air_flow = AirFlowSchedule() if air_flow is None else air_flow
         if not isinstance(air_flow, AirFlowSchedule):
             raise TypeError(f"air_flow must be an AirFlowSchedule, got {type(air_flow).__name__}")
-        rng_sp, rng_noise, rng_air = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
-        t0 = 0.0 if state is None else state.t_s
-        t = t0 + np.arange(1, n + 1) * dt  # record k holds the values at the end of output step k
-        sp = schedule.sample(t - t0, rng_sp)
+        if state is not None and not isinstance(state, CoilState):
+            raise TypeError(f"state must be a CoilState, got {type(state).__name__}")
+        rngs = state.generators() if state is not None else None
+        from_state = rngs is not None
+        if rngs is None:
+            rngs = tuple(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+        rng_sp, rng_noise, rng_air = rngs
+        phases = dict(state.schedules or {}) if state is not None else {}
+        origin, steps0 = (0.0, 0) if state is None else state.clock(dt)
+        t = origin + (steps0 + np.arange(1, n + 1)) * dt  # record k holds the values at the end of output step k
+        t0 = origin + steps0 * dt
+        sp, phase_sp = schedule.draw(t, rng_sp, phases.get("set_point"))
         t_ai, w_ai, t_cws = self.inlet.arrays(t)
         c = self.design.coil
         if faults.fouling is not None:
             reduction, ua_factor = faults.fouling.trajectory(t)
         else:
             reduction, ua_factor = np.zeros(n), np.ones(n)
-        m_air_cmd = c.m_air_nom_kg_s * air_flow.sample(t - t0, rng_air)
+        air, phase_air = air_flow.draw(t, rng_air, phases.get("air_flow"))
+        m_air_cmd = c.m_air_nom_kg_s * air
         m_air = m_air_cmd * (1.0 - reduction)
         if faults.actuator is not None:
             act_offset, act_gain, act_stroke, act_stuck, act_rev = faults.actuator.arrays(t)
@@ -204,5 +318,9 @@ class CoolingCoilSubsystem:
         }
         meta = {"design": self.design.name, "faults": faults.describe(), "seed": int(seed),
                 "set_point": repr(schedule), "air_flow": repr(air_flow), "inlet": repr(self.inlet), "output_step_s": dt,
-                "internal_step_s": self.internal_step_s, "start_s": t0}
-        return CoilRecord(columns, meta, CoilState(s))
+                "internal_step_s": self.internal_step_s, "start_s": t0, "rng_from_state": from_state}
+        s[K.S_T] = t[-1]  # the counted clock (the kernel sums internal steps)
+        final = CoilState(s, rng={k: g.bit_generator.state for k, g in zip(_GENERATORS, rngs)},
+                          schedules={"set_point": phase_sp, "air_flow": phase_air}, origin_s=origin,
+                          steps=steps0 + n, step_s=dt)
+        return CoilRecord(columns, meta, final)

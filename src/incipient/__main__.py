@@ -1,0 +1,5 @@
+"""``python -m incipient`` is the ``incipient`` command."""
+
+from .cli import main
+
+main()

@@ -1,0 +1,213 @@
+"""The fault monitor: state as a value, exact resumption, truth optional, the gap rule, the state file."""
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from incipient.io import load_config
+from incipient.learning import OnlineLearning, Schedule
+from incipient.monitor import DataOrderError, FaultMonitor, MonitorSpec, MonitorWarning
+from incipient.monitor.store import StateFileError, load_unit, save_unit
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+DAY = 86_400.0
+DAY_ROWS = 8640
+
+
+def _coil_model():
+    from incipient.plants.coil import AirFlowSchedule, CoolingCoilSubsystem
+
+    cfg = load_config(EXAMPLES / "coil_model.toml")
+    rec = CoolingCoilSubsystem("D1").simulate(14 * DAY, air_flow=AirFlowSchedule(0.6, 1.05), seed=11)
+    df = rec.to_dataframe()
+    model = cfg.model()
+    model.fit({c: df[c].to_numpy() for c in (model.output, *model.input_names)})
+    model.saved_extra_ = {"config": cfg.raw}
+    return cfg, model
+
+
+@pytest.fixture(scope="module")
+def coil():
+    """A coil FRM fitted from its config and 12 days of D1 with fouling compressed to grow fast."""
+    from incipient.faults import Ramp
+    from incipient.plants.coil import CoilFaults, CoolingCoilSubsystem, FoulingFault
+
+    cfg, model = _coil_model()
+    rec = CoolingCoilSubsystem("D1").simulate(12 * DAY, faults=CoilFaults(fouling=FoulingFault(Ramp(0.1 / (30 * DAY)))),
+                                             seed=5)
+    df = rec.to_dataframe()[["t_s", "u_v", "m_air_desired_kg_s", "t_ao_degc", "fault_air_flow_reduction_kg_s"]]
+    return cfg, model, df
+
+
+def _spec(cfg, model, schedule):
+    return MonitorSpec(OnlineLearning(cfg.estimator(model), schedule=schedule), truth_column=cfg.truth_column)
+
+
+def _random_chunks(n, rng, most=20_000):
+    i = 0
+    while i < n:
+        j = min(n, i + int(rng.integers(1, most)))
+        yield i, j
+        i = j
+
+
+@pytest.mark.parametrize("schedule", [None, Schedule(DAY, 3 * DAY, "1,3")], ids=["FE", "OLFES"])
+def test_chunked_with_save_and_load_equals_one_update(coil, schedule, tmp_path):
+    cfg, model, df = coil
+    spec = _spec(cfg, model, schedule)
+    mon = FaultMonitor(spec)
+    whole, final = mon.update(df, mon.start())
+    R_before = model.R_.copy()
+    parts, state = [], mon.start()
+    for a, b in _random_chunks(len(df), np.random.default_rng(3)):
+        r, state = mon.update(df.iloc[a:b], state)
+        save_unit(tmp_path / "u.state", spec, state)
+        unit = load_unit(tmp_path / "u.state")
+        mon, state = FaultMonitor(unit.spec), unit.state
+        parts.append(r)
+    for col in ("f_hat", "stage", "residual", "y_hat"):
+        assert np.array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col)), col
+    assert np.array_equal(model.R_, R_before), "the model given to the monitor must not change"
+    if schedule is not None:
+        assert final.learning.mi_done == 3 and final.learning.model is not model
+        assert not np.array_equal(final.learning.model.R_, model.R_)  # it learned
+        # the same numbers as the OLFES run over the record
+        y, exog = cfg.arrays(df, model)
+        ref = OnlineLearning(cfg.estimator(model), schedule=schedule).run(y, exog)
+        assert np.array_equal(ref.f_hat, whole.f_hat)
+    m = whole.metrics()
+    assert m is not None and m["rmse"] < 0.05 * 4.0  # kg/s; the fault reaches 0.4 kg/s (10 % of 4 kg/s)
+
+
+def test_update_changes_nothing_passed_in(coil):
+    cfg, model, df = coil
+    mon = FaultMonitor(_spec(cfg, model, Schedule(DAY, 2 * DAY)))
+    _, s1 = mon.update(df.iloc[:DAY_ROWS // 2], mon.start())
+    snapshot = {k: v.copy() for k, v in vars(s1.estimator).items() if isinstance(v, np.ndarray)}
+    copy_df = df.copy()
+    mon.update(df.iloc[DAY_ROWS // 2 : 3 * DAY_ROWS], s1)
+    for k, v in snapshot.items():
+        assert np.array_equal(getattr(s1.estimator, k), v), k
+    assert s1.learning.pos == DAY_ROWS // 2 and s1.learning.stage == "MI"
+    pd.testing.assert_frame_equal(df, copy_df)
+
+
+def test_truth_is_optional(coil):
+    cfg, model, df = coil
+    mon = FaultMonitor(_spec(cfg, model, None))
+    no_truth = df.drop(columns=["fault_air_flow_reduction_kg_s"]).iloc[:DAY_ROWS]
+    with pytest.warns(MonitorWarning, match="truth column 'fault_air_flow_reduction_kg_s' is not in the data"):
+        r, _ = mon.update(no_truth, mon.start())
+    assert r.fault is None and r.metrics() is None and "fault" not in r.to_dataframe()
+    with_truth, _ = mon.update(df.iloc[:DAY_ROWS], mon.start())
+    assert np.array_equal(with_truth.f_hat, r.f_hat) and with_truth.metrics()["rmse"] >= 0
+    # a spec without a truth column never warns
+    plain = FaultMonitor(MonitorSpec.fe_only(cfg.estimator(model)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        plain.update(no_truth, plain.start())
+
+
+def test_overlapping_or_earlier_data_are_refused(coil):
+    cfg, model, df = coil
+    mon = FaultMonitor(_spec(cfg, model, None))
+    _, s = mon.update(df.iloc[:100], mon.start())
+    with pytest.raises(DataOrderError, match="already seen samples up to 1000 s"):
+        mon.update(df.iloc[50:200], s)
+    shuffled = df.iloc[100:200].sample(frac=1.0, random_state=1)
+    with pytest.raises(DataOrderError, match="must increase"):
+        mon.update(shuffled, s)
+    bad = df.iloc[100:200].copy()
+    bad.loc[bad.index[5], "t_s"] = np.nan
+    with pytest.raises(ValueError, match="non-finite time at row 5"):
+        mon.update(bad, s)
+    off = df.iloc[100:200].copy()
+    off["t_s"] += 3.0
+    with pytest.raises(ValueError, match="not on the 10 s sample grid"):
+        mon.update(off, s)
+
+
+def test_gap_rule_bridges_short_gaps_and_restarts_after_long_ones(coil):
+    cfg, model, df = coil
+    mon = FaultMonitor(_spec(cfg, model, None))
+    head = df.iloc[: 2 * DAY_ROWS]
+    _, s = mon.update(head, mon.start())
+    # a 40 s hole (3 missing samples) inside the next chunk and a NaN row: bridged
+    nxt = df.iloc[2 * DAY_ROWS : 2 * DAY_ROWS + 1000].drop(df.index[2 * DAY_ROWS + 100 : 2 * DAY_ROWS + 103]).copy()
+    nxt.loc[nxt.index[500], "u_v"] = np.nan
+    with pytest.warns(MonitorWarning, match=r"1 row\(s\) with a missing .* \{'u_v': 1\}"):
+        r, s2 = mon.update(nxt, s)
+    assert r.filled.sum() == 4 and len(r) == 1000 and s2.n_filled == 4 and s2.n_dropped == 1
+    assert np.array_equal(r.t_s, df["t_s"].to_numpy()[2 * DAY_ROWS : 2 * DAY_ROWS + 1000])
+    # a six-hour gap: restart with f_hat held
+    later = df.iloc[2 * DAY_ROWS + 1000 + 2160 : 3 * DAY_ROWS]
+    r3, s3 = mon.update(later, s2)
+    assert s3.n_restarts == 1 and r3.events[0]["kind"] == "restart"
+    assert r3.events[0]["gap_s"] == pytest.approx(2160 * 10.0)
+    assert r3.f_hat[0] == pytest.approx(s2.f_hat, abs=1e-9 + 1e-6 * abs(s2.f_hat))
+
+
+def test_restart_with_f_hat_held_starts_at_the_held_value(coil):
+    cfg, model, df = coil
+    est = cfg.estimator(model)
+    y, exog = cfg.arrays(df.iloc[:10], model)
+    st = est.initial_state(y[0], exog[0], f_hat0=0.3)
+    out, _ = est.update(y[:1], exog[:1], st)
+    assert out["f_hat"][0] == pytest.approx(0.3, rel=1e-9)
+
+
+def test_state_file_checks_format_version_and_shapes(coil, tmp_path):
+    cfg, model, df = coil
+    spec = _spec(cfg, model, Schedule(DAY, 2 * DAY))
+    mon = FaultMonitor(spec)
+    _, s = mon.update(df.iloc[:300], mon.start())
+    p = save_unit(tmp_path / "u.state", spec, s)
+    unit = load_unit(p)
+    assert unit.state.learning.pos == 300 and unit.state.t_next_s == s.t_next_s
+    with np.load(p, allow_pickle=False) as f:
+        entries = {k: f[k] for k in f.files}
+    fmt = json.loads(str(entries["format"]))
+    assert fmt["format"] == "incipient-monitor-state" and fmt["version"] == 1
+
+    def write(name, drop=(), **changes):
+        np.savez(tmp_path / name, **{k: v for k, v in {**entries, **changes}.items() if k not in drop})
+        return tmp_path / name
+
+    with pytest.raises(StateFileError, match="version 99"):
+        load_unit(write("v.npz", format=np.array(json.dumps({**fmt, "version": 99}))))
+    with pytest.raises(StateFileError, match="'est_fef' has shape"):
+        load_unit(write("s.npz", est_fef=np.zeros(5)))
+    with pytest.raises(StateFileError, match="missing \\['buf_y'\\]"):
+        load_unit(write("m.npz", drop=("buf_y",)))
+    (tmp_path / "junk.state").write_bytes(b"not a zip file at all")
+    with pytest.raises(StateFileError, match="not a monitor state file"):
+        load_unit(tmp_path / "junk.state")
+    with pytest.raises(FileNotFoundError, match="monitor start"):
+        load_unit(tmp_path / "none.state")
+
+
+def test_hammerstein_frm_monitor_is_exact_in_chunks():
+    from incipient import HammersteinPlant, Ramp, actuator_fault
+    from incipient.experiments.identification import excitation_record
+
+    cfg = load_config(EXAMPLES / "hammerstein_model.toml")
+    p = HammersteinPlant()
+    train = excitation_record(p, 50_000, seed=1)
+    model = cfg.model().fit(train)
+    r = p.simulate(200_000.0, 0.3, dt_s=10.0, fault=actuator_fault(Ramp(0.2e-6)))
+    df = pd.DataFrame({"t_s": r.t_s, "u": r.u, "y": r.y})
+    for schedule in (None, Schedule(DAY / 4, DAY / 2)):
+        mon = FaultMonitor(MonitorSpec(OnlineLearning(cfg.estimator(model), schedule=schedule)))
+        whole, _ = mon.update(df, mon.start())
+        state, parts = mon.start(), []
+        for a, b in _random_chunks(len(df), np.random.default_rng(7), 3000):
+            res, state = mon.update(df.iloc[a:b], state)
+            parts.append(res)
+        assert np.array_equal(np.concatenate([x.f_hat for x in parts]), whole.f_hat)
+        assert np.array_equal(np.concatenate([x.stage for x in parts]), whole.stage)
+        assert np.array_equal(np.concatenate([x.residual for x in parts]), whole.residual)
+        assert 0.5 * r.fault[-1] < whole.f_hat[-1] < 1.5 * r.fault[-1]

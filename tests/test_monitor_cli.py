@@ -1,0 +1,192 @@
+"""`incipient monitor` from the command line: daily updates in separate processes equal one update;
+an interrupted update changes nothing; two updates of one unit at once never interleave."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from incipient.io import load_config
+from incipient.monitor import FaultMonitor
+from incipient.monitor.store import load_unit, read_history
+from incipient.monitor.unit import spec_from_model_file
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+DAY = 86_400.0
+DAY_ROWS = 8640
+ENV = {**os.environ, "MPLBACKEND": "Agg"}
+
+
+def _cli(*args, check=True):
+    r = subprocess.run([sys.executable, "-m", "incipient", *map(str, args)], capture_output=True, text=True, env=ENV)
+    if check:
+        assert r.returncode == 0, r.stdout + r.stderr
+    return r
+
+
+def _fit_coil(tmp):
+    from incipient.plants.coil import AirFlowSchedule, CoolingCoilSubsystem
+
+    cfg = load_config(EXAMPLES / "coil_model.toml")
+    df = CoolingCoilSubsystem("D1").simulate(14 * DAY, air_flow=AirFlowSchedule(0.6, 1.05), seed=11).to_dataframe()
+    model = cfg.model().fit({c: df[c].to_numpy() for c in ("t_ao_degc", "u_v", "m_air_desired_kg_s")})
+    return model.save(tmp / "coil.npz", extra={"config": cfg.raw})
+
+
+def _fit_hammerstein(tmp):
+    from incipient import HammersteinPlant
+    from incipient.experiments.identification import excitation_record
+
+    cfg = load_config(EXAMPLES / "hammerstein_model.toml")
+    model = cfg.model().fit(excitation_record(HammersteinPlant(), 50_000, seed=1))
+    return model.save(tmp / "hamm.npz", extra={"config": cfg.raw})
+
+
+@pytest.fixture(scope="module")
+def units(tmp_path_factory):
+    """Two fitted models and 60 days of data for each, with the truth (coil: fouling; Hammerstein: a drifting
+    actuator offset)."""
+    from incipient import HammersteinPlant, Ramp, actuator_fault
+    from incipient.plants.coil import CoilFaults, CoolingCoilSubsystem, FoulingFault
+
+    tmp = tmp_path_factory.mktemp("units")
+    coil_df = CoolingCoilSubsystem("D1").simulate(
+        60 * DAY, faults=CoilFaults(fouling=FoulingFault(Ramp(0.12 / (365 * DAY)))), seed=5).to_dataframe()
+    coil_df = coil_df[["t_s", "u_v", "m_air_desired_kg_s", "t_ao_degc", "fault_air_flow_reduction_kg_s"]]
+    r = HammersteinPlant().simulate(60 * DAY, 0.3, dt_s=10.0, fault=actuator_fault(Ramp(0.02 / (30 * DAY))))
+    hamm_df = pd.DataFrame({"t_s": r.t_s + 10.0, "u": r.u, "y": r.y, "fault": r.fault})
+    return {"coil": (_fit_coil(tmp), coil_df, "two-week"), "hammerstein": (_fit_hammerstein(tmp), hamm_df, None)}
+
+
+def _daily_files(df, d):
+    d.mkdir()
+    paths = []
+    for k in range(len(df) // DAY_ROWS):
+        p = d / f"day{k:02d}.parquet"
+        df.iloc[k * DAY_ROWS : (k + 1) * DAY_ROWS].to_parquet(p)
+        paths.append(p)
+    return paths
+
+
+def _in_process(model_path, df, online):
+    from incipient.monitor import schedule_from_text
+
+    mon = FaultMonitor(spec_from_model_file(model_path, schedule_from_text(online)))
+    result, _ = mon.update(df, mon.start())
+    return result
+
+
+def test_sixty_daily_updates_in_separate_processes_equal_one_update(units, tmp_path):
+    """Each day is one `incipient monitor update` process; state saved and loaded between them.  The two
+    units' processes run side by side."""
+    files, states = {}, {}
+    for name, (model, df, online) in units.items():
+        files[name] = _daily_files(df, tmp_path / name)
+        states[name] = tmp_path / f"{name}.state"
+        _cli("monitor", "start", "--model", model, "--out", states[name], *(["--online", online] if online else []))
+    for k in range(60):
+        procs = [subprocess.Popen([sys.executable, "-m", "incipient", "monitor", "update", str(states[n]), "--data",
+                                   str(files[n][k])], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
+                 for n in units]
+        for p in procs:
+            out, err = p.communicate()
+            assert p.returncode == 0, (out + err).decode()
+    for name, (model, df, online) in units.items():
+        whole = _in_process(model, df, online)
+        unit = load_unit(states[name])
+        hist = read_history(states[name], unit.parts)
+        assert unit.parts == 60 and len(hist) == len(df) == 60 * DAY_ROWS
+        for col in ("f_hat", "stage", "residual"):
+            assert np.array_equal(hist[col].to_numpy(), getattr(whole, col)), (name, col)
+        assert np.array_equal(hist["t_s"].to_numpy(), df["t_s"].to_numpy())
+        s = json.loads(_cli("monitor", "show", states[name], "--json").stdout)
+        assert s["samples"] == 60 * DAY_ROWS and s["f_hat"] == whole.f_hat[-1]
+        assert s["metrics"]["rmse"] == pytest.approx(whole.metrics()["rmse"], rel=1e-12)
+        if online:
+            assert s["mi_stages_done"] == 4 and set(hist["stage"]) == {"MI", "FE"}
+        _cli("monitor", "plot", states[name], "--out", tmp_path / f"{name}.png")
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+
+
+def test_killed_update_leaves_the_unit_as_it_was(units, tmp_path):
+    model, df, _ = units["coil"]
+    big = pd.concat([df.assign(t_s=df["t_s"] + k * 60 * DAY) for k in range(3)], ignore_index=True)  # 180 days
+    big.iloc[:DAY_ROWS].to_parquet(tmp_path / "first.parquet")
+    big.iloc[DAY_ROWS:].to_parquet(tmp_path / "rest.parquet")
+    ref = tmp_path / "ref.state"
+    _cli("monitor", "start", "--model", model, "--out", ref, "--online", "two-week")
+    _cli("monitor", "update", ref, "--data", tmp_path / "first.parquet")
+    t0 = time.perf_counter()
+    _cli("monitor", "update", ref, "--data", tmp_path / "rest.parquet", "--out", tmp_path / "ref.csv")
+    took = time.perf_counter() - t0
+    unit = tmp_path / "u.state"
+    _cli("monitor", "start", "--model", model, "--out", unit, "--online", "two-week")
+    _cli("monitor", "update", unit, "--data", tmp_path / "first.parquet")
+    before = unit.read_bytes()
+    killed = 0
+    for frac in (0.2, 0.35, 0.5, 0.65, 0.8):
+        p = subprocess.Popen([sys.executable, "-m", "incipient", "monitor", "update", str(unit), "--data",
+                              str(tmp_path / "rest.parquet"), "--out", str(tmp_path / "u.csv")], env=ENV,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(frac * took)
+        p.send_signal(signal.SIGKILL)
+        code = p.wait()
+        if code == 0:  # it finished before the kill (timing on a busy machine): put the one-day unit back
+            unit.write_bytes(before)
+            continue
+        killed += 1
+        assert code == -signal.SIGKILL
+        assert unit.read_bytes() == before, f"killed at {frac:.0%} of {took:.1f} s, the state changed"
+        assert load_unit(unit).parts == 1 and not (tmp_path / "u.csv").exists()
+    assert killed >= 2, "too few kills landed during the update"
+    _cli("monitor", "update", unit, "--data", tmp_path / "rest.parquet", "--out", tmp_path / "u.csv")
+    a, b = read_history(unit, 2), read_history(ref, 2)
+    pd.testing.assert_frame_equal(a, b)
+    assert (tmp_path / "u.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()
+    assert not list(tmp_path.glob(".*tmp-*")) and not list((tmp_path / "u.history").glob(".*tmp-*"))
+
+
+def test_two_updates_of_one_unit_at_once_never_interleave(units, tmp_path):
+    model, df, _ = units["coil"]
+    df.iloc[: 3 * DAY_ROWS].to_parquet(tmp_path / "d.parquet")
+    unit = tmp_path / "u.state"
+    _cli("monitor", "start", "--model", model, "--out", unit)
+    procs = [subprocess.Popen([sys.executable, "-m", "incipient", "monitor", "update", str(unit), "--data",
+                               str(tmp_path / "d.parquet")], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    errors = [p.communicate()[1] for p in procs]
+    results = [(p.returncode, err) for p, err in zip(procs, errors)]
+    codes = sorted(c for c, _ in results)
+    assert codes == [0, 2], results
+    loser = next(err for c, err in results if c == 2)
+    assert "already seen samples" in loser or "being updated by another process" in loser
+    u = load_unit(unit)
+    hist = read_history(unit, u.parts)
+    assert u.parts == 1 and len(hist) == 3 * DAY_ROWS and u.state.n_samples == 3 * DAY_ROWS
+    assert np.array_equal(hist["t_s"].to_numpy(), df["t_s"].to_numpy()[: 3 * DAY_ROWS])
+
+
+def test_monitor_cli_errors(units, tmp_path):
+    model, df, _ = units["coil"]
+    unit = tmp_path / "u.state"
+    _cli("monitor", "start", "--model", model, "--out", unit)
+    r = _cli("monitor", "start", "--model", model, "--out", unit, check=False)
+    assert r.returncode == 2 and "exists" in r.stderr
+    r = _cli("monitor", "start", "--model", model, "--out", tmp_path / "u.txt", check=False)
+    assert r.returncode == 2 and "must end in .state" in r.stderr
+    r = _cli("monitor", "update", tmp_path / "nope.state", "--data", tmp_path / "x.parquet", check=False)
+    assert r.returncode == 2 and "no such unit state file" in r.stderr
+    df.iloc[:100].drop(columns=["u_v"]).to_parquet(tmp_path / "bad.parquet")
+    r = _cli("monitor", "update", unit, "--data", tmp_path / "bad.parquet", check=False)
+    assert r.returncode == 2 and "lacks column(s) ['u_v']" in r.stderr
+    assert load_unit(unit).parts == 0
+    r = _cli("monitor", "start", "--model", model, "--out", tmp_path / "v.state", "--online", "fortnightly",
+             check=False)
+    assert r.returncode == 2 and "schedule must be" in r.stderr
