@@ -23,7 +23,11 @@ _METHODS = {"zoh": "zoh", "tustin": "bilinear", "bilinear": "bilinear"}
 _DISCRETISED = {}
 
 
-def remember_discretisation(tf, dt, method, b, a):
+#: (b, a) -> the state of unit steady state (scipy.signal.lfilter_zi), computed once per filter
+_STEADY = {}
+
+
+def remember_discretisation(tf, dt, method, b, a, zi=None):
     """Seed the discretisation memo with coefficients computed earlier by :meth:`ContinuousTF.discretise`
     (e.g. read back from a saved monitor), so that loading a monitor does not load scipy.signal."""
     if method not in _METHODS:
@@ -33,6 +37,9 @@ def remember_discretisation(tf, dt, method, b, a):
     if not (np.isfinite(b).all() and np.isfinite(a).all()) or a.size == 0 or a[0] == 0.0:
         raise ValueError(f"stored discrete filter coefficients are invalid: b={b}, a={a}")
     _DISCRETISED.setdefault((tf.num, tf.den, float(dt), _METHODS[method]), (b, a))
+    if zi is not None:
+        f = DiscreteFilter(b, a, dt)  # normalised as the filter stores them
+        _STEADY.setdefault((f.b.tobytes(), f.a.tobytes()), np.asarray(zi, dtype=float).ravel().copy())
 
 
 @dataclass(frozen=True)
@@ -139,9 +146,16 @@ class DiscreteFilter:
         """State in which a constant input ``u0`` gives the steady-state output ``dc_gain * u0``."""
         if self.order == 0:
             return np.zeros(0)
-        from scipy import signal
+        return self.unit_steady_state() * float(u0)
 
-        return signal.lfilter_zi(self.b, self.a) * float(u0)
+    def unit_steady_state(self):
+        """The state of steady state for a unit input (:func:`scipy.signal.lfilter_zi`), computed once."""
+        key = (self.b.tobytes(), self.a.tobytes())
+        if key not in _STEADY:
+            from scipy import signal
+
+            _STEADY[key] = np.asarray(signal.lfilter_zi(self.b, self.a), dtype=float)
+        return _STEADY[key].copy()
 
     def step(self, u, state):
         """One sample: returns ``(y, new_state)``; ``state`` is not modified."""

@@ -19,7 +19,7 @@ __all__ = ["spec_from_model_file", "start_unit", "update_unit", "estimate_file",
            "ESTIMATOR_OVERRIDES", "BATCH_ROWS"]
 
 #: rows read and estimated at a time (a long record is processed in batches of this many rows)
-BATCH_ROWS = 262_144
+BATCH_ROWS = 65_536
 #: estimator settings ``monitor start`` may change without re-fitting: config section and key
 ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
                        "aaf_tau_s": ("estimator", "aaf_tau_s"), "fef_tau_s": ("estimator", "fef_tau_s"),
@@ -117,7 +117,7 @@ class _Writers:
                 return
         tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
         if final.suffix.lower() == ".parquet":
-            w = pq.ParquetWriter(tmp, table.schema)
+            w = pq.ParquetWriter(tmp, table.schema, use_dictionary=[c for c in ("stage",) if c in table.schema.names])
             w.write_table(table)
         elif final.suffix.lower() == ".csv":
             w = pcsv.CSVWriter(tmp, table.schema, write_options=pcsv.WriteOptions(quoting_style="needed"))
@@ -157,13 +157,21 @@ def _remove_stale_temporaries(*finals):
                 pass
 
 
+#: columns of an estimates file (``--out``); the history keeps every column of :class:`MonitorResult`
+OUT_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "filled", "fault")
+
+
 def _arrow(result, history):
-    """The result as an Arrow table: history rows always carry ``fault`` (NaN when unknown)."""
+    """The result as an Arrow table: history rows carry every column and always ``fault`` (NaN when
+    unknown); an estimates file carries :data:`OUT_COLUMNS` (``fault`` only with the truth)."""
     import pyarrow as pa
 
     cols = result.columns()
-    if history and "fault" not in cols:
-        cols["fault"] = np.full(len(result), np.nan)
+    if history:
+        if "fault" not in cols:
+            cols["fault"] = np.full(len(result), np.nan)
+    else:
+        cols = {k: v for k, v in cols.items() if k in OUT_COLUMNS}
     return pa.table(cols)
 
 

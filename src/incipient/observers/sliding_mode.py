@@ -262,7 +262,8 @@ class SlidingModeFaultEstimator:
 
         s = self._setup
         discrete = [{"num": list(f.source.num), "den": list(f.source.den), "dt": float(f.dt), "method": f.method,
-                     "b": f.b.tolist(), "a": f.a.tolist()} for f in (s.rf, s.aaf, s.fef) if f.source is not None]
+                     "b": f.b.tolist(), "a": f.a.tolist(), "zi": f.unit_steady_state().tolist()}
+                    for f in (s.rf, s.aaf, s.fef) if f.source is not None]
         return {"c1": float(self.c1), "c2": float(self.c2), "discrete": discrete,
                 "switching": {"type": type(self.switching).__name__, **asdict(self.switching)},
                 "aaf": tf(self.aaf), "fef": tf(self.fef), "rf": tf(self.rf), "fine_step_s": float(self.fine_step_s),
@@ -276,7 +277,7 @@ class SlidingModeFaultEstimator:
         d = dict(d)
         for f in d.pop("discrete", ()):
             remember_discretisation(ContinuousTF(tuple(f["num"]), tuple(f["den"])), f["dt"], f["method"], f["b"],
-                                    f["a"])
+                                    f["a"], f.get("zi"))
         expected = {"c1", "c2", "switching", "aaf", "fef", "rf", "fine_step_s", "mode", "fault_channel",
                     "fault_gain", "injection_gain", "discretisation"}
         if set(d) != expected:
