@@ -10,16 +10,17 @@ import time
 import numba
 
 from incipient.plants.coil import CoilFaults, CoolingCoilSubsystem, FoulingFault
+from incipient.units import DAY_S
 
 
 def main():
     numba.set_num_threads(1)
     sub = CoolingCoilSubsystem("D1")
     faults = CoilFaults(fouling=FoulingFault())
-    sub.simulate(86_400.0, faults=faults, seed=0)  # compile / load the cache
+    sub.simulate(DAY_S, faults=faults, seed=0)  # compile / load the cache
     days = 730
     t0 = time.perf_counter()
-    rec = sub.simulate(days * 86_400.0, faults=faults, seed=0)
+    rec = sub.simulate(days * DAY_S, faults=faults, seed=0)
     total = time.perf_counter() - t0
     print(f"D1, {days} days with fouling ({len(rec):,} records, {sub.substeps} internal steps each): "
           f"{total:.1f} s, {days / total:.1f} simulated days/s")

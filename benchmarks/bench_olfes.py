@@ -16,8 +16,9 @@ import json  # noqa: E402
 import time  # noqa: E402
 from concurrent.futures import ProcessPoolExecutor  # noqa: E402
 
-from incipient.experiments import coil as C  # noqa: E402
 from incipient.learning import TABLE5_SCHEDULES, OnlineLearning  # noqa: E402
+from incipient.paper import FIG15_DAYS, FOULING_REDUCTION_PER_YEAR  # noqa: E402
+from incipient.presets import coil as C  # noqa: E402
 
 
 def _run(args):
@@ -29,7 +30,7 @@ def _run(args):
 
 def main():
     t0 = time.perf_counter()
-    sub, rec = C.fouling_record("D1", C.FIG15_DAYS, 0.12)
+    sub, rec = C.fouling_record("D1", FIG15_DAYS, FOULING_REDUCTION_PER_YEAR)
     y, exog, truth = C.model_inputs(rec, sub.design)
     t_sim = time.perf_counter() - t0
     model = C.train_coil_model()

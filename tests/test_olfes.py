@@ -3,10 +3,9 @@ import copy
 import numpy as np
 import pytest
 
-from incipient.experiments import coil as C
 from incipient.learning import TABLE5_SCHEDULES, OnlineLearning, Schedule
-
-DAY = 86_400.0
+from incipient.presets import coil as C
+from incipient.units import DAY_S as DAY
 
 
 @pytest.fixture(scope="module")
@@ -74,8 +73,7 @@ def test_actuator_fault_through_u(coil_case):
     rec = sub.simulate(20 * DAY, faults=CoilFaults(actuator=ActuatorFault(offset=Ramp(0.1 / (20 * DAY)))), seed=5)
     y, exog, _ = C.model_inputs(rec, sub.design)
     truth = rec["fault_actuator_offset"]
-    r = C.coil_estimator(model, fault_channel="u", fault_gain=1.0,
-                         injection_gain=C.ACTUATOR_INJECTION_GAIN).run(y, exog, fault=truth)
+    r = C.actuator_estimator(model).run(y, exog, fault=truth)
     assert np.sqrt(np.mean((r.f_hat - truth) ** 2)) < 0.01  # measured 0.0031 (a year at 0.1 / year: 0.0018)
     assert abs(r.f_hat[-1] - truth[-1]) < 0.015
 
@@ -95,7 +93,9 @@ def test_bad_olfes_settings(coil_case):
                    "it is better or equal (seed 2: 0.0063 against 0.0063).  On-line learning can make Model A worse: "
                    "the guards do not yet ensure it does no harm (REPRODUCTION.md, Table 6)")
 def test_table6_full_olfes_beats_offline():
-    t6 = C.table6(smoke=False)
+    from incipient.experiments.coil import table6
+
+    t6 = table6(smoke=False)
     m = t6.metrics
     for key in ("once_only", "weekly", "two_week"):
         assert m[f"rmse_{key}"] < m[f"rmse_offline_{key}"]

@@ -9,6 +9,8 @@ import click
 import numpy as np
 from tqdm import tqdm
 
+from .paper import SEC41_DURATION_S
+
 __all__ = ["main"]
 
 
@@ -28,46 +30,50 @@ def main(verbose):
 @click.option("--days", type=float, default=730.0, show_default=True, help="coil: simulated days of fouling.")
 @click.option("--schedule", default="two-week", show_default=True,
               help="coil: OLFES schedule (once-only, weekly, two-week, or MI_DAYS,FE_DAYS).")
-@click.option("--duration", "duration_s", type=float, default=10_000.0, show_default=True,
+@click.option("--duration", "duration_s", type=float, default=SEC41_DURATION_S, show_default=True,
               help="hammerstein: simulated time, s.")
 def demo(out_dir, plant, days, schedule, duration_s):
     """The main job.  Default: two years of air-side fouling on cooling coil D1 (air flow -12 %/year),
     estimated by the FRSMO with on-line learning (OLFES); picture of actual vs estimated fouling."""
+    from .units import DAY_S
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if plant == "hammerstein":
         return _demo_hammerstein(out, duration_s)
-    import pandas as pd
-
-    from .experiments import coil as C
-    from .learning import OnlineLearning
-    from .plotting import plot_estimate
-    from .results import FaultTrace
+    from .experiments.demo import coil_demo
+    from .paper import FOULING_REDUCTION_PER_YEAR
+    from .presets.coil import TRAIN_DAYS
 
     t0 = time.perf_counter()
     sched = _schedule(schedule)
-    click.echo(f"1/3 training the coil model (Eq. 25) on {C.TRAIN_DAYS} fault-free days of D1 ...")
-    model = C.train_coil_model()
-    click.echo(f"2/3 simulating {days:g} days of D1 with air-side fouling (-12 % of design air flow per year) ...")
-    rate = 0.12 if days >= 60 else 0.12 * 365.0 / days  # short demos compress a year's fouling
-    with tqdm(total=days, unit="day", desc="simulate D1", leave=False) as bar:
-        sub, rec = C.fouling_record("D1", days, rate, progress=lambda s: bar.update(s / 86_400.0))
-    y, exog, truth = C.model_inputs(rec, sub.design)
-    click.echo(f"3/3 estimating it with OLFES ({sched.name or schedule}: MI {sched.mi_s / 86_400:g} day, FE "
-               f"{'the rest' if sched.fe_s is None else f'{sched.fe_s / 86_400:g} days'}) ...")
-    with tqdm(total=days, unit="day", desc="OLFES", leave=False) as bar:
-        r = OnlineLearning(C.coil_estimator(model), sched).run(y, exog, truth, progress=lambda s: bar.update(s / 86_400.0))
-    every = C.SERIES_EVERY
-    table = pd.DataFrame({"t_day": r.t_s[::every] / 86_400.0, "fault": r.fault[::every], "f_hat": r.f_hat[::every],
-                          "stage": r.stage[::every]})
-    table.to_csv(out / "demo.csv", index=False)
+    name = sched.name or schedule
+    fe = "the rest" if sched.fe_s is None else f"{sched.fe_s / DAY_S:g} days"
+    messages = {
+        "train": f"1/3 training the coil model (Eq. 25) on {TRAIN_DAYS} fault-free days of D1 ...",
+        "simulate": f"2/3 simulating {days:g} days of D1 with air-side fouling "
+                    f"(-{100 * FOULING_REDUCTION_PER_YEAR:g} % of design air flow per year) ...",
+        "estimate": f"3/3 estimating it with OLFES ({name}: MI {sched.mi_s / DAY_S:g} day, FE {fe}) ...",
+    }
+    descriptions = {"simulate": "simulate D1", "estimate": "OLFES"}
+    bars = {}
 
-    hourly = FaultTrace(r.t_s[::every], r.fault[::every], r.f_hat[::every])
-    png = plot_estimate(hourly, out / "demo.png", time_unit="day",
-                        title=f"Cooling coil D1: air-flow reduction (fouling), OLFES {sched.name or schedule}")
-    m = {"rmse": r.rmse(), "offset": r.offset(), "final_fault": float(r.fault[-1]), "final_f_hat": float(r.f_hat[-1]),
-         "days": days, "schedule": sched.name or schedule, "mi_stages": len(r.updates)}
-    (out / "demo.json").write_text(json.dumps(m, indent=2))
+    def on_stage(stage):
+        for bar in bars.values():
+            bar.close()
+        bars.clear()
+        click.echo(messages[stage])
+        if stage in descriptions:
+            bars[stage] = tqdm(total=days, unit="day", desc=descriptions[stage], leave=False)
+
+    try:
+        result = coil_demo(days, sched, "D1", on_stage, lambda stage, s: bars[stage].update(s / DAY_S))
+    finally:
+        for bar in bars.values():
+            bar.close()
+    result.save(out)
+    png = result.plot(out / "demo.png")
+    m = result.summary
     click.echo(f"done in {time.perf_counter() - t0:.1f} s")
     click.echo(f"  true air-flow reduction at the end  {m['final_fault']:.4f} of design flow")
     click.echo(f"  estimated                            {m['final_f_hat']:.4f}")
@@ -78,18 +84,17 @@ def demo(out_dir, plant, days, schedule, duration_s):
 
 def _demo_hammerstein(out, duration_s):
     """Table 1 case: Hammerstein plant, incipient actuator fault, sliding-mode estimate."""
-    from .experiments.hammerstein import HammersteinCase, run_hammerstein_case
-    from .plotting import plot_estimate
+    from .experiments.demo import hammerstein_demo
 
     t0 = time.perf_counter()
-    result = run_hammerstein_case(HammersteinCase(), duration_s)
-    result.save(out / "demo.csv")
-    png = plot_estimate(result, out / "demo.png", title="Table 1: incipient actuator fault (rate 1e-6 /s)")
-    m = result.metrics()
+    result = hammerstein_demo(duration_s)
+    result.save(out)
+    png = result.plot(out / "demo.png")
+    m = result.summary
     click.echo(f"Hammerstein benchmark, Table 1 settings, {duration_s:g} s simulated in "
                f"{time.perf_counter() - t0:.2f} s")
-    click.echo(f"  true fault at end   {result.fault[-1]:.6f}")
-    click.echo(f"  estimate at end     {result.f_hat[-1]:.6f}")
+    click.echo(f"  true fault at end   {m['final_fault']:.6f}")
+    click.echo(f"  estimate at end     {m['final_f_hat']:.6f}")
     click.echo(f"  final error         {m['final_error']:.3e}")
     click.echo(f"  mean absolute error {m['mean_abs_error']:.3e}")
     click.echo(f"  RMSE                {m['rmse']:.3e}")
@@ -114,6 +119,8 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow):
     """Simulate the cooling-coil subsystem in closed loop (10 s records, set point moving 12-30 degC)."""
     from .plants.coil import AirFlowSchedule, CoolingCoilSubsystem
     from .plants.coil.faults import preset
+    from .results import rmse
+    from .units import DAY_S
 
     if not str(out_path).lower().endswith((".parquet", ".csv")):
         raise click.BadParameter(f"must end in .parquet or .csv, got {out_path!r}", param_hint="--out")
@@ -128,19 +135,19 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow):
         raise click.UsageError(str(err)) from None
     if not days > 0:
         raise click.BadParameter(f"must be positive, got {days!r}", param_hint="--days")
-    duration = round(days * 86_400.0 / sub.output_step_s) * sub.output_step_s
+    duration = round(days * DAY_S / sub.output_step_s) * sub.output_step_s
     t0 = time.perf_counter()
-    with tqdm(total=duration / 86_400.0, unit="day", desc=f"simulate {sub.design.name}", leave=False) as bar:
+    with tqdm(total=duration / DAY_S, unit="day", desc=f"simulate {sub.design.name}", leave=False) as bar:
         try:
             record = sub.simulate(duration, faults=faults, seed=seed, air_flow=flow,
-                                  progress=lambda s: bar.update(s / 86_400.0))
+                                  progress=lambda s: bar.update(s / DAY_S))
         except ValueError as err:
             raise click.UsageError(str(err)) from None
     path = record.save(out_path)
     df = record.to_dataframe()
     click.echo(f"{sub.design.name}, fault {fault_name}, {days:g} days in {time.perf_counter() - t0:.1f} s -> {path}"
                f" ({len(df):,} rows)")
-    click.echo(f"  T_ao tracking error (RMS) {np.sqrt(np.mean((df.t_ao_degc - df.t_aod_degc) ** 2)):.3f} K;"
+    click.echo(f"  T_ao tracking error (RMS) {rmse(df['t_ao_degc'].to_numpy(), df['t_aod_degc'].to_numpy()):.3f} K;"
                f" air flow {df.m_air_kg_s.iloc[0]:.3f} -> {df.m_air_kg_s.iloc[-1]:.3f} kg/s;"
                f" mean duty {df.q_coil_w.mean() / 1e3:.1f} kW")
     if plot_path:
@@ -188,6 +195,7 @@ def fit(data_path, config_path, out_path):
 
 def _schedule(text):
     from .learning import TABLE5_SCHEDULES, Schedule
+    from .units import DAY_S
 
     if text in TABLE5_SCHEDULES:
         return TABLE5_SCHEDULES[text]
@@ -196,7 +204,7 @@ def _schedule(text):
     except ValueError:
         raise click.BadParameter(f"use once-only, weekly, two-week or 'MI_DAYS,FE_DAYS', got {text!r}",
                                  param_hint="--online") from None
-    return Schedule(mi * 86_400.0, fe * 86_400.0, text)
+    return Schedule(mi * DAY_S, fe * DAY_S, text)
 
 
 def _echo_warnings(caught):
@@ -409,26 +417,5 @@ def reproduce(study, out_dir, smoke):
         result.save(out_dir)
         plot_study(result, Path(out_dir) / f"{sid}.png")
         click.echo(f"{sid}: {time.perf_counter() - t0:.2f} s -> {Path(out_dir) / sid}.{{png,csv,json}}")
-        click.echo(json.dumps(_headline(result), default=float))
+        click.echo(json.dumps(result.headline(), default=float))
 
-
-def _headline(result):
-    m = result.metrics
-    if result.id == "table4":
-        return {k: {"spread": round(v["spread"], 4), "sensitive": v["sensitive"]} for k, v in m.items()}
-    if result.id == "fig13":
-        return {k: m[k] for k in ("f1", "f2")}
-    if result.id == "fig14":
-        return {k: round(m[k], 4) for k in ("offset_model_a", "offset_model_b", "rmse_model_a", "rmse_model_b")}
-    if result.id in ("table6", "fig15"):
-        return {k: round(m[k], 4) for k in ("rmse_once_only", "rmse_weekly", "rmse_two_week", "rmse_offline_once_only",
-                                            "rmse_offline_weekly", "rmse_offline_two_week")}
-    if result.id == "coil-actuator":
-        return {"rmse_offline": round(m["offline"]["rmse"], 4), "rmse_olfes_two_week": round(m["olfes_two_week"]["rmse"], 4)}
-    if result.id == "frm-two-tank":
-        return {"free_run_rmse_percent_of_range": round(m["identification"]["free_run_rmse_percent_of_range"], 3)}
-    if result.id == "frm-hammerstein":
-        return {"free_run_rmse_percent_of_range": round(m["identification"]["free_run_rmse_percent_of_range"], 3),
-                "rmse_ideal": round(m["ideal_model"]["rmse"], 7), "rmse_frm": round(m["frm"]["rmse"], 7),
-                "final_f_hat": m["final_f_hat"]}
-    return {k: round(v["rmse"], 7) for k, v in m["cases"].items()}

@@ -5,15 +5,20 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
+from .units import DAY_S, HOUR_S
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+
+#: seconds per unit of the time axis
+_TIME_UNITS = {"s": 1.0, "h": HOUR_S, "day": DAY_S}
 
 __all__ = ["plot_estimate", "plot_monitor", "plot_study", "plot_fit", "plot_coil_record"]
 
 
 def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
     """Plot true fault and estimate of an EstimationResult-like object (``t_s``, ``fault``, ``f_hat``)."""
-    scale = {"s": 1.0, "h": 3600.0, "day": 86400.0}[time_unit]
+    scale = _TIME_UNITS[time_unit]
     fig, (ax, ax_e) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, height_ratios=[3, 1])
     t = result.t_s / scale
     ax.plot(t, result.fault, "k-", lw=1.5, label="actual fault f")
@@ -36,8 +41,8 @@ def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault est
     NaN where unknown.  ``time_unit`` defaults to days for records over three days, else hours."""
     t_s = np.asarray(t_s, dtype=float)
     if time_unit is None:
-        time_unit = "day" if t_s[-1] - t_s[0] > 3 * 86_400.0 else "h"
-    scale = {"s": 1.0, "h": 3600.0, "day": 86400.0}[time_unit]
+        time_unit = "day" if t_s[-1] - t_s[0] > 3 * DAY_S else "h"
+    scale = _TIME_UNITS[time_unit]
     has_truth = fault is not None and np.isfinite(np.asarray(fault, dtype=float)).any()
     rows = 3 if has_truth else 2
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.2 * rows + 1.4), sharex=True,
@@ -112,8 +117,8 @@ def plot_fit(study, path, hours=48.0):
     """Measured output and free-run model output (series columns ``t_s``, ``y``, ``y_free_run``) over the
     first ``hours`` of the record, with the error below."""
     d = study.series
-    d = d[d["t_s"] - d["t_s"].iloc[0] <= hours * 3600.0]
-    t = (d["t_s"] - d["t_s"].iloc[0]) / 3600.0
+    d = d[d["t_s"] - d["t_s"].iloc[0] <= hours * HOUR_S]
+    t = (d["t_s"] - d["t_s"].iloc[0]) / HOUR_S
     fig, (ax, ax_e) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, height_ratios=[3, 1])
     ax.plot(t, d["y"], "k-", lw=1.2, label="plant (held-out data)")
     ax.plot(t, d["y_free_run"], "C1-", lw=1.0, label="FRM, free run")
@@ -133,9 +138,9 @@ def plot_coil_record(df, path, title="Cooling-coil subsystem"):
     """A simulated coil record (DataFrame with the simulator's columns): up to three days as time series
     (set point, measured and true T_ao, control signal, duty); longer records as daily statistics (air
     flow and fouling, valve position, duty, tracking error)."""
-    days = (df["t_s"].iloc[-1] - df["t_s"].iloc[0]) / 86_400.0
+    days = (df["t_s"].iloc[-1] - df["t_s"].iloc[0]) / DAY_S
     if days <= 3.0:
-        t = (df["t_s"] - df["t_s"].iloc[0]) / 3600.0
+        t = (df["t_s"] - df["t_s"].iloc[0]) / HOUR_S
         fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True, height_ratios=[3, 1.5, 1.5])
         a1.plot(t, df["t_aod_degc"], "k--", lw=1.0, label="set point T_aoD")
         a1.plot(t, df["t_ao_degc"], "C0-", lw=1.0, label="measured T_ao")
@@ -151,7 +156,7 @@ def plot_coil_record(df, path, title="Cooling-coil subsystem"):
         a3.set_xlabel("time [h]")
         axes = (a1, a2, a3)
     else:
-        g = df.groupby(((df["t_s"] - df["t_s"].iloc[0]) // 86_400.0).astype(int))
+        g = df.groupby(((df["t_s"] - df["t_s"].iloc[0]) // DAY_S).astype(int))
         d = g.agg(m_air=("m_air_kg_s", "mean"), desired=("m_air_desired_kg_s", "mean"),
                   fault=("fault_air_flow_reduction", "mean"), valve=("valve_position", "mean"),
                   q95=("q_coil_w", lambda q: q.quantile(0.95)), q=("q_coil_w", "mean"))

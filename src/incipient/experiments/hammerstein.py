@@ -1,35 +1,41 @@
 """The §4.1 parameter studies on the Hammerstein benchmark (Fig. 9-13, Tables 1-4).
 
 Every study runs the plant of Eq. 26-27 with an incipient actuator fault (a ramp, rate in fault units per
-second, NOTES.md reading) and the sliding-mode estimator of Fig. 4 with the ideal discrete model of Eq. 28
-in its model slot; the base case is Table 1.  The paper does not list the four sliding surfaces of Fig. 9
-or the four gains of Fig. 10: ours are chosen so that Table 1's setting is the second surface (S2) and the
-third gain (M3), the labels the paper calls best, and the others bracket it (see REPRODUCTION.md).
+second: our reading of the paper's rate, an open choice) and the sliding-mode estimator of Fig. 4 with the
+ideal discrete model of Eq. 28 in its model slot; the base case is Table 1 (values in :mod:`incipient.paper`).
+The paper does not list the four sliding surfaces of Fig. 9 or the four gains of Fig. 10: ours are chosen so
+that Table 1's setting is the second surface (S2) and the third gain (M3), the labels the paper calls best,
+and the others bracket it (see REPRODUCTION.md).
 """
 
 from dataclasses import dataclass, field, replace
 
-import numpy as np
 import pandas as pd
 
+from .. import paper as P
 from ..blocks.filters import low_pass
 from ..faults import Ramp, actuator_fault
 from ..models.hammerstein import HammersteinModel
 from ..observers.sliding_mode import SignSwitching, SlidingModeFaultEstimator
 from ..plants.hammerstein import HammersteinPlant
-from ..results import error_metrics
-from .study import StudyResult
+from ..results import error_metrics, rmse
+from .study import StudyResult, headline
 
 __all__ = ["HammersteinCase", "run_hammerstein_case", "HAMMERSTEIN_STUDIES", "SURFACES", "GAINS"]
 
-DURATION_S = 10_000.0  # §4.1: "the simulation time is 10,000 s"
+DURATION_S = P.SEC41_DURATION_S  # §4.1: "the simulation time is 10,000 s"
 SMOKE_DURATION_S = 2_000.0
-SURFACES = {"S1": (50.0, 1.0), "S2": (500.0, 1.0), "S3": (2000.0, 1.0), "S4": (5.0, 1.0)}
-GAINS = {"M1": 0.1, "M2": 0.2, "M3": 0.5, "M4": 1.0}
-AAF_TAUS = {"AaF1": 400.0, "AaF2": 300.0, "AaF3": 200.0, "AaF4": 100.0}  # Table 2
-FEF_TAUS = {"FEF1": 1200.0, "FEF2": 2400.0, "FEF3": 3600.0, "FEF4": 6000.0}  # Table 3
-RATES = {"f1": 1e-6, "f2": 0.2e-6}  # Fig. 13
+#: Fig. 9's four surfaces (ours; Table 1's is S2) and Fig. 10's four gains (ours; Table 1's is M3)
+SURFACES = {"S1": (50.0, 1.0), "S2": P.TABLE1_SURFACE, "S3": (2000.0, 1.0), "S4": (5.0, 1.0)}
+GAINS = {"M1": 0.1, "M2": 0.2, "M3": P.TABLE1_SWITCHING_GAIN, "M4": 1.0}
+AAF_TAUS = P.TABLE2_AAF_TAUS_S  # Table 2
+FEF_TAUS = P.TABLE3_FEF_TAUS_S  # Table 3
+RATES = P.FIG13_RATES_PER_S  # Fig. 13
 SENSITIVITY_THRESHOLD = 0.10
+#: Table 1 in words (study settings)
+TABLE1_TEXT = (f"u_a={P.TABLE1_CONTROL_SIGNAL:g}, S={P.TABLE1_C1:g}de/dt+e, M={P.TABLE1_SWITCHING_GAIN:g}, "
+               f"AaF 1/({P.TABLE1_AAF_TAU_S:g}s+1), FEF 1/({P.TABLE1_FEF_TAU_S:g}s+1)^2, "
+               f"rate {P.TABLE1_FAULT_RATE_PER_S:g} /s".replace("e-0", "e-"))
 
 
 @dataclass(frozen=True)
@@ -37,20 +43,21 @@ class HammersteinCase:
     """One run: Table 1 unless overridden.  ``c1``, ``c2``, ``gain``, ``tau_aaf_s``, ``tau_fef_s`` as in
     Table 1; ``u_a`` the constant control signal; ``rate_per_s`` the actuator-fault ramp rate."""
 
-    c1: float = 500.0
-    c2: float = 1.0
-    gain: float = 0.5
-    tau_aaf_s: float = 200.0
-    tau_fef_s: float = 3600.0
-    u_a: float = 0.3
-    rate_per_s: float = 1e-6
+    c1: float = P.TABLE1_C1
+    c2: float = P.TABLE1_C2
+    gain: float = P.TABLE1_SWITCHING_GAIN
+    tau_aaf_s: float = P.TABLE1_AAF_TAU_S
+    tau_fef_s: float = P.TABLE1_FEF_TAU_S
+    u_a: float = P.TABLE1_CONTROL_SIGNAL
+    rate_per_s: float = P.TABLE1_FAULT_RATE_PER_S
     mode: str = "multi-rate"
     extra: dict = field(default_factory=dict)
 
     def estimator(self, model):
         return SlidingModeFaultEstimator(
             model, c1=self.c1, c2=self.c2, switching=SignSwitching(self.gain),
-            aaf=low_pass(self.tau_aaf_s, 1), fef=low_pass(self.tau_fef_s, 2), mode=self.mode, **self.extra,
+            aaf=low_pass(self.tau_aaf_s, P.AAF_ORDER), fef=low_pass(self.tau_fef_s, P.FEF_ORDER), mode=self.mode,
+            **self.extra,
         )
 
 
@@ -71,7 +78,7 @@ def ripple(result, window_s=600.0):
     dt = result.t_s[1] - result.t_s[0]
     s = pd.Series(result.f_hat).rolling(max(int(window_s / dt), 1), center=True, min_periods=1).mean()
     half = result.t_s >= result.t_s[-1] / 2
-    return float(np.sqrt(np.mean((result.f_hat - s.to_numpy())[half] ** 2)))
+    return rmse(result.f_hat[half], s.to_numpy()[half])
 
 
 def _case_metrics(result, rate):
@@ -92,8 +99,7 @@ def _compare(study_id, cases, duration_s, title):
     metrics = {label: _case_metrics(r, cases[label].rate_per_s) for label, r in runs.items()}
     best = min(metrics, key=lambda k: metrics[k]["rmse"])
     settings = {
-        "title": title, "duration_s": duration_s, "base": "Table 1 (u_a=0.3, S=500de/dt+e, M=0.5, "
-        "AaF 1/(200s+1), FEF 1/(3600s+1)^2, rate 1e-6 /s)",
+        "title": title, "duration_s": duration_s, "base": f"Table 1 ({TABLE1_TEXT})",
         "cases": {k: _case_settings(c) for k, c in cases.items()}, "metric_window": "whole run",
     }
     return StudyResult(study_id, settings, {"cases": metrics, "lowest_rmse": best}, pd.concat(frames), runs)
@@ -149,8 +155,7 @@ def fig13(duration_s=DURATION_S):
     result = _compare("fig13", cases, duration_s, "Fault estimates for two fault rates")
     per_rate = {k: {key: result.metrics["cases"][k][key] for key in ("final_error", "mean_abs_error", "rmse")}
                 for k in cases}
-    paper = {"f1": 5.8589e-4, "f2": 5.8872e-5}
-    metrics = {**per_rate, "paper_delta_f": paper, "details": result.metrics["cases"]}
+    metrics = {**per_rate, "paper_delta_f": dict(P.FIG13_DELTA_F), "details": result.metrics["cases"]}
     return replace(result, metrics=metrics)
 
 
@@ -165,14 +170,14 @@ def table4(duration_s=DURATION_S):
         "aaf": _cases(AAF_TAUS, _aaf),
         "fef": _cases(FEF_TAUS, _fef),
     }
-    paper = {"parameter_settings": False, "fault_rate": False, "control_signal": True, "aaf": True, "fef": True}
+    paper = P.TABLE4_SENSITIVE
     metrics, frames, runs = {}, [], {}
     for name, cases in factors.items():
         rel = {}
         for label, c in cases.items():
             r = run_hammerstein_case(c, duration_s)
             runs[f"{name}:{label}"] = r
-            rel[label] = float(np.sqrt(np.mean((r.fault - r.f_hat) ** 2)) / r.fault[-1])
+            rel[label] = float(rmse(r.fault, r.f_hat) / r.fault[-1])
             frames.append(pd.DataFrame({"factor": name, "level": label, "t_s": r.t_s, "fault": r.fault,
                                         "f_hat": r.f_hat}))
         spread = max(rel.values()) - min(rel.values())
@@ -186,3 +191,19 @@ def table4(duration_s=DURATION_S):
 
 HAMMERSTEIN_STUDIES = {"fig9": fig9, "fig10": fig10, "fig11": fig11, "fig12": fig12, "fig13": fig13,
                        "table4": table4}
+
+
+# ---------------------------------------------------------------------------------------------- headlines
+@headline("fig9", "fig10", "fig11", "fig12")
+def _cases_headline(m):
+    return {k: round(v["rmse"], 7) for k, v in m["cases"].items()}
+
+
+@headline("fig13")
+def _fig13_headline(m):
+    return {k: m[k] for k in ("f1", "f2")}
+
+
+@headline("table4")
+def _table4_headline(m):
+    return {k: {"spread": round(v["spread"], 4), "sensitive": v["sensitive"]} for k, v in m.items()}

@@ -1,4 +1,4 @@
-"""Fuzzy relational models identified from excitation data (issue 3 validation, paper §2.1.1 and §4.1).
+"""Fuzzy relational models identified from excitation data (validation of the FRM, paper §2.1.1 and §4.1).
 
 ``frm-hammerstein``: an FRM of the Hammerstein plant is identified from multi-level random steps on u,
 scored in free run on a held-out record, and then put into the estimator's model slot for the Table 1
@@ -9,6 +9,7 @@ second nonlinear plant (cascaded tanks) and is scored the same way.
 import numpy as np
 import pandas as pd
 
+from .. import paper as P
 from ..blocks.excitation import random_steps
 from ..faults import Ramp, actuator_fault
 from ..models.fuzzy_relational import FuzzyRelationalModel
@@ -16,9 +17,9 @@ from ..models.fuzzy_sets import FuzzyVariable
 from ..models.hammerstein import HammersteinModel
 from ..plants.hammerstein import HammersteinPlant
 from ..plants.two_tank import TwoTankPlant
-from ..results import error_metrics
+from ..results import error_metrics, rmse
 from .hammerstein import DURATION_S, SMOKE_DURATION_S, HammersteinCase
-from .study import StudyResult
+from .study import StudyResult, headline
 
 __all__ = ["hammerstein_frm", "two_tank_frm", "excitation_record", "frm_hammerstein", "frm_two_tank",
            "U_BREAKPOINTS"]
@@ -70,7 +71,7 @@ def _identify(plant, model):
     span = float(np.ptp(test["y"]))
     fit = {
         "train_samples": n_train, "test_samples": n_test, "output_range": span,
-        "free_run_rmse": float(np.sqrt(np.mean((y_free - y_meas) ** 2))),
+        "free_run_rmse": rmse(y_free, y_meas),
         "one_step_rmse": model.score(test, "one-step"), "n_rules": model.n_rules,
         "unvisited_rules": int(model.unvisited_.sum()), "confidences_clipped": model.n_confidences_clipped_,
         "values_clipped": model.n_clipped_,
@@ -96,7 +97,7 @@ def frm_hammerstein(smoke=False):
         "identification": fit,
         "ideal_model": error_metrics(ideal.t_s, ideal.fault, ideal.f_hat),
         "frm": error_metrics(frm.t_s, frm.fault, frm.f_hat),
-        "rms_difference_frm_vs_ideal": float(np.sqrt(np.mean((frm.f_hat - ideal.f_hat) ** 2))),
+        "rms_difference_frm_vs_ideal": rmse(frm.f_hat, ideal.f_hat),
         "final_f_hat": {"ideal": float(ideal.f_hat[-1]), "frm": float(frm.f_hat[-1]),
                         "true": float(ideal.fault[-1])},
     }
@@ -108,7 +109,8 @@ def frm_hammerstein(smoke=False):
         "model": {"antecedents": [list(a) for a in model.antecedents], "u_breakpoints": list(U_BREAKPOINTS),
                   "y_sets": 2, "output_sets": model.n_output_sets, "composition": model.composition,
                   "defuzzification": model.defuzzification},
-        "estimator": "Table 1 (S = 500 de/dt + e, M = 0.5, AaF 1/(200s+1), FEF 1/(3600s+1)^2)",
+        "estimator": f"Table 1 (S = {P.TABLE1_C1:g} de/dt + e, M = {P.TABLE1_SWITCHING_GAIN:g}, AaF "
+                     f"1/({P.TABLE1_AAF_TAU_S:g}s+1), FEF 1/({P.TABLE1_FEF_TAU_S:g}s+1)^2)",
     }
     return StudyResult("frm-hammerstein", settings, metrics, series, runs)
 
@@ -121,3 +123,16 @@ def frm_two_tank(smoke=False):
                 "plant": "TwoTankPlant() defaults", "excitation": "as frm-hammerstein",
                 "model": {"antecedents": [list(a) for a in model.antecedents], "u_sets": 5, "y_sets": 9}}
     return StudyResult("frm-two-tank", settings, {"identification": fit}, series, {}, plot="fit")
+
+
+# ---------------------------------------------------------------------------------------------- headlines
+@headline("frm-two-tank")
+def _two_tank_headline(m):
+    return {"free_run_rmse_percent_of_range": round(m["identification"]["free_run_rmse_percent_of_range"], 3)}
+
+
+@headline("frm-hammerstein")
+def _frm_hammerstein_headline(m):
+    return {"free_run_rmse_percent_of_range": round(m["identification"]["free_run_rmse_percent_of_range"], 3),
+            "rmse_ideal": round(m["ideal_model"]["rmse"], 7), "rmse_frm": round(m["frm"]["rmse"], 7),
+            "final_f_hat": m["final_f_hat"]}

@@ -14,8 +14,10 @@ partition, the fault channel and the estimator settings.  The README has a worke
                        ``gain`` D (x = x_0 + D f; -1 for a reduction), ``injection_gain`` G_n in the
                        column's units per unit of switching output (its sign must make a positive
                        injection raise the model output)
-``[estimator]``        ``c1``, ``c2`` (S = c1 de/dt + c2 e), ``switching`` 'relay' (``relay = [on, off,
-                       high, low]``) or 'sign' (``gain``), ``aaf_tau_s``, ``fef_tau_s``
+``[estimator]``        ``c1``, ``c2`` (S = c1 de/dt + c2 e, Eq. 29), ``switching`` 'relay' (``relay = [on,
+                       off, high, low]``) or 'sign' (``gain``), ``aaf_tau_s``, ``fef_tau_s``; every key
+                       optional, the defaults being §4.3's surface and relay and Table 1's gain M, AaF and
+                       FEF (:mod:`incipient.paper`)
 ``[training]``         optional: ``forgetting``, ``initial_covariance``
 ``[truth]``            optional: ``column`` holding the true fault, for the error figures
 """
@@ -26,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import paper as P
 from ..blocks.filters import low_pass
 from ..models.fuzzy_relational import FuzzyRelationalModel
 from ..models.fuzzy_sets import FuzzyVariable
@@ -33,8 +36,10 @@ from ..observers.sliding_mode import HysteresisRelay, SignSwitching, SlidingMode
 
 __all__ = ["ModelConfig", "load_config"]
 
-_ESTIMATOR_DEFAULTS = {"c1": 5.0, "c2": 1.0, "switching": "relay", "relay": [0.001, -0.001, 0.5, -0.5],
-                       "gain": 0.5, "aaf_tau_s": 200.0, "fef_tau_s": 3600.0}
+#: the ``[estimator]`` defaults: §4.3's surface and relay, Table 1's gain M and filters (:mod:`incipient.paper`)
+_ESTIMATOR_DEFAULTS = {"c1": P.SEC43_C1, "c2": P.SEC43_C2, "switching": "relay", "relay": list(P.SEC43_RELAY),
+                       "gain": P.TABLE1_SWITCHING_GAIN, "aaf_tau_s": P.TABLE1_AAF_TAU_S,
+                       "fef_tau_s": P.TABLE1_FEF_TAU_S}
 
 
 def _need(table, key, where):
@@ -109,8 +114,8 @@ class ModelConfig:
         return SlidingModeFaultEstimator(
             model, c1=float(e["c1"]), c2=float(e["c2"]), switching=switching, mode="single-rate",
             fault_channel=_need(fault, "column", "[fault]"), fault_gain=float(fault.get("gain", 1.0)),
-            injection_gain=float(fault.get("injection_gain", 1.0)), aaf=low_pass(float(e["aaf_tau_s"]), 1),
-            fef=low_pass(float(e["fef_tau_s"]), 2))
+            injection_gain=float(fault.get("injection_gain", 1.0)), aaf=low_pass(float(e["aaf_tau_s"]), P.AAF_ORDER),
+            fef=low_pass(float(e["fef_tau_s"]), P.FEF_ORDER))
 
     def arrays(self, df, model):
         """(y, exog in the model's input order) from a DataFrame, with clear errors for missing columns,

@@ -47,10 +47,9 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from .._validate import finite_array, in_range, positive
-from ..results import error_metrics
+from ..results import TimeSeriesResult, mean_offset
 from ..units import DAY_S
 
 __all__ = ["Schedule", "TABLE5_SCHEDULES", "OnlineLearning", "LearningState", "OlfesResult"]
@@ -136,9 +135,10 @@ class LearningState:
 
 
 @dataclass(frozen=True)
-class OlfesResult:
+class OlfesResult(TimeSeriesResult):
     """One OLFES run: per model sample the time, true fault (NaN where unknown), f̂, stage ('MI'/'FE') and
-    output error; per MI stage what the update did (``updates``); ``model`` the model after the run."""
+    output error; per MI stage what the update did (``updates``); ``model`` the model after the run (not
+    written by :meth:`save`: save the model itself)."""
 
     t_s: np.ndarray
     fault: np.ndarray
@@ -149,15 +149,16 @@ class OlfesResult:
     settings: dict = field(default_factory=dict)
     model: object = field(default=None, repr=False, compare=False)
 
-    def to_dataframe(self):
-        return pd.DataFrame({"t_s": self.t_s, "fault": self.fault, "f_hat": self.f_hat, "stage": self.stage,
-                             "e": self.e})
+    COLUMNS = ("t_s", "fault", "f_hat", "stage", "e")
 
-    def metrics(self, start_s=None):
-        """:func:`~incipient.results.error_metrics` against the truth, or ``None`` when it is unknown."""
-        if not np.all(np.isfinite(self.fault)):
-            return None
-        return error_metrics(self.t_s, self.fault, self.f_hat, self.t_s[0] if start_s is None else start_s)
+    def _metadata(self):
+        return {"settings": self.settings, "updates": self.updates}
+
+    @classmethod
+    def _from_table(cls, df, meta):
+        return cls(df["t_s"].to_numpy(), df["fault"].to_numpy(dtype=float), df["f_hat"].to_numpy(),
+                   df["stage"].to_numpy().astype(str), df["e"].to_numpy(), list(meta.get("updates", [])),
+                   meta.get("settings", {}))
 
     def rmse(self, start_s=None):
         """RMSE of f̂ against the truth from ``start_s`` (default: the whole run)."""
@@ -168,9 +169,7 @@ class OlfesResult:
 
     def offset(self, start_s=None):
         """Mean of f̂ - f from ``start_s`` on (default: after the first MI day of the run)."""
-        start = self.t_s[0] + DAY_S if start_s is None else start_s
-        sel = self.t_s >= start
-        return float(np.mean(self.f_hat[sel] - self.fault[sel]))
+        return mean_offset(self.t_s, self.fault, self.f_hat, self.t_s[0] + DAY_S if start_s is None else start_s)
 
 
 @dataclass(frozen=True)

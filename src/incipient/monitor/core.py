@@ -40,6 +40,7 @@ class FaultMonitor:
         if not isinstance(spec, MonitorSpec):
             raise TypeError(f"spec must be a MonitorSpec, got {type(spec).__name__}")
         self.spec = spec
+        self._describe = spec.describe()
 
     def start(self):
         """The state of a unit that has seen nothing yet."""
@@ -103,7 +104,7 @@ class FaultMonitor:
         names, data, t, truth = self._columns(table)
         n = data.shape[0]
         if n == 0:
-            return MonitorResult.empty(truth is not None, spec.describe()), state
+            return MonitorResult.empty(truth is not None, self._describe), state
         t = self._times(t, n, state)
         ok = np.isfinite(data).all(axis=1)
         dropped = {}
@@ -118,7 +119,7 @@ class FaultMonitor:
             data, t = data[ok], t[ok]
             truth = None if truth is None else truth[ok]
             if data.shape[0] == 0:
-                return MonitorResult.empty(truth is not None, spec.describe()), \
+                return MonitorResult.empty(truth is not None, self._describe), \
                     state.replace(n_dropped=state.n_dropped + n)
         steps = self._grid_steps(t, state, dt)
         return self._run(data, t, truth, steps, state, n - data.shape[0], dropped)
@@ -180,7 +181,7 @@ class FaultMonitor:
             parts.append((seg_t, seg, seg_truth, filled, out))
             last_row = seg[-1].copy()
             f_last = float(out["f_hat"][-1])
-        result = MonitorResult.from_parts(parts, truth is not None, updates, events, spec.describe(), dropped)
+        result = MonitorResult.from_parts(parts, truth is not None, updates, events, self._describe, dropped)
         new = MonitorState(est_state, lstate, float(result.t_s[-1] + dt), last_row, f_last,
                            state.n_samples + len(result.t_s), state.n_filled + n_filled,
                            state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1)

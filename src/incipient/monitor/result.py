@@ -4,7 +4,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..results import error_metrics
+from ..results import TimeSeriesResult
 
 __all__ = ["MonitorResult", "ESTIMATE_COLUMNS"]
 
@@ -13,8 +13,9 @@ ESTIMATE_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "y_hat", "filled",
 
 
 @dataclass(frozen=True, eq=False)
-class MonitorResult:
-    """Estimates of one update, one row per sample (bridged samples included, flagged ``filled``).
+class MonitorResult(TimeSeriesResult):
+    """Estimates of one update, one row per sample (bridged samples included, flagged ``filled``); a member
+    of the result family (:class:`~incipient.results.TimeSeriesResult`).
 
     Attributes
     ----------
@@ -72,40 +73,43 @@ class MonitorResult:
     def has_truth(self):
         return self.fault is not None
 
+    COLUMNS = ESTIMATE_COLUMNS[:-1]  # required in a file; ``fault`` is optional
+
     def columns(self):
         """name -> array, in :data:`ESTIMATE_COLUMNS` order (``fault`` only with the truth)."""
         return {c: getattr(self, c) for c in ESTIMATE_COLUMNS if c != "fault" or self.has_truth}
 
-    def to_dataframe(self):
-        import pandas as pd
+    def _columns(self):
+        return self.columns()
 
-        return pd.DataFrame(self.columns())
+    def _metadata(self):
+        return {"spec": self.spec, "updates": self.updates, "events": self.events, "dropped": self.dropped}
+
+    @classmethod
+    def _from_table(cls, df, meta):
+        return cls(**{c: df[c].to_numpy() for c in ESTIMATE_COLUMNS[:-1]},
+                   fault=df["fault"].to_numpy(dtype=float) if "fault" in df.columns else None,
+                   updates=list(meta.get("updates", [])), events=list(meta.get("events", [])),
+                   dropped=dict(meta.get("dropped", {})), spec=dict(meta.get("spec", {})))
 
     def metrics(self, start_s=None):
         """Error metrics against the truth (:func:`~incipient.results.error_metrics` over the samples with
         a known truth), or ``None`` when the data carried no truth."""
-        if not self.has_truth:
-            return None
-        known = np.isfinite(self.fault)
-        if not known.any():
-            return None
-        t = self.t_s[known]
-        return error_metrics(t, self.fault[known], self.f_hat[known], t[0] if start_s is None else start_s)
+        return super().metrics(start_s)
 
     def save(self, path):
-        """Write the estimates (``.csv`` or ``.parquet``, by suffix) atomically; returns the path."""
-        from ..io.tables import write_table
-
-        return write_table(self.columns(), path)
+        """Write the estimates (``.csv`` or ``.parquet``, by suffix) atomically, with the update's
+        description in the file (:mod:`incipient.results`); returns the path."""
+        return super().save(path)
 
     @classmethod
     def load(cls, path):
-        """Read estimates written by :meth:`save` (the per-sample columns)."""
-        from ..io.tables import read_table
+        """Read estimates written by :meth:`save` or by ``incipient estimate`` / ``monitor update`` (the
+        per-sample columns; the description when the file carries it)."""
+        from ..results import read_result_table
 
-        df = read_table(path)
+        df, meta = read_result_table(path)
         missing = [c for c in ESTIMATE_COLUMNS[:-1] if c not in df.columns]
         if missing:
             raise ValueError(f"{path}: not an estimates file, lacks column(s) {missing}")
-        return cls(**{c: df[c].to_numpy() for c in ESTIMATE_COLUMNS[:-1]},
-                   fault=df["fault"].to_numpy(dtype=float) if "fault" in df.columns else None)
+        return cls._from_table(df, meta)

@@ -12,18 +12,23 @@ time when rho exceeds the fault size; the low-passed injection nu_eq then recons
 from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from .._validate import finite_array, positive
 from ..blocks.filters import low_pass
 from ..kernels.linear_smo import run_linear_smo
+from ..results import FaultTrace, TimeSeriesResult
 
 __all__ = ["LinearSMO", "LinearSMOResult"]
 
 
 @dataclass(frozen=True)
-class LinearSMOResult:
-    """Time series of a linear SMO run: fault, its reconstruction, output error (rows per step)."""
+class LinearSMOResult(TimeSeriesResult):
+    """Time series of a linear SMO run: fault, its reconstruction, output error (rows per step).
+
+    ``fault`` and ``f_hat`` are (N, q), ``e_y`` is (N, n); in a table they are the columns ``fault_j``,
+    ``f_hat_j`` and ``e_y_j``.  :meth:`metrics` gives the error metrics of the reconstruction: one
+    :func:`~incipient.results.error_metrics` dict for a single fault, else a dict ``{"fault_j": ...}``.
+    """
 
     t_s: np.ndarray
     fault: np.ndarray
@@ -31,18 +36,31 @@ class LinearSMOResult:
     e_y: np.ndarray
     settings: dict = field(default_factory=dict)
 
-    def to_dataframe(self):
+    COLUMNS = ("t_s",)
+
+    def _columns(self):
         cols = {"t_s": self.t_s}
         for j in range(self.fault.shape[1]):
             cols[f"fault_{j}"] = self.fault[:, j]
             cols[f"f_hat_{j}"] = self.f_hat[:, j]
         for j in range(self.e_y.shape[1]):
             cols[f"e_y_{j}"] = self.e_y[:, j]
-        return pd.DataFrame(cols)
+        return cols
 
-    def save(self, path):
-        self.to_dataframe().to_csv(path, index=False)
-        return path
+    @classmethod
+    def _from_table(cls, df, meta):
+        def stack(prefix):
+            names = sorted((c for c in df.columns if c.startswith(prefix) and c[len(prefix):].isdigit()),
+                           key=lambda c: int(c[len(prefix):]))
+            return np.column_stack([df[c].to_numpy(dtype=float) for c in names])
+
+        return cls(df["t_s"].to_numpy(), stack("fault_"), stack("f_hat_"), stack("e_y_"),
+                   settings=meta.get("settings", {}))
+
+    def metrics(self, start_s=None):
+        per = {f"fault_{j}": FaultTrace(self.t_s, self.fault[:, j], self.f_hat[:, j]).metrics(start_s)
+               for j in range(self.fault.shape[1])}
+        return per["fault_0"] if len(per) == 1 else per
 
     def reconstruction_error(self, start_s=0.0):
         """Largest |f - f_hat| over t >= start_s."""

@@ -5,9 +5,10 @@ filter RF to give yhat; e = y - yhat; S = c1 de/dt + c2 e (Eq. 29); nu = M sign(
 (§4.3); nu goes through the anti-aliasing filter AaF (Eq. 16) and is sampled into the model's fault channel
 at each model instant; the fault estimate is fhat = FEF(nu) G_n / D (Eq. 12, 15).
 
-Loop timing (NOTES.md, open choice): ``mode='multi-rate'`` (default) runs surface, switching and filters at
-``fine_step_s`` (default 1 s) and the model at its own sample time; ``mode='single-rate'`` runs everything at
-the model sample time and, by default, without a reconstruction filter.
+Loop timing (an open choice of ours; the paper does not fix it): ``mode='multi-rate'`` (default) runs
+surface, switching and filters at ``fine_step_s`` (default 1 s) and the model at its own sample time;
+``mode='single-rate'`` runs everything at the model sample time and, by default, without a reconstruction
+filter.  The defaults of the settings are Table 1's (:mod:`incipient.paper`).
 """
 
 import copy
@@ -19,6 +20,8 @@ import numpy as np
 from .._validate import finite_array, multiple_of, non_negative, positive
 from ..blocks.filters import ContinuousTF, DiscreteFilter, first_order_lag, low_pass, remember_discretisation
 from ..kernels import estimator as K
+from ..paper import (AAF_ORDER, FEF_ORDER, FINE_STEP_S, RF_TAU_S, SEC43_RELAY, TABLE1_AAF_TAU_S, TABLE1_C1,
+                     TABLE1_C2, TABLE1_FEF_TAU_S, TABLE1_SWITCHING_GAIN)
 from ..results import EstimationResult
 
 __all__ = ["SignSwitching", "HysteresisRelay", "EstimatorState", "SlidingModeFaultEstimator"]
@@ -26,9 +29,9 @@ __all__ = ["SignSwitching", "HysteresisRelay", "EstimatorState", "SlidingModeFau
 
 @dataclass(frozen=True)
 class SignSwitching:
-    """nu = gain * sign(S) (§4.1, 'M'); gain > 0."""
+    """nu = gain * sign(S) (§4.1, 'M'); gain > 0, default Table 1's M = 0.5."""
 
-    gain: float = 0.5
+    gain: float = TABLE1_SWITCHING_GAIN
 
     def __post_init__(self):
         positive("M (switching gain)", self.gain)
@@ -45,10 +48,10 @@ class HysteresisRelay:
     Paper settings: switch on/off at +/-0.001, outputs +/-0.5.
     """
 
-    switch_on: float = 0.001
-    switch_off: float = -0.001
-    high: float = 0.5
-    low: float = -0.5
+    switch_on: float = SEC43_RELAY[0]
+    switch_off: float = SEC43_RELAY[1]
+    high: float = SEC43_RELAY[2]
+    low: float = SEC43_RELAY[3]
 
     def __post_init__(self):
         for name in ("switch_on", "switch_off", "high", "low"):
@@ -99,15 +102,15 @@ class _Setup(NamedTuple):
 
 
 def _default_aaf():
-    return low_pass(200.0, 1)
+    return low_pass(TABLE1_AAF_TAU_S, AAF_ORDER)
 
 
 def _default_fef():
-    return low_pass(3600.0, 2)
+    return low_pass(TABLE1_FEF_TAU_S, FEF_ORDER)
 
 
 def _default_rf():
-    return first_order_lag(10.0)
+    return first_order_lag(RF_TAU_S)
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,8 +130,8 @@ class SlidingModeFaultEstimator:
         Anti-aliasing filter (Eq. 16; default 1/(200 s + 1), Table 1) and fault estimation filter
         (Eq. 15; default 1/(3600 s + 1)^2, Table 1).
     rf : ContinuousTF or None
-        Reconstruction filter on the held model output (NOTES.md: unspecified in the paper; default a
-        zero-order hold followed by 1/(10 s + 1)).  ``None`` means the hold alone.
+        Reconstruction filter on the held model output (unspecified in the paper, an open choice documented
+        in :mod:`incipient.paper`; default a zero-order hold followed by 1/(10 s + 1)).  ``None`` means the hold alone.
     fine_step_s : float
         Step of the plant measurement, surface and switching in multi-rate mode (default 1 s).
     mode : {'multi-rate', 'single-rate'}
@@ -144,13 +147,13 @@ class SlidingModeFaultEstimator:
     """
 
     model: object
-    c1: float = 500.0
-    c2: float = 1.0
+    c1: float = TABLE1_C1
+    c2: float = TABLE1_C2
     switching: SignSwitching | HysteresisRelay = field(default_factory=SignSwitching)
     aaf: ContinuousTF = field(default_factory=_default_aaf)
     fef: ContinuousTF = field(default_factory=_default_fef)
     rf: ContinuousTF | None = field(default_factory=_default_rf)
-    fine_step_s: float = 1.0
+    fine_step_s: float = FINE_STEP_S
     mode: str = "multi-rate"
     fault_channel: str = "u"
     fault_gain: float = 1.0

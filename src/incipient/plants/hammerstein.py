@@ -3,19 +3,20 @@
 from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from .._validate import finite_array, in_range, multiple_of, positive
 from ..blocks.filters import ContinuousTF
 from ..faults import Fault
 from ..kernels.hammerstein import log_static_gain_array
+from ..results import TimeSeriesResult
 
 __all__ = ["HammersteinPlant", "PlantResponse"]
 
 
 @dataclass(frozen=True)
-class PlantResponse:
-    """A simulated plant record at the simulation step.
+class PlantResponse(TimeSeriesResult):
+    """A simulated plant record at the simulation step (a result: ``to_dataframe``, ``save``, ``load``; it
+    holds the true fault but no estimate, so ``metrics()`` is None).
 
     Attributes
     ----------
@@ -33,10 +34,8 @@ class PlantResponse:
     fault: np.ndarray
     settings: dict = field(default_factory=dict)
 
-    def to_dataframe(self):
-        return pd.DataFrame(
-            {"t_s": self.t_s, "u": self.u, "u_plant": self.u_plant, "y": self.y, "fault": self.fault}
-        )
+    COLUMNS = ("t_s", "u", "u_plant", "y", "fault")
+    ESTIMATE = None
 
 
 @dataclass(frozen=True)

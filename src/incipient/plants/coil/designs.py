@@ -1,11 +1,12 @@
 """Nine cooling-coil subsystem designs D1-D9 (ours; the paper's Oxford designs are not public).
 
-D1 is the reference: an AHU coil sized from public data (COIL_NOTES.md): 4 kg/s of air (about 3.4 m^3/s,
-between the SM-2-1 coil's 2.6 kg/s and the 825-RP coil's 8 kg/s), 3 kg/s of chilled water at 6 degC
-(BOPTEST's 6 degC, 4.3 kg/s for a 101 kW office AHU), equal air- and water-side conductances (the
-SM-2-1 split) of 35 kW/K, i.e. UA = 17.5 kW/K (825-RP: about 17 kW/K).  At 32 degC / 40 % inlet air it
-delivers about 120 kW wet at full flow and reaches 11.3 degC, so the paper's 12-30 degC set points are in
-reach.  Actuator stroke 120 s (Modelica default), sensor lag 30 s (825-RP), valve R = 40, N = 0.5.
+D1 is the reference: an AHU coil sized from public data (Mitchell & Braun's SM-2-1 example, ASHRAE
+825-RP, BOPTEST): 4 kg/s of air (about 3.4 m^3/s, between the SM-2-1 coil's 2.6 kg/s and the 825-RP
+coil's 8 kg/s), 3 kg/s of chilled water at 6 degC (BOPTEST's 6 degC, 4.3 kg/s for a 101 kW office
+AHU), equal air- and water-side conductances (the SM-2-1 split) of 35 kW/K, i.e. UA = 17.5 kW/K
+(825-RP: about 17 kW/K).  At 32 degC / 40 % inlet air it delivers about 120 kW wet at full flow and
+reaches 11.3 degC, so the paper's 12-30 degC set points are in reach.  Actuator stroke 120 s (Modelica
+default), sensor lag 30 s (825-RP), valve R = 40, N = 0.5.
 
 The others vary one or two things each, as a design family does: coil size (UA), flows, side split,
 valve authority and rangeability, actuator and sensor speed.  D3 is the paper's "different design" for

@@ -15,10 +15,16 @@ import numpy as np
 
 from ..._validate import in_range, non_negative, positive
 from ...faults import FaultShape, Ramp
+from ...paper import FOULING_REDUCTION_PER_YEAR
+from ...units import DAY_S, YEAR_S
 
-__all__ = ["FoulingFault", "ActuatorFault", "SensorFault", "CoilFaults", "SECONDS_PER_YEAR", "preset", "FAULT_PRESETS"]
+__all__ = ["FoulingFault", "ActuatorFault", "SensorFault", "CoilFaults", "SECONDS_PER_YEAR", "preset", "FAULT_PRESETS",
+           "ACTUATOR_DRIFT_PER_YEAR"]
 
-SECONDS_PER_YEAR = 365.0 * 86_400.0
+#: a year of 365 days, s (the fault rates "per year"; :data:`incipient.units.YEAR_S`)
+SECONDS_PER_YEAR = YEAR_S
+#: the actuator-drift scenario: the offset grows by 0.1 of travel (1 V on the 0-10 V signal) per year
+ACTUATOR_DRIFT_PER_YEAR = 0.1
 
 
 def _shape(name, shape):
@@ -36,9 +42,9 @@ class FoulingFault:
     resistance grows in proportion to f.
     """
 
-    reduction: FaultShape = Ramp(0.12 / SECONDS_PER_YEAR)
+    reduction: FaultShape = Ramp(FOULING_REDUCTION_PER_YEAR / SECONDS_PER_YEAR)
     ua_loss_at_reference: float = 0.0
-    reference_reduction: float = 0.12
+    reference_reduction: float = FOULING_REDUCTION_PER_YEAR
 
     def __post_init__(self):
         _shape("reduction", self.reduction)
@@ -109,7 +115,7 @@ class SensorFault:
 
     def offset(self, t_s, rng):
         on = t_s >= self.start_s
-        drift = self.drift_k_per_day * np.maximum(t_s - self.start_s, 0.0) / 86_400.0
+        drift = self.drift_k_per_day * np.maximum(t_s - self.start_s, 0.0) / DAY_S
         noise = rng.normal(0.0, self.noise_std_k, t_s.size) if self.noise_std_k > 0 else 0.0
         return np.where(on, self.bias_k + drift, 0.0) + noise
 
@@ -132,12 +138,12 @@ def preset(name):
     (the same with a 10 % air-side heat-transfer loss at -12 %), 'actuator-drift' (offset growing by 0.1
     of travel, i.e. 1 V, per year), 'actuator-stuck' (stuck at 30 % from day 1), 'actuator-slowed' (travel 3x
     slower from day 1), 'sensor-bias' (+1 K from day 1), 'sensor-drift' (+0.5 K per 30 days)."""
-    day = 86_400.0
+    day = DAY_S
     presets = {
         "none": CoilFaults(),
         "fouling": CoilFaults(fouling=FoulingFault()),
         "fouling-ua": CoilFaults(fouling=FoulingFault(ua_loss_at_reference=0.10)),
-        "actuator-drift": CoilFaults(actuator=ActuatorFault(offset=Ramp(0.1 / SECONDS_PER_YEAR))),
+        "actuator-drift": CoilFaults(actuator=ActuatorFault(offset=Ramp(ACTUATOR_DRIFT_PER_YEAR / SECONDS_PER_YEAR))),
         "actuator-stuck": CoilFaults(actuator=ActuatorFault(stuck_at=0.3, start_s=day)),
         "actuator-slowed": CoilFaults(actuator=ActuatorFault(stroke_factor=3.0, start_s=day)),
         "sensor-bias": CoilFaults(sensor=SensorFault(bias_k=1.0, start_s=day)),

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._validate import finite_array, positive
+from ...units import HOUR_S, MINUTE_S
 
 __all__ = ["SetPointSchedule", "AirFlowSchedule", "SET_POINT_RANGE_DEGC", "AIR_FLOW_RANGE"]
 
@@ -98,7 +99,7 @@ class SetPointSchedule:
 
     lo_degc: float = 12.0
     hi_degc: float = 30.0
-    hold_s: tuple = (900.0, 3600.0)
+    hold_s: tuple = (15 * MINUTE_S, HOUR_S)
     values: tuple | None = None
 
     def __post_init__(self):
@@ -131,7 +132,7 @@ class AirFlowSchedule:
 
     lo: float = 1.0
     hi: float = 1.0
-    hold_s: tuple = (3600.0, 6 * 3600.0)
+    hold_s: tuple = (HOUR_S, 6 * HOUR_S)
     values: tuple | None = None
 
     def __post_init__(self):

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..._validate import multiple_of, positive
 from ...kernels import coil as K
+from ...units import DAY_S, HOUR_S
 from .coil import CONFIGURATIONS
 from .designs import get_design
 from .faults import CoilFaults
@@ -190,7 +191,7 @@ class CoolingCoilSubsystem:
         out = c.steady_state(ma, m_w, t_ai, w_ai, t_cws, self.inlet.pressure_pa)
         return {**out, "m_water_kg_s": m_w, "m_air_kg_s": ma, "t_ai_degc": t_ai, "w_ai": w_ai, "t_cws_degc": t_cws}
 
-    def initial_state(self, set_point_degc, settle_s=3600.0):
+    def initial_state(self, set_point_degc, settle_s=HOUR_S):
         """Closed-loop rest at a constant set point (the loop run for ``settle_s`` from a half-open valve),
         at time 0.  It holds the plant only: a run started from it seeds its random streams from its
         ``seed``."""
@@ -208,7 +209,7 @@ class CoolingCoilSubsystem:
         return CoilState(values)
 
     def simulate(self, duration_s, set_point=None, faults=None, seed=0, state=None, progress=None,
-                 chunk_s=86_400.0, air_flow=None):
+                 chunk_s=DAY_S, air_flow=None):
         """Simulate ``duration_s`` (a multiple of the output step) and return a :class:`CoilRecord`.
 
         A run continued from its ``final_state`` is the same run: ``simulate(d1, ...)`` then

@@ -11,7 +11,7 @@ __all__ = ["MixingValve"]
 class MixingValve:
     """3-port mixing valve: equal-percentage coil port, linear bypass (flows sum to about the pump's).
 
-    rangeability R (35-50 typical; COIL_NOTES), ``leakage`` (fraction of full flow at x = 0, about 1e-4),
+    rangeability R (35-50 typical of HVAC control valves), ``leakage`` (fraction of full flow at x = 0, about 1e-4),
     a straight segment below ``x_linear`` (5 % of travel by default) joining the leakage to the
     equal-percentage curve, and the valve ``authority`` N (its share of the coil circuit's pressure drop
     at full flow, about 0.5).
