@@ -123,29 +123,26 @@ def test_killed_update_leaves_the_unit_as_it_was(units, tmp_path):
     ref = tmp_path / "ref.state"
     _cli("monitor", "start", "--model", model, "--out", ref, "--online", "two-week")
     _cli("monitor", "update", ref, "--data", tmp_path / "first.parquet")
-    t0 = time.perf_counter()
     _cli("monitor", "update", ref, "--data", tmp_path / "rest.parquet", "--out", tmp_path / "ref.csv")
-    took = time.perf_counter() - t0
     unit = tmp_path / "u.state"
     _cli("monitor", "start", "--model", model, "--out", unit, "--online", "two-week")
     _cli("monitor", "update", unit, "--data", tmp_path / "first.parquet")
     before = unit.read_bytes()
-    killed = 0
-    for frac in (0.2, 0.35, 0.5, 0.65, 0.8):
+    hist = tmp_path / "u.history"
+    for delay in (0.0, 0.05, 0.3):
+        # kill once the update is writing (its temporary history part exists), after ``delay`` more seconds
         p = subprocess.Popen([sys.executable, "-m", "incipient", "monitor", "update", str(unit), "--data",
                               str(tmp_path / "rest.parquet"), "--out", str(tmp_path / "u.csv")], env=ENV,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(frac * took)
+        deadline = time.monotonic() + 120
+        while p.poll() is None and not list(hist.glob(".part-000002.parquet.tmp-*")) and time.monotonic() < deadline:
+            time.sleep(0.002)
+        time.sleep(delay)
         p.send_signal(signal.SIGKILL)
         code = p.wait()
-        if code == 0:  # it finished before the kill (timing on a busy machine): put the one-day unit back
-            unit.write_bytes(before)
-            continue
-        killed += 1
-        assert code == -signal.SIGKILL
-        assert unit.read_bytes() == before, f"killed at {frac:.0%} of {took:.1f} s, the state changed"
+        assert code == -signal.SIGKILL, f"the update ended ({code}) before it could be killed mid-write"
+        assert unit.read_bytes() == before, f"killed {delay} s into writing, the state changed"
         assert load_unit(unit).parts == 1 and not (tmp_path / "u.csv").exists()
-    assert killed >= 2, "too few kills landed during the update"
     _cli("monitor", "update", unit, "--data", tmp_path / "rest.parquet", "--out", tmp_path / "u.csv")
     a, b = read_history(unit, 2), read_history(ref, 2)
     pd.testing.assert_frame_equal(a, b)
