@@ -115,7 +115,12 @@ def _demo_hammerstein(out, duration_s):
 @click.option("--air-flow", "air_flow", default="1", show_default=True,
               help="Desired air flow, fraction of nominal: a constant, or LO,HI for random 1-6 h steps (a VAV "
                    "fan; use e.g. 0.6,1.05 for training data that excite the air-flow direction).")
-def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow):
+@click.option("--no-truth", "no_truth", is_flag=True,
+              help="Write only what a trend log holds (time, T_ao, its set point, valve command, commanded air flow, "
+                   "inlet conditions): no true fault, no true outlet state.")
+@click.option("--daily", is_flag=True,
+              help="Write one file per simulated day, OUT's name with -dayNNN added (day001, day002, ...).")
+def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_truth, daily):
     """Simulate the cooling-coil subsystem in closed loop (10 s records, set point moving 12-30 degC)."""
     from .plants.coil import AirFlowSchedule, CoolingCoilSubsystem
     from .plants.coil.faults import preset
@@ -143,10 +148,18 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow):
                                   progress=lambda s: bar.update(s / DAY_S))
         except ValueError as err:
             raise click.UsageError(str(err)) from None
-    path = record.save(out_path)
     df = record.to_dataframe()
+    written = record.measured() if no_truth else record
+    if daily:
+        out = Path(out_path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        paths = [day.save(out.with_name(f"{out.stem}-day{k:03d}{out.suffix}"))
+                 for k, day in enumerate(written.days(DAY_S), start=1)]
+        path = f"{paths[0]} ... {paths[-1].name} ({len(paths)} files)"
+    else:
+        path = written.save(out_path)
     click.echo(f"{sub.design.name}, fault {fault_name}, {days:g} days in {time.perf_counter() - t0:.1f} s -> {path}"
-               f" ({len(df):,} rows)")
+               f" ({len(df):,} rows{', no truth' if no_truth else ''})")
     click.echo(f"  T_ao tracking error (RMS) {rmse(df['t_ao_degc'].to_numpy(), df['t_aod_degc'].to_numpy()):.3f} K;"
                f" air flow {df.m_air_kg_s.iloc[0]:.3f} -> {df.m_air_kg_s.iloc[-1]:.3f} kg/s;"
                f" mean duty {df.q_coil_w.mean() / 1e3:.1f} kW")
@@ -363,7 +376,7 @@ def monitor_show(state_path, as_json):
     click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "
                "stages done)")
     click.echo(f"  samples seen      {s['samples']:,} ({s['days_seen']:.2f} days)")
-    last = "-" if s["last_t_s"] is None else f"{s['last_t_s']:g} s"
+    last = "-" if s["last_t_s"] is None else f"{s['last_t_s']:.0f} s (day {s['last_t_s'] / 86_400.0:.2f})"
     click.echo(f"  last sample at    {last}")
     click.echo(f"  gaps              {s['filled_samples']} samples bridged, {s['restarts']} restarts; "
                f"{s['dropped_rows']} rows dropped")

@@ -5,7 +5,13 @@ from dataclasses import dataclass, field
 
 from ...results import TimeSeriesResult, read_result_table
 
-__all__ = ["CoilRecord", "read_record"]
+__all__ = ["CoilRecord", "read_record", "MEASURED_COLUMNS"]
+
+#: what a building-automation trend log of the subsystem holds: time, the sensor's outlet-air temperature,
+#: its set point, the valve command, the fan's commanded air flow and the inlet conditions (no true fault,
+#: no true outlet state, no actual air flow, no duty)
+MEASURED_COLUMNS = ("t_s", "t_ao_degc", "t_aod_degc", "u_v", "m_air_desired_kg_s", "t_ai_degc", "w_ai_kg_kg",
+                    "t_cws_degc")
 
 
 @dataclass(frozen=True)
@@ -32,6 +38,22 @@ class CoilRecord(TimeSeriesResult):
 
     def _columns(self):
         return self.columns
+
+    def measured(self):
+        """The record as a trend log would hold it: :data:`MEASURED_COLUMNS` only, the fault description
+        withheld from the metadata (what real monitoring data look like)."""
+        meta = {**self.metadata, "faults": "withheld", "truth": "withheld"}
+        return CoilRecord({c: self.columns[c] for c in MEASURED_COLUMNS}, meta, self.final_state)
+
+    def days(self, day_s=86_400.0):
+        """The record cut into consecutive pieces of ``day_s`` seconds (the last may be shorter)."""
+        import numpy as np
+
+        t = np.asarray(self.columns["t_s"])
+        k = np.floor((t - t[0]) / day_s).astype(int)
+        edges = np.flatnonzero(np.diff(k)) + 1
+        for a, b in zip([0, *edges], [*edges, len(t)]):
+            yield CoilRecord({c: v[a:b] for c, v in self.columns.items()}, dict(self.metadata))
 
     def _metadata(self):
         return dict(self.metadata)
