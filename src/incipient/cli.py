@@ -410,6 +410,81 @@ def monitor_plot(state_path, out_path):
     click.echo(f"picture: {out_path}")
 
 
+@main.group()
+def fleet():
+    """Many units at once: each unit's monitor update a dask task (a LocalCluster in this process by default,
+    an existing cluster with --scheduler); a summary ranked by f_hat.  Manifest format: docs/fleet.md.
+
+    \b
+    incipient fleet update   MANIFEST --out FLEET_DIR [--scheduler ADDRESS] [--workers N]
+    incipient fleet show     FLEET_DIR [--unit ID] [--top N] [--json]
+    incipient fleet simulate --units N --days D --out DIR [--daily] [--models per-design|shared]
+    """
+
+
+@fleet.command("update")
+@click.argument("manifest_path", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True,
+              help="The fleet directory: units/<id>.state and history, summary.parquet (created if needed).")
+@click.option("--scheduler", default=None,
+              help="Address of an existing dask scheduler (tcp://HOST:8786). Default: a LocalCluster in this process.")
+@click.option("--workers", type=int, default=None,
+              help="LocalCluster: worker processes (default: one per core). With --scheduler: wait for that many.")
+@click.option("--wait", "wait_s", type=float, default=60.0, show_default=True,
+              help="Seconds a unit's update waits for another update of the same unit.")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+@click.pass_context
+def fleet_update(ctx, manifest_path, out_dir, scheduler, workers, wait_s, no_progress):
+    """Update every unit of MANIFEST from its data files (new rows only) and write the summary; exit 1 if a
+    unit failed (each fails alone, its error in the summary)."""
+    from .fleet.commands import update_command
+
+    try:
+        _, code = update_command(manifest_path, out_dir, scheduler=scheduler, workers=workers, echo=click.echo,
+                                 progress=not no_progress, wait_s=wait_s)
+    except (ValueError, OSError, RuntimeError) as err:
+        raise click.UsageError(str(err)) from None
+    ctx.exit(code)
+
+
+@fleet.command("show")
+@click.argument("fleet_dir", type=click.Path(file_okay=False))
+@click.option("--unit", "unit_id", default=None, help="Show this unit: its summary row and its state.")
+@click.option("--top", type=int, default=20, show_default=True, help="Units listed, by rank.")
+@click.option("--all", "show_all", is_flag=True, help="List every unit.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def fleet_show(fleet_dir, unit_id, top, show_all, as_json):
+    """Print the last run's summary (units ranked by f_hat), or one unit."""
+    from .fleet.commands import show_command
+
+    try:
+        show_command(fleet_dir, unit=unit_id, top=None if show_all else top, as_json=as_json, echo=click.echo)
+    except (ValueError, OSError) as err:
+        raise click.UsageError(str(err)) from None
+
+
+@fleet.command("simulate")
+@click.option("--units", "n_units", type=int, required=True, help="Units in the fleet.")
+@click.option("--days", type=float, required=True, help="Simulated days per unit.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True, help="Directory to write.")
+@click.option("--seed", type=int, default=0, show_default=True, help="The fleet's seed (each unit's is recorded).")
+@click.option("--daily", is_flag=True, help="One data file a day per unit.")
+@click.option("--models", type=click.Choice(["per-design", "shared"]), default="per-design", show_default=True,
+              help="A model per design, or the README's D1 model for every unit.")
+@click.option("--designs", default=None, help="Designs to draw from, e.g. D1,D3 (default D1-D9).")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, no_progress):
+    """Simulate a fleet of coil units with random faults: data files, truth apart, a manifest and models."""
+    from .fleet.commands import simulate_command
+
+    try:
+        simulate_command(n_units, days, out_dir, seed=seed, daily=daily, models=models,
+                         designs=None if designs is None else [d.strip() for d in designs.split(",") if d.strip()],
+                         echo=click.echo, progress=not no_progress)
+    except (ValueError, OSError) as err:
+        raise click.UsageError(str(err)) from None
+
+
 STUDY_IDS = ["fig9", "fig10", "fig11", "fig12", "fig13", "table4", "frm-hammerstein", "frm-two-tank", "fig14",
              "fig15", "table6", "coil-actuator"]
 

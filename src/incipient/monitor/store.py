@@ -61,9 +61,13 @@ def history_dir(path):
 
 
 def _model_bytes(model):
+    """The fitted model as ``.npz`` bytes, without its GRLS covariance: the monitor never uses it (every MI
+    stage starts from ``mi_covariance * I``), and for the coil it would be 2.2 MB of every state file."""
+    lean = copy.copy(model)
+    lean.P_ = None
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "model.npz"
-        model.save(p, extra=getattr(model, "saved_extra_", None))
+        lean.save(p, extra=getattr(model, "saved_extra_", None))
         return np.frombuffer(p.read_bytes(), dtype=np.uint8)
 
 

@@ -1,0 +1,461 @@
+"""The work a fleet worker does: module-level functions (picklable by reference) that update units from
+their data files through :func:`incipient.monitor.unit.update_unit`, one unit at a time, each alone.
+
+Exactly once, under retries.  A task may run more than once: the worker running it dies and the scheduler
+gives it to another, or it is resubmitted.  Three things make that safe:
+
+- every data file is applied all or nothing (the monitor's update), under the unit's lock;
+- before applying a file its time range is compared with the last sample the unit has seen: a file the
+  unit has seen whole is skipped, a file that straddles it is an error (:class:`DataOverlapError`), so a
+  file an earlier attempt applied is never applied again;
+- each unit keeps a journal for the run (``RUN_DIR/<id>.json``, written atomically): the unit's figures
+  before the run's first attempt, then its outcome.  A later attempt finds the outcome and returns it, or
+  finds the figures and counts what the run added from them, so a unit is reported once, with what the
+  run did to it, whichever attempt finished it.
+"""
+
+import json
+import os
+import socket
+import time
+import warnings
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["UnitTask", "UnitOutcome", "update_units", "update_one", "warm_worker", "worker_memory_mb",
+           "data_time_range", "install_models", "remove_models", "model_key", "FleetWarning", "STATUSES"]
+
+#: a unit's status after a run: new rows estimated / nothing new in its data / an error (in ``error``)
+STATUSES = ("updated", "up-to-date", "failed")
+#: a time within this fraction of a sample of another counts as equal
+_TOL = 1e-6
+
+
+class FleetWarning(UserWarning):
+    """Something about a unit the fleet handled by its stated rule (a manifest setting an existing unit
+    does not take)."""
+
+
+@dataclass(frozen=True)
+class UnitTask:
+    """What a worker needs to update one unit: its id, state file, data files (resolved on the client),
+    the patterns that named nothing, and the settings to create it with (model by key)."""
+
+    id: str
+    state_path: str
+    files: tuple
+    missing: tuple = ()
+    model_key: str = ""
+    model_path: str = ""
+    online: str | None = None
+    max_gap_s: float = 60.0
+    estimator: tuple = ()
+    rows: int = 0  # rows in its files (an estimate, for batching)
+
+
+@dataclass(frozen=True)
+class UnitOutcome:
+    """What a run did to one unit, and where the unit stands (one row of the fleet summary)."""
+
+    unit: str
+    status: str
+    f_hat: float | None = None
+    stage: str | None = None
+    samples: int = 0
+    days_seen: float = 0.0
+    last_t_s: float | None = None
+    rows_added: int = 0
+    files_applied: int = 0
+    files_skipped: int = 0
+    mi_stages_added: int = 0
+    restarts_added: int = 0
+    created: bool = False
+    attempts: int = 1
+    seconds: float = 0.0
+    worker: str = ""
+    warnings: tuple = ()
+    error: str | None = None
+    error_type: str | None = None
+
+    def to_dict(self):
+        d = asdict(self)
+        d["warnings"] = list(self.warnings)
+        return d
+
+    @classmethod
+    def from_dict(cls, d):
+        d = dict(d)
+        d["warnings"] = tuple(d.get("warnings") or ())
+        return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
+
+    @classmethod
+    def failure(cls, unit, err, **kw):
+        return cls(unit, "failed", error=f"{err}", error_type=type(err).__name__, **kw)
+
+
+# ---------------------------------------------------------------------------------------------- per worker
+#: model key -> model file bytes (installed by the run's worker plugin), model key -> model file on this
+#: worker, (key, settings) -> MonitorSpec.  A worker builds each spec once.
+_MODELS = {}
+_MODEL_FILES = {}
+_SPECS = {}
+_MODEL_DIR = []
+
+
+def model_key(raw):
+    """The key of a model: the start of the SHA-256 of its file's bytes."""
+    import hashlib
+
+    return hashlib.sha256(raw).hexdigest()[:16]
+
+
+def install_models(models):
+    """Keep ``models`` (key -> model file bytes) in this process for the tasks that name them."""
+    _MODELS.update(models)
+
+
+def remove_models(models):
+    for k in models:
+        _MODELS.pop(k, None)
+
+
+def _model_bytes(task):
+    """The task's model: installed on this worker, or else read from its file (checked against the key)."""
+    raw = _MODELS.get(task.model_key)
+    if raw is None:
+        raw = Path(task.model_path).read_bytes()
+        if model_key(raw) != task.model_key:
+            raise ValueError(f"the model file {task.model_path} changed while the fleet was running")
+        _MODELS[task.model_key] = raw
+    return raw
+
+
+def _model_file(key, raw):
+    if key not in _MODEL_FILES:
+        import tempfile
+
+        if not _MODEL_DIR:
+            import atexit
+            import shutil
+
+            _MODEL_DIR.append(tempfile.mkdtemp(prefix="incipient-fleet-models-"))
+            atexit.register(shutil.rmtree, _MODEL_DIR[0], True)
+        p = Path(_MODEL_DIR[0]) / f"{key}.npz"
+        p.write_bytes(raw)
+        _MODEL_FILES[key] = p
+    return _MODEL_FILES[key]
+
+
+def _spec(task):
+    from ..monitor import schedule_from_text
+    from ..monitor.unit import spec_from_model_file
+
+    key = (task.model_key, task.online, task.max_gap_s, task.estimator)
+    if key not in _SPECS:
+        path = _model_file(task.model_key, _model_bytes(task))
+        _SPECS[key] = spec_from_model_file(path, schedule_from_text(task.online), dict(task.estimator),
+                                           max_gap_s=task.max_gap_s)
+    return _SPECS[key]
+
+
+def _worker_name():
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def worker_memory_mb():
+    """Peak resident memory of this process so far, MB: the high-water mark of its address space (Linux
+    ``VmHWM``; ``ru_maxrss`` elsewhere, which on Linux also counts the parent's memory at the fork that
+    started a spawned worker)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _kernel_cache_counts():
+    """(loaded from numba's cache, compiled) signatures over incipient's kernels in this process."""
+    import importlib
+    import pkgutil
+
+    from .. import kernels
+
+    hits = misses = 0
+    for info in pkgutil.iter_modules(kernels.__path__):
+        mod = importlib.import_module(f"{kernels.__name__}.{info.name}")
+        for v in vars(mod).values():
+            st = getattr(v, "stats", None)
+            if st is not None and hasattr(st, "cache_hits"):
+                hits += sum(st.cache_hits.values())
+                misses += sum(st.cache_misses.values())
+    return hits, misses
+
+
+def warm_worker(model_key=None, model_path=None, state_path=None):
+    """Prepare a worker: import what a task needs, then run one whole unit update (a unit of a few synthetic
+    rows, in a temporary folder) so that the compiled kernels are loaded (from numba's cache:
+    ``kernels_compiled`` counts those that had to be compiled instead) and every first-use cost is paid.
+    The unit's settings come from ``state_path`` (an existing unit: no filter design, so scipy.signal is
+    not imported) or else from the model.  Returns the worker's start-up figures."""
+    import tempfile
+
+    t0 = time.perf_counter()
+    try:
+        import psutil
+
+        age = time.time() - psutil.Process().create_time()
+    except Exception:  # pragma: no cover - psutil comes with distributed
+        age = float("nan")
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from ..monitor import FaultMonitor
+    from ..monitor.store import load_unit, save_unit
+    from ..monitor.unit import update_unit
+
+    t1 = time.perf_counter()
+    if state_path is not None and Path(state_path).exists():
+        spec = load_unit(state_path).spec
+    else:
+        spec = _spec(UnitTask("warm", "", (), model_key=model_key, model_path=model_path))
+    model = spec.model
+    n = 60
+    table = {c: np.full(n, 0.5 * (model.variables[c].lo + model.variables[c].hi)) for c in (spec.output, *spec.inputs)}
+    table[spec.time_column] = spec.sample_time_s * np.arange(1, n + 1)
+    with tempfile.TemporaryDirectory(prefix="incipient-fleet-warm-") as d:
+        unit = Path(d) / "warm.state"
+        save_unit(unit, spec, FaultMonitor(spec).start())
+        pq.write_table(pa.table(table), Path(d) / "warm.parquet")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            update_unit(unit, Path(d) / "warm.parquet")
+    t2 = time.perf_counter()
+    hits, misses = _kernel_cache_counts()
+    return {"worker": _worker_name(), "pid": os.getpid(), "process_age_s": age, "import_s": t1 - t0,
+            "first_update_s": t2 - t1, "warm_s": t2 - t0, "kernels_loaded": hits, "kernels_compiled": misses,
+            "peak_mb": worker_memory_mb()}
+
+
+# ---------------------------------------------------------------------------------------------- data files
+def data_time_range(path, column="t_s"):
+    """(first, last) time of a data file, from the Parquet statistics when they are there (no data read),
+    else from the time column alone.  Errors name the file."""
+    from .errors import DataFileError, MissingDataError
+
+    path = Path(path)
+    if not path.is_file():
+        raise MissingDataError(f"no such data file: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        try:
+            pf = pq.ParquetFile(path)
+        except Exception as err:
+            raise DataFileError(f"{path}: not a readable Parquet file ({err})") from None
+        names = pf.schema_arrow.names
+        if column not in names:
+            raise DataFileError(f"{path.name} has no time column {column!r} (a fleet unit's data need it to tell "
+                                f"new rows from rows already seen; has {names})")
+        md = pf.metadata
+        if md.num_rows == 0:
+            raise DataFileError(f"{path} has no rows")
+        j = names.index(column)
+        first = md.row_group(0).column(j).statistics
+        last = md.row_group(md.num_row_groups - 1).column(j).statistics
+        if (first is not None and last is not None and first.has_min_max and last.has_min_max
+                and first.physical_type == "DOUBLE"):
+            lo, hi = float(first.min), float(last.max)
+            if np.isfinite(lo) and np.isfinite(hi):
+                return lo, hi
+        t = pf.read(columns=[column]).column(column).to_numpy()
+    elif suffix == ".csv":
+        from ..io.tables import read_columns
+
+        try:
+            t = next(read_columns(path, [column]))[column]
+        except ValueError as err:
+            raise DataFileError(f"{path.name} has no usable time column {column!r} ({err})") from None
+    else:
+        raise DataFileError(f"a data file must be .parquet or .csv, got {path.name!r}")
+    t = np.asarray(t, dtype=float)
+    if t.size == 0:
+        raise DataFileError(f"{path} has no rows")
+    ok = np.isfinite(t)
+    if not ok.any():
+        raise DataFileError(f"{path}: the time column {column!r} has no finite value")
+    return float(t[ok][0]), float(t[ok][-1])
+
+
+# ---------------------------------------------------------------------------------------------- journal
+def _read_json(path):
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        return None
+
+
+def _write_json(path, obj):
+    """Write a journal entry under a temporary name and rename it into place: a reader sees the old entry or
+    the new one, never a part (the journal only has to outlive a worker, not the machine: no fsync)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(json.dumps(obj, default=float))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _load(state_path):
+    """The unit (None when it does not exist yet)."""
+    from ..monitor.store import load_unit
+
+    return load_unit(state_path) if Path(state_path).exists() else None
+
+
+def _figures(unit, state_path):
+    """The figures an outcome is counted from (None without a unit)."""
+    from ..monitor.unit import unit_summary
+
+    return None if unit is None else _pick(unit_summary(unit, state_path, metrics=False))
+
+
+def _pick(s):
+    return {"f_hat": s["f_hat"], "stage": s["stage"], "samples": s["samples"], "days_seen": s["days_seen"],
+            "last_t_s": s["last_t_s"], "parts": s["history_parts"], "mi_stages_done": s["mi_stages_done"],
+            "restarts": s["restarts"]}
+
+
+# ---------------------------------------------------------------------------------------------- the update
+def update_units(tasks, run_dir, wait_s=60.0):
+    """Update each unit of ``tasks`` (a list of :class:`UnitTask`) in turn; each fails alone.  Returns a
+    list of :class:`UnitOutcome` dicts, in order."""
+    return [update_one(t, run_dir, wait_s).to_dict() for t in tasks]
+
+
+def update_one(task, run_dir, wait_s=60.0):
+    """Update one unit from its data files, exactly once per run (module docstring)."""
+    t0 = time.perf_counter()
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    journal_path = Path(run_dir) / f"{task.id}.json"
+    journal = _read_json(journal_path)
+    if journal is not None and journal.get("outcome") is not None:
+        return UnitOutcome.from_dict(journal["outcome"])  # finished by an earlier attempt
+    attempt = 1 if journal is None else int(journal.get("attempt", 1)) + 1
+    worker = _worker_name()
+    entry = {"attempt": attempt, "worker": worker, "pid": os.getpid(), "before": None, "outcome": None}
+    caught = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            unit = _load(task.state_path)
+            before = journal["before"] if journal is not None else _figures(unit, task.state_path)
+            entry["before"] = before
+            _write_json(journal_path, entry)
+            outcome = _update(task, unit, before, wait_s)
+    except Exception as err:  # the unit fails alone; report where it stands
+        try:
+            now = _figures(_load(task.state_path), task.state_path)
+        except Exception:
+            now = None
+        before = entry["before"]
+        outcome = UnitOutcome.failure(task.id, err, **_counted(before, now),
+                                      created=before is None and now is not None)
+    outcome = replace(outcome, attempts=attempt, seconds=time.perf_counter() - t0, worker=worker,
+                      warnings=tuple(dict.fromkeys(str(w.message) for w in caught)))
+    try:
+        _write_json(journal_path, {**entry, "outcome": outcome.to_dict()})
+    except OSError:
+        pass  # the outcome still goes back to the client; a retry would count it again from `before`
+    return outcome
+
+
+def _counted(before, now):
+    """Outcome fields from the figures before the run and now."""
+    if now is None:
+        return {}
+    b = before or {"samples": 0, "parts": 0, "mi_stages_done": 0, "restarts": 0}
+    return {"f_hat": now["f_hat"], "stage": now["stage"], "samples": now["samples"], "days_seen": now["days_seen"],
+            "last_t_s": now["last_t_s"], "rows_added": now["samples"] - b["samples"],
+            "mi_stages_added": now["mi_stages_done"] - b["mi_stages_done"],
+            "restarts_added": now["restarts"] - b["restarts"]}
+
+
+def _settings_notes(spec, task):
+    """Warn of manifest settings an existing unit does not take (settings are fixed at its creation)."""
+    from ..monitor import schedule_from_text
+    from ..monitor.unit import ESTIMATOR_OVERRIDES
+
+    notes = []
+    want = schedule_from_text(task.online)
+    have = spec.schedule
+    if (want is None) != (have is None) or (want is not None and (want.mi_s, want.fe_s) != (have.mi_s, have.fe_s)):
+        notes.append(f"online {task.online!r}")
+    if float(spec.max_gap_s) != float(task.max_gap_s):
+        notes.append(f"max_gap_s {task.max_gap_s!r}")
+    cfg = spec.config or {}
+    for k, v in task.estimator:
+        section, name = ESTIMATOR_OVERRIDES[k]
+        if cfg.get(section, {}).get(name) != v:
+            notes.append(f"estimator.{k} {v!r}")
+    if notes:
+        warnings.warn(f"unit {task.id} keeps the settings it was created with; the manifest's "
+                      f"{', '.join(notes)} not applied (start the unit anew to change them)", FleetWarning,
+                      stacklevel=2)
+
+
+def _update(task, unit, before, wait_s):
+    from ..monitor import DataOrderError, FaultMonitor
+    from ..monitor.store import Unit
+    from ..monitor.unit import start_unit, update_unit
+    from .errors import DataOverlapError, MissingDataError
+
+    state_path = Path(task.state_path)
+    if unit is None:
+        spec = _spec(task)
+        try:
+            start_unit(spec, state_path)
+            unit = Unit(spec, FaultMonitor(spec).start(), 0)  # what start_unit saved
+        except FileExistsError:  # another attempt created it meanwhile
+            unit = _load(state_path)
+    else:
+        _settings_notes(unit.spec, task)
+    if task.missing:
+        raise MissingDataError(f"no data file for {', '.join(map(repr, task.missing))}")
+    col = unit.spec.time_column
+    dt = unit.spec.sample_time_s
+    ranges = sorted((data_time_range(f, col), f) for f in task.files)
+    now = _figures(unit, state_path)
+    applied = skipped = 0
+
+    def seen(t1):
+        return now["last_t_s"] is not None and t1 <= now["last_t_s"] + _TOL * dt
+
+    for (t_first, t_last), f in ranges:
+        if seen(t_last):
+            skipped += 1
+            continue
+        if now["last_t_s"] is not None and t_first < now["last_t_s"] + dt * (1 - _TOL):
+            raise DataOverlapError(f"{f} holds {t_first:g}-{t_last:g} s, but the unit has seen samples up to "
+                                   f"{now['last_t_s']:g} s: a file must be seen whole or be new (nothing of it "
+                                   "was applied)")
+        try:
+            now = _pick(update_unit(state_path, f, wait_s=wait_s))
+        except DataOrderError:
+            now = _figures(_load(state_path), state_path)
+            if seen(t_last):  # applied meanwhile by another attempt of this task
+                skipped += 1
+                continue
+            raise
+        applied += 1
+    status = "updated" if now["samples"] != (before or {"samples": 0})["samples"] else "up-to-date"
+    return UnitOutcome(task.id, status, files_applied=applied, files_skipped=skipped, created=before is None,
+                       **_counted(before, now))

@@ -1,0 +1,306 @@
+"""A fleet of units on dask: the manifest, a local cluster end to end on a small simulated fleet (daily files,
+exact against one in-process update, idempotent re-runs), a bad unit failing alone, a worker killed
+mid-run, the command line."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from incipient.fleet import FleetManifest, ManifestError, read_summary, simulate_fleet, update_fleet
+from incipient.fleet.plan import plan_batches
+from incipient.fleet.tasks import UnitTask
+from incipient.monitor import FaultMonitor
+from incipient.monitor.store import load_unit, read_history
+from incipient.monitor.unit import spec_from_model_file
+
+ENV = {**os.environ, "MPLBACKEND": "Agg"}
+DATA_COLUMNS = ["t_s", "t_ao_degc", "u_v", "m_air_desired_kg_s"]
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    """Six units of D1/D2 (per-design models), three days each, one data file a day."""
+    return simulate_fleet(tmp_path_factory.mktemp("sim"), 6, 3, seed=3, daily=True, designs=["D1", "D2"])
+
+
+@pytest.fixture(scope="module")
+def client(sim):
+    """A LocalCluster of two single-threaded worker processes, as `fleet update` starts one; the kernels are
+    compiled (or loaded) here first, so the workers find them in numba's cache."""
+    from distributed import Client, LocalCluster
+
+    from incipient.fleet.cluster import LOCAL_OPTIONS
+    from incipient.fleet.tasks import model_key, warm_worker
+
+    model = sim.models["D1"]
+    warm_worker(model_key(model.read_bytes()), str(model))
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, **LOCAL_OPTIONS)
+    c = Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def _manifest(sim, days):
+    """The simulated fleet's manifest, limited to the first ``days`` daily files."""
+    path = sim.out_dir / f"fleet-{days}.toml"
+    path.write_text((sim.out_dir / "fleet.toml").read_text().replace("/day-*.parquet", f"/day-000[1-{days}].parquet"))
+    return path
+
+
+def _reference(sim, unit_id):
+    """One in-process monitor update over the unit's whole record."""
+    files = sorted((sim.out_dir / "data" / unit_id).glob("day-*.parquet"))
+    df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+    entry = FleetManifest.load(sim.manifest).unit(unit_id)
+    monitor = FaultMonitor(spec_from_model_file(entry.model))
+    result, state = monitor.update({c: df[c].to_numpy() for c in df.columns}, monitor.start())
+    return result, state, len(df)
+
+
+def _no_temporaries(root):
+    return [p for p in Path(root).rglob("*") if ".tmp-" in p.name]
+
+
+# ------------------------------------------------------------------------------------------------ manifest
+def test_simulated_fleet_keeps_the_truth_apart(sim):
+    truth = sim.truth_table()
+    assert list(truth["unit"]) == [f"ahu-{i:04d}" for i in range(1, 7)]
+    assert set(truth["design"]) == {"D1", "D2"} and set(truth["fault"]) <= {"none", "fouling", "actuator-drift"}
+    assert truth["seed"].nunique() == 6
+    assert set(sim.models) == {"D1", "D2"}
+    for uid in truth["unit"]:
+        days = sorted((sim.out_dir / "data" / uid).glob("day-*.parquet"))
+        assert [p.name for p in days] == ["day-0001.parquet", "day-0002.parquet", "day-0003.parquet"]
+        assert list(pd.read_parquet(days[0]).columns) == DATA_COLUMNS  # measured columns only
+        t = pd.read_parquet(sim.out_dir / "truth" / f"{uid}.parquet")
+        assert len(t) == 3 * 8640 and "fault_air_flow_reduction_kg_s" in t
+    info = json.loads((sim.out_dir / "simulation.json").read_text())
+    assert info["seed"] == 3 and info["models"] == "per-design"
+
+
+def test_manifest_toml_csv_and_round_trip(sim, tmp_path):
+    m = FleetManifest.load(sim.manifest)
+    assert m.ids == [f"ahu-{i:04d}" for i in range(1, 7)] and len(m.models()) == 2
+    files, missing = m.units[0].files()
+    assert len(files) == 3 and not missing
+    again = FleetManifest.load(m.to_toml(sim.out_dir / "copy.toml"))
+    assert again.units == m.units
+    rows = ["id,data,model,online,fef_tau_s"]
+    for u in m:
+        rows.append(f"{u.id},{u.data[0]},{u.model},weekly,43200")
+    (tmp_path / "fleet.csv").write_text("\n".join(rows) + "\n")
+    c = FleetManifest.load(tmp_path / "fleet.csv")
+    assert c.ids == m.ids and c.units[0].online == "weekly" and c.units[0].overrides == {"fef_tau_s": 43200.0}
+    defaults = FleetManifest.from_dict(
+        {"defaults": {"model": m.units[0].model, "estimator": {"c1": 4.0}},
+         "units": [{"id": "a", "data": "x.parquet", "estimator": {"c2": 2.0}}]}, base=tmp_path)
+    assert defaults.units[0].overrides == {"c1": 4.0, "c2": 2.0}
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"colour": "red"}, "unknown key(s) ['colour']"),
+    ({"units": [{"id": "a", "data": "x.parquet", "roles": {}}]}, "unit 'a': unknown key(s) ['roles']"),
+    ({"units": [{"id": "a", "data": "x.parquet", "estimator": {"gain": 1.0}}]}, "estimator: unknown key(s) ['gain']"),
+    ({"units": [{"id": "a", "data": "x.parquet"}, {"id": "a", "data": "y.parquet"}]}, "'a' appears more than once"),
+    ({"units": [{"id": "../a", "data": "x.parquet"}]}, "id must be"),
+    ({"units": [{"id": "a", "data": "x.parquet", "model": "nope.npz"}]}, "nope.npz' does not exist"),
+    ({"units": [{"id": "a", "data": "x.parquet", "online": "fortnightly"}]}, "online: schedule must be"),
+    ({"units": [{"id": "a", "data": []}]}, "data must be"),
+    ({"units": []}, "no units"),
+    ({"version": 2}, "version 2"),
+])
+def test_manifest_mistakes_are_named(sim, change, message):
+    raw = {"defaults": {"model": str(sim.models["D1"])}, "units": [{"id": "a", "data": "x.parquet"}], **change}
+    with pytest.raises(ManifestError, match=None) as err:
+        FleetManifest.from_dict(raw, base=sim.out_dir, where="fleet.toml")
+    assert message in str(err.value)
+
+
+def test_csv_manifest_mistakes_are_named(sim, tmp_path):
+    p = tmp_path / "bad.csv"
+    p.write_text(f"id,data,model,colour\na,x.parquet,{sim.models['D1']},red\n")
+    with pytest.raises(ManifestError, match=r"unknown column\(s\) \['colour'\]"):
+        FleetManifest.load(p)
+    with pytest.raises(ManifestError, match="no such manifest file"):
+        FleetManifest.load(tmp_path / "none.toml")
+
+
+def test_batches_hold_about_a_second_of_work():
+    small = [UnitTask(f"s{i}", "", (), rows=8640) for i in range(100)]  # a unit-day each
+    big = [UnitTask(f"b{i}", "", (), rows=3_153_600) for i in range(3)]  # a unit-year each
+    batches = plan_batches(small + big, n_workers=2)
+    assert sorted(t.id for b in batches for t in b) == sorted(t.id for t in small + big)
+    assert all(len(b) == 1 for b in batches[:3]) and {b[0].id for b in batches[:3]} == {"b0", "b1", "b2"}
+    assert all(len(b) >= 10 for b in batches[3:-1])  # ~1 s of unit-days: about 18 per task
+    assert [len(b) for b in plan_batches(small[:5], 2, units_per_task=2)] == [2, 2, 1]
+
+
+# ------------------------------------------------------------------------------------------------ local cluster
+def test_fleet_end_to_end_daily_exact_and_idempotent(sim, client, tmp_path):
+    out = tmp_path / "fleet"
+    r1 = update_fleet(_manifest(sim, 1), out, client=client)
+    assert r1.counts() == {"updated": 6, "up-to-date": 0, "failed": 0}
+    assert all(o.created and o.files_applied == 1 and o.rows_added == 8640 for o in r1.outcomes)
+    r2 = update_fleet(sim.manifest, out, client=client)  # all three days: the first is skipped, seen before
+    assert r2.counts()["updated"] == 6
+    assert all(o.files_applied == 2 and o.files_skipped == 1 and o.rows_added == 2 * 8640 and not o.created
+               for o in r2.outcomes)
+    for o in r2.outcomes:  # two runs of daily files equal one in-process update, bit for bit
+        ref, ref_state, n = _reference(sim, o.unit)
+        assert o.samples == n and o.f_hat == ref_state.f_hat
+        unit = load_unit(out / "units" / f"{o.unit}.state")
+        hist = read_history(out / "units" / f"{o.unit}.state", unit.parts)
+        assert unit.parts == 3 and len(hist) == n
+        np.testing.assert_array_equal(hist["f_hat"].to_numpy(), ref.f_hat)
+    df = read_summary(out).to_dataframe()
+    assert list(df["rank"]) == [1, 2, 3, 4, 5, 6] and df["f_hat"].is_monotonic_decreasing
+    assert df["alarm"].isna().all() and df["forecast_days"].isna().all()  # later work
+    assert r2.run["n_workers"] == 2 and r2.run["workers"][0]["kernels_compiled"] == 0
+    assert not (out / "runs").exists() and not _no_temporaries(out)
+    seq = {o.unit: load_unit(out / "units" / f"{o.unit}.state").state.seq for o in r2.outcomes}
+    # again, with a schedule the units were not created with: nothing new, nothing changed, the setting named
+    r3 = update_fleet(_weekly(sim), out, client=client)
+    assert r3.counts() == {"updated": 0, "up-to-date": 6, "failed": 0}
+    assert all(o.files_skipped == 3 and o.rows_added == 0 for o in r3.outcomes)
+    assert all("online 'weekly'" in o.warnings[0] for o in r3.outcomes)
+    assert seq == {o.unit: load_unit(out / "units" / f"{o.unit}.state").state.seq for o in r3.outcomes}
+
+
+def _weekly(sim):
+    from dataclasses import replace
+
+    m = FleetManifest.load(sim.manifest)
+    return FleetManifest(tuple(replace(u, online="weekly") for u in m), m.path)
+
+
+def test_a_bad_unit_fails_alone(sim, client, tmp_path):
+    m = FleetManifest.load(sim.manifest)
+    good = m.units[0]
+    bad_dir = tmp_path / "bad"
+    bad_dir.mkdir()
+    day = pd.read_parquet(sim.out_dir / "data" / good.id / "day-0001.parquet")
+    day.drop(columns=["u_v"]).to_parquet(bad_dir / "no_u.parquet")
+    day.iloc[::-1].to_parquet(bad_dir / "backwards.parquet")
+    day.drop(columns=["t_s"]).to_parquet(bad_dir / "no_time.parquet")
+    from dataclasses import replace
+
+    bad = [replace(good, id="no-column", data=(str(bad_dir / "no_u.parquet"),)),
+           replace(good, id="missing-file", data=(str(bad_dir / "nothing-*.parquet"),)),
+           replace(good, id="backwards", data=(str(bad_dir / "backwards.parquet"),)),
+           replace(good, id="no-time", data=(str(bad_dir / "no_time.parquet"),))]
+    manifest = FleetManifest(tuple(m.units[:3]) + tuple(bad), "mixed.toml")
+    out = tmp_path / "fleet"
+    # through the cluster's address (as `--scheduler`), all in one task: each unit still fails alone
+    r = update_fleet(manifest, out, scheduler=client.scheduler.address, units_per_task=7)
+    assert r.run["cluster"] == "remote" and r.run["n_workers"] == 2
+    assert r.counts() == {"updated": 3, "up-to-date": 0, "failed": 4}
+    errors = {o.unit: (o.error_type, o.error) for o in r.failed}
+    assert errors["no-column"][0] == "ValueError" and "lacks column(s) ['u_v']" in errors["no-column"][1]
+    assert errors["missing-file"][0] == "MissingDataError" and "nothing-*.parquet" in errors["missing-file"][1]
+    assert errors["backwards"][0] == "DataOrderError"
+    assert errors["no-time"][0] == "DataFileError" and "no time column 't_s'" in errors["no-time"][1]
+    for uid in errors:  # created, then refused: the unit is there, unchanged
+        assert load_unit(out / "units" / f"{uid}.state").state.n_samples == 0
+    df = read_summary(out).to_dataframe()
+    assert set(df.loc[df["status"] == "failed", "unit"]) == set(errors)
+    assert df.loc[df["unit"] == "no-column", "error"].iloc[0].startswith("no_u.parquet lacks column(s)")
+
+
+@pytest.fixture(scope="module")
+def long_fleet(tmp_path_factory, sim):
+    """Four units with the same 50-day record (a test-only size: an update takes long enough to be killed
+    in the middle), a shared model."""
+    from incipient.plants.coil import CoolingCoilSubsystem
+
+    d = tmp_path_factory.mktemp("long")
+    rec = CoolingCoilSubsystem("D1").simulate(50 * 86_400.0, seed=8)
+    pd.DataFrame({c: rec[c] for c in DATA_COLUMNS}).to_parquet(d / "long.parquet")
+    lines = ["[defaults]", f'model = "{sim.models["D1"]}"', ""]
+    for i in range(4):
+        lines += ["[[units]]", f'id = "long-{i}"', 'data = "long.parquet"', ""]
+    (d / "fleet.toml").write_text("\n".join(lines))
+    return d
+
+
+def _journals(out):
+    found = []
+    for p in out.glob("runs/*/*.json"):
+        try:
+            found.append(json.loads(p.read_text()))
+        except FileNotFoundError:  # the run has just finished
+            pass
+    return found
+
+
+def test_a_killed_worker_loses_nothing(long_fleet, client, tmp_path):
+    out = tmp_path / "fleet"
+    got = {}
+    runner = threading.Thread(target=lambda: got.setdefault("r", update_fleet(long_fleet / "fleet.toml", out,
+                                                                             client=client, units_per_task=2)))
+    pids = set(client.run(os.getpid).values())
+    runner.start()
+    victim, deadline = None, time.monotonic() + 60
+    while victim is None and time.monotonic() < deadline:  # a worker that has finished one unit of its task
+        journals = _journals(out)  # and is in the next
+        done = {j["pid"] for j in journals if j["outcome"] is not None}
+        busy = [j["pid"] for j in journals if j["outcome"] is None and j["pid"] in done]
+        victim = busy[0] if busy else None
+        time.sleep(0.005)
+    assert victim in pids, "no worker was caught in the middle of a task"
+    os.kill(victim, signal.SIGKILL)
+    runner.join(120)
+    r = got["r"]
+    assert r.counts() == {"updated": 4, "up-to-date": 0, "failed": 0}
+    attempts = sorted(o.attempts for o in r.outcomes)
+    assert attempts == [1, 1, 1, 2]  # the killed unit ran twice; its task's finished unit was not updated again
+    n = len(pd.read_parquet(long_fleet / "long.parquet", columns=["t_s"]))
+    f_hats = set()
+    for o in r.outcomes:  # every unit ends exactly once, every state whole
+        unit = load_unit(out / "units" / f"{o.unit}.state")
+        assert o.rows_added == n and unit.state.n_samples == n and unit.parts == 1
+        assert len(read_history(out / "units" / f"{o.unit}.state", unit.parts)) == n
+        f_hats.add(unit.state.f_hat)
+    assert len(f_hats) == 1 and f_hats == {r.outcomes[0].f_hat}
+    assert not _no_temporaries(out)
+
+
+# ------------------------------------------------------------------------------------------------ command line
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "incipient", *map(str, args)], capture_output=True, text=True,
+                          env=ENV)
+
+
+def test_fleet_command_line(tmp_path):
+    sim_dir, out = tmp_path / "sim", tmp_path / "fleet"
+    r = _cli("fleet", "simulate", "--units", 3, "--days", 1, "--out", sim_dir, "--models", "shared", "--seed", 4)
+    assert r.returncode == 0, r.stderr
+    assert (sim_dir / "fleet.toml").exists() and (sim_dir / "models" / "coil.npz").exists()
+    r = _cli("fleet", "update", sim_dir / "fleet.toml", "--out", out, "--workers", 1)
+    assert r.returncode == 0, r.stderr
+    assert "3 units: 3 updated, 0 up to date, 0 failed" in r.stdout
+    r = _cli("fleet", "show", out)
+    assert r.returncode == 0 and "ahu-0001" in r.stdout
+    r = _cli("fleet", "show", out, "--unit", "ahu-0002", "--json")
+    assert r.returncode == 0 and json.loads(r.stdout)["state"]["samples"] == 8640
+    r = _cli("fleet", "show", out, "--unit", "ahu-9")
+    assert r.returncode == 2 and "no unit 'ahu-9'" in r.stderr
+    (sim_dir / "bad.toml").write_text((sim_dir / "fleet.toml").read_text().replace("[[units]]", "[[units]]\ncolor = 1", 1))
+    r = _cli("fleet", "update", sim_dir / "bad.toml", "--out", out)
+    assert r.returncode == 2 and "unknown key(s) ['color']" in r.stderr
+
+
+def test_imports_stay_lazy():
+    code = ("import sys, incipient.monitor, incipient.monitor.unit, incipient.fleet; "
+            "print(any(m.split('.')[0] in ('dask', 'distributed') for m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV)
+    assert r.stdout.strip() == "False", r.stderr
