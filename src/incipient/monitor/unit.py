@@ -172,6 +172,9 @@ def _arrow(result, history):
             cols["fault"] = np.full(len(result), np.nan)
     else:
         cols = {k: v for k, v in cols.items() if k in OUT_COLUMNS}
+    # the stage as a two-word dictionary: converting '<U2' strings one by one costs more than the estimate
+    cols["stage"] = pa.DictionaryArray.from_arrays(pa.array((result.stage == "MI").astype(np.int8)),
+                                                   pa.array(["FE", "MI"]))
     return pa.table(cols)
 
 
