@@ -47,6 +47,34 @@ def test_whole_equals_split_equals_step_by_step(est):
     assert state.t_s == pytest.approx(s_whole.t_s)
 
 
+@pytest.mark.parametrize("method", ["zoh", "tustin"])
+@pytest.mark.parametrize("channel", ["u", "output"])
+def test_single_rate_model_output_against_lfilter_reference(method, channel):
+    """The compiled loop's model output, rebuilt outside it: the injection v(k) = G_n AaF(nu)(k-1) from the
+    loop's own nu, Eq. 27 on the saturated u + v, then scipy's lfilter through G(z).  'zoh' has b[0] = 0
+    (the loop reads y_d before q(u), a strictly proper shortcut); 'tustin' has b[0] != 0 (the general step)."""
+    from scipy import signal
+
+    model = HammersteinModel.ideal(PLANT, 10.0, method=method)
+    assert (model.transfer.b[0] == 0.0) == (method == "zoh")
+    est = SlidingModeFaultEstimator(model, mode="single-rate", fault_channel=channel, injection_gain=0.8,
+                                    c1=5.0 if channel == "output" else 500.0)
+    fault = actuator_fault(Step(0.05, 300.0)) if channel == "u" else sensor_fault(Step(0.05, 300.0))
+    _, y, u = _data(est, duration=4000.0, fault=fault)
+    s0 = est.initial_state(y[0], u[0])
+    out, _ = est.update(y, u, s0)
+    assert np.ptp(out["nu"]) > 0  # the injection is active
+    aaf = est.aaf.discretise(est.step_s, est.discretisation)
+    aaf_out, _ = signal.lfilter(aaf.b, aaf.a, out["nu"], zi=s0.aaf)
+    v = est.injection_gain * np.concatenate([[0.0], aaf_out[:-1]])
+    w = np.clip(u[:, 0] + (v if channel == "u" else 0.0), *model.u_range)
+    q = np.log(model.scale * w + 1.0) / model.divisor
+    y_d, _ = signal.lfilter(model.transfer.b, model.transfer.a, q, zi=s0.model)
+    if channel == "output":
+        y_d = y_d + v
+    np.testing.assert_allclose(out["y_hat"], y_d, rtol=0, atol=1e-12)
+
+
 def test_no_fault_no_estimate():
     est = SlidingModeFaultEstimator(MODEL)
     _, y, u = _data(est, fault=actuator_fault(Step(0.0)))

@@ -1,3 +1,5 @@
+import copy
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -103,6 +105,123 @@ def test_grls_run_is_the_eq4_recursion():
     # entries of P come down from 1e6 by cancellation; both orders of summation round at ~1e-12 of that
     np.testing.assert_allclose(fast.P_, P, rtol=1e-8, atol=1e-10 * np.abs(P).max())
     np.testing.assert_allclose(fast.last_errors_, errors, atol=1e-8)
+
+
+def test_partial_fit_after_fit_continues_the_batch_solution():
+    """fit keeps P = (G + I/delta)^-1: batch on A then GRLS (lambda = 1) on B is batch on A and B."""
+    data = _hammerstein_data(4000, 12)
+    cut, L = 2500, 2
+    part_a = {k: v[:cut] for k, v in data.items()}
+    part_b = {k: v[cut - L :] for k, v in data.items()}  # max_lag rows of history: every row used once
+    both = _model().fit(data)
+    seq = _model().fit(part_a)
+    restart = _model().fit(part_a)
+    seq.partial_fit(part_b)
+    # P entries reach delta = 1e6 (unexcited rules); measured 1.8e-9 on theta, 1.4e-10 of P's scale
+    np.testing.assert_allclose(seq.theta_, both.theta_, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(seq.P_, both.P_, rtol=0, atol=1e-9 * np.abs(both.P_).max())
+    assert seq.n_samples_ == both.n_samples_
+    np.testing.assert_allclose(seq.excitation_, both.excitation_, rtol=1e-12)
+    # the covariance is what makes it work: restarting P at delta I forgets how much A weighed
+    restart.P_ = None
+    restart.partial_fit(part_b)
+    assert np.abs(restart.theta_ - both.theta_).max() > 1e-3
+
+
+def test_fit_covariance_is_the_inverse_regularised_normal_matrix():
+    data = _hammerstein_data(1500, 13)
+    m = _model(initial_covariance=1e3).fit(data)
+    idx, w = m.firing_strengths(data)
+    phi = np.zeros((idx.shape[0], m.n_rules))
+    np.put_along_axis(phi, idx, w, axis=1)
+    A = phi.T @ phi + np.eye(m.n_rules) / 1e3
+    np.testing.assert_allclose(m.P_, np.linalg.inv(A), rtol=0, atol=1e-9 * 1e3)
+    np.testing.assert_array_equal(m.P_, m.P_.T)
+
+
+def test_covariance_after_fit_survives_save_load(tmp_path):
+    data = _hammerstein_data(3000, 14)
+    more = _hammerstein_data(1000, 15)
+    m = _model(forgetting=0.999).fit(data)
+    back = FuzzyRelationalModel.load(m.save(tmp_path / "m.npz"))
+    np.testing.assert_array_equal(back.P_, m.P_)
+    assert back.trace_max is None and back.trace_bound == m.trace_bound
+    m.partial_fit(more)
+    back.partial_fit(more)
+    np.testing.assert_array_equal(back.theta_, m.theta_)
+    np.testing.assert_array_equal(back.P_, m.P_)
+
+
+def test_default_trace_bound_is_the_trace_of_p0():
+    m = _model()
+    assert m.trace_max is None
+    assert m.trace_bound == m.n_rules * m.initial_covariance == 484e6
+    assert _model(initial_covariance=10.0).trace_bound == 4840.0
+    assert _model(trace_max=5e6).trace_bound == 5e6
+    with pytest.raises(ValueError, match="trace_max"):
+        _model(trace_max=0.0).fit(_hammerstein_data(200, 6))
+
+
+def _constant_data(n, u0=0.3):
+    return {"u": np.full(n, u0), "y": np.full(n, HammersteinPlant().steady_output(u0))}
+
+
+def test_forgetting_never_winds_up_at_the_default_bound():
+    """lambda < 1 on data that excite a few rules: at every step trace(P) <= n_rules * delta (checked on the
+    step-by-step Eq. 4 form), and after a batch fit too; without the bound the same data wind P up."""
+    from incipient.kernels import frm as K
+
+    small = FuzzyRelationalModel(output="y", antecedents=(("u", 1), ("y", 1)),
+                                 variables={"u": FuzzyVariable(0.0, 1.0), "y": FuzzyVariable(0.0, 1.05)},
+                                 forgetting=0.98, initial_covariance=10.0)
+    X, T, _, _ = small._regressors(_constant_data(3000))
+    _, strides, bp, bp_off = small._grid()
+    P = small.initial_covariance * np.eye(small.n_rules)
+    theta = np.full((small.n_rules, small.n_output_sets), 0.5)
+    idx, w, scratch = np.empty(4, np.int64), np.empty(4), np.empty(small.n_rules)
+    bound = small.trace_bound
+    traces = np.empty(X.shape[0])
+    scaled = 0
+    for k in range(X.shape[0]):
+        K.fire(X[k], bp, bp_off, strides, idx, w)
+        before = np.trace(P)
+        K.grls_update(P, theta, idx, w, T[k], 0.98, bound, scratch)
+        traces[k] = np.trace(P)
+        scaled += traces[k] > before
+    assert traces.max() <= bound * (1 + 1e-12)
+    assert scaled > 0  # forgetting did act (the trace rose on some steps)
+    assert np.all(np.isfinite(theta)) and np.max(np.abs(theta)) < 10.0
+
+    big = _model(forgetting=0.99).fit(_hammerstein_data(5000, 16))
+    unbounded = _model(forgetting=0.99, trace_max=1e300).fit(_hammerstein_data(5000, 16))
+    const = _constant_data(2000)
+    for a in range(0, 2000, 100):
+        chunk = {k: v[max(a - 2, 0) : a + 100] for k, v in const.items()}
+        big.partial_fit(chunk)
+        unbounded.partial_fit(chunk)
+        assert np.trace(big.P_) <= big.trace_bound * (1 + 1e-9)
+    assert np.all(np.isfinite(big.P_)) and np.all(np.isfinite(big.theta_))
+    # what the bound prevents: measured trace 1.3e17 after 2000 steps (and nan from round-off by 2600)
+    assert np.trace(unbounded.P_) > 1e6 * big.trace_bound
+
+
+def test_forgetting_tracks_a_plant_change_at_the_defaults():
+    """After a batch fit on one plant, GRLS on data of a changed plant (q(u) 20 % lower): with lambda < 1
+    and the default bound the model follows the new plant faster than with lambda = 1.  (With the former
+    fixed bound 1e6, below trace(P) after the fit, P was never divided by lambda: 0.1215 for both.)"""
+    new_plant = HammersteinPlant(divisor=3.433 * 1.25)
+    old = _model().fit(_hammerstein_data(20000, 1))
+    after = _hammerstein_data(8000, 2, new_plant)
+    test = _hammerstein_data(5000, 3, new_plant)
+    scores = {}
+    for lam in (1.0, 0.999):
+        m = copy.deepcopy(old)
+        m.forgetting = lam
+        m.partial_fit(after)
+        assert np.trace(m.P_) <= m.trace_bound * (1 + 1e-9)
+        scores[lam] = m.score(test, "free-run")
+    # measured: free-run RMSE 0.122 with lambda = 1, 0.065 with lambda = 0.999 (0.164 before any update)
+    assert scores[0.999] < 0.7 * scores[1.0]
 
 
 def test_save_load_round_trip(tmp_path):

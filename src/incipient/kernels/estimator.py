@@ -16,7 +16,10 @@ from .hammerstein import log_static_gain
 from .lti import df2t_step
 from .switching import sliding_surface, switching_term
 
-__all__ = ["observer_fine_step", "observer_period", "run_hammerstein_estimator", "N_PARAMS", "N_MEM"]
+__all__ = [
+    "observer_fine_step", "observer_period", "load_settings", "load_memory", "store_memory",
+    "run_hammerstein_estimator", "N_PARAMS", "N_MEM",
+]
 
 # params
 P_C1, P_C2, P_INV_DT, P_ON, P_OFF, P_HIGH, P_LOW, P_HOLD, P_FHAT_SCALE, P_INJECTION_GAIN = range(10)
@@ -90,6 +93,38 @@ def observer_period(
     return e_prev, started, nu_prev, aaf_out
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def load_settings(params):
+    """The estimator settings from ``params`` (``P_*`` layout), in the order every estimator loop uses:
+    (c1, c2, 1/dt, on, off, high, low, hold, G_n / D, G_n)."""
+    return (params[P_C1], params[P_C2], params[P_INV_DT], params[P_ON], params[P_OFF], params[P_HIGH],
+            params[P_LOW], params[P_HOLD], params[P_FHAT_SCALE], params[P_INJECTION_GAIN])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def load_memory(mem):
+    """The loop state carried between calls (``M_*`` layout): (e_prev, started, nu_prev, aaf_out)."""
+    return mem[M_E_PREV], mem[M_STARTED] > 0.0, mem[M_NU_PREV], mem[M_AAF_OUT]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def store_memory(mem, e_prev, started, nu_prev, aaf_out):
+    """Write the loop state back into ``mem`` for the next call (inverse of :func:`load_memory`)."""
+    mem[M_E_PREV] = e_prev
+    mem[M_STARTED] = 1.0 if started else 0.0
+    mem[M_NU_PREV] = nu_prev
+    mem[M_AAF_OUT] = aaf_out
+
+
+# Why the model loops are written out per model rather than as one skeleton taking the model step as a
+# first-class function (measured on the single-rate benchmark loop): numba does not inline a function passed
+# as an argument, and unpacking the model's arrays from a tuple inside it costs reference-count operations
+# on every sample, 18 M samples/s against 40 M for the written-out loop; inlining the whole skeleton
+# (``inline="always"`` on both) still left them, 21 M.  A per-sample helper wrapping observer_period
+# would exceed the 30 arguments numba's inliner accepts.  Shared are the fine-step period
+# (:func:`observer_period`) and the settings and memory helpers above.
+
+
 @njit(cache=True, error_model="numpy")
 def run_hammerstein_estimator(
     y, exog, m, params, mem,
@@ -116,17 +151,24 @@ def run_hammerstein_estimator(
     out_* : ndarray, shape (K * m,)
         Written with yhat, e, S, nu, fhat per fine step.
     """
-    c1, c2, inv_dt = params[P_C1], params[P_C2], params[P_INV_DT]
-    on, off, high, low, hold = params[P_ON], params[P_OFF], params[P_HIGH], params[P_LOW], params[P_HOLD]
-    fhat_scale, g_n = params[P_FHAT_SCALE], params[P_INJECTION_GAIN]
-    e_prev, started, nu_prev, aaf_out = mem[M_E_PREV], mem[M_STARTED] > 0.0, mem[M_NU_PREV], mem[M_AAF_OUT]
+    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n = load_settings(params)
+    e_prev, started, nu_prev, aaf_out = load_memory(mem)
+    # A strictly proper G(z) (b[0] = 0, as the zero-order-hold Eq. 28 is) has y_d(k) = z[0] before the
+    # update, whatever this sample's input: read it first.  The number is the one df2t_step returns
+    # (0 * q + z[0]), but Eq. 27's log no longer sits between one sample's injection and the next
+    # sample's output error in the loop-carried chain (single-rate loop measured 34 -> 41 M samples/s).
+    proper = model_z.shape[0] > 0 and model_b[0] == 0.0
     for k in range(exog.shape[0]):
         v = g_n * aaf_out
         w = exog[k, 0]
         if channel == 0:
             w += v
-        w = min(max(w, u_lo), u_hi)
-        yhat_d = df2t_step(model_b, model_a, model_z, log_static_gain(w, q_scale, q_divisor))
+        q = log_static_gain(min(max(w, u_lo), u_hi), q_scale, q_divisor)
+        if proper:
+            yhat_d = model_z[0]
+            df2t_step(model_b, model_a, model_z, q)
+        else:
+            yhat_d = df2t_step(model_b, model_a, model_z, q)
         if channel == OUTPUT_CHANNEL:
             yhat_d += v
         e_prev, started, nu_prev, aaf_out = observer_period(
@@ -134,4 +176,4 @@ def run_hammerstein_estimator(
             fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
             out_yhat, out_e, out_s, out_nu, out_fhat,
         )
-    mem[M_E_PREV], mem[M_STARTED], mem[M_NU_PREV], mem[M_AAF_OUT] = e_prev, 1.0 if started else 0.0, nu_prev, aaf_out
+    store_memory(mem, e_prev, started, nu_prev, aaf_out)

@@ -10,8 +10,7 @@ output sets have centres ``centres`` and areas ``areas`` on the normalised outpu
 import numpy as np
 from numba import njit, prange
 
-from . import estimator as E
-from .estimator import observer_period
+from .estimator import load_memory, load_settings, observer_period, store_memory
 
 __all__ = [
     "fire", "fire_rows", "compose_defuzzify", "normalise_into", "memberships_into", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
@@ -66,30 +65,29 @@ def compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
 
     ``composition``: SUM_PRODUCT (Y_j = sum_r w_r R_rj), MAX_MIN (max_r min(w_r, R_rj)) or MAX_PRODUCT
     (max_r w_r R_rj).  ``defuzz``: HEIGHT (sum_j Y_j c_j / sum_j Y_j) or CENTRE_OF_GRAVITY (the centroid of
-    the scaled output sets, sum_j Y_j a_j c_j / sum_j Y_j a_j).  ``fuzzy_out`` (J,) is scratch / the fuzzy
-    output.  Returns the normalised crisp output.
+    the scaled output sets, sum_j Y_j a_j c_j / sum_j Y_j a_j).  ``fuzzy_out`` (J,) is written with the
+    fuzzy output.  Returns the normalised crisp output.
+
+    One loop nest with the (loop-invariant) composition test inside it: written as branches around three
+    separate loops, the inlined body kept reference-count operations on its array arguments in every
+    caller's per-sample loop, which cost about 40 % of the prediction time.
     """
-    J = R.shape[1]
-    for j in range(J):
-        fuzzy_out[j] = 0.0
-    if composition == SUM_PRODUCT:
-        for c in range(idx.shape[0]):
-            for j in range(J):
-                fuzzy_out[j] += w[c] * R[idx[c], j]
-    elif composition == MAX_MIN:
-        for c in range(idx.shape[0]):
-            for j in range(J):
-                fuzzy_out[j] = max(fuzzy_out[j], min(w[c], R[idx[c], j]))
-    else:
-        for c in range(idx.shape[0]):
-            for j in range(J):
-                fuzzy_out[j] = max(fuzzy_out[j], w[c] * R[idx[c], j])
     num = 0.0
     den = 0.0
-    for j in range(J):
+    for j in range(R.shape[1]):
+        y = 0.0
+        for c in range(idx.shape[0]):
+            r = R[idx[c], j]
+            if composition == SUM_PRODUCT:
+                y += w[c] * r
+            elif composition == MAX_MIN:
+                y = max(y, min(w[c], r))
+            else:
+                y = max(y, w[c] * r)
+        fuzzy_out[j] = y
         a = 1.0 if defuzz == HEIGHT else areas[j]
-        num += fuzzy_out[j] * a * centres[j]
-        den += fuzzy_out[j] * a
+        num += y * a * centres[j]
+        den += y * a
     return num / den if den > 0.0 else 0.5
 
 
@@ -354,10 +352,8 @@ def run_frm_estimator(
     (or, for ``channel == -1``, to the model output) before it enters the model's history.  Shapes as in
     :func:`incipient.kernels.estimator.run_hammerstein_estimator`; ``hist`` is the model state.
     """
-    c1, c2, inv_dt = params[E.P_C1], params[E.P_C2], params[E.P_INV_DT]
-    on, off, high, low, hold = params[E.P_ON], params[E.P_OFF], params[E.P_HIGH], params[E.P_LOW], params[E.P_HOLD]
-    fhat_scale, g_n = params[E.P_FHAT_SCALE], params[E.P_INJECTION_GAIN]
-    e_prev, started, nu_prev, aaf_out = mem[E.M_E_PREV], mem[E.M_STARTED] > 0.0, mem[E.M_NU_PREV], mem[E.M_AAF_OUT]
+    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n = load_settings(params)
+    e_prev, started, nu_prev, aaf_out = load_memory(mem)
     n = ante_var.shape[0]
     xn = np.empty(n)
     idx = np.empty(1 << n, dtype=np.int64)
@@ -380,8 +376,7 @@ def run_frm_estimator(
             fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
             out_yhat, out_e, out_s, out_nu, out_fhat,
         )
-    mem[E.M_E_PREV], mem[E.M_STARTED], mem[E.M_NU_PREV], mem[E.M_AAF_OUT] = (
-        e_prev, 1.0 if started else 0.0, nu_prev, aaf_out)
+    store_memory(mem, e_prev, started, nu_prev, aaf_out)
 
 
 @njit(cache=True, error_model="numpy")

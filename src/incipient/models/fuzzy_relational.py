@@ -8,6 +8,13 @@ firing strengths of the rules (sum-product inference, which is linear in R); R i
 least-squares estimate onto the confidence constraints (each entry in [0, 1], each rule row summing to
 one).  Rules the data never excited (excitation below ``min_excitation``) are filled from their excited
 neighbours on the rule grid and reported in ``unvisited_``.
+
+Batch and recursive identification are one estimator.  With P(0) = delta I and lambda = 1, GRLS (Eq. 4)
+minimises the ridge criterion |Phi theta - T|^2 + |theta - theta_0|^2 / delta that the batch fit solves,
+(G + I / delta) theta = B + theta_0 / delta with G = Phi^T Phi, B = Phi^T T.  The batch fit therefore
+keeps the covariance of its estimate, P = (G + I / delta)^-1 (the P that GRLS would have reached on the
+same rows), and :meth:`~FuzzyRelationalModel.partial_fit` after :meth:`~FuzzyRelationalModel.fit`
+continues from it: batch on A followed by GRLS on B equals batch on A and B together.
 """
 
 import json
@@ -16,6 +23,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
+import scipy.linalg as sla
 
 from .._validate import finite_array, in_range, positive
 from ..kernels import frm as K
@@ -53,10 +61,16 @@ class FuzzyRelationalModel:
     forgetting : float
         GRLS forgetting factor lambda in (0, 1] (Eq. 4).
     initial_covariance : float
-        P(0) = initial_covariance * I for :meth:`partial_fit` from scratch; batch fits use the matching
-        ridge 1 / initial_covariance towards the prior, so batch and recursive agree.
-    trace_max : float
-        Wind-up bound: forgetting pauses while trace(P) would exceed it.
+        delta of P(0) = delta * I for :meth:`partial_fit` from scratch; batch fits use the matching ridge
+        1 / delta towards the prior, so batch and recursive agree, and leave P = (G + I / delta)^-1 in
+        ``P_`` for a later :meth:`partial_fit` to continue from.
+    trace_max : float or None
+        Wind-up bound of the forgetting (bounded trace): an update skips Eq. 4's division by lambda
+        whenever that would take trace(P) above ``trace_max``.  ``None`` (default) means the trace of P(0),
+        ``n_rules * initial_covariance``: forgetting may give back uncertainty up to the prior's total but
+        never more, so rules the data do not excite cannot wind up.  The bound is shared by all rules:
+        while unexcited rules hold most of it (their covariance sits near delta), forgetting acts only as
+        far as the excited rules' information lowers the trace (see :attr:`trace_bound`).
     min_excitation : float
         Summed firing strength below which a rule counts as unvisited.
     output_sets : FuzzyVariable or None
@@ -76,7 +90,7 @@ class FuzzyRelationalModel:
     defuzzification: str = "height"
     forgetting: float = 1.0
     initial_covariance: float = 1e6
-    trace_max: float = 1e6
+    trace_max: float | None = None
     min_excitation: float = 1e-3
     min_samples: int = 10
     output_sets: FuzzyVariable | None = None
@@ -109,6 +123,8 @@ class FuzzyRelationalModel:
         if lam == 0.0:
             raise ValueError("forgetting must lie in (0, 1], got 0")
         positive("initial_covariance", self.initial_covariance)
+        if self.trace_max is not None:
+            positive("trace_max", self.trace_max)
         positive("sample_time_s", self.sample_time_s)
         return lam
 
@@ -119,6 +135,14 @@ class FuzzyRelationalModel:
     @property
     def n_rules(self):
         return int(np.prod([self.variables[v].n_sets for v, _ in self.antecedents]))
+
+    @property
+    def trace_bound(self):
+        """The bound on trace(P) in force: ``trace_max``, or n_rules * initial_covariance (the trace of
+        P(0)) when ``trace_max`` is None."""
+        if self.trace_max is None:
+            return float(self.n_rules) * float(self.initial_covariance)
+        return float(self.trace_max)
 
     @property
     def consequent(self):
@@ -182,7 +206,11 @@ class FuzzyRelationalModel:
         return np.full((self.n_rules, self.n_output_sets), 1.0 / self.n_output_sets)
 
     def fit(self, data):
-        """Batch least squares (accumulated 2**n x 2**n blocks, solved once); returns self."""
+        """Batch least squares (accumulated 2**n x 2**n blocks, solved once by Cholesky); returns self.
+
+        Solves (G + I / delta) theta = B + theta_0 / delta (the ridge criterion GRLS minimises with
+        lambda = 1, Eq. 4) and keeps P = (G + I / delta)^-1 in ``P_``, the covariance from which
+        :meth:`partial_fit` continues."""
         self._check()
         X, T, _, clipped = self._regressors(data)
         sizes, strides, bp, bp_off = self._grid()
@@ -192,26 +220,30 @@ class FuzzyRelationalModel:
         exc = np.zeros(nr)
         K.accumulate_normal_equations(X, T, bp, bp_off, strides, G, B, exc, numba.get_num_threads())
         ridge = 1.0 / self.initial_covariance
-        prior = self._prior()
-        theta = np.linalg.solve(G + ridge * np.eye(nr), B + ridge * prior)
-        self._set_learned(theta, exc, clipped, X.shape[0], P=None)
+        rhs = B + ridge * self._prior()
+        G[np.diag_indices(nr)] += ridge
+        theta, P = _solve_regularised(G, rhs)
+        self._set_learned(theta, exc, clipped, X.shape[0], P=P)
         return self
 
     def partial_fit(self, data):
-        """GRLS (Eq. 4) over ``data``, continuing from the current estimate (or from the prior); returns self."""
+        """GRLS (Eq. 4) over ``data``, continuing from the current estimate and covariance (those of a batch
+        :meth:`fit`, or of earlier calls), or from the prior theta_0 and P(0) = delta I; returns self."""
         lam = self._check()
         X, T, _, clipped = self._regressors(data)
         _, strides, bp, bp_off = self._grid()
         if not hasattr(self, "theta_"):
             self.theta_ = self._prior()
-            self.P_ = self.initial_covariance * np.eye(self.n_rules)
+            self.P_ = None
             self.excitation_ = np.zeros(self.n_rules)
             self.n_clipped_ = 0
             self.n_samples_ = 0
-        if self.P_ is None:  # after a batch fit: the batch information matrix is not kept; start P afresh
+        if self.P_ is None:  # no covariance kept (set to None by the caller, or a model saved without one)
             self.P_ = self.initial_covariance * np.eye(self.n_rules)
+        self.P_ = np.ascontiguousarray(self.P_, dtype=float)
+        self.theta_ = np.ascontiguousarray(self.theta_, dtype=float)
         errors = np.empty(X.shape[0])
-        K.grls_run(X, T, bp, bp_off, strides, self.P_, self.theta_, lam, float(self.trace_max), errors,
+        K.grls_run(X, T, bp, bp_off, strides, self.P_, self.theta_, lam, self.trace_bound, errors,
                    GRLS_FOLD_RANK)
         exc = np.zeros(self.n_rules)
         K.accumulate_excitation(X, bp, bp_off, strides, exc)
@@ -244,8 +276,8 @@ class FuzzyRelationalModel:
         ante_var = np.array([names.index(v) if v != self.output else len(names) for v, _ in self.antecedents],
                             dtype=np.int64)
         ante_lag = np.array([l for _, l in self.antecedents], dtype=np.int64)
-        lo = np.array([self.variables[v].lo for v, _ in self.antecedents])
-        hi = np.array([self.variables[v].hi for v, _ in self.antecedents])
+        lo = np.array([self.variables[v].lo for v, _ in self.antecedents], dtype=float)
+        hi = np.array([self.variables[v].hi for v, _ in self.antecedents], dtype=float)
         centres, areas = self._output_sets()
         yv = self.consequent
         return (ante_var, ante_lag, lo, hi, bp, bp_off, strides, self.R_, centres, areas,
@@ -390,6 +422,24 @@ class FuzzyRelationalModel:
             model.saved_extra_ = json.loads(str(f["extra"])) if "extra" in f else {}
         model.n_confidences_clipped_ = int(np.sum((model.theta_ < 0.0) | (model.theta_ > 1.0)))
         return model
+
+
+def _solve_regularised(A, rhs):
+    """theta = A^-1 rhs and P = A^-1 for the symmetric positive definite A = G + I / delta: one Cholesky
+    factorisation serves both (LAPACK potrf, potrs, potri).  Falls back to LU if round-off leaves A
+    numerically indefinite (a very large delta)."""
+    try:
+        c, lower = sla.cho_factor(A, lower=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        P = np.linalg.inv(A)
+        return np.linalg.solve(A, rhs), np.ascontiguousarray(0.5 * (P + P.T))
+    theta = np.ascontiguousarray(sla.cho_solve((c, lower), rhs, check_finite=False))
+    inv, info = sla.lapack.dpotri(c, lower=1, overwrite_c=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"dpotri failed (info={info})")
+    P = np.tril(inv)
+    P += np.tril(inv, -1).T
+    return theta, P
 
 
 def _fill_from_neighbours(R, unvisited, sizes):
