@@ -485,6 +485,26 @@ def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, no_prog
         raise click.UsageError(str(err)) from None
 
 
+@main.command("config")
+@click.option("--schema", "show_schema", is_flag=True, help="Print every table and key of a model configuration.")
+@click.argument("config_path", required=False, type=click.Path(dir_okay=False))
+def config_command(show_schema, config_path):
+    """Check a model configuration file (TOML), or with --schema print the schema it must follow."""
+    from .io.schema import schema_reference
+
+    if show_schema or config_path is None:
+        click.echo(schema_reference())
+        return
+    from .io import load_config
+
+    try:
+        cfg = load_config(config_path)
+    except (ValueError, OSError) as err:
+        raise click.UsageError(str(err)) from None
+    click.echo(f"{config_path}: valid; output {cfg.output!r} from {', '.join(cfg.input_columns)}; "
+               f"{cfg.model().n_rules} rules")
+
+
 STUDY_IDS = ["fig9", "fig10", "fig11", "fig12", "fig13", "table4", "frm-hammerstein", "frm-two-tank", "fig14",
              "fig15", "table6", "coil-actuator"]
 

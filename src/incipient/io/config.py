@@ -33,6 +33,7 @@ from ..blocks.filters import low_pass
 from ..models.fuzzy_relational import FuzzyRelationalModel
 from ..models.fuzzy_sets import FuzzyVariable
 from ..observers.sliding_mode import HysteresisRelay, SignSwitching, SlidingModeFaultEstimator
+from .schema import validate_config
 
 __all__ = ["ModelConfig", "load_config"]
 
@@ -55,7 +56,10 @@ class ModelConfig:
     raw: dict = field(repr=False)
 
     @classmethod
-    def from_dict(cls, raw):
+    def from_dict(cls, raw, source="config"):
+        """Validate ``raw`` against the schema (:mod:`incipient.io.schema`: unknown keys, types, ranges)
+        and then build the model and estimator once to check that they fit together."""
+        validate_config(raw, source)
         cfg = cls(raw)
         cfg.model()  # validates structure and ranges
         cfg.estimator(cfg.model())
@@ -146,4 +150,4 @@ def load_config(path):
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{path}: not valid TOML ({err})") from None
-    return ModelConfig.from_dict(raw)
+    return ModelConfig.from_dict(raw, source=str(path))

@@ -1,0 +1,222 @@
+"""The model configuration's schema (pydantic v2): every key, its type, its range and its default.
+
+Validation is strict: an unknown key is an error that names it, its table and the closest valid key; a
+boolean is not a number and a fractional number is not an integer; ranges are checked (``sample_time_s >
+0``, integer ``lag >= 1``, ``sets >= 2``, ``lo < hi`` ...).  :func:`validate_config` turns the raw TOML dict
+into a :class:`ConfigSchema` or raises :class:`ConfigError` with one line per problem;
+:func:`schema_reference` renders the schema as text (``incipient config --schema``).
+"""
+
+import difflib
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .. import paper as P
+
+__all__ = ["ConfigError", "ConfigSchema", "validate_config", "schema_reference"]
+
+
+class ConfigError(ValueError):
+    """A configuration that does not follow the schema; the message names every problem."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class Antecedent(_Strict):
+    """One antecedent of the rule base: a column at a lag."""
+
+    column: str = Field(min_length=1, description="data column (an input, or the output for its own lags)")
+    lag: int = Field(ge=1, description="lag in samples, >= 1")
+
+
+class Column(_Strict):
+    """Range and fuzzy partition of one column."""
+
+    range: list[float] = Field(min_length=2, max_length=2, description="[lo, hi] in the column's units, lo < hi")
+    sets: int | None = Field(default=None, ge=2, description="number of uniform triangular sets (or breakpoints)")
+    breakpoints: list[float] | None = Field(default=None, min_length=2,
+                                            description="normalised set peaks from 0 to 1, increasing")
+    out_of_range: Literal["clip", "error"] = Field(default="clip",
+                                                   description="values outside the range: clip (counted) or error")
+
+    @field_validator("range")
+    @classmethod
+    def _ordered(cls, v):
+        if not v[0] < v[1]:
+            raise ValueError(f"range must be [lo, hi] with lo < hi, got {v}")
+        return v
+
+    @field_validator("breakpoints")
+    @classmethod
+    def _peaks(cls, v):
+        if v is not None and (v[0] != 0.0 or v[-1] != 1.0 or any(b <= a for a, b in zip(v, v[1:]))):
+            raise ValueError(f"breakpoints must increase from 0 to 1, got {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _one_partition(self):
+        if (self.sets is None) == (self.breakpoints is None):
+            raise ValueError("give exactly one of 'sets' or 'breakpoints'")
+        return self
+
+
+class Fault(_Strict):
+    """Where the fault enters and how the injection is scaled (Eq. 10-15)."""
+
+    column: str = Field(min_length=1, description="the input column the fault enters, or 'output' (a sensor fault)")
+    gain: float = Field(default=1.0, description="D of x = x_0 + D f (-1 for a reduction); non-zero")
+    injection_gain: float = Field(default=1.0, description="G_n, column units per unit of switching output; "
+                                                           "a positive injection must raise the model output")
+
+    @field_validator("gain", "injection_gain")
+    @classmethod
+    def _non_zero(cls, v):
+        if v == 0.0:
+            raise ValueError("must be non-zero")
+        return v
+
+
+class Estimator(_Strict):
+    """The sliding-mode estimator (defaults: §4.3's surface and relay, Table 1's gain and filters)."""
+
+    c1: float = Field(default=P.SEC43_C1, ge=0.0, description="S = c1 de/dt + c2 e (Eq. 29)")
+    c2: float = Field(default=P.SEC43_C2, ge=0.0, description="see c1; not both zero")
+    switching: Literal["relay", "sign"] = Field(default="relay", description="hysteresis relay (§4.3) or M sign(S)")
+    relay: list[float] = Field(default=list(P.SEC43_RELAY), min_length=4, max_length=4,
+                               description="[switch on, switch off, high, low]: off <= on, low < high")
+    gain: float = Field(default=P.TABLE1_SWITCHING_GAIN, gt=0.0, description="M of 'sign' switching")
+    aaf_tau_s: float = Field(default=P.TABLE1_AAF_TAU_S, gt=0.0, description="anti-aliasing filter 1/(tau s+1), s")
+    fef_tau_s: float = Field(default=P.TABLE1_FEF_TAU_S, gt=0.0,
+                             description="fault estimation filter 1/(tau s+1)^2, s")
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.c1 == 0.0 and self.c2 == 0.0:
+            raise ValueError("c1 and c2 must not both be zero")
+        on, off, high, low = self.relay
+        if not off <= on:
+            raise ValueError(f"relay switch off ({off}) must be <= switch on ({on})")
+        if not low < high:
+            raise ValueError(f"relay low ({low}) must be < high ({high})")
+        return self
+
+
+class Training(_Strict):
+    """Identification settings of the fuzzy relational model."""
+
+    forgetting: float = Field(default=1.0, gt=0.0, le=1.0, description="GRLS forgetting factor lambda (Eq. 4)")
+    initial_covariance: float = Field(default=1e6, gt=0.0, description="P(0) = initial_covariance I; batch ridge "
+                                                                      "1/initial_covariance")
+    trace_max: float | None = Field(default=None, gt=0.0, description="GRLS wind-up bound on trace(P); default "
+                                                                      "the trace of P(0)")
+
+
+class Truth(_Strict):
+    """Where the data keep the true fault (simulations), for the error figures."""
+
+    column: str = Field(min_length=1, description="column holding the true fault")
+
+
+class ConfigSchema(_Strict):
+    """A model configuration file (TOML)."""
+
+    sample_time_s: float = Field(gt=0.0, description="rows are this far apart, s")
+    output: str = Field(min_length=1, description="the column the model predicts")
+    antecedents: list[Antecedent] = Field(min_length=1, description="[[antecedents]] tables: column and lag")
+    columns: dict[str, Column] = Field(description="[columns.NAME]: every column used, its range and partition")
+    fault: Fault = Field(description="[fault]: the fault channel")
+    estimator: Estimator = Field(default_factory=Estimator, description="[estimator]: optional")
+    training: Training = Field(default_factory=Training, description="[training]: optional")
+    truth: Truth | None = Field(default=None, description="[truth]: optional")
+
+    @model_validator(mode="after")
+    def _columns_declared(self):
+        used = [a.column for a in self.antecedents] + [self.output]
+        missing = sorted({c for c in used if c not in self.columns})
+        if missing:
+            raise ValueError(f"column(s) {missing} are used but have no [columns.NAME] table")
+        if self.fault.column != "output" and self.fault.column not in {a.column for a in self.antecedents}:
+            raise ValueError(f"[fault] column {self.fault.column!r} is not an antecedent column (or 'output')")
+        return self
+
+
+def _fields_at(loc):
+    """The valid keys of the table at ``loc`` (a pydantic error location), or None if unknown."""
+    model, skip = ConfigSchema, False
+    for part in loc[:-1]:
+        if skip or isinstance(part, int):
+            skip = False
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return None
+        ann = field.annotation
+        candidates = [a for a in (ann, *getattr(ann, "__args__", ())) if isinstance(a, type) and issubclass(a, BaseModel)]
+        if not candidates:
+            return None
+        model = candidates[0]
+        skip = getattr(ann, "__origin__", None) is dict  # the next part is a key of the mapping (a column name)
+    return list(model.model_fields)
+
+
+def _where(loc):
+    tables = [str(p) for p in loc[:-1] if not isinstance(p, int)]
+    if not tables:
+        return "the top level of the file"
+    if tables[0] == "columns" and len(tables) > 1:
+        return f"[columns.{tables[1]}]"
+    if tables[0] == "antecedents":
+        return "[[antecedents]]"
+    return f"[{'.'.join(tables)}]"
+
+
+def _describe(err):
+    loc = err["loc"]
+    key = loc[-1] if loc else ""
+    if err["type"] == "extra_forbidden":
+        valid = _fields_at(loc) or []
+        close = difflib.get_close_matches(str(key), valid, n=1, cutoff=0.5)
+        hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(valid)}" if valid else ""
+        where = _where(loc)
+        return f"unknown key {key!r} {'at' if where.startswith('the top') else 'in'} {where}{hint}"
+    if err["type"] == "missing":
+        return f"missing key {key!r} in {_where(loc)}"
+    name = ".".join(str(p) for p in loc) or "config"
+    got = err.get("input")
+    msg = err["msg"].removeprefix("Value error, ")
+    if err["type"] in ("float_type", "int_type", "bool_type", "string_type", "list_type", "dict_type",
+                       "model_type", "literal_error", "int_from_float"):
+        return f"{name}: {msg}, got {got!r}"
+    return f"{name}: {msg}" if not loc or err["type"] == "value_error" else f"{name}: {msg} (got {got!r})"
+
+
+def validate_config(raw, source="config"):
+    """The validated :class:`ConfigSchema` of a raw configuration dict; :class:`ConfigError` otherwise."""
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{source}: a configuration is a table of keys, got {type(raw).__name__}")
+    try:
+        return ConfigSchema.model_validate(raw)
+    except ValidationError as err:
+        lines = [_describe(e) for e in err.errors()]
+        raise ConfigError(f"{source}: " + ("; ".join(lines))) from None
+
+
+def schema_reference():
+    """The schema as text: every table, key, type, default and meaning."""
+    out = ["Model configuration (TOML).  Tables and keys; * marks a required key.", ""]
+    for title, model in (("top level", ConfigSchema), ("[[antecedents]]", Antecedent), ("[columns.NAME]", Column),
+                         ("[fault]", Fault), ("[estimator]", Estimator), ("[training]", Training),
+                         ("[truth]", Truth)):
+        out.append(title)
+        for name, f in model.model_fields.items():
+            if model is ConfigSchema and name in ("antecedents", "columns", "fault", "estimator", "training", "truth"):
+                continue
+            req = "*" if f.is_required() else " "
+            ann = getattr(f.annotation, "__name__", None) or str(f.annotation).replace("typing.", "")
+            default = "" if f.is_required() else f" (default {f.get_default(call_default_factory=True)!r})"
+            out.append(f"  {req} {name}: {ann}{default} — {f.description or ''}")
+        out.append("")
+    return "\n".join(out)
