@@ -1,7 +1,7 @@
 import json
 
 import numpy as np
-
+import pytest
 from click.testing import CliRunner
 
 from incipient.cli import main
@@ -140,3 +140,53 @@ def test_fit_reports_bad_config_and_data(tmp_path):
     pd.DataFrame({"t_s": np.arange(20) * 10.0, "u": [0.1] * 20}).to_csv(tmp_path / "noy.csv", index=False)
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "noy.csv"), "--config", str(tmp_path / "c.toml")])
     assert res.exit_code == 2 and "lacks column(s) ['y']" in res.output
+
+
+@pytest.mark.parametrize("change, message", [
+    (("fault", "injection_gian", 2.0), "unknown key 'injection_gian' in [fault]; did you mean 'injection_gain'?"),
+    (("estimator", "c_1", 2.0), "unknown key 'c_1' in [estimator]; did you mean 'c1'?"),
+    ((None, "estimater", {"c1": 3.0}), "unknown key 'estimater' at the top level of the file; did you mean 'estimator'?"),
+    (("training", "forgeting", 0.99), "unknown key 'forgeting' in [training]; did you mean 'forgetting'?"),
+    (("fault", "gain", True), "fault.gain: Input should be a valid number, got True"),
+    (("estimator", "relay", 0.5), "estimator.relay: Input should be a valid list, got 0.5"),
+    ((None, "sample_time_s", 0.0), "sample_time_s: Input should be greater than 0"),
+    ((None, "sample_time_s", -10.0), "sample_time_s: Input should be greater than 0"),
+])
+def test_config_mistakes_are_named_not_coerced(tmp_path, change, message):
+    """Typos, booleans for numbers and bad ranges are errors naming the key (never silently ignored or
+    coerced: `gain = true` once flipped the sign of f_hat)."""
+    import tomllib
+
+    from incipient.io import ModelConfig
+
+    raw = tomllib.loads((EXAMPLES / "coil_model.toml").read_text())
+    table, key, value = change
+    (raw if table is None else raw.setdefault(table, {}))[key] = value
+    with pytest.raises(ValueError) as err:
+        ModelConfig.from_dict(raw, "c.toml")
+    assert message in str(err.value)
+
+
+@pytest.mark.parametrize("where, key, value, message", [
+    ("antecedents", "lag", 1.7, "antecedents.0.lag: Input should be a valid integer, got 1.7"),
+    ("columns", "sets", 4.5, "columns.t_ao_degc.sets: Input should be a valid integer, got 4.5"),
+    ("columns", "range", "0-10", "columns.t_ao_degc.range: Input should be a valid list, got '0-10'"),
+    ("columns", "colour", "red", "unknown key 'colour' in [columns.t_ao_degc]; valid keys: range, sets, breakpoints, out_of_range"),
+])
+def test_config_mistakes_in_nested_tables(where, key, value, message):
+    import tomllib
+
+    from incipient.io import ModelConfig
+
+    raw = tomllib.loads((EXAMPLES / "coil_model.toml").read_text())
+    (raw["antecedents"][0] if where == "antecedents" else raw["columns"]["t_ao_degc"])[key] = value
+    with pytest.raises(ValueError) as err:
+        ModelConfig.from_dict(raw, "c.toml")
+    assert message in str(err.value)
+
+
+def test_config_command_checks_a_file_and_prints_the_schema(tmp_path):
+    res = CliRunner().invoke(main, ["config", str(EXAMPLES / "coil_model.toml")])
+    assert res.exit_code == 0 and "valid; output 't_ao_degc'" in res.output and "525 rules" in res.output
+    res = CliRunner().invoke(main, ["config", "--schema"])
+    assert res.exit_code == 0 and "[fault]" in res.output and "injection_gain" in res.output

@@ -137,7 +137,7 @@ class ConfigSchema(_Strict):
         used = [a.column for a in self.antecedents] + [self.output]
         missing = sorted({c for c in used if c not in self.columns})
         if missing:
-            raise ValueError(f"column(s) {missing} are used but have no [columns.NAME] table")
+            raise ValueError("; ".join(f"column {c!r} is used but has no [columns.{c}] table" for c in missing))
         if self.fault.column != "output" and self.fault.column not in {a.column for a in self.antecedents}:
             raise ValueError(f"[fault] column {self.fault.column!r} is not an antecedent column (or 'output')")
         return self
@@ -184,9 +184,11 @@ def _describe(err):
         return f"unknown key {key!r} {'at' if where.startswith('the top') else 'in'} {where}{hint}"
     if err["type"] == "missing":
         return f"missing key {key!r} in {_where(loc)}"
-    name = ".".join(str(p) for p in loc) or "config"
+    name = ".".join(str(p) for p in loc)
     got = err.get("input")
     msg = err["msg"].removeprefix("Value error, ")
+    if not name:
+        return msg
     if err["type"] in ("float_type", "int_type", "bool_type", "string_type", "list_type", "dict_type",
                        "model_type", "literal_error", "int_from_float"):
         return f"{name}: {msg}, got {got!r}"
