@@ -46,18 +46,28 @@ def _median_time(fn, repeat):
     return float(np.median(ts))
 
 
+#: runs the CLI in a child that reports its own peak resident memory (VmHWM) on exit: the rusage of a
+#: child started from this large process would count this process's memory at the fork
+_CHILD = ("import atexit, sys\n"
+          "def _peak():\n"
+          "    kb = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]\n"
+          "    print('PEAK_KB', kb, file=sys.stderr)\n"
+          "atexit.register(_peak)\n"
+          "sys.argv = ['incipient', *sys.argv[1:]]\n"
+          "from incipient.cli import main\n"
+          "main()\n")
+
+
 def _run_child(args):
     """(wall seconds, peak resident MB) of one CLI process."""
     t0 = time.perf_counter()
-    p = subprocess.Popen([sys.executable, "-m", "incipient", *map(str, args)], stdout=subprocess.DEVNULL,
-                         stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(p.pid, 0)
+    r = subprocess.run([sys.executable, "-c", _CHILD, *map(str, args)], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
-    err = p.stderr.read().decode()
-    p.stderr.close()
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(f"incipient {' '.join(map(str, args))} failed: {err}")
-    return wall, usage.ru_maxrss / 1024.0
+    if r.returncode != 0:
+        raise RuntimeError(f"incipient {' '.join(map(str, args))} failed: {r.stderr}")
+    peak = [line.split()[1] for line in r.stderr.splitlines() if line.startswith("PEAK_KB")]
+    return wall, float(peak[-1]) / 1024.0 if peak else float("nan")
 
 
 def main():

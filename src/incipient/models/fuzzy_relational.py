@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numba
 import numpy as np
-import scipy.linalg as sla
 
 from .._validate import finite_array, in_range, positive
 from ..kernels import frm as K
@@ -428,6 +427,8 @@ def _solve_regularised(A, rhs):
     """theta = A^-1 rhs and P = A^-1 for the symmetric positive definite A = G + I / delta: one Cholesky
     factorisation serves both (LAPACK potrf, potrs, potri).  Falls back to LU if round-off leaves A
     numerically indefinite (a very large delta)."""
+    import scipy.linalg as sla  # on first need: a monitor update, which only predicts, never loads it
+
     try:
         c, lower = sla.cho_factor(A, lower=True, check_finite=False)
     except np.linalg.LinAlgError:
