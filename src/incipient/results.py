@@ -96,8 +96,8 @@ def _suffix(path, what="data file"):
 @contextmanager
 def _atomic_path(path):
     """Yield a temporary path beside ``path``; on success it is flushed to disk and renamed over ``path``,
-    on any error (or interruption) it is removed and ``path`` is left as it was (as
-    :func:`incipient.io.tables.atomic_path`, which this layer cannot import)."""
+    on any error (or interruption) it is removed and ``path`` is left as it was (also
+    :func:`incipient.io.tables.atomic_path`)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:

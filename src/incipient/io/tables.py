@@ -1,27 +1,11 @@
 """Reading and writing data tables: CSV or Parquet, with or without incipient's metadata line; every write
 is atomic (a temporary file beside the target, flushed, then renamed over it)."""
 
-import os
-from contextlib import contextmanager
 from pathlib import Path
 
+from ..results import TABLE_SUFFIXES, _atomic_path as atomic_path, _csv_precision, _suffix
+
 __all__ = ["read_table", "read_columns", "write_table", "atomic_path", "TABLE_SUFFIXES"]
-
-TABLE_SUFFIXES = (".csv", ".parquet")
-
-
-def _suffix(path, what="data file"):
-    suffix = Path(path).suffix.lower()
-    if suffix not in TABLE_SUFFIXES:
-        raise ValueError(f"{what} must end in .csv or .parquet, got {Path(path).name!r}")
-    return suffix
-
-
-def _csv_precision():
-    """Exact float parsing: pandas 3 parses round-trip by default (and deprecates the option)."""
-    import pandas as pd
-
-    return {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
 
 
 def _csv_skip(path):
@@ -80,22 +64,6 @@ def read_columns(path, wanted, optional=(), batch_rows=None):
                          chunksize=None if batch_rows is None else int(batch_rows))
     for df in ([reader] if batch_rows is None else reader):
         yield {c: df[c].to_numpy() for c in cols}
-
-
-@contextmanager
-def atomic_path(path):
-    """Yield a temporary path beside ``path``; on success it is flushed to disk and renamed over ``path``,
-    on any error (or interruption) it is removed and ``path`` is left as it was."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        yield tmp
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def write_table(columns, path):
