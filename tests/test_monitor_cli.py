@@ -62,7 +62,9 @@ def units(tmp_path_factory):
     coil_df = coil_df[["t_s", "u_v", "m_air_desired_kg_s", "t_ao_degc", "fault_air_flow_reduction_kg_s"]]
     r = HammersteinPlant().simulate(60 * DAY, 0.3, dt_s=10.0, fault=actuator_fault(Ramp(0.02 / (30 * DAY))))
     hamm_df = pd.DataFrame({"t_s": r.t_s + 10.0, "u": r.u, "y": r.y, "fault": r.fault})
-    return {"coil": (_fit_coil(tmp), coil_df, "two-week"), "hammerstein": (_fit_hammerstein(tmp), hamm_df, None)}
+    coil, hamm = _fit_coil(tmp), _fit_hammerstein(tmp)
+    return {"coil-fe": (coil, coil_df, None), "coil-two-week": (coil, coil_df, "two-week"),
+            "hammerstein-fe": (hamm, hamm_df, None), "hammerstein-two-week": (hamm, hamm_df, "two-week")}
 
 
 def _daily_files(df, d):
@@ -83,23 +85,45 @@ def _in_process(model_path, df, online):
     return result
 
 
+def _random_chunks(df, seed):
+    rng, i, out = np.random.default_rng(seed), 0, []
+    while i < len(df):
+        j = min(len(df), i + int(rng.integers(1, 3 * DAY_ROWS)))
+        out.append(df.iloc[i:j])
+        i = j
+    return out
+
+
 def test_sixty_daily_updates_in_separate_processes_equal_one_update(units, tmp_path):
-    """Each day is one `incipient monitor update` process; state saved and loaded between them.  The two
-    units' processes run side by side."""
+    """A 60-day record in one update, in random chunks, and in 60 daily `incipient monitor update`
+    processes (state saved and loaded between them) gives bit-identical f_hat, stage and residual: FE only and
+    OLFES two-week, for the coil and for the Hammerstein plant with an identified FRM.  The units' daily
+    processes run two at a time."""
     files, states = {}, {}
     for name, (model, df, online) in units.items():
         files[name] = _daily_files(df, tmp_path / name)
         states[name] = tmp_path / f"{name}.state"
         _cli("monitor", "start", "--model", model, "--out", states[name], *(["--online", online] if online else []))
+    names = list(units)
     for k in range(60):
-        procs = [subprocess.Popen([sys.executable, "-m", "incipient", "monitor", "update", str(states[n]), "--data",
-                                   str(files[n][k])], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV)
-                 for n in units]
-        for p in procs:
-            out, err = p.communicate()
-            assert p.returncode == 0, (out + err).decode()
-    for name, (model, df, online) in units.items():
+        for pair in (names[:2], names[2:]):
+            procs = [subprocess.Popen([sys.executable, "-m", "incipient", "monitor", "update", str(states[n]),
+                                       "--data", str(files[n][k])], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                      env=ENV) for n in pair]
+            for p in procs:
+                out, err = p.communicate()
+                assert p.returncode == 0, (out + err).decode()
+    from incipient.monitor import schedule_from_text
+
+    for seed, (name, (model, df, online)) in enumerate(units.items()):
         whole = _in_process(model, df, online)
+        mon = FaultMonitor(spec_from_model_file(model, schedule_from_text(online)))
+        state, parts = mon.start(), []
+        for chunk in _random_chunks(df, seed):
+            r, state = mon.update(chunk, state)
+            parts.append(r)
+        for col in ("f_hat", "stage", "residual"):
+            assert np.array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col)), (name, col)
         unit = load_unit(states[name])
         hist = read_history(states[name], unit.parts)
         assert unit.parts == 60 and len(hist) == len(df) == 60 * DAY_ROWS
@@ -116,7 +140,7 @@ def test_sixty_daily_updates_in_separate_processes_equal_one_update(units, tmp_p
 
 
 def test_killed_update_leaves_the_unit_as_it_was(units, tmp_path):
-    model, df, _ = units["coil"]
+    model, df, _ = units["coil-fe"]
     big = pd.concat([df.assign(t_s=df["t_s"] + k * 60 * DAY) for k in range(3)], ignore_index=True)  # 180 days
     big.iloc[:DAY_ROWS].to_parquet(tmp_path / "first.parquet")
     big.iloc[DAY_ROWS:].to_parquet(tmp_path / "rest.parquet")
@@ -151,7 +175,7 @@ def test_killed_update_leaves_the_unit_as_it_was(units, tmp_path):
 
 
 def test_two_updates_of_one_unit_at_once_never_interleave(units, tmp_path):
-    model, df, _ = units["coil"]
+    model, df, _ = units["coil-fe"]
     df.iloc[: 3 * DAY_ROWS].to_parquet(tmp_path / "d.parquet")
     unit = tmp_path / "u.state"
     _cli("monitor", "start", "--model", model, "--out", unit)
@@ -171,7 +195,7 @@ def test_two_updates_of_one_unit_at_once_never_interleave(units, tmp_path):
 
 
 def test_monitor_cli_errors(units, tmp_path):
-    model, df, _ = units["coil"]
+    model, df, _ = units["coil-fe"]
     unit = tmp_path / "u.state"
     _cli("monitor", "start", "--model", model, "--out", unit)
     r = _cli("monitor", "start", "--model", model, "--out", unit, check=False)
