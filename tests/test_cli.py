@@ -190,3 +190,43 @@ def test_config_command_checks_a_file_and_prints_the_schema(tmp_path):
     assert res.exit_code == 0 and "valid; output 't_ao_degc'" in res.output and "525 rules" in res.output
     res = CliRunner().invoke(main, ["config", "--schema"])
     assert res.exit_code == 0 and "[fault]" in res.output and "injection_gain" in res.output
+
+
+def test_model_files_carry_a_marker_and_anything_else_is_named(tmp_path):
+    """A corrupt, truncated, empty or foreign --model file is 'not an incipient model file' (no raw
+    BadZipFile / KeyError traceback); a model saved under a name without .npz keeps that name."""
+    from incipient.models import FuzzyRelationalModel
+    from incipient.presets.coil import train_coil_model
+
+    model = train_coil_model(days=3)
+    assert model.save(tmp_path / "mymodel") == tmp_path / "mymodel" and (tmp_path / "mymodel").exists()
+    assert FuzzyRelationalModel.load(tmp_path / "mymodel").n_rules == model.n_rules
+    raw = (tmp_path / "mymodel").read_bytes()
+    np.savez(tmp_path / "foreign.npz", a=np.zeros(3))
+    cases = {"empty.npz": b"", "junk.npz": b"PK\x03\x04 not a zip", "half.npz": raw[: len(raw) // 2],
+             "foreign.npz": (tmp_path / "foreign.npz").read_bytes()}
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ValueError, match="not an incipient model file"):
+            FuzzyRelationalModel.load(tmp_path / name)
+        res = CliRunner().invoke(main, ["monitor", "start", "--model", str(tmp_path / name), "--out",
+                                        str(tmp_path / f"{name}.state")])
+        assert res.exit_code == 2 and "not an incipient model file" in res.output, (name, res.output)
+        assert not (tmp_path / f"{name}.state").exists()
+
+
+def test_unexpected_errors_print_one_line_and_debug_shows_the_traceback(tmp_path, monkeypatch):
+    import incipient.monitor.unit as U
+
+    def boom(*a, **k):
+        raise KeyError("something internal")
+
+    monkeypatch.setattr(U, "unit_summary", boom)
+    (tmp_path / "u.state").write_bytes(b"")
+    monkeypatch.setattr("incipient.monitor.store.load_unit", lambda p: None)
+    res = CliRunner().invoke(main, ["monitor", "show", str(tmp_path / "u.state")])
+    assert res.exit_code == 1
+    assert res.output.strip().splitlines()[-1].startswith("Error: KeyError: 'something internal'")
+    assert "Traceback" not in res.output
+    res = CliRunner().invoke(main, ["--debug", "monitor", "show", str(tmp_path / "u.state")])
+    assert res.exit_code == 1 and isinstance(res.exception, KeyError)

@@ -14,11 +14,37 @@ from .paper import SEC41_DURATION_S
 __all__ = ["main"]
 
 
-@click.group()
+class _Main(click.Group):
+    """The one error boundary: an error no command turned into a usage message prints one ``Error:`` line
+    (its type and message) and exits 1; ``--debug`` shows the traceback instead."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except (click.ClickException, click.exceptions.Exit, click.Abort):
+            raise
+        except Exception as err:  # noqa: BLE001 - the boundary: every other failure is reported, not dumped
+            if (ctx.obj or {}).get("debug"):
+                raise
+            message = " ".join(str(err).split()) or "(no message)"
+            click.echo(f"Error: {type(err).__name__}: {message} (run with --debug for the traceback)", err=True)
+            ctx.exit(1)
+
+
+@click.group(cls=_Main)
 @click.version_option(package_name="incipient")
 @click.option("-v", "--verbose", is_flag=True, help="Log progress details.")
-def main(verbose):
-    """Estimate the size of incipient faults with sliding-mode observers."""
+@click.option("--debug", is_flag=True, help="Show the full traceback of an unexpected error.")
+@click.pass_context
+def main(ctx, verbose, debug):
+    """Estimate the size of incipient (slowly growing) faults — a coil fouling, a valve actuator drifting —
+    from a plant's measured inputs and output.
+
+    A fuzzy relational model of the healthy plant, identified from data (`fit`), runs inside a sliding-mode
+    observer whose injection, filtered, is the fault estimate (`estimate`; `monitor` for a unit watched day
+    after day, `fleet` for many).  `demo` runs the main story, `reproduce` the paper's figures and tables.
+    """
+    ctx.ensure_object(dict)["debug"] = debug
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
 
 

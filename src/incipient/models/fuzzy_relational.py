@@ -31,6 +31,9 @@ from .slot import fault_channel_index
 
 __all__ = ["FuzzyRelationalModel"]
 
+#: the marker and version of a saved model file (``format`` entry of the ``.npz``)
+MODEL_FORMAT = {"format": "incipient-frm", "version": 1}
+
 #: GRLS folds its deferred rank-one corrections into P every this many updates (speed only: the
 #: recursion is the same; 64 measured fastest for 625 rules on the reference machine).
 GRLS_FOLD_RANK = 64
@@ -399,14 +402,55 @@ class FuzzyRelationalModel:
         arrays = {"theta": self.theta_, "excitation": self.excitation_, "R": self.R_}
         if self.P_ is not None:
             arrays["P"] = self.P_
-        np.savez(Path(path), meta=np.array(json.dumps(meta)), n=np.array([self.n_clipped_, self.n_samples_]),
-                 extra=np.array(json.dumps(extra or {})), **arrays)
-        return Path(path)
+        from ..results import _atomic_path
+
+        path = Path(path)
+        with _atomic_path(path) as tmp, open(tmp, "wb") as fh:  # the name as given (no '.npz' appended)
+            np.savez(fh, format=np.array(json.dumps(MODEL_FORMAT)), meta=np.array(json.dumps(meta)),
+                     n=np.array([self.n_clipped_, self.n_samples_]), extra=np.array(json.dumps(extra or {})),
+                     **arrays)
+        return path
 
     @classmethod
     def load(cls, path):
-        """Read a model written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as f:
+        """Read a model written by :meth:`save`; anything else is a ``ValueError`` saying it is not an
+        incipient model file (and why)."""
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"no such model file: {path}")
+        try:
+            return cls._load(path)
+        except (OSError, EOFError, KeyError, TypeError, ValueError) as err:
+            if isinstance(err, ValueError) and str(err).startswith(f"{path}:"):
+                raise
+            raise ValueError(f"{path}: not an incipient model file ({type(err).__name__}: {err})") from None
+
+    @classmethod
+    def _load(cls, path):
+        with open(path, "rb") as fh:  # our handle: closed whatever np.load makes of the bytes
+            return cls._load_from(fh, path)
+
+    @classmethod
+    def _load_from(cls, fh, path):
+        import zipfile
+
+        try:
+            f = np.load(fh, allow_pickle=False)
+        except zipfile.BadZipFile as err:
+            raise ValueError(f"{path}: not an incipient model file (not an .npz archive: {err})") from None
+        if not hasattr(f, "files"):
+            raise ValueError(f"{path}: not an incipient model file (a single array, not an archive)")
+        with f:
+            if "format" in f.files:
+                fmt = json.loads(str(f["format"]))
+                if fmt.get("format") != MODEL_FORMAT["format"]:
+                    raise ValueError(f"{path}: not an incipient model file (format {fmt.get('format')!r})")
+                if fmt.get("version", 0) > MODEL_FORMAT["version"]:
+                    raise ValueError(f"{path}: model format version {fmt.get('version')}; this incipient reads "
+                                     f"up to {MODEL_FORMAT['version']}")
+            missing = [k for k in ("meta", "theta", "excitation", "R", "n") if k not in f.files]
+            if missing:
+                raise ValueError(f"{path}: not an incipient model file (no {', '.join(missing)})")
             meta = json.loads(str(f["meta"]))
             variables = {k: FuzzyVariable(lo, hi, tuple(bp), oor) for k, (lo, hi, bp, oor) in meta.pop("variables").items()}
             os_ = meta.pop("output_sets")
@@ -419,6 +463,11 @@ class FuzzyRelationalModel:
             model.n_clipped_, model.n_samples_ = (int(x) for x in f["n"])
             model.unvisited_ = model.excitation_ < model.min_excitation
             model.saved_extra_ = json.loads(str(f["extra"])) if "extra" in f else {}
+        shape = (model.n_rules, model.n_output_sets)
+        for name, a, want in (("theta", model.theta_, shape), ("R", model.R_, shape),
+                              ("excitation", model.excitation_, (model.n_rules,))):
+            if a.shape != want:
+                raise ValueError(f"{path}: entry {name!r} has shape {a.shape}, the model's structure needs {want}")
         model.n_confidences_clipped_ = int(np.sum((model.theta_ < 0.0) | (model.theta_ > 1.0)))
         return model
 
