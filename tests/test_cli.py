@@ -230,3 +230,24 @@ def test_unexpected_errors_print_one_line_and_debug_shows_the_traceback(tmp_path
     assert "Traceback" not in res.output
     res = CliRunner().invoke(main, ["--debug", "monitor", "show", str(tmp_path / "u.state")])
     assert res.exit_code == 1 and isinstance(res.exception, KeyError)
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda df: df.assign(t_ao_degc=df["t_ao_degc"] + 273.15), "column 't_ao_degc': "),
+    (lambda df: df.assign(u_v=df["u_v"] * 10.0), "column 'u_v': "),
+    (lambda df: df.assign(t_ao_degc=18.0), "column 't_ao_degc' is constant in the training data"),
+])
+def test_fit_refuses_training_data_in_wrong_units_or_constant(tmp_path, mutate, message):
+    """Kelvin for degC or percent for 0-10 V gave f_hat = -0.9999 with exit 0; a constant output once failed
+    after writing the model.  Now: an error naming the column, and no model written."""
+    from incipient.plants.coil import AirFlowSchedule, CoolingCoilSubsystem
+
+    df = CoolingCoilSubsystem("D1").simulate(86_400.0, air_flow=AirFlowSchedule(0.6, 1.05), seed=3).to_dataframe()
+    mutate(df).to_parquet(tmp_path / "train.parquet")
+    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "train.parquet"), "--config",
+                                    str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "m.npz")])
+    assert res.exit_code == 2 and message in res.output, res.output
+    assert not (tmp_path / "m.npz").exists()
+    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "train.parquet"), "--config",
+                                    str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "nodir" / "m.npz")])
+    assert res.exit_code == 2 and "does not exist" in res.output

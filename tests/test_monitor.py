@@ -211,3 +211,23 @@ def test_hammerstein_frm_monitor_is_exact_in_chunks():
         assert np.array_equal(np.concatenate([x.stage for x in parts]), whole.stage)
         assert np.array_equal(np.concatenate([x.residual for x in parts]), whole.residual)
         assert 0.5 * r.fault[-1] < whole.f_hat[-1] < 1.5 * r.fault[-1]
+
+
+def test_values_far_outside_the_range_warn_and_out_of_range_error_refuses(coil):
+    cfg, model, df = coil
+    mon = FaultMonitor(_spec(cfg, model, None))
+    kelvin = df.iloc[:500].assign(t_ao_degc=df["t_ao_degc"].iloc[:500] + 273.15)
+    with pytest.warns(MonitorWarning, match=r"column 't_ao_degc': 500 value\(s\) far outside its range"):
+        mon.update(kelvin, mon.start())
+    import copy
+
+    strict = copy.deepcopy(model)
+    from incipient.models.fuzzy_sets import FuzzyVariable
+
+    v = strict.variables["u_v"]
+    strict.variables["u_v"] = FuzzyVariable(v.lo, v.hi, v.breakpoints, "error")
+    mon2 = FaultMonitor(_spec(cfg, strict, None))
+    bad = df.iloc[:500].copy()
+    bad.loc[bad.index[7], "u_v"] = 10.5
+    with pytest.raises(ValueError, match=r"column 'u_v' has 10.5 at row 7, outside its range \[0, 10\]"):
+        mon2.update(bad, mon2.start())

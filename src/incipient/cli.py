@@ -201,33 +201,40 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
               help="Training data, .csv or .parquet, one row per sample.")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False), required=True,
               help="Model configuration (TOML; see the README).")
-@click.option("--out", "out_path", type=click.Path(dir_okay=False), default="model.npz", show_default=True)
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), default="model.npz", show_default=True,
+              help="The fitted model (with its configuration), written under exactly this name.")
 def fit(data_path, config_path, out_path):
-    """Identify a fuzzy relational model from a data file (batch least squares) and save it."""
-    from .io import load_config, read_table
+    """Identify a fuzzy relational model from a data file (batch least squares) and save it.  Nothing is
+    written unless the fit succeeds."""
+    import warnings
 
-    try:
-        cfg = load_config(config_path)
-        df = read_table(data_path)
-        model = cfg.model()
-        y, exog = cfg.arrays(df, model)
-        data = {name: exog[:, i] for i, name in enumerate(model.input_names)}
-        data[model.output] = y
-        model.fit(data)
-    except ValueError as err:
-        raise click.UsageError(str(err)) from None
-    model.save(out_path, extra={"config": cfg.raw})
-    fault_col = cfg.raw.get("fault", {}).get("column")
-    if fault_col in model.variables and fault_col != model.output:
-        v = model.variables[fault_col]
-        spread = float(np.ptp(data[fault_col])) / (v.hi - v.lo)
-        if spread < 0.05:
-            click.echo(f"WARNING: the fault column {fault_col!r} spans only {100 * spread:.1f} % of its range in the "
-                       "training data, so the model cannot know how a fault there changes the output; fault "
-                       "estimates from it will be meaningless. Train on data where that input moves.", err=True)
+    from .io.config import check_training_data, load_config
+    from .io.tables import read_table
+
+    out = Path(out_path)
+    if not out.parent.exists():
+        raise click.BadParameter(f"directory {out.parent} does not exist", param_hint="--out")
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            cfg = load_config(config_path)
+            df = read_table(data_path)
+            model = cfg.model()
+            y, exog = cfg.arrays(df, model)
+            data = {name: exog[:, i] for i, name in enumerate(model.input_names)}
+            data[model.output] = y
+            check_training_data(cfg, model, data)
+            with tqdm(total=1, desc=f"fit {model.n_rules} rules", unit="fit", leave=False):
+                model.fit(data)
+            free = model.score(data, "free-run")
+        except ValueError as err:
+            raise click.UsageError(str(err)) from None
+    model.save(out, extra={"config": cfg.raw})
+    _echo_warnings(caught)
     span = float(np.ptp(y))
-    free = model.score(data, "free-run")
-    click.echo(f"fitted {model.n_rules} rules on {len(y):,} rows of {data_path} -> {out_path}")
+    click.echo(f"fitted {model.n_rules} rules on {len(y):,} rows of {data_path} in {time.perf_counter() - t0:.1f} s"
+               f" -> {out}")
     click.echo(f"  free-run RMSE on the training data {free:.4g} ({100 * free / span:.2f} % of the output range);"
                f" unvisited rules {int(model.unvisited_.sum())}; values clipped to ranges {model.n_clipped_}")
 

@@ -35,7 +35,7 @@ from ..models.fuzzy_sets import FuzzyVariable
 from ..observers.sliding_mode import HysteresisRelay, SignSwitching, SlidingModeFaultEstimator
 from .schema import validate_config
 
-__all__ = ["ModelConfig", "load_config"]
+__all__ = ["ModelConfig", "load_config", "check_training_data", "FitWarning", "far_outside"]
 
 #: the ``[estimator]`` defaults: §4.3's surface and relay, Table 1's gain M and filters (:mod:`incipient.paper`)
 _ESTIMATOR_DEFAULTS = {"c1": P.SEC43_C1, "c2": P.SEC43_C2, "switching": "relay", "relay": list(P.SEC43_RELAY),
@@ -141,6 +141,52 @@ class ModelConfig:
                 i = int(np.argmax(~np.isfinite(v)))
                 raise ValueError(f"column {c!r} has a missing or non-finite value at row {i}")
         return df[self.output].to_numpy(dtype=float), df[list(model.input_names)].to_numpy(dtype=float)
+
+
+class FitWarning(UserWarning):
+    """Training data the model can be fitted on, but whose fault estimates will be weak (stated why)."""
+
+
+#: a value this far outside its column's declared range (as a fraction of the range's span) counts as "far"
+FAR_OUTSIDE = 0.1
+#: more than this fraction of far-outside values in a training column is an error (wrong units, usually)
+MAX_FAR_FRACTION = 0.01
+
+
+def far_outside(variable, values):
+    """Count of ``values`` more than :data:`FAR_OUTSIDE` of the span outside the variable's range."""
+    span = variable.hi - variable.lo
+    return int(np.count_nonzero((values < variable.lo - FAR_OUTSIDE * span) | (values > variable.hi + FAR_OUTSIDE * span)))
+
+
+def check_training_data(cfg, model, data):
+    """Refuse training data a model cannot be identified from, before fitting: a constant column, or a column
+    with more than :data:`MAX_FAR_FRACTION` of its values far outside its declared range (wrong units:
+    Kelvin for degC, percent for a fraction).  Warns (:class:`FitWarning`) when the fault column barely
+    moves: the model then cannot know what a fault there does."""
+    import warnings
+
+    fault_col = cfg.raw.get("fault", {}).get("column")
+    for name in (model.output, *model.input_names):
+        v = np.asarray(data[name], dtype=float)
+        var = model.variables[name]
+        if np.ptp(v) == 0.0 and name != fault_col:  # a still fault column is warned about below
+            raise ValueError(f"column {name!r} is constant in the training data (every value {v[0]:g}): a model "
+                             "cannot be identified from it")
+        far = far_outside(var, v)
+        if far > MAX_FAR_FRACTION * v.size:
+            raise ValueError(
+                f"column {name!r}: {far:,} of {v.size:,} values ({100 * far / v.size:.1f} %) lie far outside its "
+                f"declared range [{var.lo:g}, {var.hi:g}] (the data span {np.min(v):g} to {np.max(v):g}); are the "
+                "units those of the configuration (e.g. degC, not K or degF; a fraction, not percent)?")
+    if fault_col in model.variables and fault_col != model.output:
+        var = model.variables[fault_col]
+        spread = float(np.ptp(data[fault_col])) / (var.hi - var.lo)
+        if spread < 0.05:
+            warnings.warn(f"the fault column {fault_col!r} spans only {100 * spread:.1f} % of its range in the "
+                          "training data, so the model cannot know how a fault there changes the output; fault "
+                          "estimates from it will be meaningless. Train on data where that input moves.",
+                          FitWarning, stacklevel=2)
 
 
 def load_config(path):

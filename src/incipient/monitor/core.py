@@ -61,6 +61,7 @@ class FaultMonitor:
                 data[:, j] = np.asarray(table[c], dtype=float)
             except (TypeError, ValueError) as err:
                 raise ValueError(f"column {c!r} is not numeric ({err})") from None
+        self._check_ranges(names, data)
         t = None
         if spec.time_column in cols:
             t = np.asarray(table[spec.time_column], dtype=float)
@@ -72,6 +73,29 @@ class FaultMonitor:
                 warnings.warn(f"the truth column {spec.truth_column!r} is not in the data: no error metrics",
                               MonitorWarning, stacklevel=3)
         return names, data, t, truth
+
+    def _check_ranges(self, names, data):
+        """Values outside a column's declared range: an error naming the first row when the configuration
+        says ``out_of_range = "error"``; a warning with the count when they lie far outside (wrong units?).
+        (Within the range's margin the model clips them, as it did in training.)"""
+        from ..io.config import FAR_OUTSIDE
+
+        for j, c in enumerate(names):
+            var = self.spec.model.variables[c]
+            v = data[:, j]
+            if var.out_of_range == "error":
+                bad = (v < var.lo) | (v > var.hi)
+                if bad.any():
+                    i = int(np.argmax(bad))
+                    raise ValueError(f"column {c!r} has {v[i]:g} at row {i}, outside its range [{var.lo:g}, "
+                                     f"{var.hi:g}] (out_of_range = 'error')")
+            span = var.hi - var.lo
+            far = (v < var.lo - FAR_OUTSIDE * span) | (v > var.hi + FAR_OUTSIDE * span)
+            if far.any():
+                k = int(far.sum())
+                warnings.warn(f"column {c!r}: {k} value(s) far outside its range [{var.lo:g}, {var.hi:g}] (first "
+                              f"at row {int(np.argmax(far))}: {v[far][0]:g}); they are clipped - wrong units?",
+                              MonitorWarning, stacklevel=4)
 
     def _times(self, t, n, state):
         dt = self.spec.sample_time_s
