@@ -251,3 +251,15 @@ def test_fit_refuses_training_data_in_wrong_units_or_constant(tmp_path, mutate, 
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "train.parquet"), "--config",
                                     str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "nodir" / "m.npz")])
     assert res.exit_code == 2 and "does not exist" in res.output
+
+
+@pytest.mark.parametrize("args, hint", [
+    (["demo", "--days", "0"], "--days"), (["demo", "--days", "-1"], "--days"),
+    (["demo", "--plant", "hammerstein", "--duration", "0"], "--duration"),
+    (["simulate", "--days", "inf"], "--days"), (["simulate", "--days", "1", "--plot", "p.txt"], "--plot"),
+    (["simulate", "--days", "1", "--out", "no/such/dir/x.parquet"], "--out"),
+])
+def test_bad_numbers_and_outputs_are_usage_errors_before_any_work(tmp_path, args, hint, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 2 and hint in res.output and "Traceback" not in res.output, res.output

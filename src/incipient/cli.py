@@ -13,6 +13,9 @@ from .paper import SEC41_DURATION_S
 
 __all__ = ["main"]
 
+#: a positive, finite number of days or seconds (``--days 0``, ``-1`` or ``inf`` are usage errors)
+_POSITIVE = click.FloatRange(min=0.0, min_open=True, max=1e9)
+
 
 class _Main(click.Group):
     """The one error boundary: an error no command turned into a usage message prints one ``Error:`` line
@@ -53,10 +56,10 @@ def main(ctx, verbose, debug):
               help="Directory for demo.png, demo.csv and demo.json.")
 @click.option("--plant", type=click.Choice(["coil", "hammerstein"]), default="coil", show_default=True,
               help="coil: the cooling-coil fouling story; hammerstein: the paper's Table 1 benchmark case.")
-@click.option("--days", type=float, default=730.0, show_default=True, help="coil: simulated days of fouling.")
+@click.option("--days", type=_POSITIVE, default=730.0, show_default=True, help="coil: simulated days of fouling.")
 @click.option("--schedule", default="two-week", show_default=True,
               help="coil: OLFES schedule (once-only, weekly, two-week, or MI_DAYS,FE_DAYS).")
-@click.option("--duration", "duration_s", type=float, default=SEC41_DURATION_S, show_default=True,
+@click.option("--duration", "duration_s", type=_POSITIVE, default=SEC41_DURATION_S, show_default=True,
               help="hammerstein: simulated time, s.")
 def demo(out_dir, plant, days, schedule, duration_s):
     """The main job.  Default: two years of air-side fouling on cooling coil D1 (air flow -12 %/year),
@@ -132,7 +135,7 @@ def _demo_hammerstein(out, duration_s):
 @click.option("--fault", "fault_name", default="fouling", show_default=True,
               help="Fault scenario: none, fouling, fouling-ua, actuator-drift, actuator-stuck, actuator-slowed, "
                    "sensor-bias, sensor-drift.")
-@click.option("--days", type=float, default=730.0, show_default=True, help="Simulated days.")
+@click.option("--days", type=_POSITIVE, default=730.0, show_default=True, help="Simulated days.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seeds the set-point schedule and noise.")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default="coil.parquet", show_default=True,
               help="Output file, .parquet or .csv.")
@@ -155,6 +158,11 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
 
     if not str(out_path).lower().endswith((".parquet", ".csv")):
         raise click.BadParameter(f"must end in .parquet or .csv, got {out_path!r}", param_hint="--out")
+    if plot_path is not None and not str(plot_path).lower().endswith(".png"):
+        raise click.BadParameter(f"must end in .png, got {plot_path!r}", param_hint="--plot")
+    for opt, p in (("--out", out_path), ("--plot", plot_path)):
+        if p is not None and not daily and not Path(p).parent.exists():
+            raise click.BadParameter(f"directory {Path(p).parent} does not exist", param_hint=opt)
     try:
         sub = CoolingCoilSubsystem(design)
         faults = preset(fault_name)
