@@ -263,3 +263,23 @@ def test_bad_numbers_and_outputs_are_usage_errors_before_any_work(tmp_path, args
     monkeypatch.chdir(tmp_path)
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 2 and hint in res.output and "Traceback" not in res.output, res.output
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda df: df.iloc[:0], "the data have no rows"),
+    (lambda df: df.astype({"u": object}).assign(u=lambda d: d["u"].where(d.index != 3, "#VALUE!")),
+     "column 'u' has a value that is not a number at row 3: '#VALUE!'"),
+    (lambda df: df.assign(t_s=df["t_s"].where(df.index != 4, np.nan)), "column 't_s' has a missing or non-finite time at row 4"),
+    (lambda df: df.sample(frac=1.0, random_state=0), "rows must be 10 s apart"),
+])
+def test_fit_names_the_bad_cell(tmp_path, edit, message):
+    import pandas as pd
+
+    n = 300
+    u = np.random.default_rng(0).uniform(0, 1, n)
+    df = pd.DataFrame({"t_s": np.arange(n) * 10.0, "u": u, "y": np.convolve(u, [0.5, 0.5])[:n]})
+    edit(df).to_csv(tmp_path / "d.csv", index=False)
+    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "d.csv"), "--config",
+                                    str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "m.npz")])
+    assert res.exit_code == 2 and message in res.output, res.output
+    assert not (tmp_path / "m.npz").exists()

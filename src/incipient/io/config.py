@@ -125,22 +125,46 @@ class ModelConfig:
         """(y, exog in the model's input order) from a DataFrame, with clear errors for missing columns,
         gaps in time and non-finite values."""
         needed = [self.output, *model.input_names]
+        if len(df) == 0:
+            raise ValueError(f"the data have no rows (columns {list(df.columns)})")
         missing = [c for c in needed if c not in df.columns]
         if missing:
             raise ValueError(f"data file lacks column(s) {missing} (has {list(df.columns)})")
+        if "t_s" in df.columns:
+            t = _numeric(df["t_s"], "t_s")
+            if not np.all(np.isfinite(t)):
+                raise ValueError(f"column 't_s' has a missing or non-finite time at row {int(np.argmax(~np.isfinite(t)))}")
         if "t_s" in df.columns and len(df) > 1:
-            dt = np.diff(df["t_s"].to_numpy(dtype=float))
+            dt = np.diff(t)
             bad = np.abs(dt - self.sample_time_s) > 1e-6 * self.sample_time_s
             if bad.any():
                 i = int(np.argmax(bad))
                 raise ValueError(f"rows must be {self.sample_time_s:g} s apart (sample_time_s); rows {i} and "
                                  f"{i + 1} are {dt[i]:g} s apart")
+        values = {}
         for c in needed:
-            v = df[c].to_numpy(dtype=float)
+            v = _numeric(df[c], c)
             if not np.all(np.isfinite(v)):
                 i = int(np.argmax(~np.isfinite(v)))
                 raise ValueError(f"column {c!r} has a missing or non-finite value at row {i}")
-        return df[self.output].to_numpy(dtype=float), df[list(model.input_names)].to_numpy(dtype=float)
+            values[c] = v
+        return values[self.output], np.column_stack([values[c] for c in model.input_names])
+
+
+def _numeric(series, name):
+    """A column as floats; a cell that is not a number (``#VALUE!``, ``--``, text) is an error naming the
+    column, the row and the cell."""
+    import pandas as pd
+
+    if series.dtype.kind in "fiub":
+        return series.to_numpy(dtype=float)
+    num = pd.to_numeric(series, errors="coerce")
+    bad = num.isna().to_numpy() & series.notna().to_numpy()
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"column {name!r} has a value that is not a number at row {i}: {series.iloc[i]!r}")
+    return num.to_numpy(dtype=float)
+
 
 
 class FitWarning(UserWarning):

@@ -183,7 +183,8 @@ def _describe(err):
         where = _where(loc)
         return f"unknown key {key!r} {'at' if where.startswith('the top') else 'in'} {where}{hint}"
     if err["type"] == "missing":
-        return f"missing key {key!r} in {_where(loc)}"
+        where = _where(loc)
+        return f"missing key {key!r} {'at' if where.startswith('the top') else 'in'} {where}"
     name = ".".join(str(p) for p in loc)
     got = err.get("input")
     msg = err["msg"].removeprefix("Value error, ")
