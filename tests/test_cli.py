@@ -133,13 +133,13 @@ def test_fit_reports_bad_config_and_data(tmp_path):
                                                                                               index=False)
     (tmp_path / "c.toml").write_text(cfg)
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "gap.csv"), "--config", str(tmp_path / "c.toml")])
-    assert res.exit_code == 2 and "rows 1 and 2 are 15 s apart" in res.output
+    assert res.exit_code == 1 and "rows 1 and 2 are 15 s apart" in res.output
     (tmp_path / "bad.toml").write_text(cfg.replace("[columns.y]", "[columns.z]"))
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "gap.csv"), "--config", str(tmp_path / "bad.toml")])
-    assert res.exit_code == 2 and "column 'y' is used but has no [columns.y] table" in res.output
+    assert res.exit_code == 1 and "column 'y' is used but has no [columns.y] table" in res.output
     pd.DataFrame({"t_s": np.arange(20) * 10.0, "u": [0.1] * 20}).to_csv(tmp_path / "noy.csv", index=False)
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "noy.csv"), "--config", str(tmp_path / "c.toml")])
-    assert res.exit_code == 2 and "lacks column(s) ['y']" in res.output
+    assert res.exit_code == 1 and "lacks column(s) ['y']" in res.output
 
 
 @pytest.mark.parametrize("change, message", [
@@ -211,7 +211,7 @@ def test_model_files_carry_a_marker_and_anything_else_is_named(tmp_path):
             FuzzyRelationalModel.load(tmp_path / name)
         res = CliRunner().invoke(main, ["monitor", "start", "--model", str(tmp_path / name), "--out",
                                         str(tmp_path / f"{name}.state")])
-        assert res.exit_code == 2 and "not an incipient model file" in res.output, (name, res.output)
+        assert res.exit_code == 1 and "not an incipient model file" in res.output, (name, res.output)
         assert not (tmp_path / f"{name}.state").exists()
 
 
@@ -246,7 +246,7 @@ def test_fit_refuses_training_data_in_wrong_units_or_constant(tmp_path, mutate, 
     mutate(df).to_parquet(tmp_path / "train.parquet")
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "train.parquet"), "--config",
                                     str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "m.npz")])
-    assert res.exit_code == 2 and message in res.output, res.output
+    assert res.exit_code == 1 and message in res.output, res.output
     assert not (tmp_path / "m.npz").exists()
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "train.parquet"), "--config",
                                     str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "nodir" / "m.npz")])
@@ -281,5 +281,5 @@ def test_fit_names_the_bad_cell(tmp_path, edit, message):
     edit(df).to_csv(tmp_path / "d.csv", index=False)
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "d.csv"), "--config",
                                     str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "m.npz")])
-    assert res.exit_code == 2 and message in res.output, res.output
+    assert res.exit_code == 1 and message in res.output, res.output
     assert not (tmp_path / "m.npz").exists()

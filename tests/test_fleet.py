@@ -293,10 +293,10 @@ def test_fleet_command_line(tmp_path):
     r = _cli("fleet", "show", out, "--unit", "ahu-0002", "--json")
     assert r.returncode == 0 and json.loads(r.stdout)["state"]["samples"] == 8640
     r = _cli("fleet", "show", out, "--unit", "ahu-9")
-    assert r.returncode == 2 and "no unit 'ahu-9'" in r.stderr
+    assert r.returncode == 1 and "no unit 'ahu-9'" in r.stderr
     (sim_dir / "bad.toml").write_text((sim_dir / "fleet.toml").read_text().replace("[[units]]", "[[units]]\ncolor = 1", 1))
     r = _cli("fleet", "update", sim_dir / "bad.toml", "--out", out)
-    assert r.returncode == 2 and "unknown key(s) ['color']" in r.stderr
+    assert r.returncode == 1 and "unknown key(s) ['color']" in r.stderr
 
 
 def test_imports_stay_lazy():

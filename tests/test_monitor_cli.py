@@ -185,8 +185,8 @@ def test_two_updates_of_one_unit_at_once_never_interleave(units, tmp_path):
     errors = [p.communicate()[1] for p in procs]
     results = [(p.returncode, err) for p, err in zip(procs, errors)]
     codes = sorted(c for c, _ in results)
-    assert codes == [0, 2], results
-    loser = next(err for c, err in results if c == 2)
+    assert codes == [0, 1], results
+    loser = next(err for c, err in results if c == 1)
     assert "already seen samples" in loser or "being updated by another process" in loser
     u = load_unit(unit)
     hist = read_history(unit, u.parts)
@@ -199,14 +199,14 @@ def test_monitor_cli_errors(units, tmp_path):
     unit = tmp_path / "u.state"
     _cli("monitor", "start", "--model", model, "--out", unit)
     r = _cli("monitor", "start", "--model", model, "--out", unit, check=False)
-    assert r.returncode == 2 and "exists" in r.stderr
+    assert r.returncode == 1 and "exists" in r.stderr
     r = _cli("monitor", "start", "--model", model, "--out", tmp_path / "u.txt", check=False)
     assert r.returncode == 2 and "must end in .state" in r.stderr
     r = _cli("monitor", "update", tmp_path / "nope.state", "--data", tmp_path / "x.parquet", check=False)
-    assert r.returncode == 2 and "no such unit state file" in r.stderr
+    assert r.returncode == 1 and "no such unit state file" in r.stderr
     df.iloc[:100].drop(columns=["u_v"]).to_parquet(tmp_path / "bad.parquet")
     r = _cli("monitor", "update", unit, "--data", tmp_path / "bad.parquet", check=False)
-    assert r.returncode == 2 and "lacks column(s) ['u_v']" in r.stderr
+    assert r.returncode == 1 and "lacks column(s) ['u_v']" in r.stderr
     assert load_unit(unit).parts == 0
     r = _cli("monitor", "start", "--model", model, "--out", tmp_path / "v.state", "--online", "fortnightly",
              check=False)

@@ -17,6 +17,23 @@ __all__ = ["main"]
 _POSITIVE = click.FloatRange(min=0.0, min_open=True, max=1e9)
 
 
+class DataError(click.ClickException):
+    """A problem with a file or its contents (data, configuration, model, unit state): one ``Error:`` line
+    naming the file, key, column or row, exit code 1.  Problems with the command line itself (an option's
+    value) are usage errors, exit code 2."""
+
+    exit_code = 1
+
+
+def _schedule_option(text, hint="--online"):
+    from .monitor import schedule_from_text
+
+    try:
+        return schedule_from_text(text)
+    except ValueError as err:
+        raise click.BadParameter(str(err), param_hint=hint) from None
+
+
 class _Main(click.Group):
     """The one error boundary: an error no command turned into a usage message prints one ``Error:`` line
     (its type and message) and exits 1; ``--debug`` shows the traceback instead."""
@@ -75,7 +92,10 @@ def demo(out_dir, plant, days, schedule, duration_s):
     from .presets.coil import TRAIN_DAYS
 
     t0 = time.perf_counter()
-    sched = _schedule(schedule)
+    sched = _schedule_option(schedule, "--schedule")
+    if sched is None:
+        raise click.BadParameter("the demo learns on line: give once-only, weekly, two-week or MI_DAYS,FE_DAYS",
+                                 param_hint="--schedule")
     name = sched.name or schedule
     fe = "the rest" if sched.fe_s is None else f"{sched.fe_s / DAY_S:g} days"
     messages = {
@@ -181,7 +201,7 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
             record = sub.simulate(duration, faults=faults, seed=seed, air_flow=flow,
                                   progress=lambda s: bar.update(s / DAY_S))
         except ValueError as err:
-            raise click.UsageError(str(err)) from None
+            raise DataError(str(err)) from None
     df = record.to_dataframe()
     written = record.measured() if no_truth else record
     if daily:
@@ -237,7 +257,7 @@ def fit(data_path, config_path, out_path):
                 model.fit(data)
             free = model.score(data, "free-run")
         except ValueError as err:
-            raise click.UsageError(str(err)) from None
+            raise DataError(str(err)) from None
     model.save(out, extra={"config": cfg.raw})
     _echo_warnings(caught)
     span = float(np.ptp(y))
@@ -245,20 +265,6 @@ def fit(data_path, config_path, out_path):
                f" -> {out}")
     click.echo(f"  free-run RMSE on the training data {free:.4g} ({100 * free / span:.2f} % of the output range);"
                f" unvisited rules {int(model.unvisited_.sum())}; values clipped to ranges {model.n_clipped_}")
-
-
-def _schedule(text):
-    from .learning import TABLE5_SCHEDULES, Schedule
-    from .units import DAY_S
-
-    if text in TABLE5_SCHEDULES:
-        return TABLE5_SCHEDULES[text]
-    try:
-        mi, fe = (float(v) for v in text.split(","))
-    except ValueError:
-        raise click.BadParameter(f"use once-only, weekly, two-week or 'MI_DAYS,FE_DAYS', got {text!r}",
-                                 param_hint="--online") from None
-    return Schedule(mi * DAY_S, fe * DAY_S, text)
 
 
 def _echo_warnings(caught):
@@ -297,11 +303,11 @@ def estimate(model_path, data_path, out_path, online):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            spec = spec_from_model_file(model_path, schedule_from_text(online))
+            spec = spec_from_model_file(model_path, _schedule_option(online))
             with tqdm(unit="row", desc="estimate", leave=False, unit_scale=True) as bar:
                 parts, _ = estimate_file(spec, data_path, out_path, progress=bar.update)
         except ValueError as err:
-            raise click.UsageError(str(err)) from None
+            raise DataError(str(err)) from None
     _echo_warnings(caught)
     t = np.concatenate([p.t_s for p in parts])
     f_hat = np.concatenate([p.f_hat for p in parts])
@@ -356,13 +362,16 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
     from .monitor import schedule_from_text
     from .monitor.unit import spec_from_model_file, start_unit
 
+    if not str(out_path).endswith(".state"):
+        raise click.BadParameter(f"a unit state file must end in .state, got {Path(out_path).name!r}",
+                                 param_hint="--out")
     try:
-        spec = spec_from_model_file(model_path, schedule_from_text(online),
+        spec = spec_from_model_file(model_path, _schedule_option(online),
                                     {"c1": c1, "c2": c2, "aaf_tau_s": aaf_tau_s, "fef_tau_s": fef_tau_s,
                                      "injection_gain": injection_gain}, max_gap_s=max_gap_s)
         path = start_unit(spec, out_path, force=force)
     except (ValueError, OSError) as err:
-        raise click.UsageError(str(err)) from None
+        raise DataError(str(err)) from None
     sched = spec.schedule
     click.echo(f"started {path}: {spec.output} from {', '.join(spec.inputs)}, fault on "
                f"{spec.estimator.fault_channel!r}; "
@@ -389,7 +398,7 @@ def monitor_update(state_path, data_path, out_path, wait_s):
             with tqdm(unit="row", desc="update", leave=False, unit_scale=True) as bar:
                 s = update_unit(state_path, data_path, out_path, wait_s=wait_s, progress=bar.update)
         except (ValueError, OSError, RuntimeError) as err:
-            raise click.UsageError(str(err)) from None
+            raise DataError(str(err)) from None
     _echo_warnings(caught)
     u = s["update"]
     click.echo(f"{state_path}: +{u['rows']:,} samples ({s['days_seen']:.2f} days seen), f_hat {s['f_hat']:.4g}, "
@@ -408,7 +417,7 @@ def monitor_show(state_path, as_json):
     try:
         s = unit_summary(load_unit(state_path), state_path)
     except (ValueError, OSError) as err:
-        raise click.UsageError(str(err)) from None
+        raise DataError(str(err)) from None
     if as_json:
         click.echo(json.dumps(s, indent=2, default=float))
         return
@@ -440,7 +449,7 @@ def monitor_plot(state_path, out_path):
     try:
         unit = load_unit(state_path)
     except (ValueError, OSError) as err:
-        raise click.UsageError(str(err)) from None
+        raise DataError(str(err)) from None
     h = read_history(state_path, unit.parts, columns=["t_s", "f_hat", "stage", "residual", "fault"])
     if not len(h):
         raise click.UsageError(f"{state_path} has no history yet: run `incipient monitor update` first")
@@ -484,7 +493,7 @@ def fleet_update(ctx, manifest_path, out_dir, scheduler, workers, wait_s, no_pro
         _, code = update_command(manifest_path, out_dir, scheduler=scheduler, workers=workers, echo=click.echo,
                                  progress=not no_progress, wait_s=wait_s)
     except (ValueError, OSError, RuntimeError) as err:
-        raise click.UsageError(str(err)) from None
+        raise DataError(str(err)) from None
     ctx.exit(code)
 
 
@@ -501,7 +510,7 @@ def fleet_show(fleet_dir, unit_id, top, show_all, as_json):
     try:
         show_command(fleet_dir, unit=unit_id, top=None if show_all else top, as_json=as_json, echo=click.echo)
     except (ValueError, OSError) as err:
-        raise click.UsageError(str(err)) from None
+        raise DataError(str(err)) from None
 
 
 @fleet.command("simulate")
@@ -523,7 +532,7 @@ def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, no_prog
                          designs=None if designs is None else [d.strip() for d in designs.split(",") if d.strip()],
                          echo=click.echo, progress=not no_progress)
     except (ValueError, OSError) as err:
-        raise click.UsageError(str(err)) from None
+        raise DataError(str(err)) from None
 
 
 @main.command("config")
@@ -541,7 +550,7 @@ def config_command(show_schema, config_path):
     try:
         cfg = load_config(config_path)
     except (ValueError, OSError) as err:
-        raise click.UsageError(str(err)) from None
+        raise DataError(str(err)) from None
     click.echo(f"{config_path}: valid; output {cfg.output!r} from {', '.join(cfg.input_columns)}; "
                f"{cfg.model().n_rules} rules")
 

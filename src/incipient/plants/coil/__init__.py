@@ -1,8 +1,9 @@
 """The cooling-coil subsystem of an air-handling unit (paper §3.1, Fig. 7): our open simulator.
 
-Components (valve, actuator, coil, sensor, PI) in :mod:`.components`, nine designs in :mod:`.designs`,
-faults with ground truth in :mod:`.faults`, the closed loop in :mod:`.subsystem`; equations in
-``incipient.kernels.coil``.
+Components in :mod:`.valve`, :mod:`.actuator`, :mod:`.coil`, :mod:`.sensor` and :mod:`.controller` (PI),
+nine designs in :mod:`.designs`, faults with ground truth in :mod:`.faults`, the closed loop in
+:mod:`.subsystem`; equations in ``incipient.kernels.coil``.  The model, its sources and what it leaves out:
+``docs/coil-model.md``.
 """
 
 from .actuator import Actuator
