@@ -231,3 +231,23 @@ def test_values_far_outside_the_range_warn_and_out_of_range_error_refuses(coil):
     bad.loc[bad.index[7], "u_v"] = 10.5
     with pytest.raises(ValueError, match=r"column 'u_v' has 10.5 at row 7, outside its range \[0, 10\]"):
         mon2.update(bad, mon2.start())
+
+
+def test_datetime_time_columns_are_seconds_not_raw_counts(coil, tmp_path):
+    """A Parquet timestamp column is read as seconds (it once read as microseconds: 8,639 restarts a day)."""
+    from incipient.io.tables import read_columns
+
+    cfg, model, df = coil
+    day = df.iloc[:DAY_ROWS].copy()
+    day["t_s"] = pd.Timestamp("2026-07-01", tz="UTC") + pd.to_timedelta(day["t_s"], unit="s")
+    day.to_parquet(tmp_path / "d.parquet")
+    cols = next(read_columns(tmp_path / "d.parquet", ["t_ao_degc", "u_v", "m_air_desired_kg_s"], ["t_s"]))
+    mon = FaultMonitor(MonitorSpec.fe_only(cfg.estimator(model)))
+    r, s = mon.update(cols, mon.start())
+    assert s.n_restarts == 0 and s.n_filled == 0 and len(r) == DAY_ROWS
+    assert r.t_s[0] == pd.Timestamp("2026-07-01 00:00:10", tz="UTC").timestamp()
+    r2, _ = mon.update(df.iloc[:DAY_ROWS].drop(columns=["t_s"]), mon.start())
+    assert np.array_equal(r2.f_hat, r.f_hat)
+    with pytest.raises(ValueError, match="column 't_s' must hold times in seconds or datetimes"):
+        mon.update({**{c: df[c].to_numpy()[:10] for c in ("t_ao_degc", "u_v", "m_air_desired_kg_s")},
+                    "t_s": np.array(["2026-07-01 00:00"] * 10, dtype=object)}, mon.start())

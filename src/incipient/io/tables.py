@@ -8,6 +8,18 @@ from ..results import TABLE_SUFFIXES, _atomic_path as atomic_path, _csv_precisio
 __all__ = ["read_table", "read_columns", "write_table", "atomic_path", "TABLE_SUFFIXES"]
 
 
+def _column_values(col):
+    """An Arrow column as a NumPy array; a timestamp column becomes float seconds since 1970-01-01 UTC
+    (the unit's time axis), never its raw integer count of micro- or nanoseconds."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if pa.types.is_timestamp(col.type) or pa.types.is_date(col.type):
+        ns = pc.cast(pc.cast(col, pa.timestamp("ns", tz=getattr(col.type, "tz", None))), pa.int64())
+        return ns.to_numpy(zero_copy_only=False) / 1e9
+    return col.to_numpy(zero_copy_only=False)
+
+
 def _csv_skip(path):
     with Path(path).open() as fh:
         return 1 if fh.readline().startswith("#") else 0
@@ -47,10 +59,10 @@ def read_columns(path, wanted, optional=(), batch_rows=None):
         cols = list(dict.fromkeys([*wanted, *(c for c in optional if c in have)]))
         if batch_rows is None:
             t = pf.read(columns=cols)
-            yield {c: t.column(c).to_numpy() for c in cols}
+            yield {c: _column_values(t.column(c)) for c in cols}
             return
         for batch in pf.iter_batches(batch_size=int(batch_rows), columns=cols):
-            yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in cols}
+            yield {c: _column_values(batch.column(c)) for c in cols}
         return
     import pandas as pd
 
