@@ -283,3 +283,85 @@ def test_fit_names_the_bad_cell(tmp_path, edit, message):
                                     str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "m.npz")])
     assert res.exit_code == 1 and message in res.output, res.output
     assert not (tmp_path / "m.npz").exists()
+
+
+def _commands(group, prefix=()):
+    import click
+
+    for name, cmd in group.commands.items():
+        if isinstance(cmd, click.Group):
+            yield from _commands(cmd, (*prefix, name))
+        else:
+            yield (*prefix, name), cmd
+
+
+def test_every_option_has_help_text():
+    import click
+
+    missing = [f"{' '.join(path)} {p.opts[0]}" for path, cmd in _commands(main) for p in cmd.params
+               if isinstance(p, click.Option) and not p.help]
+    assert not missing, missing
+    assert all(cmd.help for _, cmd in _commands(main))
+    res = CliRunner().invoke(main, ["--help"])
+    assert "sliding-mode observer" in res.output and "incipient" in res.output.lower()
+
+
+def test_estimate_outputs_checked_before_work_and_written_by_suffix(tmp_path):
+    import pandas as pd
+
+    from incipient import HammersteinPlant
+    from incipient.experiments.identification import excitation_record
+
+    p = HammersteinPlant()
+    pd.DataFrame(excitation_record(p, 5_000, seed=1)).to_csv(tmp_path / "train.csv", index=False)
+    runner = CliRunner()
+    res = runner.invoke(main, ["fit", "--data", str(tmp_path / "train.csv"), "--config",
+                               str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "h.npz")])
+    assert res.exit_code == 0, res.output
+    base = ["estimate", "--model", str(tmp_path / "h.npz"), "--data", str(tmp_path / "train.csv")]
+    res = runner.invoke(main, base + ["--out", str(tmp_path / "e.png")])
+    assert res.exit_code == 2 and "must end in .csv or .parquet" in res.output and not (tmp_path / "e.png").exists()
+    res = runner.invoke(main, base + ["--out", str(tmp_path / "no" / "e.csv")])
+    assert res.exit_code == 2 and "does not exist" in res.output
+    res = runner.invoke(main, base + ["--out", str(tmp_path / "e.parquet")])
+    assert res.exit_code == 0, res.output
+    assert pd.read_parquet(tmp_path / "e.parquet").columns[:4].tolist() == ["t_s", "f_hat", "stage", "residual"]
+    (tmp_path / "header.csv").write_text("t_s,u,y\n")
+    res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "h.npz"), "--data", str(tmp_path / "header.csv"),
+                               "--out", str(tmp_path / "h.csv")])
+    assert res.exit_code == 1 and "has no rows to estimate" in res.output and not (tmp_path / "h.csv").exists()
+
+
+def test_estimate_interrupted_leaves_no_partial_file(tmp_path):
+    """SIGTERM while `estimate` writes: the estimates file is absent or complete, never truncated."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import pandas as pd
+
+    from incipient import HammersteinPlant
+    from incipient.experiments.identification import excitation_record
+
+    p = HammersteinPlant()
+    pd.DataFrame(excitation_record(p, 5_000, seed=1)).to_csv(tmp_path / "train.csv", index=False)
+    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "train.csv"), "--config",
+                                    str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "h.npz")])
+    assert res.exit_code == 0, res.output
+    r = p.simulate(3_000_000.0, 0.3, dt_s=10.0)
+    pd.DataFrame({"t_s": r.t_s, "u": r.u, "y": r.y}).to_parquet(tmp_path / "big.parquet")
+    out = tmp_path / "e.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "incipient", "estimate", "--model", str(tmp_path / "h.npz"),
+                             "--data", str(tmp_path / "big.parquet"), "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "MPLBACKEND": "Agg"})
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and not list(tmp_path.glob(".e.csv.tmp-*")) and time.monotonic() < deadline:
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGTERM)
+    code = proc.wait()
+    if code == 0:
+        assert len(pd.read_csv(out)) == len(r.t_s)  # it finished first: then the file is whole
+    else:
+        assert not out.exists()

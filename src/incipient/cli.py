@@ -561,7 +561,8 @@ STUDY_IDS = ["fig9", "fig10", "fig11", "fig12", "fig13", "table4", "frm-hammerst
 
 @main.command()
 @click.argument("study", type=click.Choice(STUDY_IDS + ["all"]))
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out", show_default=True)
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out", show_default=True,
+              help="Directory for <id>.png, <id>.csv and <id>.json (created if needed).")
 @click.option("--smoke", is_flag=True, help="Short runs (a smoke test of the pipeline, not the paper's numbers).")
 def reproduce(study, out_dir, smoke):
     """Regenerate a figure or table of the paper: DIR/<id>.png, .csv and .json."""
