@@ -268,8 +268,12 @@ def fit(data_path, config_path, out_path):
 
 
 def _echo_warnings(caught):
+    """Each distinct warning once (a long record read in batches repeats them), with how often it came."""
+    counts = {}
     for w in caught:
-        click.echo(f"WARNING: {w.message}", err=True)
+        counts[str(w.message)] = counts.get(str(w.message), 0) + 1
+    for message, n in counts.items():
+        click.echo(f"WARNING: {message}" + (f" ({n} times)" if n > 1 else ""), err=True)
 
 
 @main.command()

@@ -186,6 +186,8 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
     path = Path(path)
     if out_path is not None and Path(out_path).suffix.lower() not in (".csv", ".parquet"):
         raise ValueError(f"--out must end in .csv or .parquet, got {Path(out_path).name!r}")
+    if not path.exists():
+        raise FileNotFoundError(f"no such unit state file: {path} (create one with `incipient monitor start`)")
     with unit_lock(path, wait_s):
         unit = load_unit(path)
         monitor = FaultMonitor(unit.spec)
