@@ -10,6 +10,8 @@ it needs.
 
 __version__ = "0.1.0"
 
+from ._lazy import lazy_names
+
 _LAZY = {
     "Fault": ".faults", "Intermittent": ".faults", "Ramp": ".faults", "RampHold": ".faults", "Step": ".faults",
     "actuator_fault": ".faults", "component_fault": ".faults", "sensor_fault": ".faults",
@@ -20,16 +22,4 @@ _LAZY = {
 
 __all__ = sorted(_LAZY) + ["__version__"]
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'incipient' has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_names(__name__, _LAZY)

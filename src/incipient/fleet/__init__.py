@@ -9,6 +9,8 @@ simulated fleet to test on.  ``docs/fleet.md`` has the manifest format and the g
 ``import incipient.fleet`` imports neither dask nor the monitor: the names below load on first use.
 """
 
+from .._lazy import lazy_names
+
 _LAZY = {
     "FleetManifest": ".manifest", "UnitEntry": ".manifest", "load_manifest": ".manifest",
     "update_fleet": ".update", "unit_state_path": ".update",
@@ -22,16 +24,4 @@ _LAZY = {
 
 __all__ = sorted(_LAZY)
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'incipient.fleet' has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_names(__name__, _LAZY)
