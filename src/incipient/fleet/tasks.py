@@ -285,7 +285,9 @@ def data_time_range(path, column="t_s"):
             raise DataFileError(f"{path.name} has no usable time column {column!r} ({err})") from None
     else:
         raise DataFileError(f"a data file must be .parquet or .csv, got {path.name!r}")
-    t = np.asarray(t, dtype=float)
+    from ..io.tables import time_seconds
+
+    t = time_seconds(t, column)  # datetimes as seconds, as the monitor reads them
     if t.size == 0:
         raise DataFileError(f"{path} has no rows")
     ok = np.isfinite(t)

@@ -5,19 +5,23 @@ from pathlib import Path
 
 from ..results import TABLE_SUFFIXES, _atomic_path as atomic_path, _csv_precision, _suffix
 
-__all__ = ["read_table", "read_columns", "write_table", "atomic_path", "TABLE_SUFFIXES"]
+__all__ = ["read_table", "read_columns", "write_table", "atomic_path", "time_seconds", "TABLE_SUFFIXES"]
 
 
-def _column_values(col):
-    """An Arrow column as a NumPy array; a timestamp column becomes float seconds since 1970-01-01 UTC
-    (the unit's time axis), never its raw integer count of micro- or nanoseconds."""
-    import pyarrow as pa
-    import pyarrow.compute as pc
+def time_seconds(values, name):
+    """A time column as float seconds: numbers as they are, datetimes as seconds since 1970-01-01 UTC (a
+    zone-aware column in UTC, a zone-free one taken as UTC); anything else is an error naming the column."""
+    import numpy as np
 
-    if pa.types.is_timestamp(col.type) or pa.types.is_date(col.type):
-        ns = pc.cast(pc.cast(col, pa.timestamp("ns", tz=getattr(col.type, "tz", None))), pa.int64())
-        return ns.to_numpy(zero_copy_only=False) / 1e9
-    return col.to_numpy(zero_copy_only=False)
+    a = np.asarray(values)
+    if np.issubdtype(a.dtype, np.datetime64):
+        return a.astype("datetime64[ns]").astype(np.int64) / 1e9
+    try:
+        return a.astype(float)
+    except (TypeError, ValueError):
+        first = next((v for v in a if not isinstance(v, (int, float))), a[0] if a.size else None)
+        raise ValueError(f"column {name!r} must hold times in seconds or datetimes, got e.g. {first!r} (text "
+                         "timestamps are not parsed yet: convert them to seconds or to a datetime column)") from None
 
 
 def _csv_skip(path):
@@ -59,10 +63,10 @@ def read_columns(path, wanted, optional=(), batch_rows=None):
         cols = list(dict.fromkeys([*wanted, *(c for c in optional if c in have)]))
         if batch_rows is None:
             t = pf.read(columns=cols)
-            yield {c: _column_values(t.column(c)) for c in cols}
+            yield {c: t.column(c).to_numpy() for c in cols}
             return
         for batch in pf.iter_batches(batch_size=int(batch_rows), columns=cols):
-            yield {c: _column_values(batch.column(c)) for c in cols}
+            yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in cols}
         return
     import pandas as pd
 

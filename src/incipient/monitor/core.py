@@ -5,6 +5,7 @@ import warnings
 
 import numpy as np
 
+from ..io.tables import time_seconds
 from ..learning import LearningState
 from .result import MonitorResult
 from .spec import MonitorSpec
@@ -64,7 +65,7 @@ class FaultMonitor:
         self._check_ranges(names, data)
         t = None
         if spec.time_column in cols:
-            t = _seconds(table[spec.time_column], spec.time_column)
+            t = time_seconds(table[spec.time_column], spec.time_column)
         truth = None
         if spec.truth_column is not None:
             if spec.truth_column in cols:
@@ -240,20 +241,6 @@ class FaultMonitor:
             rows[k - g + 1 : k] = prev + frac * (seg[i] - prev)
             times[k - g + 1 : k] = t[i] - dt * np.arange(g - 1, 0, -1)
         return rows, times, None if truth is None else tr, filled
-
-
-def _seconds(values, name):
-    """The time column as float seconds: numbers as they are, datetimes as seconds since 1970-01-01 UTC;
-    anything else is an error naming the column."""
-    a = np.asarray(values)
-    if np.issubdtype(a.dtype, np.datetime64):
-        return a.astype("datetime64[ns]").astype(np.int64) / 1e9
-    try:
-        return a.astype(float)
-    except (TypeError, ValueError):
-        first = next((v for v in a if not isinstance(v, (int, float))), a[0] if a.size else None)
-        raise ValueError(f"column {name!r} must hold times in seconds or datetimes, got e.g. {first!r} (text "
-                         "timestamps are not parsed yet: convert them to seconds or to a datetime column)") from None
 
 
 def _restart_learning(ls):
