@@ -266,8 +266,9 @@ class OnlineLearning:
                     buf_y, buf_exog = buf_y + (y[i:j],), buf_exog + (exog[i:j],)
             pos += j - i
             if L:
-                tail_y = np.concatenate([tail_y, y[i:j]])[-L:]
-                tail_exog = np.concatenate([tail_exog, exog[i:j]])[-L:]
+                k = max(i, j - L)  # only the piece's last L samples can stay in the tail
+                tail_y = np.concatenate([tail_y, y[k:j]])[-L:]
+                tail_exog = np.concatenate([tail_exog, exog[k:j]])[-L:]
             i = j
             if length is not None and pos == length:
                 if kind == "MI":
