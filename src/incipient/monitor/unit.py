@@ -104,43 +104,41 @@ class _Writers:
     """Incremental Parquet/CSV writers to temporary files, renamed into place by :meth:`commit`."""
 
     def __init__(self):
-        self.items = []  # (tmp, final, writer)
+        self.items = {}  # final path -> (temporary path, writer)
 
     def add(self, final, table):
+        """Append ``table`` to the file ``final`` (opened, under a temporary name, on first use)."""
         import pyarrow.csv as pcsv
         import pyarrow.parquet as pq
 
         final = Path(final)
-        for i, (tmp, f, w) in enumerate(self.items):
-            if f == final:
-                w.write_table(table) if hasattr(w, "write_table") else w.write(table)
-                return
-        tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
-        if final.suffix.lower() == ".parquet":
-            w = pq.ParquetWriter(tmp, table.schema, use_dictionary=[c for c in ("stage",) if c in table.schema.names])
-            w.write_table(table)
-        elif final.suffix.lower() == ".csv":
-            w = pcsv.CSVWriter(tmp, table.schema, write_options=pcsv.WriteOptions(quoting_style="needed"))
-            w.write(table)
-        else:
-            raise ValueError(f"output file must end in .csv or .parquet, got {final.name!r}")
-        self.items.append((tmp, final, w))
+        if final not in self.items:
+            tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
+            if final.suffix.lower() == ".parquet":
+                w = pq.ParquetWriter(tmp, table.schema,
+                                     use_dictionary=[c for c in ("stage",) if c in table.schema.names])
+            elif final.suffix.lower() == ".csv":
+                w = pcsv.CSVWriter(tmp, table.schema, write_options=pcsv.WriteOptions(quoting_style="needed"))
+            else:
+                raise ValueError(f"output file must end in .csv or .parquet, got {final.name!r}")
+            self.items[final] = (tmp, w)
+        self.items[final][1].write_table(table)
 
     def commit(self):
-        for tmp, final, w in self.items:
+        for final, (tmp, w) in self.items.items():
             w.close()
             with open(tmp, "rb+") as fh:
                 os.fsync(fh.fileno())
             os.replace(tmp, final)
-        self.items = []
+        self.items = {}
 
     def abort(self):
-        for tmp, _, w in self.items:
+        for tmp, w in self.items.values():
             try:
                 w.close()
             finally:
                 tmp.unlink(missing_ok=True)
-        self.items = []
+        self.items = {}
 
 
 def _remove_stale_temporaries(*finals):
