@@ -359,9 +359,12 @@ def test_estimate_interrupted_leaves_no_partial_file(tmp_path):
     deadline = time.monotonic() + 120
     while proc.poll() is None and not list(tmp_path.glob(".e.csv.tmp-*")) and time.monotonic() < deadline:
         time.sleep(0.002)
+    writing = bool(list(tmp_path.glob(".e.csv.tmp-*")))
     proc.send_signal(signal.SIGTERM)
     code = proc.wait()
+    assert code in (0, -signal.SIGTERM), f"estimate failed on its own ({code})"
     if code == 0:
         assert len(pd.read_csv(out)) == len(r.t_s)  # it finished first: then the file is whole
     else:
+        assert writing, "the signal came before the estimates were being written"
         assert not out.exists()
