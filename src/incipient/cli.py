@@ -34,6 +34,12 @@ def _schedule_option(text, hint="--online"):
         raise click.BadParameter(str(err), param_hint=hint) from None
 
 
+def _check_out_dir(path, hint="--out"):
+    """An output's directory must exist before any work starts."""
+    if path is not None and not Path(path).parent.exists():
+        raise click.BadParameter(f"directory {Path(path).parent} does not exist", param_hint=hint)
+
+
 class _Main(click.Group):
     """The one error boundary: an error no command turned into a usage message prints one ``Error:`` line
     (its type and message) and exits 1; ``--debug`` shows the traceback instead."""
@@ -180,9 +186,9 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
         raise click.BadParameter(f"must end in .parquet or .csv, got {out_path!r}", param_hint="--out")
     if plot_path is not None and not str(plot_path).lower().endswith(".png"):
         raise click.BadParameter(f"must end in .png, got {plot_path!r}", param_hint="--plot")
-    for opt, p in (("--out", out_path), ("--plot", plot_path)):
-        if p is not None and not daily and not Path(p).parent.exists():
-            raise click.BadParameter(f"directory {Path(p).parent} does not exist", param_hint=opt)
+    if not daily:
+        _check_out_dir(out_path)
+    _check_out_dir(plot_path, "--plot")
     try:
         sub = CoolingCoilSubsystem(design)
         faults = preset(fault_name)
@@ -240,8 +246,7 @@ def fit(data_path, config_path, out_path):
     from .io.tables import read_table
 
     out = Path(out_path)
-    if not out.parent.exists():
-        raise click.BadParameter(f"directory {out.parent} does not exist", param_hint="--out")
+    _check_out_dir(out)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -301,8 +306,7 @@ def estimate(model_path, data_path, out_path, online):
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".csv", ".parquet"):
         raise click.BadParameter(f"must end in .csv or .parquet, got {out_path.name!r}", param_hint="--out")
-    if not out_path.parent.exists():
-        raise click.BadParameter(f"directory {out_path.parent} does not exist", param_hint="--out")
+    _check_out_dir(out_path)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
