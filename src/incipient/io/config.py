@@ -178,9 +178,9 @@ MAX_FAR_FRACTION = 0.01
 
 
 def far_outside(variable, values):
-    """Count of ``values`` more than :data:`FAR_OUTSIDE` of the span outside the variable's range."""
+    """Mask of ``values`` more than :data:`FAR_OUTSIDE` of the span outside the variable's range."""
     span = variable.hi - variable.lo
-    return int(np.count_nonzero((values < variable.lo - FAR_OUTSIDE * span) | (values > variable.hi + FAR_OUTSIDE * span)))
+    return (values < variable.lo - FAR_OUTSIDE * span) | (values > variable.hi + FAR_OUTSIDE * span)
 
 
 def check_training_data(cfg, model, data):
@@ -197,7 +197,7 @@ def check_training_data(cfg, model, data):
         if np.ptp(v) == 0.0 and name != fault_col:  # a still fault column is warned about below
             raise ValueError(f"column {name!r} is constant in the training data (every value {v[0]:g}): a model "
                              "cannot be identified from it")
-        far = far_outside(var, v)
+        far = int(np.count_nonzero(far_outside(var, v)))
         if far > MAX_FAR_FRACTION * v.size:
             raise ValueError(
                 f"column {name!r}: {far:,} of {v.size:,} values ({100 * far / v.size:.1f} %) lie far outside its "

@@ -79,7 +79,7 @@ class FaultMonitor:
         """Values outside a column's declared range: an error naming the first row when the configuration
         says ``out_of_range = "error"``; a warning with the count when they lie far outside (wrong units?).
         (Within the range's margin the model clips them, as it did in training.)"""
-        from ..io.config import FAR_OUTSIDE
+        from ..io.config import far_outside
 
         for j, c in enumerate(names):
             var = self.spec.model.variables[c]
@@ -90,8 +90,7 @@ class FaultMonitor:
                     i = int(np.argmax(bad))
                     raise ValueError(f"column {c!r} has {v[i]:g} at row {i}, outside its range [{var.lo:g}, "
                                      f"{var.hi:g}] (out_of_range = 'error')")
-            span = var.hi - var.lo
-            far = (v < var.lo - FAR_OUTSIDE * span) | (v > var.hi + FAR_OUTSIDE * span)
+            far = far_outside(var, v)
             if far.any():
                 k = int(far.sum())
                 warnings.warn(f"column {c!r}: {k} value(s) far outside its range [{var.lo:g}, {var.hi:g}] (first "
