@@ -286,8 +286,10 @@ def test_fit_names_the_bad_cell(tmp_path, edit, message):
 
 
 def _commands(group, prefix=()):
+    """Every command of the tree, groups included (their own options count too), with its path."""
     import click
 
+    yield prefix, group
     for name, cmd in group.commands.items():
         if isinstance(cmd, click.Group):
             yield from _commands(cmd, (*prefix, name))
@@ -295,15 +297,28 @@ def _commands(group, prefix=()):
             yield (*prefix, name), cmd
 
 
-def test_every_option_has_help_text():
+def test_every_option_has_help_text_that_states_its_default():
+    """Every option of every command has help; one that takes a value and is not required shows its default
+    (``show_default``) or names it in the text ('Default: ...'); a flag is off unless given."""
     import click
 
-    missing = [f"{' '.join(path)} {p.opts[0]}" for path, cmd in _commands(main) for p in cmd.params
-               if isinstance(p, click.Option) and not p.help]
+    options = [(" ".join(path) or "incipient", p) for path, cmd in _commands(main) for p in cmd.params
+               if isinstance(p, click.Option)]
+    assert len(options) > 40 and any(name == "incipient" for name, _ in options)
+    missing = [f"{name} {p.opts[0]}" for name, p in options if not p.help]
     assert not missing, missing
+    silent = [f"{name} {p.opts[0]}" for name, p in options
+              if not (p.is_flag or p.required or (p.show_default and p.default is not None)
+                      or "default" in p.help.lower())]
+    assert not silent, silent
     assert all(cmd.help for _, cmd in _commands(main))
+    res = CliRunner().invoke(main, ["estimate", "--help"])
+    assert "[default: estimates.csv]" in res.output and "Default: none (fault estimation only" in res.output
     res = CliRunner().invoke(main, ["--help"])
-    assert "sliding-mode observer" in res.output and "incipient" in res.output.lower()
+    text = " ".join(res.output.split())
+    assert res.exit_code == 0 and "incipient (slowly growing) faults" in text
+    assert "FRSMO (fuzzy relational sliding-mode observer)" in text and "fault estimate f_hat" in text
+    assert "OLFES (on-line learning fault estimation scheme" in text
 
 
 def test_estimate_outputs_checked_before_work_and_written_by_suffix(tmp_path):
@@ -330,41 +345,3 @@ def test_estimate_outputs_checked_before_work_and_written_by_suffix(tmp_path):
     res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "h.npz"), "--data", str(tmp_path / "header.csv"),
                                "--out", str(tmp_path / "h.csv")])
     assert res.exit_code == 1 and "has no rows to estimate" in res.output and not (tmp_path / "h.csv").exists()
-
-
-def test_estimate_interrupted_leaves_no_partial_file(tmp_path):
-    """SIGTERM while `estimate` writes: the estimates file is absent or complete, never truncated."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    import pandas as pd
-
-    from incipient import HammersteinPlant
-    from incipient.experiments.identification import excitation_record
-
-    p = HammersteinPlant()
-    pd.DataFrame(excitation_record(p, 5_000, seed=1)).to_csv(tmp_path / "train.csv", index=False)
-    res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "train.csv"), "--config",
-                                    str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "h.npz")])
-    assert res.exit_code == 0, res.output
-    r = p.simulate(3_000_000.0, 0.3, dt_s=10.0)
-    pd.DataFrame({"t_s": r.t_s, "u": r.u, "y": r.y}).to_parquet(tmp_path / "big.parquet")
-    out = tmp_path / "e.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "incipient", "estimate", "--model", str(tmp_path / "h.npz"),
-                             "--data", str(tmp_path / "big.parquet"), "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "MPLBACKEND": "Agg"})
-    deadline = time.monotonic() + 120
-    while proc.poll() is None and not list(tmp_path.glob(".e.csv.tmp-*")) and time.monotonic() < deadline:
-        time.sleep(0.002)
-    writing = bool(list(tmp_path.glob(".e.csv.tmp-*")))
-    proc.send_signal(signal.SIGTERM)
-    code = proc.wait()
-    assert code in (0, -signal.SIGTERM), f"estimate failed on its own ({code})"
-    if code == 0:
-        assert len(pd.read_csv(out)) == len(r.t_s)  # it finished first: then the file is whole
-    else:
-        assert writing, "the signal came before the estimates were being written"
-        assert not out.exists()

@@ -40,6 +40,13 @@ def _check_out_dir(path, hint="--out"):
         raise click.BadParameter(f"directory {Path(path).parent} does not exist", param_hint=hint)
 
 
+def _check_table_out(path, hint="--out"):
+    """An estimates file: .csv or .parquet (its suffix decides), in a directory that exists."""
+    if path is not None and Path(path).suffix.lower() not in (".csv", ".parquet"):
+        raise click.BadParameter(f"must end in .csv or .parquet, got {Path(path).name!r}", param_hint=hint)
+    _check_out_dir(path, hint)
+
+
 class _Main(click.Group):
     """The one error boundary: an error no command turned into a usage message prints one ``Error:`` line
     (its type and message) and exits 1; ``--debug`` shows the traceback instead."""
@@ -66,9 +73,13 @@ def main(ctx, verbose, debug):
     """Estimate the size of incipient (slowly growing) faults — a coil fouling, a valve actuator drifting —
     from a plant's measured inputs and output.
 
-    A fuzzy relational model of the healthy plant, identified from data (`fit`), runs inside a sliding-mode
-    observer whose injection, filtered, is the fault estimate (`estimate`; `monitor` for a unit watched day
-    after day, `fleet` for many).  `demo` runs the main story, `reproduce` the paper's figures and tables.
+    How: a fuzzy relational model of the healthy plant is identified from fault-free data (`fit`).  The
+    FRSMO (fuzzy relational sliding-mode observer) runs that model beside the plant and pushes its output
+    error to zero with a switching injection on the input the fault enters; the injection, low-pass
+    filtered, is the fault estimate f_hat (`estimate`; `monitor` for a unit watched day after day, `fleet`
+    for many).  OLFES (on-line learning fault estimation scheme, --online) alternates model identification
+    stages, which update the model as the operating point drifts, with fault estimation stages; without it
+    the model stays as fitted.  `demo` runs the main story, `reproduce` the paper's figures and tables.
     """
     ctx.ensure_object(dict)["debug"] = debug
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
@@ -166,7 +177,7 @@ def _demo_hammerstein(out, duration_s):
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default="coil.parquet", show_default=True,
               help="Output file, .parquet or .csv.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
-              help="Also write a PNG (time series up to 3 days, daily statistics beyond).")
+              help="Also write a PNG (time series up to 3 days, daily statistics beyond).  Default: no picture.")
 @click.option("--air-flow", "air_flow", default="1", show_default=True,
               help="Desired air flow, fraction of nominal: a constant, or LO,HI for random 1-6 h steps (a VAV "
                    "fan; use e.g. 0.6,1.05 for training data that excite the air-flow direction).")
@@ -298,21 +309,22 @@ def estimate(model_path, data_path, out_path, online):
     unit watched day after day use `incipient monitor`."""
     import warnings
 
+    from .io.tables import count_rows
     from .monitor import schedule_from_text
     from .monitor.unit import estimate_file, spec_from_model_file
     from .plotting import plot_monitor
     from .results import error_metrics
 
     out_path = Path(out_path)
-    if out_path.suffix.lower() not in (".csv", ".parquet"):
-        raise click.BadParameter(f"must end in .csv or .parquet, got {out_path.name!r}", param_hint="--out")
-    _check_out_dir(out_path)
+    _check_table_out(out_path)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             spec = spec_from_model_file(model_path, _schedule_option(online))
-            with tqdm(unit="row", desc="estimate", leave=False, unit_scale=True) as bar:
+            # a bar on stderr, only when it is a terminal (none in logs or pipes)
+            with tqdm(total=count_rows(data_path), unit="row", desc="estimate", leave=False, unit_scale=True,
+                      disable=None) as bar:
                 parts, _ = estimate_file(spec, data_path, out_path, progress=bar.update)
         except ValueError as err:
             raise DataError(str(err)) from None
@@ -354,13 +366,17 @@ def monitor():
 @click.option("--online", default=None,
               help="On-line learning (OLFES) schedule: once-only, weekly, two-week or MI_DAYS,FE_DAYS. "
                    "Default: none (fault estimation only).")
-@click.option("--c1", type=float, default=None, help="Override the sliding surface's c1 (S = c1 de/dt + c2 e).")
-@click.option("--c2", type=float, default=None, help="Override c2.")
-@click.option("--aaf-tau-s", type=float, default=None, help="Override the anti-aliasing filter's time constant, s.")
+@click.option("--c1", type=float, default=None,
+              help="Override the sliding surface's c1 (S = c1 de/dt + c2 e).  Default: the model's [estimator] c1.")
+@click.option("--c2", type=float, default=None, help="Override c2.  Default: the model's [estimator] c2.")
+@click.option("--aaf-tau-s", type=float, default=None,
+              help="Override the anti-aliasing filter's time constant, s.  Default: the model's [estimator] "
+                   "aaf_tau_s.")
 @click.option("--fef-tau-s", type=float, default=None,
               help="Override the fault estimation filter's time constant, s (slower for faults that grow over "
-                   "days).")
-@click.option("--injection-gain", type=float, default=None, help="Override G_n, the injection gain.")
+                   "days).  Default: the model's [estimator] fef_tau_s.")
+@click.option("--injection-gain", type=float, default=None,
+              help="Override G_n, the injection gain.  Default: the model's [fault] injection_gain.")
 @click.option("--max-gap-s", type=float, default=60.0, show_default=True,
               help="Gaps up to this long are bridged by interpolation; longer ones restart the estimator with "
                    "f_hat held.")
@@ -391,7 +407,8 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
 @click.option("--data", "data_path", type=click.Path(dir_okay=False), required=True,
               help="New data, .csv or .parquet: rows after the last the unit has seen.")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default=None,
-              help="Also write the new rows' estimates here (.csv or .parquet).")
+              help="Also write the new rows' estimates here (.csv or .parquet).  Default: none (they go to the "
+                   "unit's history only).")
 @click.option("--wait", "wait_s", type=float, default=60.0, show_default=True,
               help="Seconds to wait for another update of the same unit to finish.")
 def monitor_update(state_path, data_path, out_path, wait_s):
@@ -400,6 +417,7 @@ def monitor_update(state_path, data_path, out_path, wait_s):
 
     from .monitor.unit import update_unit
 
+    _check_table_out(out_path)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -454,6 +472,7 @@ def monitor_plot(state_path, out_path):
 
     if not str(out_path).lower().endswith(".png"):
         raise click.BadParameter(f"must end in .png, got {out_path!r}", param_hint="--out")
+    _check_out_dir(out_path)
     try:
         unit = load_unit(state_path)
     except (ValueError, OSError) as err:
@@ -507,7 +526,8 @@ def fleet_update(ctx, manifest_path, out_dir, scheduler, workers, wait_s, no_pro
 
 @fleet.command("show")
 @click.argument("fleet_dir", type=click.Path(file_okay=False))
-@click.option("--unit", "unit_id", default=None, help="Show this unit: its summary row and its state.")
+@click.option("--unit", "unit_id", default=None,
+              help="Show this unit: its summary row and its state.  Default: the units ranked by f_hat.")
 @click.option("--top", type=int, default=20, show_default=True, help="Units listed, by rank.")
 @click.option("--all", "show_all", is_flag=True, help="List every unit.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")

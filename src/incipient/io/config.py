@@ -34,6 +34,7 @@ from ..models.fuzzy_relational import FuzzyRelationalModel
 from ..models.fuzzy_sets import FuzzyVariable
 from ..observers.sliding_mode import HysteresisRelay, SignSwitching, SlidingModeFaultEstimator
 from .schema import validate_config
+from .tables import numeric_column
 
 __all__ = ["ModelConfig", "load_config", "check_training_data", "FitWarning", "far_outside"]
 
@@ -131,7 +132,7 @@ class ModelConfig:
         if missing:
             raise ValueError(f"data file lacks column(s) {missing} (has {list(df.columns)})")
         if "t_s" in df.columns:
-            t = _numeric(df["t_s"], "t_s")
+            t = numeric_column(df["t_s"], "t_s")
             if not np.all(np.isfinite(t)):
                 raise ValueError(f"column 't_s' has a missing or non-finite time at row {int(np.argmax(~np.isfinite(t)))}")
         if "t_s" in df.columns and len(df) > 1:
@@ -143,28 +144,12 @@ class ModelConfig:
                                  f"{i + 1} are {dt[i]:g} s apart")
         values = {}
         for c in needed:
-            v = _numeric(df[c], c)
+            v = numeric_column(df[c], c)
             if not np.all(np.isfinite(v)):
                 i = int(np.argmax(~np.isfinite(v)))
                 raise ValueError(f"column {c!r} has a missing or non-finite value at row {i}")
             values[c] = v
         return values[self.output], np.column_stack([values[c] for c in model.input_names])
-
-
-def _numeric(series, name):
-    """A column as floats; a cell that is not a number (``#VALUE!``, ``--``, text) is an error naming the
-    column, the row and the cell."""
-    import pandas as pd
-
-    if series.dtype.kind in "fiub":
-        return series.to_numpy(dtype=float)
-    num = pd.to_numeric(series, errors="coerce")
-    bad = num.isna().to_numpy() & series.notna().to_numpy()
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise ValueError(f"column {name!r} has a value that is not a number at row {i}: {series.iloc[i]!r}")
-    return num.to_numpy(dtype=float)
-
 
 
 class FitWarning(UserWarning):

@@ -5,7 +5,36 @@ from pathlib import Path
 
 from ..results import TABLE_SUFFIXES, _atomic_path as atomic_path, _csv_precision, _suffix
 
-__all__ = ["read_table", "read_columns", "write_table", "atomic_path", "time_seconds", "TABLE_SUFFIXES"]
+__all__ = ["read_table", "read_columns", "count_rows", "write_table", "atomic_path", "time_seconds", "numeric_column",
+           "TABLE_SUFFIXES"]
+
+
+def numeric_column(values, name, first_row=0):
+    """A column as floats; a cell that is not a number (``#VALUE!``, ``--``, text) is an error naming the
+    column, the row (counted from 0 after the header; ``first_row`` is the row of ``values[0]``) and the
+    cell.  Empty cells and ``nan`` are NaN, for the caller to treat as missing."""
+    import numpy as np
+    import pandas as pd
+
+    a = np.asarray(values)
+    if a.dtype.kind in "fiub":
+        return a.astype(float)
+    num = pd.to_numeric(pd.Series(a), errors="coerce").to_numpy(dtype=float)
+    bad = np.isnan(num) & pd.notna(a)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"column {name!r} has a value that is not a number at row {first_row + i}: {a[i]!r}")
+    return num
+
+
+def _numbers_with_text(values):
+    """True for a text column with at least one number in it (``#VALUE!`` among readings); False for a
+    numeric column and for one with no number at all (datetimes as text: left to :func:`time_seconds`)."""
+    import numpy as np
+    import pandas as pd
+
+    a = np.asarray(values)
+    return a.dtype.kind == "O" and bool(np.isfinite(pd.to_numeric(pd.Series(a), errors="coerce")).any())
 
 
 def time_seconds(values, name):
@@ -47,7 +76,21 @@ def read_columns(path, wanted, optional=(), batch_rows=None):
 
     Returns an iterator of dicts name -> float array: one dict for the whole file, or with ``batch_rows``
     successive blocks of at most that many rows (a Parquet file is read batch by batch, so memory follows
-    the batch, not the file).  A missing required column is an error naming it."""
+    the batch, not the file).  A missing required column is an error naming it, and so is a cell of text in
+    a required column of numbers (naming its row: :func:`numeric_column`)."""
+    from contextlib import closing
+
+    first = 0
+    with closing(_read_blocks(path, wanted, optional, batch_rows)) as blocks:  # its file closed on an error too
+        for block in blocks:
+            for c in wanted:
+                if _numbers_with_text(block[c]):
+                    block[c] = numeric_column(block[c], c, first)
+            first += len(block[wanted[0]]) if wanted else 0
+            yield block
+
+
+def _read_blocks(path, wanted, optional, batch_rows):
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no such data file: {path}")
@@ -76,10 +119,30 @@ def read_columns(path, wanted, optional=(), batch_rows=None):
     if missing:
         raise ValueError(f"{path.name} lacks column(s) {missing} (has {have})")
     cols = list(dict.fromkeys([*wanted, *(c for c in optional if c in have)]))
-    reader = pd.read_csv(path, skiprows=skip, usecols=cols, **_csv_precision(),
-                         chunksize=None if batch_rows is None else int(batch_rows))
-    for df in ([reader] if batch_rows is None else reader):
+    if batch_rows is None:
+        df = pd.read_csv(path, skiprows=skip, usecols=cols, **_csv_precision())
         yield {c: df[c].to_numpy() for c in cols}
+        return
+    with pd.read_csv(path, skiprows=skip, usecols=cols, **_csv_precision(), chunksize=int(batch_rows)) as reader:
+        for df in reader:
+            yield {c: df[c].to_numpy() for c in cols}
+
+
+def count_rows(path):
+    """The number of data rows of a ``.parquet`` (from its metadata) or ``.csv`` file (its lines, less the
+    header and a metadata line): the total of a progress bar."""
+    path = Path(path)
+    if _suffix(path) == ".parquet":
+        import pyarrow.parquet as pq
+
+        return pq.ParquetFile(path).metadata.num_rows
+    lines, last = 0, b"\n"
+    with path.open("rb") as fh:
+        while chunk := fh.read(1 << 20):
+            lines += chunk.count(b"\n")
+            last = chunk[-1:]
+    lines += last != b"\n"  # a last line without its newline
+    return max(lines - 1 - _csv_skip(path), 0)
 
 
 def write_table(columns, path):
