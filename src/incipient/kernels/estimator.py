@@ -17,7 +17,7 @@ from .lti import df2t_step
 from .switching import sliding_surface, switching_term
 
 __all__ = [
-    "observer_fine_step", "observer_period", "load_settings", "load_memory", "store_memory",
+    "observer_fine_step", "observer_held_step", "observer_period", "load_settings", "load_memory", "store_memory",
     "run_hammerstein_estimator", "N_PARAMS", "N_MEM",
 ]
 
@@ -70,20 +70,46 @@ def observer_fine_step(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def observer_held_step(y, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat_scale, rf_b, rf_a, rf_z,
+                       fef_b, fef_z):
+    """One fine step while the estimate is held (a sample not valid for estimation): the RF, output error
+    and sliding surface (Eq. 29) advance as in :func:`observer_fine_step`, but the switching term keeps its
+    last value and the AaF (Eq. 16) and FEF (Eq. 15) do not integrate, so neither the injection nor the
+    fault estimate moves.  Returns (yhat, e, S, nu, fhat)."""
+    yhat = df2t_step(rf_b, rf_a, rf_z, yhat_d)
+    e = y - yhat
+    de = (e - e_prev) * inv_dt if started else 0.0
+    s = sliding_surface(e, de, c1, c2)
+    held = fef_b[0] * nu_prev
+    if fef_z.shape[0] > 0:
+        held += fef_z[0]
+    fhat = held * fhat_scale
+    return yhat, e, s, nu_prev, fhat
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def observer_period(
-    y, i0, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold, fhat_scale,
+    y, i0, m, yhat_d, e_prev, started, nu_prev, aaf_prev, active, params,
     rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
     out_yhat, out_e, out_s, out_nu, out_fhat,
 ):
-    """The ``m`` fine steps of one model sample (:func:`observer_fine_step` each), writing outputs from
-    index ``i0``; shared by every model's estimator loop.  Returns (e_prev, started, nu_prev, aaf_out)."""
-    aaf_out = 0.0
+    """The ``m`` fine steps of one model sample (:func:`observer_fine_step` each, or
+    :func:`observer_held_step` when ``active`` is False), writing outputs from index ``i0``; shared by
+    every model's estimator loop.  ``aaf_prev`` is the AaF output carried in; ``params`` the settings
+    (``P_*`` layout; passed as the array, not as scalars, to stay within the argument count numba's inliner
+    accepts).  Returns (e_prev, started, nu_prev, aaf_out)."""
+    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, _ = load_settings(params)
+    aaf_out = aaf_prev
     for j in range(m):
         i = i0 + j
-        yh, e, s, nu, fh, aaf_out = observer_fine_step(
-            y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-            fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-        )
+        if active:
+            yh, e, s, nu, fh, aaf_out = observer_fine_step(
+                y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+            )
+        else:
+            yh, e, s, nu, fh = observer_held_step(y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt,
+                                                  fhat_scale, rf_b, rf_a, rf_z, fef_b, fef_z)
         e_prev, started, nu_prev = e, True, nu
         out_yhat[i] = yh
         out_e[i] = e
@@ -127,7 +153,7 @@ def store_memory(mem, e_prev, started, nu_prev, aaf_out):
 
 @njit(cache=True, error_model="numpy")
 def run_hammerstein_estimator(
-    y, exog, m, params, mem,
+    y, exog, m, params, mem, gate,
     model_b, model_a, model_z, q_scale, q_divisor, u_lo, u_hi, channel,
     rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
     out_yhat, out_e, out_s, out_nu, out_fhat,
@@ -148,16 +174,20 @@ def run_hammerstein_estimator(
         Fine steps per model sample (1 for the single-rate loop).
     params, mem : ndarray
         Settings (``P_*`` layout) and memory (``M_*`` layout, updated in place).
+    gate : ndarray of bool, shape (K,) or (0,)
+        Per model sample, whether the estimate may integrate (False: held, see
+        :func:`observer_held_step`); an empty array means every sample.
     out_* : ndarray, shape (K * m,)
         Written with yhat, e, S, nu, fhat per fine step.
     """
-    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n = load_settings(params)
+    g_n = params[P_INJECTION_GAIN]
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
     # A strictly proper G(z) (b[0] = 0, as the zero-order-hold Eq. 28 is) has y_d(k) = z[0] before the
     # update, whatever this sample's input: read it first.  The number is the one df2t_step returns
     # (0 * q + z[0]), but Eq. 27's log no longer sits between one sample's injection and the next
     # sample's output error in the loop-carried chain (single-rate loop measured 34 -> 41 M samples/s).
     proper = model_z.shape[0] > 0 and model_b[0] == 0.0
+    all_active = gate.shape[0] == 0
     for k in range(exog.shape[0]):
         v = g_n * aaf_out
         w = exog[k, 0]
@@ -171,9 +201,10 @@ def run_hammerstein_estimator(
             yhat_d = df2t_step(model_b, model_a, model_z, q)
         if channel == OUTPUT_CHANNEL:
             yhat_d += v
+        active = True if all_active else gate[k]
         e_prev, started, nu_prev, aaf_out = observer_period(
-            y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-            fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+            y, k * m, m, yhat_d, e_prev, started, nu_prev, aaf_out, active, params,
+            rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
             out_yhat, out_e, out_s, out_nu, out_fhat,
         )
     store_memory(mem, e_prev, started, nu_prev, aaf_out)

@@ -10,12 +10,12 @@ output sets have centres ``centres`` and areas ``areas`` on the normalised outpu
 import numpy as np
 from numba import njit, prange
 
-from .estimator import load_memory, load_settings, observer_period, store_memory
+from .estimator import P_INJECTION_GAIN, load_memory, observer_period, store_memory
 
 __all__ = [
     "fire", "fire_rows", "compose_defuzzify", "normalise_into", "memberships_into", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
     "unvisited_weight", "grls_run", "frm_simulate",
-    "run_frm_estimator", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
+    "run_frm_estimator", "frm_local_gains", "frm_free_run_jacobian", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
 ]
 
 SUM_PRODUCT, MAX_MIN, MAX_PRODUCT = 0, 1, 2
@@ -340,7 +340,7 @@ def frm_simulate(exog, y_meas, feedback, hist, ante_var, ante_lag, ante_lo, ante
 
 @njit(cache=True, error_model="numpy")
 def run_frm_estimator(
-    y, exog, m, params, mem,
+    y, exog, m, params, mem, gate,
     ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres, areas, composition, defuzz,
     hist, y_lo, y_hi, channel,
     rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
@@ -349,10 +349,11 @@ def run_frm_estimator(
     """FRSMO (Eq. 10): the estimator loop of Fig. 4 with the fuzzy relational model in the model slot.
 
     The injection v = G_n AaF(nu), sampled at each model instant, is added to exogenous input ``channel``
-    (or, for ``channel == -1``, to the model output) before it enters the model's history.  Shapes as in
+    (or, for ``channel == -1``, to the model output) before it enters the model's history.  Shapes (and
+    ``gate``, the per-sample validity that holds the estimate) as in
     :func:`incipient.kernels.estimator.run_hammerstein_estimator`; ``hist`` is the model state.
     """
-    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n = load_settings(params)
+    g_n = params[P_INJECTION_GAIN]
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
     n = ante_var.shape[0]
     xn = np.empty(n)
@@ -360,6 +361,7 @@ def run_frm_estimator(
     w = np.empty(1 << n)
     fuzzy_out = np.empty(R.shape[1])
     row = np.empty(exog.shape[1])
+    all_active = gate.shape[0] == 0
     for k in range(exog.shape[0]):
         v = g_n * aaf_out
         yhat_d = frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres,
@@ -371,9 +373,10 @@ def run_frm_estimator(
         _push(hist, row, yhat_d)
         if channel < 0:
             yhat_d += v
+        active = True if all_active else gate[k]
         e_prev, started, nu_prev, aaf_out = observer_period(
-            y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-            fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+            y, k * m, m, yhat_d, e_prev, started, nu_prev, aaf_out, active, params,
+            rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
             out_yhat, out_e, out_s, out_nu, out_fhat,
         )
     store_memory(mem, e_prev, started, nu_prev, aaf_out)
@@ -411,3 +414,124 @@ def unvisited_weight(X, bp, bp_off, strides, unvisited, out):
             if unvisited[idx[c]]:
                 acc += w[c]
         out[k] = acc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _predict_shifted(hist, work, column, shift, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R,
+                     centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out):
+    """The one-step prediction from ``hist`` with every lag of ``column`` moved by ``shift``."""
+    for l in range(hist.shape[0]):
+        for v in range(hist.shape[1]):
+            work[l, v] = hist[l, v]
+        work[l, column] += shift
+    return frm_predict_step(work, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres, areas,
+                            composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+
+
+@njit(cache=True, error_model="numpy")
+def frm_local_gains(exog, y_meas, hist, channel, d_in, d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                    strides, R, centres, areas, composition, defuzz, y_lo, y_hi, out_input, out_feedback):
+    """Local sensitivities of the one-step FRM prediction (Eq. 3-5) along a record, by central differences.
+
+    At each sample k (history of measured outputs and inputs, as :func:`frm_simulate` one step ahead):
+    ``out_input[k]`` = sum over the lags of input ``channel`` of d y(k) / d u(k - l) (every lag of the input
+    moved by +-``d_in``: a sustained step), and ``out_feedback[k]`` = sum over the output lags of
+    d y(k) / d y(k - l) (moved by +-``d_out``).  The local steady-state gain of the input on the output is
+    out_input / (1 - out_feedback) where the local dynamics are stable (out_feedback < 1).
+    """
+    n = ante_var.shape[0]
+    xn = np.empty(n)
+    idx = np.empty(1 << n, dtype=np.int64)
+    w = np.empty(1 << n)
+    fuzzy_out = np.empty(R.shape[1])
+    work = np.empty_like(hist)
+    out_col = hist.shape[1] - 1
+    for k in range(exog.shape[0]):
+        up = _predict_shifted(hist, work, channel, d_in, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides,
+                              R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+        down = _predict_shifted(hist, work, channel, -d_in, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                                strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+        out_input[k] = (up - down) / (2.0 * d_in)
+        up = _predict_shifted(hist, work, out_col, d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                              strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+        down = _predict_shifted(hist, work, out_col, -d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                                strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+        out_feedback[k] = (up - down) / (2.0 * d_out)
+        _push(hist, exog[k], y_meas[k])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _height_output(xn, bp, bp_off, strides, idx, w, g):
+    """Normalised sum-product/height output sum_c w_c g[rule c] (rows of R summing to one)."""
+    fire(xn, bp, bp_off, strides, idx, w)
+    acc = 0.0
+    for c in range(idx.shape[0]):
+        acc += w[c] * g[idx[c]]
+    return acc
+
+
+@njit(cache=True, error_model="numpy")
+def frm_free_run_jacobian(exog, hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, g, y_lo, y_hi,
+                          param_of_rule, rows, out_y, out_jac):
+    """Free run (simulation) of the sum-product/height FRM and its Jacobian in the rule consequents.
+
+    With rows of R summing to one and firing strengths summing to one, Eq. 3-5 reduce to y(k) = y_lo +
+    (y_hi - y_lo) sum_c w_c(x(k)) g_r(c), g_r = sum_j R_rj c_j the rule's crisp consequent (normalised).
+    The output lags in x(k) are the model's own past outputs, so d y(k) / d g = (y_hi - y_lo) w(x(k)) +
+    sum over output antecedents of d y(k) / d y(k - l) * d y(k - l) / d g: forward sensitivities carried
+    along the run (d y / d y(k - l) by central differences of the piecewise-linear memberships, zero where
+    the antecedent is clipped).  ``param_of_rule`` maps a rule to its column of ``out_jac`` (-1: held
+    fixed); ``rows`` (increasing sample indices) selects the samples whose sensitivities are written.
+    ``out_y`` (N,) is the free-run output; ``hist`` the measured lag history before sample 0 (changed).
+    """
+    n = ante_var.shape[0]
+    n_lag = hist.shape[0]
+    p = out_jac.shape[1]
+    xn = np.empty(n)
+    idx = np.empty(1 << n, dtype=np.int64)
+    w = np.empty(1 << n)
+    sens = np.zeros((n_lag, p))  # sens[l] = d y(k - 1 - l) / d g
+    dy = np.empty(p)
+    span = y_hi - y_lo
+    out_col = hist.shape[1] - 1
+    h = 1e-5
+    r = 0
+    for k in range(exog.shape[0]):
+        for i in range(n):
+            xn[i] = _normalise(hist[ante_lag[i] - 1, ante_var[i]], ante_lo[i], ante_hi[i])
+        yn = _height_output(xn, bp, bp_off, strides, idx, w, g)
+        for q in range(p):
+            dy[q] = 0.0
+        for c in range(idx.shape[0]):
+            q = param_of_rule[idx[c]]
+            if q >= 0:
+                dy[q] += span * w[c]
+        for i in range(n):
+            if ante_var[i] != out_col:
+                continue
+            x = xn[i]
+            raw = (hist[ante_lag[i] - 1, out_col] - ante_lo[i]) / (ante_hi[i] - ante_lo[i])
+            if raw <= 0.0 or raw >= 1.0:
+                continue
+            xp = min(x + h, 1.0)
+            xm = max(x - h, 0.0)
+            xn[i] = xp
+            yp = _height_output(xn, bp, bp_off, strides, idx, w, g)
+            xn[i] = xm
+            ym = _height_output(xn, bp, bp_off, strides, idx, w, g)
+            xn[i] = x
+            slope = span * (yp - ym) / (xp - xm) / (ante_hi[i] - ante_lo[i])
+            for q in range(p):
+                dy[q] += slope * sens[ante_lag[i] - 1, q]
+        for l in range(n_lag - 1, 0, -1):
+            for q in range(p):
+                sens[l, q] = sens[l - 1, q]
+        for q in range(p):
+            sens[0, q] = dy[q]
+        y = y_lo + yn * span
+        out_y[k] = y
+        if r < rows.shape[0] and rows[r] == k:
+            for q in range(p):
+                out_jac[r, q] = dy[q]
+            r += 1
+        _push(hist, exog[k], y)

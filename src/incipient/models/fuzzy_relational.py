@@ -181,7 +181,7 @@ class FuzzyRelationalModel:
             raise ValueError(f"data has no column {name!r} (columns: {list(data.keys())})")
         return finite_array(f"column {name!r}", np.asarray(data[name], dtype=float))
 
-    def _regressors(self, data):
+    def _regressors(self, data, min_rows=None):
         """Normalised antecedent rows X (N', n), output-set targets T (N', J), raw y, count clipped."""
         cols = {v: self._series(data, v) for v in {*dict(self.antecedents), self.output}}
         lengths = {k: len(v) for k, v in cols.items()}
@@ -189,7 +189,7 @@ class FuzzyRelationalModel:
             raise ValueError(f"columns must have equal lengths, got {lengths}")
         n = next(iter(lengths.values()))
         L = self.max_lag
-        if n - L < self.min_samples:
+        if n - L < (self.min_samples if min_rows is None else min_rows):
             raise ValueError(f"too few samples: {n} rows give {n - L} regressor rows, need >= {self.min_samples}")
         X = np.empty((n - L, len(self.antecedents)))
         clipped = 0
@@ -203,6 +203,17 @@ class FuzzyRelationalModel:
         T = triangular_memberships(yn, self.consequent.breakpoints)
         return X, T, cols, clipped
 
+    def _segment_regressors(self, data):
+        """X, T and the clipped count of one record or of a list of records (segments stacked)."""
+        if not isinstance(data, (list, tuple)):
+            X, T, _, clipped = self._regressors(data)
+            return X, T, clipped
+        if not data:
+            raise ValueError("no training segments given")
+        parts = [self._regressors(d) for d in data]
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                sum(p[3] for p in parts))
+
     # ------------------------------------------------------------------ identification
     def _prior(self):
         return np.full((self.n_rules, self.n_output_sets), 1.0 / self.n_output_sets)
@@ -212,9 +223,10 @@ class FuzzyRelationalModel:
 
         Solves (G + I / delta) theta = B + theta_0 / delta (the ridge criterion GRLS minimises with
         lambda = 1, Eq. 4) and keeps P = (G + I / delta)^-1 in ``P_``, the covariance from which
-        :meth:`partial_fit` continues."""
+        :meth:`partial_fit` continues.  ``data`` is one record, or a list of records (training segments,
+        e.g. the pieces of a log between gaps): each segment's lags are taken inside it, never across."""
         self._check()
-        X, T, _, clipped = self._regressors(data)
+        X, T, clipped = self._segment_regressors(data)
         sizes, strides, bp, bp_off = self._grid()
         nr = self.n_rules
         G = np.zeros((nr, nr))
@@ -326,6 +338,35 @@ class FuzzyRelationalModel:
         K.accumulate_excitation(X, bp, bp_off, strides, exc)
         return exc
 
+    def local_gains(self, data, channel, rel_step=0.01):
+        """Local sensitivity of the model's output to input ``channel`` along ``data`` (rows max_lag..).
+
+        Returns ``(gain, feedback)``, arrays of length N - max_lag: ``gain`` the steady-state gain
+        d y / d channel that a sustained change of the input would have at each sample's operating point,
+        (sum of d y(k)/d u(k-l) over the input's lags) / (1 - sum of d y(k)/d y(k-l) over the output's lags),
+        from central differences of the one-step prediction (Eq. 3-5) with steps of ``rel_step`` of each
+        variable's universe; ``feedback`` the summed output-lag sensitivity (>= 1 where the local dynamics
+        are not stable; ``gain`` is then NaN).  ``channel == 'output'`` (a sensor fault) has gain 1
+        everywhere.  An input outside its universe is clipped by the model and has gain 0 there."""
+        self._require_fitted()
+        positive("rel_step", rel_step)
+        cols = {v: self._series(data, v) for v in (*self.input_names, self.output)}
+        n = len(cols[self.output])
+        L = self.max_lag
+        if n <= L:
+            raise ValueError(f"too few samples: need more than max_lag={L}, got {n}")
+        index = self.channel_index(channel)
+        if index < 0:
+            return np.ones(n - L), np.zeros(n - L)
+        exog = np.ascontiguousarray(np.column_stack([cols[v] for v in self.input_names])[L:])
+        yv, uv = self.variables[self.output], self.variables[self.input_names[index]]
+        g_in, fb = np.empty(n - L), np.empty(n - L)
+        K.frm_local_gains(exog, cols[self.output][L:], self._history(cols, L), index, rel_step * (uv.hi - uv.lo),
+                          rel_step * (yv.hi - yv.lo), *self._kernel_args(), g_in, fb)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gain = np.where(fb < 1.0, g_in / (1.0 - fb), np.nan)
+        return gain, fb
+
     def set_confidences(self, theta):
         """Replace the estimated confidences (n_rules, n_output_sets) and rebuild R_ from them (clipped to
         [0, 1], unvisited rules filled, rows normalised); the covariance and counts are kept."""
@@ -358,6 +399,24 @@ class FuzzyRelationalModel:
         out = np.empty(X.shape[0])
         K.unvisited_weight(X, bp, bp_off, strides, self.unvisited_, out)
         return out
+
+    def coverage(self, data):
+        """Per sample (rows max_lag..), how well the training covered its operating point: the share of its
+        firing strength on rules the training excited (1 - :meth:`unvisited_fraction`), and whether every
+        antecedent lies inside its universe (False where the model clips a value).  Any length > max_lag."""
+        self._require_fitted()
+        X, _, cols, _ = self._regressors(data, min_rows=1)
+        _, strides, bp, bp_off = self._grid()
+        unvisited = np.empty(X.shape[0])
+        K.unvisited_weight(X, bp, bp_off, strides, self.unvisited_, unvisited)
+        L = self.max_lag
+        n = X.shape[0] + L
+        inside = np.ones(X.shape[0], dtype=bool)
+        for v, lag in self.antecedents:
+            var = self.variables[v]
+            x = cols[v][L - lag: n - lag]
+            inside &= (x >= var.lo) & (x <= var.hi)
+        return 1.0 - unvisited, inside
 
     def _require_fitted(self):
         if not hasattr(self, "R_"):

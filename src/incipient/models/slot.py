@@ -2,7 +2,7 @@
 
 A model provides ``sample_time_s``, ``input_names``, ``initial_state(exog0)``, ``channel_index(name)`` and
 ``estimator_kernel()`` -> (compiled loop, model arrays, model scalars), called as
-``loop(y, exog, m, params, mem, *arrays, model_state, *scalars, channel, filters..., outputs...)``.
+``loop(y, exog, m, params, mem, gate, *arrays, model_state, *scalars, channel, filters..., outputs...)``.
 """
 
 __all__ = ["fault_channel_index", "OUTPUT_CHANNEL"]

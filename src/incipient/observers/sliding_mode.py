@@ -90,6 +90,9 @@ class EstimatorState:
 _UNSET = object()
 
 
+_ALL_VALID = np.zeros(0, dtype=np.bool_)  # an empty gate: every sample may integrate
+
+
 class _Setup(NamedTuple):
     dt: float
     m: int
@@ -324,8 +327,13 @@ class SlidingModeFaultEstimator:
             t_s=float(t0_s),
         )
 
-    def update(self, y, exog, state):
+    def update(self, y, exog, state, gate=None):
         """Advance over a chunk: ``y`` at the fine step (K*m,), ``exog`` at model instants (K, n_inputs).
+
+        ``gate`` (K,) of bool, optional: per model sample, whether the estimate may integrate.  Where it
+        is False the sample is not valid for estimation (no authority of the fault input, outside the
+        trained region, a gating condition): the model, RF and output error run on, but the switching
+        term, AaF and FEF are held, so neither the injection nor f_hat moves.  ``None``: every sample.
 
         Returns ``(outputs, new_state)`` where ``outputs`` is a dict of arrays (y_hat, e, s, nu, f_hat), one
         value per fine step.  ``state`` is not modified.  Calling ``update`` on consecutive chunks gives
@@ -349,12 +357,18 @@ class SlidingModeFaultEstimator:
             finite_array("exog", exog.ravel())
         if not isinstance(state, EstimatorState):
             raise TypeError(f"state must be an EstimatorState, got {type(state).__name__}")
+        if gate is None:
+            gate = _ALL_VALID
+        else:
+            gate = np.ascontiguousarray(gate, dtype=np.bool_)
+            if gate.shape != (exog.shape[0],):
+                raise ValueError(f"gate must have one value per model sample ({exog.shape[0]}), got shape {gate.shape}")
         new = state.copy()
         kernel, model_arrays, model_scalars = self._kernel()
         n = y.shape[0]
         y_hat, e, sv, nu, f_hat = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         kernel(
-            y, exog, s.m, s.params, new.mem, *model_arrays, new.model, *model_scalars, s.channel,
+            y, exog, s.m, s.params, new.mem, gate, *model_arrays, new.model, *model_scalars, s.channel,
             s.rf.b, s.rf.a, new.rf, s.aaf.b, s.aaf.a, new.aaf, s.fef.b, s.fef.a, new.fef,
             y_hat, e, sv, nu, f_hat,
         )

@@ -1,0 +1,66 @@
+"""A linear ARX model with the FRM's lags: the yardstick a fuzzy model has to beat.
+
+y(k) = sum_l a_l y(k - l) + sum_(v, l) b_vl u_v(k - l) + c over the same (variable, lag) antecedents as the
+fuzzy relational model, fitted by ordinary least squares over the training segments (lags inside each
+segment).  If the nonlinear model does not free-run better than this on held-out data, its extra
+structure buys nothing, and ``incipient fit`` says so.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["LinearARX"]
+
+
+@dataclass(eq=False)
+class LinearARX:
+    """Linear ARX over ``antecedents`` ((variable, lag) pairs; the output's own lags are the AR part)."""
+
+    output: str
+    antecedents: tuple
+
+    def _columns(self, data):
+        names = {v for v, _ in self.antecedents} | {self.output}
+        missing = [v for v in names if v not in data]
+        if missing:
+            raise ValueError(f"data has no column(s) {missing}")
+        return {v: np.asarray(data[v], dtype=float) for v in names}
+
+    @property
+    def max_lag(self):
+        return max(l for _, l in self.antecedents)
+
+    def _design(self, cols):
+        L = self.max_lag
+        n = len(cols[self.output])
+        X = np.column_stack([cols[v][L - l: n - l] for v, l in self.antecedents] + [np.ones(n - L)])
+        return X, cols[self.output][L:]
+
+    def fit(self, data):
+        """Ordinary least squares over one record or a list of segments; returns self (``coef_``)."""
+        segs = list(data) if isinstance(data, (list, tuple)) else [data]
+        parts = [self._design(self._columns(s)) for s in segs]
+        X = np.vstack([p[0] for p in parts])
+        y = np.concatenate([p[1] for p in parts])
+        self.coef_, *_ = np.linalg.lstsq(X, y, rcond=None)
+        return self
+
+    def predict(self, data, mode="free-run"):
+        """Predicted output for rows max_lag.. ('one-step' with measured lags, or 'free-run')."""
+        cols = self._columns(data)
+        L = self.max_lag
+        if mode == "one-step":
+            X, _ = self._design(cols)
+            return X @ self.coef_
+        if mode != "free-run":
+            raise ValueError(f"mode must be 'one-step' or 'free-run', got {mode!r}")
+        y_meas = cols[self.output]
+        n = len(y_meas)
+        y = y_meas.copy()
+        for k in range(L, n):
+            acc = self.coef_[-1]
+            for c, (v, l) in zip(self.coef_, self.antecedents):
+                acc += c * (y[k - l] if v == self.output else cols[v][k - l])
+            y[k] = acc
+        return y[L:]

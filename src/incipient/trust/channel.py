@@ -1,0 +1,97 @@
+"""The fault channel checked at fit time: does the identified model see the fault input, and which way?
+
+The sliding-mode observer (Eq. 10) drives the model output toward the measured output through the
+injection on the fault channel; that works only where a positive injection raises the model output, i.e.
+where the model's local steady-state gain from the channel to the output has the sign of the injection
+gain G_n.  Least squares on closed-loop data can identify that sensitivity with the wrong sign, or none
+(the controller moves the input to cancel the output's changes).  :func:`check_fault_channel` measures the
+gain at every sample of the training data (:meth:`FuzzyRelationalModel.local_gains`).
+"""
+
+import warnings
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["ChannelCheck", "FaultChannelError", "TrustWarning", "check_fault_channel"]
+
+
+class FaultChannelError(ValueError):
+    """The model's sensitivity to the fault input has the wrong sign (or none) over most of the data."""
+
+
+class TrustWarning(UserWarning):
+    """Something that limits what an estimate means (weak authority, saturation, a model no better than a
+    linear one); the estimate is still produced."""
+
+
+@dataclass(frozen=True)
+class ChannelCheck:
+    """Local steady-state gain of the model output to the fault channel over the visited samples.
+
+    ``typical_gain``: median |gain| (output units per channel unit); the fractions are of the samples:
+    ``agree`` (sign of the injection gain and at least ``weak_fraction`` of typical), ``weak`` (below it),
+    ``reversed`` (the other sign, not weak), ``unstable`` (locally non-stable model, gain undefined)."""
+
+    channel: str
+    expected_sign: float
+    median_gain: float
+    typical_gain: float
+    fraction_agree: float
+    fraction_weak: float
+    fraction_reversed: float
+    fraction_unstable: float
+    weak_fraction: float
+    n_samples: int
+
+    def to_dict(self):
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d):
+        return cls(**d)
+
+    @property
+    def authority_floor(self):
+        """The |gain| below which a sample has no authority: ``weak_fraction`` of the typical gain."""
+        return self.weak_fraction * self.typical_gain
+
+
+def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1, min_agree=0.5,
+                        warn_fraction=0.1):
+    """Measure the fault channel's sign and size over ``data`` (a record or list of segments).
+
+    Raises :class:`FaultChannelError` when the sign agrees with ``injection_gain`` on less than
+    ``min_agree`` of the samples (default half); warns (:class:`TrustWarning`) with the fractions when more
+    than ``warn_fraction`` (10 %) of the samples are weak or reversed.  Returns a :class:`ChannelCheck`."""
+    segs = list(data) if isinstance(data, (list, tuple)) else [data]
+    gains = np.concatenate([model.local_gains(s, channel)[0] for s in segs])
+    sign = float(np.sign(injection_gain))
+    finite = np.isfinite(gains)
+    n = gains.size
+    if not finite.any():
+        raise FaultChannelError(f"the model's gain to the fault channel {channel!r} is undefined everywhere "
+                                "(the identified model is not stable locally)")
+    g = gains[finite]
+    typical = float(np.median(np.abs(g)))
+    weak = np.abs(g) < weak_fraction * typical if typical > 0 else np.ones(g.size, dtype=bool)
+    agree = (np.sign(g) == sign) & ~weak
+    rev = (np.sign(g) == -sign) & ~weak
+    check = ChannelCheck(str(channel), sign, float(np.median(g)), typical, float(agree.sum() / n),
+                         float(weak.sum() / n), float(rev.sum() / n), float((~finite).sum() / n),
+                         float(weak_fraction), int(n))
+    if check.fraction_agree < min_agree:
+        raise FaultChannelError(
+            f"the fault channel {channel!r}: a positive injection (injection_gain {injection_gain:g}) must raise the "
+            f"model output, but the identified gain has that sign on only {100 * check.fraction_agree:.0f} % of the "
+            f"training samples (median gain {check.median_gain:.3g} per unit; reversed on "
+            f"{100 * check.fraction_reversed:.0f} %, near zero on {100 * check.fraction_weak:.0f} %). Check the sign "
+            "of injection_gain, or the data: closed-loop data whose controller cancels the fault input's effect do "
+            "not identify it")
+    bad = check.fraction_weak + check.fraction_reversed + check.fraction_unstable
+    if bad > warn_fraction:
+        warnings.warn(f"the fault channel {channel!r} has little or reversed authority on {100 * bad:.0f} % of the "
+                      f"training samples (near zero {100 * check.fraction_weak:.0f} %, reversed "
+                      f"{100 * check.fraction_reversed:.0f} %, unstable {100 * check.fraction_unstable:.0f} %): "
+                      "estimates there are flagged not valid", TrustWarning, stacklevel=2)
+    return check

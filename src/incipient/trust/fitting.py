@@ -1,0 +1,199 @@
+"""A fit for what the observer does, checked on held-out data.
+
+:func:`fit_for_estimation` is what ``incipient fit`` runs:
+
+1. each training segment is split: its last ``validation_fraction`` is held out (or a separate validation
+   record is given);
+2. batch least squares (Eq. 4) on the training parts (lags never cross a segment's ends);
+3. free-run refinement (:func:`~incipient.models.free_run.refine_free_run`), kept only if it lowers the
+   held-out free-run error;
+4. a linear ARX model of the same lags fitted beside it as a yardstick;
+5. with a fault channel: its sign and size (:func:`~.channel.check_fault_channel`), the validity rule, the
+   reachable range of f_hat, and the estimator run on the held-out (fault-free) data: the band
+   (:func:`~.band.calibrate_band`), the valid-time fraction and the saturation report.
+"""
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validate import in_range
+from ..models.arx import LinearARX
+from ..models.free_run import free_run_rmse, refine_free_run
+from .band import calibrate_band
+from .channel import check_fault_channel
+from .saturation import reachable_range, saturation_report
+from .validity import ValidityRule, record_validity, settling_times
+
+__all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record"]
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """Choices of :func:`fit_for_estimation` (defaults stated; ``incipient fit`` exposes them).
+
+    validation_fraction : the last share of each training segment held out (0.25)
+    min_validation_rows : segments shorter than this many held-out rows are used whole for training (50)
+    refine : free-run refinement of the confidences after least squares (True)
+    refine_evaluations : trust-region evaluations of the refinement (20)
+    band_level, band_factor : the band's quantile of |f_hat| on fault-free data and its margin (0.95, 1.5)
+    weak_fraction : authority floor as a share of the typical fault-channel gain (0.1)
+    min_coverage : share of firing on trained rules for a sample to count as covered (0.5)
+    conditions : gating conditions ('column OP number') for validity (none)
+    """
+
+    validation_fraction: float = 0.25
+    min_validation_rows: int = 50
+    refine: bool = True
+    refine_evaluations: int = 20
+    band_level: float = 0.95
+    band_factor: float = 1.5
+    weak_fraction: float = 0.1
+    min_coverage: float = 0.5
+    conditions: tuple = ()
+
+    def __post_init__(self):
+        in_range("validation_fraction", self.validation_fraction, 0.0, 0.9)
+
+
+@dataclass(frozen=True, eq=False)
+class FitReport:
+    """What the fit did and measured; :meth:`trust_dict` is what the model file keeps."""
+
+    model: object
+    errors: dict
+    refinement: object = None
+    refined_kept: bool = False
+    channel: object = None
+    rule: object = None
+    band: object = None
+    reachable: tuple | None = None
+    valid_fraction: float | None = None
+    saturation: object = None
+    n_train_rows: int = 0
+    n_validation_rows: int = 0
+    n_segments: int = 0
+    notes: list = field(default_factory=list)
+
+    def trust_dict(self):
+        return {
+            "errors": self.errors,
+            "refinement": None if self.refinement is None else {**self.refinement.to_dict(),
+                                                                 "kept": self.refined_kept},
+            "channel": None if self.channel is None else self.channel.to_dict(),
+            "rule": None if self.rule is None else self.rule.to_dict(),
+            "band": None if self.band is None else self.band.to_dict(),
+            "reachable": None if self.reachable is None else list(self.reachable),
+            "valid_fraction": self.valid_fraction,
+            "saturation": None if self.saturation is None else self.saturation.to_dict(),
+            "rows": {"train": self.n_train_rows, "validation": self.n_validation_rows, "segments": self.n_segments},
+        }
+
+
+def _length(seg):
+    return len(next(iter(seg.values())))
+
+
+def _take(seg, a, b):
+    return {k: np.asarray(v)[a:b] for k, v in seg.items()}
+
+
+def split_segments(segments, fraction, min_rows):
+    """(training parts, held-out parts): the last ``fraction`` of each segment is held out when that is at
+    least ``min_rows`` rows; shorter segments go whole to training."""
+    train, held = [], []
+    for seg in segments:
+        n = _length(seg)
+        k = int(round(n * fraction))
+        if fraction > 0 and k >= min_rows and n - k >= min_rows:
+            train.append(_take(seg, 0, n - k))
+            held.append(_take(seg, n - k, n))
+        else:
+            train.append(seg)
+    return train, held
+
+
+def _errors(model, data):
+    one = [model.predict(s, "one-step") - np.asarray(s[model.output], float)[model.max_lag:] for s in data]
+    e = np.concatenate(one)
+    return {"one_step": float(np.sqrt(np.mean(e * e))), "free_run": free_run_rmse(model, data)}
+
+
+def _arx_errors(arx, data, output):
+    out = {}
+    for mode, key in (("one-step", "one_step"), ("free-run", "free_run")):
+        e = np.concatenate([arx.predict(s, mode) - np.asarray(s[output], float)[arx.max_lag:] for s in data])
+        out[key] = float(np.sqrt(np.mean(e * e)))
+    return out
+
+
+def run_on_record(estimator, rule, record, t0_s=0.0):
+    """Fault estimation alone over one record from rest, held where not valid (single-rate estimator).
+    Returns (t_s, f_hat, valid, gate)."""
+    model = estimator.model
+    y = np.asarray(record[model.output], dtype=float)
+    exog = np.column_stack([np.asarray(record[v], dtype=float) for v in model.input_names])
+    parts = record_validity(model, rule, record)
+    state = estimator.initial_state(y[0], exog[0], t0_s)
+    out, _ = estimator.update(y, exog, state, parts["gate"])
+    t = t0_s + np.arange(y.size) * model.sample_time_s
+    settle, _ = settling_times(estimator, rule)
+    valid = parts["gate"] & (t >= t0_s + settle)
+    return t, out["f_hat"], valid, parts["gate"]
+
+
+def fit_for_estimation(model, segments, estimator_for=None, validation=None, options=None):
+    """Fit ``model`` (an unfitted FuzzyRelationalModel) on ``segments`` and check it; returns a
+    :class:`FitReport`.  ``estimator_for(model)`` builds the estimator (None: no fault channel yet, so no
+    channel check or band); ``validation``: held-out records instead of the segments' last parts."""
+    opt = options or FitOptions()
+    segments = list(segments) if isinstance(segments, (list, tuple)) else [segments]
+    if validation is None:
+        train, held = split_segments(segments, opt.validation_fraction, opt.min_validation_rows)
+    else:
+        train, held = segments, list(validation) if isinstance(validation, (list, tuple)) else [validation]
+    notes = []
+    if not held:
+        notes.append("no held-out data (segments too short): errors are on the training data, no band")
+    model.fit(train)
+    check_on = held or train
+    errors = {"least_squares": _errors(model, check_on)}
+    refinement, kept = None, False
+    if opt.refine:
+        if model.composition == "sum-product" and model.defuzzification == "height":
+            candidate = copy.deepcopy(model)
+            refinement = refine_free_run(candidate, train, max_evaluations=opt.refine_evaluations)
+            cand_err = _errors(candidate, check_on)
+            errors["refined"] = cand_err
+            if cand_err["free_run"] < errors["least_squares"]["free_run"]:
+                model, kept = candidate, True
+        else:
+            notes.append("free-run refinement skipped: it needs sum-product composition and height defuzzification")
+    arx = LinearARX(model.output, model.antecedents).fit(train)
+    errors["arx"] = _arx_errors(arx, check_on, model.output)
+    errors["model"] = errors["refined"] if kept else errors["least_squares"]
+    report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept,
+                  n_train_rows=sum(_length(s) for s in train), n_validation_rows=sum(_length(s) for s in held),
+                  n_segments=len(segments), notes=notes)
+    if estimator_for is None:
+        return FitReport(**report)
+    estimator = estimator_for(model)
+    channel = check_fault_channel(model, train, estimator.fault_channel, estimator.injection_gain,
+                                  weak_fraction=opt.weak_fraction)
+    rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)),
+                        channel.authority_floor if estimator.fault_channel != "output" else None,
+                        opt.min_coverage, conditions=opt.conditions)
+    rng = reachable_range(estimator)
+    report.update(channel=channel, rule=rule, reachable=rng)
+    if held and estimator.substeps == 1:
+        runs = [run_on_record(estimator, rule, h)[:3] for h in held]
+        f = np.concatenate([r[1] for r in runs])
+        valid = np.concatenate([r[2] for r in runs])
+        report["valid_fraction"] = float(valid.mean())
+        try:
+            report["band"] = calibrate_band(runs, opt.band_level, opt.band_factor)
+        except ValueError as err:
+            notes.append(f"no band: {err}")
+        report["saturation"] = saturation_report(f, valid, rng)
+    return FitReport(**report)

@@ -1,0 +1,53 @@
+"""The range the fault estimate can reach, and whether it sits at its edge.
+
+f_hat = FEF(nu) G_n / D (Eq. 12, 15) with nu the switching term, bounded by the relay's levels (or +-M for
+sign switching); the FEF is a low-pass of unit gain without overshoot, so f_hat stays inside
+G_n / D * FEF(0) * [low, high].  An estimate at that edge is the estimator's limit, not the fault's size.
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["reachable_range", "SaturationReport", "saturation_report"]
+
+
+def reachable_range(estimator):
+    """(lo, hi): the interval f_hat cannot leave (fault units)."""
+    sw = estimator.switching
+    levels = (sw.low, sw.high) if hasattr(sw, "high") else (-sw.gain, sw.gain)
+    scale = estimator.injection_gain / estimator.fault_gain * estimator.fef.dc_gain
+    ends = sorted(scale * np.asarray(levels, dtype=float))
+    return float(ends[0]), float(ends[1])
+
+
+@dataclass(frozen=True)
+class SaturationReport:
+    """Share of valid samples with f_hat within ``margin`` (of the range's width) of an end of the reachable
+    range; ``saturated`` when that share exceeds ``max_fraction``."""
+
+    lo: float
+    hi: float
+    fraction_at_limit: float
+    saturated: bool
+    margin: float
+    max_fraction: float
+
+    def to_dict(self):
+        return asdict(self)
+
+
+def at_limit(f_hat, rng, margin=0.05):
+    lo, hi = rng
+    w = margin * (hi - lo)
+    f = np.asarray(f_hat, dtype=float)
+    return (f <= lo + w) | (f >= hi - w)
+
+
+def saturation_report(f_hat, valid, rng, margin=0.05, max_fraction=0.01):
+    """:class:`SaturationReport` of ``f_hat`` over its ``valid`` samples against the range ``rng``."""
+    near = at_limit(f_hat, rng, margin)
+    valid = np.asarray(valid, dtype=bool)
+    n = int(valid.sum())
+    frac = float((near & valid).sum() / n) if n else 0.0
+    return SaturationReport(rng[0], rng[1], frac, frac > max_fraction, margin, max_fraction)

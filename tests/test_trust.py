@@ -1,0 +1,232 @@
+"""Trust machinery: the estimator's hold gate, local gains and the fit-time channel check, validity, the
+reachable range and saturation flag, free-run refinement, training segments, the ARX yardstick and the band
+calibrated on fault-free data (checked on an independent fault-free twin)."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from incipient import HammersteinModel, HammersteinPlant, HysteresisRelay, Ramp, SlidingModeFaultEstimator
+from incipient import actuator_fault
+from incipient.models.arx import LinearARX
+from incipient.models.free_run import free_run_rmse, refine_free_run
+from incipient.presets import coil as C
+from incipient.trust import (
+    FaultChannelError, ValidityRule, calibrate_band, check_fault_channel, reachable_range, saturation_report,
+)
+from incipient.trust.fitting import FitOptions, fit_for_estimation, run_on_record, split_segments
+from incipient.trust.validity import Condition, record_validity
+
+
+def _coil_data(days, seed):
+    sub, rec = C.training_record(days=days, seed=seed)
+    y, exog, _ = C.model_inputs(rec, sub.design)
+    return {"u": exog[:, 0], "m_air": exog[:, 1], "t_ao": y}
+
+
+@pytest.fixture(scope="module")
+def coil_train():
+    return _coil_data(5, 3)
+
+
+@pytest.fixture(scope="module")
+def coil_model(coil_train):
+    return C.coil_frm().fit(coil_train)
+
+
+def _single_rate(model, **kw):
+    return C.coil_estimator(model, mode="single-rate", **kw)
+
+
+# ---------------------------------------------------------------- the hold gate of the estimator kernel
+def test_gate_all_true_is_bit_identical_and_false_holds_the_estimate():
+    plant = HammersteinPlant()
+    est = SlidingModeFaultEstimator(HammersteinModel.ideal(plant, 10.0))
+    r = plant.simulate(4000.0, 0.3, dt_s=est.step_s, fault=actuator_fault(Ramp(2e-5)))
+    u = r.u[:: est.substeps].reshape(-1, 1)
+    s0 = est.initial_state(r.y[0], u[0])
+    plain, _ = est.update(r.y, u, s0)
+    gate = np.ones(u.shape[0], dtype=bool)
+    gated, _ = est.update(r.y, u, s0, gate)
+    for k in plain:
+        assert np.array_equal(plain[k], gated[k])
+    gate[150:250] = False
+    held, _ = est.update(r.y, u, s0, gate)
+    m = est.substeps
+    stretch = held["f_hat"][150 * m: 250 * m]
+    assert np.ptp(stretch) < 1e-6 * max(1e-12, np.ptp(plain["f_hat"]))
+    assert np.all(held["nu"][150 * m: 250 * m] == held["nu"][150 * m - 1])
+    assert np.array_equal(held["f_hat"][: 150 * m], plain["f_hat"][: 150 * m])
+    assert not np.allclose(held["f_hat"][250 * m:], plain["f_hat"][250 * m:])  # it held, then moved on
+    with pytest.raises(ValueError, match="gate must have one value per model sample"):
+        est.update(r.y, u, s0, gate[:-1])
+
+
+# ---------------------------------------------------------------- local gains and the channel check
+def test_local_gains_have_the_coil_physics_signs(coil_model, coil_train):
+    g_air, fb = coil_model.local_gains(coil_train, "m_air")
+    g_valve, _ = coil_model.local_gains(coil_train, "u")
+    assert np.nanmedian(g_air) > 0  # more air through a coil of the same duty: warmer outlet
+    assert np.nanmedian(g_valve) < 0  # more chilled water: colder outlet
+    assert np.nanmedian(fb) < 1  # locally stable
+    ones, _ = coil_model.local_gains(coil_train, "output")
+    assert np.all(ones == 1.0)
+
+
+def test_channel_check_passes_the_right_sign_and_refuses_the_wrong_one(coil_model, coil_train):
+    ok = check_fault_channel(coil_model, coil_train, "m_air", injection_gain=2.0)
+    assert ok.fraction_agree > 0.9 and ok.typical_gain > 0
+    with pytest.raises(FaultChannelError, match="injection_gain -2"):
+        check_fault_channel(coil_model, coil_train, "m_air", injection_gain=-2.0)
+
+
+def test_channel_check_warns_where_the_input_has_no_authority(coil_model, coil_train):
+    # the air-flow input below its universe over a quarter of the record: clipped, no gain there
+    data = dict(coil_train)
+    m = data["m_air"].copy()
+    m[: m.size // 4] = 0.3  # fraction of nominal flow; the universe starts at 0.55
+    data["m_air"] = m
+    with pytest.warns(UserWarning, match="little or reversed authority"):
+        check_fault_channel(coil_model, data, "m_air", injection_gain=2.0)
+
+
+# ---------------------------------------------------------------- validity
+def test_validity_flags_no_authority_uncovered_and_conditions(coil_model, coil_train):
+    check = check_fault_channel(coil_model, coil_train, "m_air", 2.0)
+    rule = ValidityRule("m_air", 1.0, check.authority_floor, conditions=("fan >= 0.5",))
+    n = coil_train["t_ao"].size
+    data = dict(coil_train)
+    data["fan"] = np.ones(n)
+    data["fan"][:1000] = 0.0
+    m = data["m_air"].copy()
+    m[2000:3000] = 0.3  # far below the trained universe (0.55-1.05): clipped, no authority, not covered
+    data["m_air"] = m
+    v = record_validity(coil_model, rule, data)
+    assert v["gate"].shape == (n,)
+    assert not v["conditions"][:1000].any() and v["conditions"][1000:].all()
+    assert not v["covered"][2001:3000].any()
+    assert not v["gate"][2001:3000].any()
+    assert v["gate"][5000:].mean() > 0.9
+    with pytest.raises(ValueError, match="needs column 'fan'"):
+        record_validity(coil_model, rule, coil_train)
+    with pytest.raises(ValueError, match="column OP number"):
+        Condition.parse("fan on")
+
+
+# ---------------------------------------------------------------- reachable range and saturation
+def test_reachable_range_and_saturation_flag(coil_model):
+    est = _single_rate(coil_model, switching=HysteresisRelay(0.001, -0.001, 0.5, -0.5))
+    lo, hi = reachable_range(est)
+    # f_hat = G_n / D * FEF(0) * nu, nu in {-0.5, 0.5}
+    scale = abs(est.injection_gain / est.fault_gain) * 0.5
+    assert (lo, hi) == pytest.approx((-scale, scale))
+    f = np.zeros(1000)
+    valid = np.ones(1000, dtype=bool)
+    assert not saturation_report(f, valid, (lo, hi)).saturated
+    f[:20] = hi * 0.99  # 2 % of valid time at the edge
+    rep = saturation_report(f, valid, (lo, hi))
+    assert rep.saturated and rep.fraction_at_limit == pytest.approx(0.02)
+    valid[:20] = False  # at the edge only where not valid: not flagged
+    assert not saturation_report(f, valid, (lo, hi)).saturated
+
+
+# ---------------------------------------------------------------- segments, refinement, ARX
+def test_segments_never_bridge_and_order_does_not_matter(coil_train):
+    n = coil_train["t_ao"].size
+    a = {k: v[: n // 2] for k, v in coil_train.items()}
+    b = {k: v[n // 2:] for k, v in coil_train.items()}
+    ab = C.coil_frm().fit([a, b])
+    ba = C.coil_frm().fit([b, a])
+    whole = C.coil_frm().fit(coil_train)
+    np.testing.assert_allclose(ab.theta_, ba.theta_, atol=1e-9)
+    L = ab.max_lag
+    assert ab.n_samples_ == n - 2 * L and whole.n_samples_ == n - L
+    train, held = split_segments([a, b], 0.25, 50)
+    assert len(train) == len(held) == 2
+    assert held[0]["t_ao"].size == round(a["t_ao"].size * 0.25)
+    np.testing.assert_array_equal(held[0]["t_ao"], a["t_ao"][-held[0]["t_ao"].size:])
+
+
+def test_free_run_refinement_lowers_the_free_run_error_and_keeps_confidences_in_range(coil_train):
+    model = C.coil_frm().fit(coil_train)
+    before = free_run_rmse(model, coil_train)
+    rep = refine_free_run(model, coil_train, max_evaluations=6)
+    assert rep.rmse_before == pytest.approx(before)
+    assert rep.rmse_after < before
+    assert free_run_rmse(model, coil_train) == pytest.approx(rep.rmse_after)
+    assert np.all((model.R_ >= 0) & (model.R_ <= 1))
+    np.testing.assert_allclose(model.R_.sum(axis=1), 1.0)
+
+
+def test_refinement_refuses_other_inference():
+    model = C.coil_frm()
+    model.composition = "max-min"
+    with pytest.raises(ValueError, match="sum-product"):
+        model.fit(_coil_data(1, 4))
+        refine_free_run(model, _coil_data(1, 4))
+
+
+def test_arx_yardstick_is_exact_on_a_linear_plant():
+    rng = np.random.default_rng(0)
+    u = rng.uniform(0, 1, 3000)
+    y = np.zeros(3000)
+    for k in range(2, 3000):
+        y[k] = 1.2 * y[k - 1] - 0.4 * y[k - 2] + 0.5 * u[k - 1] + 0.1
+    arx = LinearARX("y", (("u", 1), ("y", 1), ("y", 2))).fit({"u": u, "y": y})
+    np.testing.assert_allclose(arx.coef_, [0.5, 1.2, -0.4, 0.1], atol=1e-9)
+    np.testing.assert_allclose(arx.predict({"u": u, "y": y}), y[2:], atol=1e-8)
+
+
+# ---------------------------------------------------------------- the whole fit and the calibrated band
+@pytest.fixture(scope="module")
+def coil_fit(coil_train):
+    return fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate,
+                              options=FitOptions(refine_evaluations=4))
+
+
+def test_fit_reports_held_out_errors_channel_and_band(coil_fit):
+    rep = coil_fit.trust_dict()
+    errs = rep["errors"]
+    for key in ("least_squares", "arx", "model"):
+        assert errs[key]["one_step"] > 0 and errs[key]["free_run"] > 0
+    assert errs["model"]["free_run"] <= errs["least_squares"]["free_run"]
+    assert errs["model"]["free_run"] < errs["arx"]["free_run"]  # the coil is nonlinear: the FRM must win
+    assert rep["channel"]["fraction_agree"] > 0.9
+    assert rep["rule"]["authority_floor"] > 0
+    band = coil_fit.band
+    assert band.half_width > 0 and band.coverage >= 0.95
+    assert 0.3 < coil_fit.valid_fraction <= 1.0
+    assert not coil_fit.saturation.saturated
+    assert rep["rows"]["validation"] == round(0.25 * (rep["rows"]["train"] + rep["rows"]["validation"]))
+
+
+def test_band_covers_zero_on_an_independent_fault_free_twin(coil_fit):
+    twin = _coil_data(3, 99)  # other weather and air-flow path, no fault
+    est = _single_rate(coil_fit.model)
+    t, f, valid, _ = run_on_record(est, coil_fit.rule, twin)
+    assert valid.mean() > 0.3
+    inside = np.abs(f[valid]) <= coil_fit.band.half_width
+    assert inside.mean() >= 0.95
+
+
+def test_calibrate_band_statistics():
+    t = np.arange(0, 86400.0, 10.0)
+    rng = np.random.default_rng(1)
+    f = rng.normal(0, 0.01, t.size) + 0.002 * t / 86400.0
+    band = calibrate_band([(t, f, np.ones(t.size, dtype=bool))], level=0.95, factor=1.0)
+    assert band.quantile == pytest.approx(np.quantile(np.abs(f), 0.95))
+    assert band.coverage == pytest.approx(0.95, abs=1e-3)
+    assert band.drift_per_day == pytest.approx(0.002, abs=1e-3)
+    lo, hi = band.bounds(np.array([0.1]))
+    assert hi[0] - lo[0] == pytest.approx(2 * band.half_width)
+    with pytest.raises(ValueError, match="no valid fault-free samples"):
+        calibrate_band([(t, f, np.zeros(t.size, dtype=bool))])
+
+
+def test_fit_without_a_fault_channel_still_reports_errors(coil_train):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rep = fit_for_estimation(C.coil_frm(), coil_train, options=FitOptions(refine=False))
+    assert rep.band is None and rep.channel is None
+    assert "arx" in rep.errors and rep.errors["model"] == rep.errors["least_squares"]
