@@ -33,19 +33,24 @@ def test_coil_model_is_eq25_and_fits(coil_case):
     assert np.all((model.R_ >= 0) & (model.R_ <= 1))
 
 
+PAPER_MI = {"mi_accept": "always", "mi_hold_s": 0.0}  # every MI update kept, the last FE sample held
+
+
 def test_smoke_olfes_tracks_fouling_and_guards_against_the_trap(coil_case):
-    """Measured (30 days, MI 1 day / FE 3 days): guarded RMSE 0.0104, final 0.109 for 0.120; the unguarded
-    scheme (later MI stages re-fit every rule) absorbs the fault: RMSE 0.026, final 0.075.  (On this
-    compressed fault the first MI day already sees 0.004 of fault; over two years OLFES beats the
-    off-line model, REPRODUCTION.md.)"""
+    """The paper's MI (every update kept, last FE sample held), measured (30 days, MI 1 day / FE 3 days):
+    guarded RMSE 0.0104, final 0.109 for 0.120; the unguarded scheme (later MI stages re-fit every rule)
+    absorbs the fault: RMSE 0.026, final 0.075.  (On this compressed fault the first MI day already sees
+    0.004 of fault.)"""
     model, (y, exog, truth) = coil_case
     sched = Schedule(DAY, 3 * DAY, "smoke")
-    guarded = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), sched).run(y, exog, truth)
-    unguarded = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), sched, later_stages="all").run(y, exog, truth)
+    guarded = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), sched, **PAPER_MI).run(y, exog, truth)
+    unguarded = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), sched, later_stages="all",
+                               **PAPER_MI).run(y, exog, truth)
     assert guarded.rmse() < 0.012
     assert abs(guarded.f_hat[-1] - truth[-1]) < 0.015
     assert unguarded.rmse() > 1.5 * guarded.rmse()
     assert len(guarded.updates) == 8 and guarded.updates[0]["first"]
+    assert all(u["accepted"] for u in guarded.updates + unguarded.updates)
     assert set(np.unique(guarded.stage)) == {"MI", "FE"}
     # f_hat is held through every MI stage
     mi = guarded.stage == "MI"
@@ -53,6 +58,63 @@ def test_smoke_olfes_tracks_fouling_and_guards_against_the_trap(coil_case):
     for s in starts:
         end = s + int(np.argmax(~mi[s:])) if (~mi[s:]).any() else len(mi)
         assert np.all(guarded.f_hat[s:end] == guarded.f_hat[s - 1])
+
+
+def test_default_olfes_checks_every_update_and_does_better_than_the_paper_scheme(coil_case):
+    """Measured (the record above, defaults: free-run check on the last quarter of each MI day, the median
+    f̂ of the FE stage's last day held): RMSE 0.0070 (0.0104 with the paper's MI); the first stage is kept
+    (held-out free-run RMSE 0.0648 -> 0.0606 K), the other seven change it by less than the 1 % margin and
+    are rejected.  On this record that is still worse than the same schedule without learning (0.0056) and
+    than fault estimation alone (0.0045)."""
+    model, (y, exog, truth) = coil_case
+    r = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), Schedule(DAY, 3 * DAY, "smoke")).run(y, exog, truth)
+    assert r.rmse() < 0.009
+    assert len(r.updates) == 8 and r.updates[0]["accepted"]
+    for u in r.updates:
+        assert u["accept"] == "free-run" and u["holdout_samples"] == 2160
+        assert u["accepted"] == (u["free_run_rmse_new"] < 0.99 * u["free_run_rmse_old"])
+    assert not all(u["accepted"] for u in r.updates)
+
+
+def test_mi_update_that_would_worsen_the_model_is_rejected(coil_case):
+    """An MI day whose learning part is corrupted (the output read 1.5 K high for its first 18 h, a sensor
+    fault) would teach the model a bias: the candidate free-runs worse on the clean held-out last 6 h, so
+    the update is rejected, the model is the one given, and the rejection is in ``updates``.  The paper's
+    MI (every update kept) learns it."""
+    model, (y, exog, truth) = coil_case
+    n, day = 2 * 8640, 8640
+    y = y[:n].copy()
+    y[: day - day // 4] += 1.5
+    R0 = model.R_.copy()
+    sched = Schedule(DAY, DAY, "1,1")
+    checked = OnlineLearning(C.coil_estimator(model), sched).run(y, exog[:n], truth[:n])
+    (u,) = checked.updates
+    assert u["accepted"] is False and "free-run" in u["reason"]
+    assert u["free_run_rmse_new"] > u["free_run_rmse_old"]
+    assert checked.model is model and np.array_equal(model.R_, R0)
+    paper = OnlineLearning(C.coil_estimator(model), sched, **PAPER_MI).run(y, exog[:n], truth[:n])
+    assert paper.updates[0]["accepted"] and not np.array_equal(paper.model.R_, R0)
+    assert np.array_equal(model.R_, R0)  # nothing given to the scheme is changed
+
+
+def test_held_value_is_the_median_of_the_last_fe_day_not_a_spike(coil_case):
+    """A 2 K output transient over the last 2 h of an FE stage swings f̂ from about +0.013 to -0.011 at the
+    stage's end (measured); the value held through the next MI day is the median of the FE stage's last day
+    (0.0075, against 0.0078 without the transient), not that last sample, which the paper's scheme holds."""
+    model, (y, exog, truth) = coil_case
+    n, day = 4 * 8640, 8640
+    end = 3 * day  # MI [0, 1 d), FE [1 d, 3 d), MI [3 d, 4 d)
+    spiked = y[:n].copy()
+    spiked[end - 720 : end] += 2.0
+    sched = Schedule(DAY, 2 * DAY, "1,2")
+    runs = {name: OnlineLearning(C.coil_estimator(model), sched, learn=False, **kw).run(yy, exog[:n], truth[:n])
+            for name, yy, kw in (("clean", y[:n], {}), ("spiked", spiked, {}), ("paper", spiked, PAPER_MI))}
+    s, c, p = runs["spiked"], runs["clean"], runs["paper"]
+    assert s.stage[end - 1] == "FE" and s.stage[end] == "MI"
+    assert abs(s.f_hat[end - 1] - c.f_hat[end - 1]) > 0.015  # the transient reaches the stage's last sample
+    assert np.all(s.f_hat[end:] == np.median(s.f_hat[end - day : end]))  # held: the median of the last day
+    assert abs(s.f_hat[end] - c.f_hat[end]) < 0.001
+    assert np.all(p.f_hat[end:] == p.f_hat[end - 1])  # the paper's scheme carries the transient through MI
 
 
 def test_offline_run_equals_estimator_run(coil_case):
@@ -82,16 +144,23 @@ def test_bad_olfes_settings(coil_case):
     model, _ = coil_case
     with pytest.raises(ValueError, match="later_stages"):
         OnlineLearning(C.coil_estimator(model), later_stages="some")
+    with pytest.raises(ValueError, match="mi_accept"):
+        OnlineLearning(C.coil_estimator(model), mi_accept="never")
+    with pytest.raises(ValueError, match="mi_holdout_fraction"):
+        OnlineLearning(C.coil_estimator(model), mi_holdout_fraction=1.0)
+    with pytest.raises(ValueError, match="mi_hold_s"):
+        OnlineLearning(C.coil_estimator(model), mi_hold_s=-1.0)
     with pytest.raises(ValueError, match="single-rate"):
         OnlineLearning(C.coil_estimator(model, mode="multi-rate", fine_step_s=1.0)).run(np.zeros(100) + 20,
                                                                                            np.ones((100, 2)) * 0.5)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: on the fouling record of seed 5, Model A's OLFES RMSE is "
-                   "0.0120 / 0.0122 / 0.0120 (once-only / weekly / two-week) against 0.0062 off-line; on other seeds "
-                   "it is better or equal (seed 2: 0.0063 against 0.0063).  On-line learning can make Model A worse: "
-                   "the guards do not yet ensure it does no harm (REPRODUCTION.md, Table 6)")
+@pytest.mark.xfail(strict=True, reason="measured with the MI check (defaults): Model A's OLFES RMSE is 0.0062 / "
+                   "0.0061 / 0.0062 (once-only / weekly / two-week) against 0.0062 / 0.0063 / 0.0062 off-line: once-only "
+                   "and two-week equal the off-line model to the last digit (every MI update of Model A rejected), they "
+                   "do not beat it; weekly is lower by 2.5 %.  The paper's MI (every update kept) gave 0.0120 / 0.0122 / "
+                   "0.0120 (REPRODUCTION.md, Table 6)")
 def test_table6_full_olfes_beats_offline():
     from incipient.experiments.coil import table6
 
@@ -100,3 +169,54 @@ def test_table6_full_olfes_beats_offline():
     for key in ("once_only", "weekly", "two_week"):
         assert m[f"rmse_{key}"] < m[f"rmse_offline_{key}"]
     assert m["runs"]["A:unguarded:weekly"]["rmse"] > 2 * m["rmse_weekly"]
+
+
+@pytest.mark.slow
+def test_table6_full_olfes_does_no_harm():
+    """Measured (defaults): Model A OLFES 0.0062 / 0.0061 / 0.0062 against off-line 0.0062 / 0.0063 / 0.0062;
+    Model B 0.0460 / 0.0456 / 0.0456 against 0.0520 / 0.0516 / 0.0516; unguarded weekly, Model A 0.074."""
+    from incipient.experiments.coil import table6
+
+    runs = table6(smoke=False).metrics["runs"]
+    for sched in TABLE5_SCHEDULES:
+        assert runs[f"A:olfes:{sched}"]["rmse"] <= 1.01 * runs[f"A:offline:{sched}"]["rmse"]
+        assert runs[f"B:olfes:{sched}"]["rmse"] < 0.92 * runs[f"B:offline:{sched}"]["rmse"]
+    assert runs["A:unguarded:weekly"]["rmse"] > 5 * runs["A:olfes:weekly"]["rmse"]
+
+
+def test_state_file_without_the_new_entries_resumes_with_the_policy_it_was_started_with(coil_case, tmp_path):
+    """A monitor state file written before ``fe_recent`` and the MI check existed (no such entry, no such
+    policy keys, ``held`` the last FE sample) loads with the paper's MI and resumes bit for bit; a file of
+    this version keeps ``fe_recent`` and its shape is checked."""
+    import json
+
+    from incipient.monitor import MonitorSpec
+    from incipient.monitor.state import MonitorState
+    from incipient.monitor.store import StateFileError, load_unit, save_unit
+
+    model, (y, exog, truth) = coil_case
+    n, k = 4 * 8640, 8640 + 5000  # k: inside the first FE stage
+    ol = OnlineLearning(C.coil_estimator(model), Schedule(DAY, 2 * DAY), **PAPER_MI)
+    es0 = ol.estimator.initial_state(y[0], exog[0], 0.0)
+    whole, *_ = ol.update(y[:n], exog[:n], es0, ol.initial_state())
+    first, es, ls, _ = ol.update(y[:k], exog[:k], es0, ol.initial_state())
+    state = MonitorState(es, ls, k * 10.0, np.r_[y[k - 1], exog[k - 1]], float(first["f_hat"][-1]), k)
+    p = save_unit(tmp_path / "new.state", MonitorSpec(ol), state)
+    with np.load(p, allow_pickle=False) as f:
+        entries = {name: f[name] for name in f.files}
+    assert np.array_equal(load_unit(p).state.learning.fe_recent, ls.fe_recent) and ls.fe_recent.shape == (1,)
+    spec_d, meta = json.loads(str(entries["spec"])), json.loads(str(entries["state"]))
+    for key in ("mi_accept", "mi_holdout_fraction", "mi_accept_margin", "mi_hold_s"):
+        del spec_d["learning"][key]
+    meta["held"] = float(first["f_hat"][-1])  # what the earlier version kept in FE
+    old = {**{name: v for name, v in entries.items() if name != "fe_recent"},
+           "spec": np.array(json.dumps(spec_d)), "state": np.array(json.dumps(meta))}
+    np.savez(tmp_path / "old.npz", **old)
+    unit = load_unit(tmp_path / "old.npz")
+    lo = unit.spec.learning
+    assert lo.mi_accept == "always" and lo.mi_hold_s == 0.0
+    rest, *_ = lo.update(y[k:n], exog[k:n], unit.state.estimator, unit.state.learning)
+    assert np.array_equal(np.r_[first["f_hat"], rest["f_hat"]], whole["f_hat"])
+    np.savez(tmp_path / "bad.npz", **{**entries, "fe_recent": np.zeros(3)})
+    with pytest.raises(StateFileError, match="'fe_recent' has shape"):
+        load_unit(tmp_path / "bad.npz")

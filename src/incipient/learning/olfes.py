@@ -40,6 +40,22 @@ and two that address the trap itself:
    change only rules whose accumulated excitation (off-line training and earlier stages) is below
    ``mi_novel_excitation`` — operating regions the model has not yet learned — and ``'all'`` lets them
    change every excited rule (the paper's scheme, guards 1-5 only).
+
+and two that make sure an MI stage does no harm (issue 10, point 8):
+
+7. ``mi_accept``: with ``'free-run'`` (default) the stage learns from its first part only and the update
+   is kept only if it lowers the model's free-run RMSE (``model.score(data, 'free-run')``) on the held-out
+   last ``mi_holdout_fraction`` (default 0.25) of the stage's data, fault input held at f̂ as in MI,
+   each free run starting from the measured lag history before the held-out part; a candidate must be
+   lower by more than ``mi_accept_margin`` (relative, default 0.01: an update that changes the held-out
+   error by less changes rules the held-out part cannot check, and is not kept).  Otherwise the old model is kept and the
+   rejection is recorded in the stage's update info (``accepted``, both RMSEs) and logged.  A stage too
+   short to split (fewer than ``max_lag + 10`` held-out rows, or a learning part the model cannot fit
+   from) is rejected likewise.  ``'always'`` keeps every update, learned from the whole stage (the paper).
+8. ``mi_hold_s``: the f̂ reported through an MI stage (and used as the fault input of its data) is the
+   median of f̂ over the last ``mi_hold_s`` (default one day, or the whole FE stage if shorter) of the
+   previous FE stage, not its last sample, so a transient at the end of an FE stage is not carried
+   through the MI stage and learned from.  ``mi_hold_s = 0`` holds the last sample (the paper).
 """
 
 import copy
@@ -113,9 +129,12 @@ class LearningState:
     model : the model in use (after the MI stages so far; an MI stage makes a new one, it never changes
         this one)
     stage : 'MI' or 'FE'; pos : samples already spent in it; mi_done : MI stages completed
-    held : the f̂ reported while an MI stage runs (the last FE estimate)
+    held : the f̂ reported while an MI stage runs (the median of f̂ over the last ``mi_hold_s`` of the
+        previous FE stage; 0 before the first FE stage)
     tail_y, tail_exog : the last ``max_lag`` samples seen (the lag prefix of the next MI stage)
     buf_y, buf_exog : tuples of arrays, the data of the MI stage in progress after its lag prefix
+    fe_recent : the last f̂ of the FE stage in progress (at most :meth:`OnlineLearning.hold_samples`; kept
+        only when an MI stage follows it), from which ``held`` is taken when the stage ends
     """
 
     model: object
@@ -127,6 +146,7 @@ class LearningState:
     tail_exog: np.ndarray | None = None
     buf_y: tuple = ()
     buf_exog: tuple = ()
+    fe_recent: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def buffered(self):
         """(y, exog) of the MI stage in progress, lag prefix included."""
@@ -193,6 +213,10 @@ class OnlineLearning:
     mi_tie_fault_antecedent: bool = True
     later_stages: str = "novel-rules"
     mi_novel_excitation: float = 100.0
+    mi_accept: str = "free-run"
+    mi_holdout_fraction: float = 0.25
+    mi_accept_margin: float = 0.01
+    mi_hold_s: float = DAY_S
     learn: bool = True
 
     def __post_init__(self):
@@ -202,6 +226,11 @@ class OnlineLearning:
         if self.later_stages not in ("novel-rules", "all"):
             raise ValueError(f"later_stages must be 'novel-rules' or 'all', got {self.later_stages!r}")
         in_range("mi_novel_excitation", self.mi_novel_excitation, 0.0, 1e12)
+        if self.mi_accept not in ("free-run", "always"):
+            raise ValueError(f"mi_accept must be 'free-run' or 'always', got {self.mi_accept!r}")
+        in_range("mi_holdout_fraction", self.mi_holdout_fraction, 0.01, 0.9)
+        in_range("mi_accept_margin", self.mi_accept_margin, 0.0, 0.99)
+        in_range("mi_hold_s", self.mi_hold_s, 0.0, 1e12)
         if self.schedule is not None and not isinstance(self.schedule, Schedule):
             raise TypeError(f"schedule must be a Schedule or None, got {type(self.schedule).__name__}")
         if self.estimator.substeps != 1:
@@ -221,6 +250,13 @@ class OnlineLearning:
         mi, fe = self.schedule.lengths(self.estimator.model.sample_time_s)
         return mi if kind == "MI" else fe
 
+    def hold_samples(self):
+        """How many of the last f̂ of an FE stage the held value is the median of (at least 1), or 0 when no
+        MI stage follows an FE stage (no schedule, or once-only) and nothing needs to be kept."""
+        if self.schedule is None or self.schedule.fe_s is None:
+            return 0
+        return max(int(round(self.mi_hold_s / self.estimator.model.sample_time_s)), 1)
+
     def settings(self):
         """Plain-data description of the policy (schedule and guards) and the estimator settings."""
         return {"schedule": None if self.schedule is None else self.schedule.to_dict(),
@@ -228,7 +264,9 @@ class OnlineLearning:
                 "mi_min_excitation": self.mi_min_excitation, "mi_max_change": self.mi_max_change,
                 "mi_fault_projection": self.mi_fault_projection,
                 "mi_tie_fault_antecedent": self.mi_tie_fault_antecedent, "later_stages": self.later_stages,
-                "mi_novel_excitation": self.mi_novel_excitation, "estimator": self.estimator.settings()}
+                "mi_novel_excitation": self.mi_novel_excitation, "mi_accept": self.mi_accept,
+                "mi_holdout_fraction": self.mi_holdout_fraction, "mi_accept_margin": self.mi_accept_margin,
+                "mi_hold_s": self.mi_hold_s, "estimator": self.estimator.settings()}
 
     # ------------------------------------------------------------------ stepping
     def update(self, y, exog, est_state, state):
@@ -248,6 +286,7 @@ class OnlineLearning:
         kind, pos, mi_done, held = state.stage, state.pos, state.mi_done, state.held
         tail_y, tail_exog = state.tail_y, state.tail_exog
         buf_y, buf_exog = state.buf_y, state.buf_exog
+        recent, K = state.fe_recent, self.hold_samples()
         L = getattr(model, "max_lag", 0)
         i = 0
         while i < n:
@@ -259,7 +298,8 @@ class OnlineLearning:
             stage[i:j] = kind
             if kind == "FE":
                 f_hat[i:j] = out["f_hat"]
-                held = float(out["f_hat"][-1])
+                if K:
+                    recent = np.concatenate([recent, out["f_hat"][max(0, j - i - K):]])[-K:]
             else:
                 f_hat[i:j] = held
                 if self.learn:
@@ -277,14 +317,18 @@ class OnlineLearning:
                                                      held, first=mi_done == 0,
                                                      start_s=est_state.t_s - length * model.sample_time_s)
                         updates.append(info)
-                        est = self.estimator.with_model(model)
+                        if info["accepted"]:
+                            est = self.estimator.with_model(model)
                     mi_done += 1
                     kind, buf_y, buf_exog = "FE", (), ()
                 else:
                     kind = "MI"
+                    if recent.size:  # the stage's last K f̂ (empty only after a restart with no sample since)
+                        held = float(np.median(recent))
+                    recent = recent[:0]
                     buf_y, buf_exog = ((tail_y,), (tail_exog,)) if self.learn else ((), ())
                 pos = 0
-        new = LearningState(model, kind, pos, mi_done, held, tail_y, tail_exog, buf_y, buf_exog)
+        new = LearningState(model, kind, pos, mi_done, held, tail_y, tail_exog, buf_y, buf_exog, recent)
         return {"f_hat": f_hat, "stage": stage, "e": e, "y_hat": y_hat}, est_state, new, updates
 
     def run(self, y, exog, fault=None, progress=None, t0_s=0.0, chunk_s=DAY_S):
@@ -316,7 +360,9 @@ class OnlineLearning:
 
     def _identify(self, model, y, exog, held, first, start_s):
         """One MI stage: regularised GRLS on the stage's rows (with their lag prefix) with the fault input
-        held at f̂.  Returns a new model and what the update did; ``model`` is not changed."""
+        held at f̂, kept only if it passes the free-run check (guard 7).  Returns the model to use from now
+        on (a new one if the update is kept, else ``model`` itself) and what the update did; ``model`` is
+        not changed."""
         est = self.estimator
         names = model.input_names
         channel = model.channel_index(est.fault_channel)
@@ -324,6 +370,41 @@ class OnlineLearning:
         data[model.output] = y
         if channel >= 0:
             data[names[channel]] = data[names[channel]] + est.fault_gain * held
+        info = {"start_s": float(start_s), "first": first, "f_hat_held": held}
+        if self.mi_accept == "always":
+            candidate, learned = self._learn(model, data, channel, first)
+            info.update(learned, accepted=True)
+            log.info("MI stage at %.0f s: %s", info["start_s"], info)
+            return candidate, info
+        L = model.max_lag
+        n = len(y)
+        n_hold = int(round(self.mi_holdout_fraction * (n - L)))
+        split = n - n_hold
+        learn_part = {k: v[:split] for k, v in data.items()}
+        held_out = {k: v[split - L:] for k, v in data.items()}  # its first L rows: measured lag history
+        info.update(accept="free-run", holdout_samples=n_hold)
+        try:
+            if n_hold < L + 10:
+                raise ValueError(f"{n_hold} held-out samples")
+            candidate, learned = self._learn(model, learn_part, channel, first)
+        except ValueError as err:  # too short to learn from or to check
+            info.update(accepted=False, reason=f"stage too short to check ({err})")
+            log.warning("MI stage at %.0f s rejected: %s", info["start_s"], info["reason"])
+            return model, info
+        old = model.score(held_out, "free-run")
+        new = candidate.score(held_out, "free-run")
+        accepted = bool(new < (1.0 - self.mi_accept_margin) * old)
+        info.update(learned, accepted=accepted, free_run_rmse_old=old, free_run_rmse_new=new)
+        if accepted:
+            log.info("MI stage at %.0f s kept: %s", info["start_s"], info)
+            return candidate, info
+        info["reason"] = "the update does not lower the free-run error on the held-out data"
+        log.info("MI stage at %.0f s rejected (free-run RMSE %.4g -> %.4g): %s", info["start_s"], old, new, info)
+        return model, info
+
+    def _learn(self, model, data, channel, first):
+        """The guarded GRLS update (guards 1-6) of a copy of ``model`` from ``data``: (new model, info)."""
+        names = model.input_names
         model = copy.deepcopy(model)
         before = model.R_.copy()  # the confidences in use (constrained, filled)
         known = model.excitation_.copy()  # accumulated before this stage
@@ -343,12 +424,9 @@ class OnlineLearning:
         largest = float(np.max(np.abs(delta))) if delta.size else 0.0
         scale = 1.0 if largest <= self.mi_max_change or largest == 0.0 else self.mi_max_change / largest
         model.set_confidences(before + scale * delta)
-        info = {"start_s": float(start_s), "first": first, "f_hat_held": held,
-                "fault_input_error": delta_fault,
-                "rules_updated": int(np.sum(np.any(delta != 0.0, axis=1))), "largest_change": largest,
-                "scale": scale}
-        log.info("MI stage at %.0f s: %s", info["start_s"], info)
-        return model, info
+        return model, {"fault_input_error": delta_fault,
+                       "rules_updated": int(np.sum(np.any(delta != 0.0, axis=1))), "largest_change": largest,
+                       "scale": scale}
 
 
 def _project_out_fault(model, data, column, rel_eps=0.01):

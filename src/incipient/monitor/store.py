@@ -35,7 +35,11 @@ FORMAT = "incipient-monitor-state"
 VERSION = 1
 
 _POLICY_KEYS = ("mi_covariance", "mi_min_excitation", "mi_max_change", "mi_fault_projection",
-                "mi_tie_fault_antecedent", "later_stages", "mi_novel_excitation", "learn")
+                "mi_tie_fault_antecedent", "later_stages", "mi_novel_excitation", "mi_accept",
+                "mi_holdout_fraction", "mi_accept_margin", "mi_hold_s", "learn")
+#: What a state file written before these policy keys existed ran with (the paper's MI: every update kept,
+#: the last FE sample held): such a unit goes on with the policy it was started with.
+_POLICY_BEFORE = {"mi_accept": "always", "mi_holdout_fraction": 0.25, "mi_accept_margin": 0.0, "mi_hold_s": 0.0}
 
 
 class StateFileError(ValueError):
@@ -94,7 +98,7 @@ def _spec_dict(spec):
 
 def _spec_from(d, model):
     est = SlidingModeFaultEstimator.from_dict(model, d["estimator"])
-    pol = dict(d["learning"])
+    pol = {**_POLICY_BEFORE, **d["learning"]}
     s = pol.pop("schedule")
     schedule = None if s is None else Schedule(s["mi_s"], s["fe_s"], s.get("name", ""))
     return MonitorSpec(OnlineLearning(est, schedule=schedule, **pol), time_column=d["time_column"],
@@ -125,6 +129,7 @@ def save_unit(path, spec, state, parts=0):
         "buf_y": buf_y, "buf_exog": buf_exog if buf_exog is not None else np.zeros((0, n_in)),
         "learned_theta": ls.model.theta_ if learned else z, "learned_R": ls.model.R_ if learned else z,
         "learned_excitation": ls.model.excitation_ if learned else z,
+        "fe_recent": ls.fe_recent,
     }
     from importlib.metadata import PackageNotFoundError, version
 
@@ -182,6 +187,7 @@ def load_unit(path):
         except (KeyError, TypeError, ValueError) as err:
             raise StateFileError(f"{where}: the stored monitor settings are invalid ({err})") from None
         a = {k: f[k].copy() for k in needed - {"model"}}
+        fe_recent = f["fe_recent"].copy() if "fe_recent" in names else None  # absent in older files
     n_in = len(spec.inputs)
     L = model.max_lag
     setup = spec.estimator._setup
@@ -212,8 +218,15 @@ def load_unit(path):
     if meta["stage"] not in ("MI", "FE"):
         raise StateFileError(f"{where}: stage {meta['stage']!r} is not 'MI' or 'FE'")
     buf = ((a["buf_y"],), (a["buf_exog"],)) if a["buf_y"].shape[0] else ((), ())
+    K = spec.learning.hold_samples()
+    if fe_recent is None:  # an older file: its policy held the last FE sample, which is ``held`` in FE
+        fe_recent = np.array([float(meta["held"])]) if K and meta["stage"] == "FE" and int(meta["pos"]) else \
+            np.zeros(0)
+    if fe_recent.ndim != 1 or fe_recent.shape[0] > K or (meta["stage"] != "FE" and fe_recent.shape[0]):
+        raise StateFileError(f"{where}: entry 'fe_recent' has shape {fe_recent.shape}, expected (k,) with "
+                             f"k <= {K} (and k = 0 outside an FE stage)")
     ls = LearningState(learned_model, meta["stage"], int(meta["pos"]), int(meta["mi_done"]), float(meta["held"]),
-                       a["tail_y"], a["tail_exog"], *buf)
+                       a["tail_y"], a["tail_exog"], *buf, fe_recent)
     state = MonitorState(est, ls, meta["t_next_s"], a["last_row"] if meta["started"] else None, float(meta["f_hat"]),
                          int(meta["n_samples"]), int(meta["n_filled"]), int(meta["n_restarts"]),
                          int(meta["n_dropped"]), int(meta["seq"]))
