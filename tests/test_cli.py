@@ -122,7 +122,10 @@ def test_fit_warns_when_the_fault_input_never_moves(tmp_path):
     CoolingCoilSubsystem("D1").simulate(2 * 86400.0, seed=1).save(tmp_path / "flat.parquet")  # constant air flow
     res = CliRunner().invoke(main, ["fit", "--data", str(tmp_path / "flat.parquet"), "--config",
                                     str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "m.npz")])
-    assert res.exit_code == 0 and "WARNING: the fault column 'm_air_desired_kg_s' spans only 0.0 %" in res.output
+    # the warning, and then the fit-time channel check refuses the model: it cannot know the fault's effect
+    assert "WARNING: the fault column 'm_air_desired_kg_s' spans only 0.0 %" in res.output
+    assert res.exit_code == 1 and "Error: the fault channel 'm_air_desired_kg_s'" in res.output, res.output
+    assert not (tmp_path / "m.npz").exists()
 
 
 def test_fit_reports_bad_config_and_data(tmp_path):
@@ -270,7 +273,8 @@ def test_bad_numbers_and_outputs_are_usage_errors_before_any_work(tmp_path, args
     (lambda df: df.astype({"u": object}).assign(u=lambda d: d["u"].where(d.index != 3, "#VALUE!")),
      "column 'u' has a value that is not a number at row 3: '#VALUE!'"),
     (lambda df: df.assign(t_s=df["t_s"].where(df.index != 4, np.nan)), "column 't_s' has a missing or non-finite time at row 4"),
-    (lambda df: df.sample(frac=1.0, random_state=0), "rows must be 10 s apart"),
+    (lambda df: df.sample(frac=1.0, random_state=0), "column 't_s' must increase"),
+    (lambda df: df.assign(t_s=df["t_s"] + np.where(df.index > 100, 5.0, 0.0)), "rows must be 10 s apart"),
 ])
 def test_fit_names_the_bad_cell(tmp_path, edit, message):
     import pandas as pd

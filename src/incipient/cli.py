@@ -242,19 +242,33 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
 
 
 @main.command()
-@click.option("--data", "data_path", type=click.Path(exists=True, dir_okay=False), required=True,
-              help="Training data, .csv or .parquet, one row per sample.")
+@click.option("--data", "data_paths", type=click.Path(exists=True, dir_okay=False), required=True, multiple=True,
+              help="Training data, .csv or .parquet, one row per sample; repeat for several files.  Each file, and "
+                   "each stretch of a file between gaps in its t_s column, is a training segment (lags never cross "
+                   "a gap).")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False), required=True,
               help="Model configuration (TOML; see the README).")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default="model.npz", show_default=True,
-              help="The fitted model (with its configuration), written under exactly this name.")
-def fit(data_path, config_path, out_path):
-    """Identify a fuzzy relational model from a data file (batch least squares) and save it.  Nothing is
-    written unless the fit succeeds."""
+              help="The fitted model (with its configuration and fit report), written under exactly this name.")
+@click.option("--validate", "validate_paths", type=click.Path(exists=True, dir_okay=False), multiple=True,
+              help="Fault-free data held out for validation and the band (repeatable).  Default: the last "
+                   "--validation-fraction of each training segment.")
+@click.option("--validation-fraction", type=click.FloatRange(0.0, 0.9), default=0.25, show_default=True,
+              help="Share of each training segment held out when no --validate file is given (0: none).")
+@click.option("--refine/--no-refine", default=True, show_default=True,
+              help="Refine the least-squares confidences for free run (kept only if the held-out free-run error "
+                   "falls).")
+def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine):
+    """Identify a fuzzy relational model from data files and check it on held-out data.
+
+    Batch least squares (Eq. 4), then free-run refinement, a linear ARX yardstick and, with a [fault] table,
+    the fault channel's sign check and a band calibrated on held-out fault-free data.  Nothing is written
+    unless the fit succeeds."""
     import warnings
 
-    from .io.config import check_training_data, load_config
-    from .io.tables import read_table
+    from .io.fit import fit_files, report_lines
+    from .trust import TrustWarning
+    from .trust.fitting import FIT_PHASES
 
     out = Path(out_path)
     _check_out_dir(out)
@@ -262,25 +276,36 @@ def fit(data_path, config_path, out_path):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            cfg = load_config(config_path)
-            df = read_table(data_path)
-            model = cfg.model()
-            y, exog = cfg.arrays(df, model)
-            data = {name: exog[:, i] for i, name in enumerate(model.input_names)}
-            data[model.output] = y
-            check_training_data(cfg, model, data)
-            with tqdm(total=1, desc=f"fit {model.n_rules} rules", unit="fit", leave=False):
-                model.fit(data)
-            free = model.score(data, "free-run")
-        except ValueError as err:
+            with tqdm(total=len(FIT_PHASES), desc="fit", unit="phase", leave=False, disable=None) as bar:
+                def progress(phase):
+                    bar.set_description(f"fit: {phase}")
+                    if phase != FIT_PHASES[0]:
+                        bar.update(1)
+
+                cfg, report = fit_files(config_path, data_paths, validate_paths,
+                                        {"validation_fraction": validation_fraction, "refine": refine}, progress)
+        except ValueError as err:  # FaultChannelError among them
+            _echo_warnings(caught)
             raise DataError(str(err)) from None
-    model.save(out, extra={"config": cfg.raw})
+        e = report.errors
+        if e["model"]["free_run"] >= e["arx"]["free_run"]:
+            warnings.warn(f"the fuzzy model free-runs no better than a linear ARX model of the same lags on the "
+                          f"held-out data ({e['model']['free_run']:.4g} against {e['arx']['free_run']:.4g}): its "
+                          "partitions buy nothing here; consider fewer sets, other lags or more output sets",
+                          TrustWarning)
+        if report.saturation is not None and report.saturation.saturated:
+            warnings.warn(f"on the held-out fault-free data f_hat sat at the edge of its reachable range "
+                          f"{report.reachable} for {100 * report.saturation.fraction_at_limit:.1f} % of the valid "
+                          "time: raise injection_gain or the relay levels", TrustWarning)
+    model = report.model
+    model.save(out, extra={"config": cfg.raw, "trust": report.trust_dict()})
     _echo_warnings(caught)
-    span = float(np.ptp(y))
-    click.echo(f"fitted {model.n_rules} rules on {len(y):,} rows of {data_path} in {time.perf_counter() - t0:.1f} s"
-               f" -> {out}")
-    click.echo(f"  free-run RMSE on the training data {free:.4g} ({100 * free / span:.2f} % of the output range);"
-               f" unvisited rules {int(model.unvisited_.sum())}; values clipped to ranges {model.n_clipped_}")
+    span = float(model.variables[model.output].hi - model.variables[model.output].lo)
+    click.echo(f"fitted {model.n_rules} rules on {report.n_train_rows:,} rows ({report.n_segments} segment(s)) in "
+               f"{time.perf_counter() - t0:.1f} s -> {out}")
+    for line in report_lines(report, span):
+        click.echo(line)
+    click.echo(f"  unvisited rules {int(model.unvisited_.sum())}; values clipped to ranges {model.n_clipped_}")
 
 
 def _echo_warnings(caught):

@@ -63,8 +63,28 @@ class ModelConfig:
         validate_config(raw, source)
         cfg = cls(raw)
         cfg.model()  # validates structure and ranges
-        cfg.estimator(cfg.model())
+        if cfg.has_fault:
+            cfg.estimator(cfg.model())
+        cfg.validity_conditions()
         return cfg
+
+    @property
+    def has_fault(self):
+        """Whether the configuration names a fault channel ([fault] table)."""
+        return self.raw.get("fault") is not None
+
+    @property
+    def validity(self):
+        """The [validity] table with its defaults."""
+        from .schema import Validity
+
+        return Validity(**self.raw.get("validity", {})).model_dump()
+
+    def validity_conditions(self):
+        """The gating conditions of [validity], parsed."""
+        from ..trust.validity import Condition
+
+        return tuple(Condition.parse(c) for c in self.validity["conditions"])
 
     @property
     def output(self):
@@ -101,14 +121,21 @@ class ModelConfig:
         antecedents = tuple((_need(a, "column", "[[antecedents]]"), int(_need(a, "lag", "[[antecedents]]")))
                             for a in ants)
         names = {c for c, _ in antecedents} | {self.output}
-        training = self.raw.get("training", {})
-        return FuzzyRelationalModel(output=self.output, antecedents=antecedents,
-                                    variables={n: self._variable(n) for n in sorted(names)},
-                                    sample_time_s=self.sample_time_s, **training)
+        training = dict(self.raw.get("training", {}))
+        n_out = int(training.pop("output_sets", 2))
+        variables = {n: self._variable(n) for n in sorted(names)}
+        y = variables[self.output]
+        span = y.hi - y.lo
+        out_sets = None if n_out == 2 else FuzzyVariable.uniform(y.lo - span, y.hi + span, n_out)
+        return FuzzyRelationalModel(output=self.output, antecedents=antecedents, variables=variables,
+                                    sample_time_s=self.sample_time_s, output_sets=out_sets, **training)
 
     def estimator(self, model):
         """The FRSMO around ``model`` (single-rate at the sample time), as configured."""
-        fault = _need(self.raw, "fault", "config")
+        if not self.has_fault:
+            raise ValueError("config: no [fault] table, so no fault channel to estimate: add [fault] with the column "
+                             "the fault enters (and its gain and injection_gain), then fit again")
+        fault = self.raw["fault"]
         e = {**_ESTIMATOR_DEFAULTS, **self.raw.get("estimator", {})}
         if e["switching"] == "relay":
             switching = HysteresisRelay(*(float(v) for v in e["relay"]))
@@ -123,25 +150,26 @@ class ModelConfig:
             fef=low_pass(float(e["fef_tau_s"]), P.FEF_ORDER))
 
     def arrays(self, df, model):
-        """(y, exog in the model's input order) from a DataFrame, with clear errors for missing columns,
-        gaps in time and non-finite values."""
-        needed = [self.output, *model.input_names]
+        """(y, exog in the model's input order) of one contiguous record, with clear errors for missing
+        columns, gaps in time and non-finite values (:meth:`segments` for data with gaps)."""
+        segs = self.segments(df, model)
+        if len(segs) > 1:
+            n = len(segs[0][self.output])
+            raise ValueError(f"rows must be {self.sample_time_s:g} s apart (sample_time_s); the time column jumps "
+                             f"between rows {n - 1} and {n}")
+        seg = segs[0]
+        return seg[self.output], np.column_stack([seg[c] for c in model.input_names])
+
+    def segments(self, df, model, extra_columns=()):
+        """Training segments from a DataFrame: dicts of the model's columns (and ``extra_columns``), split
+        where the time column ``t_s`` jumps by more than one sample (lags never cross a gap).  Times that do
+        not increase, or steps off the sample grid, are errors naming the rows."""
+        needed = [self.output, *model.input_names, *[c for c in extra_columns if c not in model.variables]]
         if len(df) == 0:
             raise ValueError(f"the data have no rows (columns {list(df.columns)})")
         missing = [c for c in needed if c not in df.columns]
         if missing:
             raise ValueError(f"data file lacks column(s) {missing} (has {list(df.columns)})")
-        if "t_s" in df.columns:
-            t = numeric_column(df["t_s"], "t_s")
-            if not np.all(np.isfinite(t)):
-                raise ValueError(f"column 't_s' has a missing or non-finite time at row {int(np.argmax(~np.isfinite(t)))}")
-        if "t_s" in df.columns and len(df) > 1:
-            dt = np.diff(t)
-            bad = np.abs(dt - self.sample_time_s) > 1e-6 * self.sample_time_s
-            if bad.any():
-                i = int(np.argmax(bad))
-                raise ValueError(f"rows must be {self.sample_time_s:g} s apart (sample_time_s); rows {i} and "
-                                 f"{i + 1} are {dt[i]:g} s apart")
         values = {}
         for c in needed:
             v = numeric_column(df[c], c)
@@ -149,7 +177,23 @@ class ModelConfig:
                 i = int(np.argmax(~np.isfinite(v)))
                 raise ValueError(f"column {c!r} has a missing or non-finite value at row {i}")
             values[c] = v
-        return values[self.output], np.column_stack([values[c] for c in model.input_names])
+        cuts = [0, len(df)]
+        if "t_s" in df.columns and len(df) > 1:
+            t = numeric_column(df["t_s"], "t_s")
+            if not np.all(np.isfinite(t)):
+                raise ValueError(f"column 't_s' has a missing or non-finite time at row {int(np.argmax(~np.isfinite(t)))}")
+            steps = np.diff(t) / self.sample_time_s
+            if (steps <= 0).any():
+                i = int(np.argmax(steps <= 0))
+                raise ValueError(f"column 't_s' must increase: row {i + 1} does not come after row {i}")
+            k = np.rint(steps)
+            off = np.abs(steps - k) > 1e-6 * np.maximum(1.0, k)
+            if off.any():
+                i = int(np.argmax(off))
+                raise ValueError(f"rows must be {self.sample_time_s:g} s apart (sample_time_s) or whole multiples "
+                                 f"of it (a gap); rows {i} and {i + 1} are {t[i + 1] - t[i]:g} s apart")
+            cuts = [0, *(np.flatnonzero(k > 1) + 1).tolist(), len(df)]
+        return [{c: v[a:b] for c, v in values.items()} for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
 class FitWarning(UserWarning):

@@ -112,6 +112,26 @@ class Training(_Strict):
                                                                       "1/initial_covariance")
     trace_max: float | None = Field(default=None, gt=0.0, description="GRLS wind-up bound on trace(P); default "
                                                                       "the trace of P(0)")
+    output_sets: int = Field(default=2, ge=2, description="number of uniform output (consequent) sets on the output "
+                                                          "range widened by one span each side; more sets let a "
+                                                          "model with several output lags keep its confidences "
+                                                          "inside [0, 1]")
+
+
+class Validity(_Strict):
+    """When a sample counts as valid for fault estimation (f_hat is held where it does not)."""
+
+    conditions: list[str] = Field(default=[], description="gating conditions 'column OP number' (OP one of >=, <=, "
+                                                          ">, <, ==, !=), all of which must hold, e.g. "
+                                                          "'fan_on >= 0.5'")
+    min_coverage: float = Field(default=0.5, ge=0.0, le=1.0, description="share of a sample's firing strength on "
+                                                                         "rules the training excited")
+    weak_fraction: float = Field(default=0.1, ge=0.0, lt=1.0, description="no authority below this share of the "
+                                                                          "typical fault-channel gain")
+    settle_start_multiple: float = Field(default=1.0, ge=0.0, description="settling after a start, in multiples "
+                                                                          "of RF + AaF + FEF time constants")
+    settle_restart_multiple: float = Field(default=3.0, ge=0.0, description="settling after a restart with f_hat "
+                                                                            "held, in multiples of RF + AaF")
 
 
 class Truth(_Strict):
@@ -127,10 +147,12 @@ class ConfigSchema(_Strict):
     output: str = Field(min_length=1, description="the column the model predicts")
     antecedents: list[Antecedent] = Field(min_length=1, description="[[antecedents]] tables: column and lag")
     columns: dict[str, Column] = Field(description="[columns.NAME]: every column used, its range and partition")
-    fault: Fault = Field(description="[fault]: the fault channel")
+    fault: Fault | None = Field(default=None, description="[fault]: the fault channel (needed to estimate; a model "
+                                                          "can be fitted without it)")
     estimator: Estimator = Field(default_factory=Estimator, description="[estimator]: optional")
     training: Training = Field(default_factory=Training, description="[training]: optional")
     truth: Truth | None = Field(default=None, description="[truth]: optional")
+    validity: Validity = Field(default_factory=Validity, description="[validity]: optional")
 
     @model_validator(mode="after")
     def _columns_declared(self):
@@ -138,7 +160,8 @@ class ConfigSchema(_Strict):
         missing = sorted({c for c in used if c not in self.columns})
         if missing:
             raise ValueError("; ".join(f"column {c!r} is used but has no [columns.{c}] table" for c in missing))
-        if self.fault.column != "output" and self.fault.column not in {a.column for a in self.antecedents}:
+        if self.fault is not None and self.fault.column != "output" and \
+                self.fault.column not in {a.column for a in self.antecedents}:
             raise ValueError(f"[fault] column {self.fault.column!r} is not an antecedent column (or 'output')")
         return self
 

@@ -5,7 +5,7 @@ prediction sees the measured output lags.  The observer of Fig. 4 runs the model
 lags are its own predictions, Eq. 25's T'_ao), where small one-step errors can compound into a large bias.
 :func:`refine_free_run` starts from the least-squares confidences and minimises the free-run (simulation)
 error over the training segments by trust-region least squares (``scipy.optimize.least_squares``, 'trf'
-with bounds), with the exact Jacobian from forward sensitivities (:func:`incipient.kernels.frm.
+with bounds; its LSMR subproblem solver, as the Jacobian is tall), with the exact Jacobian from forward sensitivities (:func:`incipient.kernels.frm.
 frm_free_run_jacobian`).  The parameters are the rules' crisp consequents g_r = sum_j R_rj c_j, bounded to
 the consequent universe, which keeps every confidence in [0, 1]: R is rebuilt from g as its memberships
 in the output sets.  Only rules the training data excited are changed; a small ridge toward the
@@ -67,7 +67,7 @@ def _prepared(model, seg, stride):
     return exog, model._history(cols, L), cols[model.output][L:], rows
 
 
-def refine_free_run(model, data, max_evaluations=30, max_rows=20_000, ridge=1e-3):
+def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3):
     """Refine a fitted FRM's confidences to minimise its free-run error on ``data``; returns the report.
 
     Parameters
@@ -129,7 +129,7 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=20_000, ridge=1e-3
 
     before = free_run_rmse(model, segs)
     sol = least_squares(lambda x: evaluate(x)[0], g0[free], jac=lambda x: evaluate(x)[1], bounds=(0.0, 1.0),
-                        method="trf", max_nfev=int(max_evaluations), x_scale="jac")
+                        method="trf", tr_solver="lsmr", max_nfev=int(max_evaluations), x_scale="jac")
     g = g0.copy()
     g[free] = sol.x
     theta_before = model.theta_.copy()

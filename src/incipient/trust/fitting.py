@@ -26,7 +26,7 @@ from .channel import check_fault_channel
 from .saturation import reachable_range, saturation_report
 from .validity import ValidityRule, record_validity, settling_times
 
-__all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record"]
+__all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record", "FIT_PHASES"]
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,7 @@ class FitOptions:
     band_level, band_factor : the band's quantile of |f_hat| on fault-free data and its margin (0.95, 1.5)
     weak_fraction : authority floor as a share of the typical fault-channel gain (0.1)
     min_coverage : share of firing on trained rules for a sample to count as covered (0.5)
+    settle_start_multiple, settle_restart_multiple : settling, see :class:`~.validity.ValidityRule` (1, 3)
     conditions : gating conditions ('column OP number') for validity (none)
     """
 
@@ -51,6 +52,8 @@ class FitOptions:
     band_factor: float = 1.5
     weak_fraction: float = 0.1
     min_coverage: float = 0.5
+    settle_start_multiple: float = 1.0
+    settle_restart_multiple: float = 3.0
     conditions: tuple = ()
 
     def __post_init__(self):
@@ -143,11 +146,17 @@ def run_on_record(estimator, rule, record, t0_s=0.0):
     return t, out["f_hat"], valid, parts["gate"]
 
 
-def fit_for_estimation(model, segments, estimator_for=None, validation=None, options=None):
+#: the phases of :func:`fit_for_estimation`, in order (for a progress bar)
+FIT_PHASES = ("least squares", "free-run refinement", "ARX yardstick", "fault channel", "band")
+
+
+def fit_for_estimation(model, segments, estimator_for=None, validation=None, options=None, progress=None):
     """Fit ``model`` (an unfitted FuzzyRelationalModel) on ``segments`` and check it; returns a
     :class:`FitReport`.  ``estimator_for(model)`` builds the estimator (None: no fault channel yet, so no
-    channel check or band); ``validation``: held-out records instead of the segments' last parts."""
+    channel check or band); ``validation``: held-out records instead of the segments' last parts;
+    ``progress(phase)`` is called as each of :data:`FIT_PHASES` starts."""
     opt = options or FitOptions()
+    step = progress or (lambda phase: None)
     segments = list(segments) if isinstance(segments, (list, tuple)) else [segments]
     if validation is None:
         train, held = split_segments(segments, opt.validation_fraction, opt.min_validation_rows)
@@ -156,10 +165,12 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     notes = []
     if not held:
         notes.append("no held-out data (segments too short): errors are on the training data, no band")
+    step(FIT_PHASES[0])
     model.fit(train)
     check_on = held or train
     errors = {"least_squares": _errors(model, check_on)}
     refinement, kept = None, False
+    step(FIT_PHASES[1])
     if opt.refine:
         if model.composition == "sum-product" and model.defuzzification == "height":
             candidate = copy.deepcopy(model)
@@ -170,6 +181,7 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
                 model, kept = candidate, True
         else:
             notes.append("free-run refinement skipped: it needs sum-product composition and height defuzzification")
+    step(FIT_PHASES[2])
     arx = LinearARX(model.output, model.antecedents).fit(train)
     errors["arx"] = _arx_errors(arx, check_on, model.output)
     errors["model"] = errors["refined"] if kept else errors["least_squares"]
@@ -178,14 +190,16 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
                   n_segments=len(segments), notes=notes)
     if estimator_for is None:
         return FitReport(**report)
+    step(FIT_PHASES[3])
     estimator = estimator_for(model)
     channel = check_fault_channel(model, train, estimator.fault_channel, estimator.injection_gain,
                                   weak_fraction=opt.weak_fraction)
     rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)),
                         channel.authority_floor if estimator.fault_channel != "output" else None,
-                        opt.min_coverage, conditions=opt.conditions)
+                        opt.min_coverage, opt.settle_start_multiple, opt.settle_restart_multiple, opt.conditions)
     rng = reachable_range(estimator)
     report.update(channel=channel, rule=rule, reachable=rng)
+    step(FIT_PHASES[4])
     if held and estimator.substeps == 1:
         runs = [run_on_record(estimator, rule, h)[:3] for h in held]
         f = np.concatenate([r[1] for r in runs])

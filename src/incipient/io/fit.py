@@ -1,0 +1,75 @@
+"""Fitting a model from data files and a configuration: what ``incipient fit`` runs.
+
+Each data file gives one or more training segments (split where its ``t_s`` column jumps by more than a
+sample), checked for sanity (:func:`~.config.check_training_data`), then
+:func:`incipient.trust.fitting.fit_for_estimation` holds out the last part of each segment (or uses the
+``validate`` files), fits, refines for free run, fits the ARX yardstick and, when the configuration has a
+[fault] table, checks the fault channel and calibrates the band on the held-out fault-free data.
+"""
+
+import numpy as np
+
+from .config import check_training_data, load_config
+from .tables import read_table
+
+__all__ = ["fit_files", "report_lines"]
+
+
+def _segments(cfg, model, paths, extra):
+    segs = []
+    for path in paths:
+        df = read_table(path)
+        try:
+            segs += cfg.segments(df, model, extra)
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from None
+    return segs
+
+
+def fit_files(config_path, data_paths, validate_paths=(), options=None, progress=None):
+    """(ModelConfig, FitReport) for the data files ``data_paths`` (and held-out ``validate_paths``)."""
+    from ..trust.fitting import FitOptions, fit_for_estimation
+
+    cfg = load_config(config_path)
+    model = cfg.model()
+    v = cfg.validity
+    conditions = cfg.validity_conditions()
+    extra = tuple(dict.fromkeys(c.column for c in conditions))
+    opts = dict(options or {})
+    opt = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"],
+                     settle_start_multiple=v["settle_start_multiple"],
+                     settle_restart_multiple=v["settle_restart_multiple"], conditions=conditions, **opts)
+    segs = _segments(cfg, model, data_paths, extra)
+    whole = {c: np.concatenate([s[c] for s in segs]) for c in segs[0]}
+    check_training_data(cfg, model, whole)
+    validation = _segments(cfg, model, validate_paths, extra) if validate_paths else None
+    estimator_for = cfg.estimator if cfg.has_fault else None
+    report = fit_for_estimation(model, segs, estimator_for, validation, opt, progress)
+    return cfg, report
+
+
+def report_lines(report, output_span):
+    """The fit's headline, line by line, for a terminal."""
+    e = report.errors
+    pct = (lambda x: f" ({100 * x / output_span:.2f} % of the output's range)") if output_span > 0 else (lambda x: "")
+    where = "held-out data" if report.n_validation_rows else "the training data (nothing held out)"
+    lines = [f"  on {where} ({report.n_validation_rows:,} rows): free-run RMSE {e['model']['free_run']:.4g}"
+             f"{pct(e['model']['free_run'])}, one-step {e['model']['one_step']:.4g}",
+             f"    least squares alone: free-run {e['least_squares']['free_run']:.4g}; linear ARX of the same lags: "
+             f"free-run {e['arx']['free_run']:.4g}"]
+    if report.refinement is not None:
+        lines.append(f"    free-run refinement ({report.refinement.n_parameters} confidences): "
+                     f"{'kept' if report.refined_kept else 'not kept (no better on held-out data)'}")
+    if report.channel is not None:
+        c = report.channel
+        lines.append(f"  fault channel {c.channel!r}: gain {c.median_gain:.3g} per unit (median), right sign on "
+                     f"{100 * c.fraction_agree:.0f} % of the training samples, weak on {100 * c.fraction_weak:.0f} %")
+    if report.reachable is not None:
+        lines.append(f"  f_hat can reach [{report.reachable[0]:.4g}, {report.reachable[1]:.4g}]")
+    if report.band is not None:
+        b = report.band
+        lines.append(f"  band on held-out fault-free data: +-{b.half_width:.4g} (RMS {b.rms:.3g}, drift "
+                     f"{b.drift_per_day:+.3g}/day; valid {100 * report.valid_fraction:.0f} % of the time); smallest "
+                     f"detectable fault {b.smallest_detectable:.4g}")
+    lines += [f"  note: {n}" for n in report.notes]
+    return lines
