@@ -269,8 +269,9 @@ class OnlineLearning:
                 "mi_hold_s": self.mi_hold_s, "estimator": self.estimator.settings()}
 
     # ------------------------------------------------------------------ stepping
-    def update(self, y, exog, est_state, state):
-        """Advance the scheme over consecutive samples ``y`` (N,), ``exog`` (N, n_inputs).
+    def update(self, y, exog, est_state, state, gate=None):
+        """Advance the scheme over consecutive samples ``y`` (N,), ``exog`` (N, n_inputs); ``gate`` (N,) of
+        bool, optional: where False the estimator holds f̂ (:meth:`SlidingModeFaultEstimator.update`).
 
         Returns ``(out, est_state, state, updates)``: ``out`` holds per sample ``f_hat`` (held during MI),
         ``stage``, ``e`` (output error) and ``y_hat``; ``updates`` lists what each MI stage completed here
@@ -292,7 +293,7 @@ class OnlineLearning:
         while i < n:
             length = self._stage_length(kind)
             j = n if length is None else min(n, i + length - pos)
-            out, est_state = est.update(y[i:j], exog[i:j], est_state)
+            out, est_state = est.update(y[i:j], exog[i:j], est_state, None if gate is None else gate[i:j])
             e[i:j] = out["e"]
             y_hat[i:j] = out["y_hat"]
             stage[i:j] = kind
