@@ -359,16 +359,40 @@ def estimate(model_path, data_path, out_path, online):
     truth = np.concatenate([p.fault for p in parts]) if parts[0].has_truth else np.full(len(t), np.nan)
     png = out_path.with_suffix(".png")
     every = max(len(t) // 20_000, 1)
+    full = {k: np.concatenate([getattr(p, k) for p in parts]) for k in ("valid", "at_limit", "f_hat_lo", "f_hat_hi")}
     cat = {k: np.concatenate([getattr(p, k) for p in parts])[::every] for k in ("stage", "residual")}
     plot_monitor(t[::every], f_hat[::every], cat["stage"], cat["residual"], png, fault=truth[::every],
-                 title=f"{Path(data_path).name}: fault estimate" + (f" (OLFES {online})" if online else ""))
+                 title=f"{Path(data_path).name}: fault estimate" + (f" (OLFES {online})" if online else ""),
+                 band=(full["f_hat_lo"][::every], full["f_hat_hi"][::every]), valid=full["valid"][::every])
     click.echo(f"{len(t):,} samples in {time.perf_counter() - t0:.1f} s -> {out_path}, {png}")
-    click.echo(f"  final estimate f_hat = {f_hat[-1]:.4g}")
+    for line in _trust_lines(f_hat, full, spec):
+        click.echo(line)
     known = np.isfinite(truth)
     if known.any():
         m = error_metrics(t[known], truth[known], f_hat[known], float(t[known][0]))
         click.echo(f"  true fault at end {truth[known][-1]:.4g}; RMSE {m['rmse']:.4g}; mean absolute error "
                    f"{m['mean_abs_error']:.4g}")
+
+
+def _trust_lines(f_hat, cols, spec):
+    """The estimate's headline with its validity, band and saturation (see ``trust_headline``)."""
+    from .monitor.result import trust_headline
+
+    h = trust_headline(f_hat, cols["valid"], cols["at_limit"], cols["f_hat_lo"], cols["f_hat_hi"])
+    if h["f_hat"] is None:
+        return [f"  final estimate f_hat = {f_hat[-1]:.4g}; WARNING: no sample was valid for fault estimation "
+                "(no authority of the fault input, outside the trained region, or still settling)"]
+    lines = [f"  final estimate f_hat = {h['f_hat']:.4g} (last valid sample)"]
+    if h["f_hat_lo"] is not None:
+        verdict = "a fault: the band excludes zero" if h["detected"] else "no fault detectable: the band holds zero"
+        lines[0] += f", band [{h['f_hat_lo']:.4g}, {h['f_hat_hi']:.4g}]: {verdict}"
+    lines.append(f"  valid {100 * h['valid_fraction']:.0f} % of the time")
+    if h["saturated"] and spec.trust is not None:
+        lo, hi = spec.trust.reachable
+        lines.append(f"  WARNING: f_hat sat at the edge of its reachable range [{lo:.4g}, {hi:.4g}] for "
+                     f"{100 * h['at_limit_fraction']:.1f} % of the valid time: the estimator's limit, not the fault's "
+                     "size (raise injection_gain)")
+    return lines
 
 
 @main.group()

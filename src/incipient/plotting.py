@@ -35,10 +35,12 @@ def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
 
 
 def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault estimate", time_unit=None,
-                 label="fault size"):
+                 label="fault size", band=None, valid=None):
     """A monitored unit's estimates: f̂ (and the true fault when known, with the error f - f̂) with the MI
     stages shaded, and the output residual y - ŷ below.  Arrays of equal length; ``fault`` may be None or
-    NaN where unknown.  ``time_unit`` defaults to days for records over three days, else hours."""
+    NaN where unknown.  ``band``: (f_hat_lo, f_hat_hi), drawn as a shaded band around f̂; ``valid``: where
+    False, f̂ is drawn faded (held: not valid for estimation).  ``time_unit`` defaults to days for records
+    over three days, else hours."""
     t_s = np.asarray(t_s, dtype=float)
     if time_unit is None:
         time_unit = "day" if t_s[-1] - t_s[0] > 3 * DAY_S else "h"
@@ -56,7 +58,15 @@ def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault est
             ax.axvspan(t[a], t[min(b, len(t) - 1)], color="0.85", lw=0, label="MI (model learning)" if k == 0 else None)
     if has_truth:
         ax.plot(t, fault, "k-", lw=1.5, label="actual fault f")
-    ax.plot(t, f_hat, "C0-", lw=1.0, label="estimate f̂")
+    f_hat = np.asarray(f_hat, dtype=float)
+    if band is not None and np.isfinite(band[0]).any():
+        ax.fill_between(t, band[0], band[1], color="C0", alpha=0.2, lw=0, label="band (fault-free calibration)")
+        ax.axhline(0.0, color="0.4", lw=0.6)
+    if valid is not None and not np.all(valid):
+        ax.plot(t, f_hat, "-", color="C0", alpha=0.3, lw=0.8, label="f̂ held (not valid)")
+        ax.plot(t, np.where(valid, f_hat, np.nan), "C0-", lw=1.0, label="estimate f̂ (valid)")
+    else:
+        ax.plot(t, f_hat, "C0-", lw=1.0, label="estimate f̂")
     ax.set_ylabel(label)
     ax.set_title(title)
     ax.legend(loc="upper left")

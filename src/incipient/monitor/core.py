@@ -50,7 +50,7 @@ class FaultMonitor:
     # ------------------------------------------------------------------ input
     def _columns(self, table):
         spec = self.spec
-        names = (spec.output, *spec.inputs)
+        names = (spec.output, *spec.inputs, *spec.extra_columns)
         cols = list(table.keys()) if hasattr(table, "keys") else []
         missing = [c for c in names if c not in cols]
         if missing:
@@ -62,7 +62,7 @@ class FaultMonitor:
                 data[:, j] = np.asarray(table[c], dtype=float)
             except (TypeError, ValueError) as err:
                 raise ValueError(f"column {c!r} is not numeric ({err})") from None
-        self._check_ranges(names, data)
+        self._check_ranges(names[:1 + len(spec.inputs)], data)
         t = None
         if spec.time_column in cols:
             t = time_seconds(table[spec.time_column], spec.time_column)
@@ -171,9 +171,13 @@ class FaultMonitor:
         spec = self.spec
         dt = spec.sample_time_s
         learning = spec.learning
+        trust = spec.trust
+        n_in = len(spec.inputs)
         max_fill = int(np.floor(spec.max_gap_s / dt + 1e-9))
         est_state, lstate = state.estimator, state.learning
         last_row, f_last = state.last_row, state.f_hat
+        settled_from = state.settled_from_s
+        n_valid = 0
         # split the rows into segments at the long gaps; bridge the short ones
         breaks = np.flatnonzero((steps > 1 + max_fill) | (steps < 1))
         if state.estimator is None:
@@ -190,6 +194,9 @@ class FaultMonitor:
             n_filled += int(filled.sum())
             if restart:
                 f0 = 0.0
+                if trust is not None:
+                    settled_from = float(seg_t[0]) + (trust.settle_start_s if est_state is None else
+                                                      trust.settle_restart_s)
                 if est_state is not None:
                     events.append({"kind": "restart", "t_s": float(seg_t[0]),
                                    "gap_s": float((steps[a] - 1) * dt), "f_hat_held": float(f_last)})
@@ -198,17 +205,29 @@ class FaultMonitor:
                     f0 = f_last
                 est = learning.estimator if lstate.model is learning.estimator.model else \
                     learning.estimator.with_model(lstate.model)
-                est_state = est.initial_state(seg[0, 0], seg[0, 1:], seg_t[0], f_hat0=f0)
-            out, est_state, lstate, ups = learning.update(seg[:, 0], np.ascontiguousarray(seg[:, 1:]), est_state,
-                                                          lstate)
+                est_state = est.initial_state(seg[0, 0], seg[0, 1:1 + n_in], seg_t[0], f_hat0=f0)
+            exog = np.ascontiguousarray(seg[:, 1:1 + n_in])
+            gate = None
+            if trust is not None:
+                extra = {c: seg[:, 1 + n_in + k] for k, c in enumerate(spec.extra_columns)}
+                extra.update({c: seg[:, j] for j, c in enumerate((spec.output, *spec.inputs)) if c in trust.rule.columns})
+                gate = trust.gate(lstate.model, seg[:, 0], exog, lstate.tail_y, lstate.tail_exog, extra)
+            out, est_state, lstate, ups = learning.update(seg[:, 0], exog, est_state, lstate, gate=gate)
+            out = dict(out)
+            if trust is None:
+                out["valid"] = np.ones(len(seg_t), dtype=bool)
+            else:
+                out["valid"] = gate & (seg_t >= settled_from)
+            n_valid += int(out["valid"].sum())
             updates += ups
             parts.append((seg_t, seg, seg_truth, filled, out))
             last_row = seg[-1].copy()
             f_last = float(out["f_hat"][-1])
-        result = MonitorResult.from_parts(parts, truth is not None, updates, events, self._describe, dropped)
+        result = MonitorResult.from_parts(parts, truth is not None, updates, events, self._describe, dropped, trust)
         new = MonitorState(est_state, lstate, float(result.t_s[-1] + dt), last_row, f_last,
                            state.n_samples + len(result.t_s), state.n_filled + n_filled,
-                           state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1)
+                           state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1,
+                           settled_from, state.n_valid + n_valid)
         return result, new
 
     @staticmethod

@@ -6,10 +6,13 @@ import numpy as np
 
 from ..results import TimeSeriesResult
 
-__all__ = ["MonitorResult", "ESTIMATE_COLUMNS"]
+__all__ = ["MonitorResult", "ESTIMATE_COLUMNS", "trust_headline"]
 
 #: the per-sample columns, in file order (``fault`` only when the data carried the truth)
-ESTIMATE_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "y_hat", "filled", "fault")
+ESTIMATE_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "y_hat", "filled", "valid", "f_hat_lo", "f_hat_hi",
+                    "at_limit", "fault")
+#: columns that files written before the validity flag lack (read back as all valid, no band, not at limit)
+_LATER_COLUMNS = ("valid", "f_hat_lo", "f_hat_hi", "at_limit")
 
 
 @dataclass(frozen=True, eq=False)
@@ -22,6 +25,14 @@ class MonitorResult(TimeSeriesResult):
     t_s, f_hat, stage, residual, y, y_hat, filled : arrays
         Time (s), fault estimate (held through MI stages), stage ('MI'/'FE'), output error y - ŷ, measured
         and reconstructed model output, whether the sample was bridged by interpolation.
+    valid : array of bool
+        Whether the sample is valid for fault estimation (the fault input has authority, the training
+        covered the operating point, the configured conditions hold and the estimator has settled); f̂ is
+        held where the first three fail.  All True without a validity rule.
+    f_hat_lo, f_hat_hi : arrays
+        The band around f̂ calibrated on fault-free data (NaN without one).
+    at_limit : array of bool
+        f̂ within 5 % of the edge of the range it can reach (the estimator's limit, not the fault's size).
     fault : array or None
         The true fault, when the data carried it (NaN on bridged samples); ``None`` otherwise.
     updates : list of dict
@@ -42,29 +53,46 @@ class MonitorResult(TimeSeriesResult):
     y_hat: np.ndarray
     filled: np.ndarray
     fault: np.ndarray | None = None
+    valid: np.ndarray | None = None
+    f_hat_lo: np.ndarray | None = None
+    f_hat_hi: np.ndarray | None = None
+    at_limit: np.ndarray | None = None
     updates: list = field(default_factory=list)
     events: list = field(default_factory=list)
     dropped: dict = field(default_factory=dict)
     spec: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        n = len(self.t_s)
+        for name, fill, dtype in (("valid", True, bool), ("f_hat_lo", np.nan, float), ("f_hat_hi", np.nan, float),
+                                  ("at_limit", False, bool)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(n, fill, dtype=dtype))
+
     @classmethod
     def empty(cls, with_truth, spec):
         z = np.zeros(0)
-        return cls(z, z, np.zeros(0, dtype="<U2"), z, z, z, np.zeros(0, dtype=bool), z if with_truth else None,
+        return cls(z, z, np.zeros(0, dtype="<U2"), z, z, z, np.zeros(0, dtype=bool), fault=z if with_truth else None,
                    spec=spec)
 
     @classmethod
-    def from_parts(cls, parts, with_truth, updates, events, spec, dropped):
-        """From (t, rows [y, exog...], truth, filled, learning output) segments."""
+    def from_parts(cls, parts, with_truth, updates, events, spec, dropped, trust=None):
+        """From (t, rows [y, exog...], truth, filled, learning output) segments; ``trust``
+        (:class:`~incipient.trust.EstimateTrust` or None) gives the band and the reachable range."""
         def cat(get):
             return np.concatenate([get(p) for p in parts])
 
+        f_hat = cat(lambda p: p[4]["f_hat"])
+        lo = hi = limit = None
+        if trust is not None:
+            lo, hi = trust.bounds(f_hat)
+            limit = trust.at_limit(f_hat)
         return cls(
-            t_s=cat(lambda p: p[0]), f_hat=cat(lambda p: p[4]["f_hat"]), stage=cat(lambda p: p[4]["stage"]),
+            t_s=cat(lambda p: p[0]), f_hat=f_hat, stage=cat(lambda p: p[4]["stage"]),
             residual=cat(lambda p: p[4]["e"]), y=cat(lambda p: p[1][:, 0]), y_hat=cat(lambda p: p[4]["y_hat"]),
-            filled=cat(lambda p: p[3]),
-            fault=cat(lambda p: p[2]) if with_truth else None, updates=updates, events=events, spec=spec,
-            dropped=dropped)
+            filled=cat(lambda p: p[3]), valid=cat(lambda p: p[4]["valid"]), f_hat_lo=lo, f_hat_hi=hi,
+            at_limit=limit, fault=cat(lambda p: p[2]) if with_truth else None, updates=updates, events=events,
+            spec=spec, dropped=dropped)
 
     def __len__(self):
         return len(self.t_s)
@@ -73,7 +101,7 @@ class MonitorResult(TimeSeriesResult):
     def has_truth(self):
         return self.fault is not None
 
-    COLUMNS = ESTIMATE_COLUMNS[:-1]  # required in a file; ``fault`` is optional
+    COLUMNS = tuple(c for c in ESTIMATE_COLUMNS[:-1] if c not in _LATER_COLUMNS)  # required in a file
 
     def columns(self):
         """name -> array, in :data:`ESTIMATE_COLUMNS` order (``fault`` only with the truth)."""
@@ -87,7 +115,7 @@ class MonitorResult(TimeSeriesResult):
 
     @classmethod
     def _from_table(cls, df, meta):
-        return cls(**{c: df[c].to_numpy() for c in ESTIMATE_COLUMNS[:-1]},
+        return cls(**{c: df[c].to_numpy() for c in ESTIMATE_COLUMNS[:-1] if c in df.columns},
                    fault=df["fault"].to_numpy(dtype=float) if "fault" in df.columns else None,
                    updates=list(meta.get("updates", [])), events=list(meta.get("events", [])),
                    dropped=dict(meta.get("dropped", {})), spec=dict(meta.get("spec", {})))
@@ -109,7 +137,28 @@ class MonitorResult(TimeSeriesResult):
         from ..results import read_result_table
 
         df, meta = read_result_table(path)
-        missing = [c for c in ESTIMATE_COLUMNS[:-1] if c not in df.columns]
+        missing = [c for c in cls.COLUMNS if c not in df.columns]
         if missing:
             raise ValueError(f"{path}: not an estimates file, lacks column(s) {missing}")
         return cls._from_table(df, meta)
+
+
+def trust_headline(f_hat, valid, at_limit, f_hat_lo, f_hat_hi, max_fraction=0.01):
+    """What the estimates say and how far to trust them: the last valid f̂ and its band, whether the band
+    excludes zero (a fault is detected), the valid-time fraction and whether f̂ sat at its reachable
+    range's edge for more than ``max_fraction`` of the valid time.  A dict (None where not known)."""
+    valid = np.asarray(valid, dtype=bool)
+    n_valid = int(valid.sum())
+    out = {"valid_fraction": float(valid.mean()) if valid.size else None, "f_hat": None, "f_hat_lo": None,
+           "f_hat_hi": None, "detected": None, "at_limit_fraction": None, "saturated": False}
+    if not n_valid:
+        return out
+    k = int(np.flatnonzero(valid)[-1])
+    out["f_hat"] = float(f_hat[k])
+    if np.isfinite(f_hat_lo[k]):
+        out["f_hat_lo"], out["f_hat_hi"] = float(f_hat_lo[k]), float(f_hat_hi[k])
+        out["detected"] = bool(f_hat_lo[k] > 0.0 or f_hat_hi[k] < 0.0)
+    frac = float(np.asarray(at_limit, dtype=bool)[valid].mean())
+    out["at_limit_fraction"] = frac
+    out["saturated"] = frac > max_fraction
+    return out

@@ -35,6 +35,12 @@ class MonitorSpec:
         ``f_hat0``); an MI stage in progress starts again after the gap.  Default 60 s.
     config : dict or None
         The model's configuration (as written by ``incipient fit``), kept for provenance and labels.
+    trust : EstimateTrust or None
+        The validity rule, band and reachable range (:class:`~incipient.trust.EstimateTrust`, from the fit).
+        With it every sample is checked (authority of the fault input, coverage by the training, the
+        configured conditions, settling), f̂ is held where a sample is not valid, and the estimates carry
+        ``valid``, ``f_hat_lo``/``f_hat_hi`` and ``at_limit``; ``None``: every sample integrates (the
+        paper's estimator) and is reported valid.
     """
 
     learning: OnlineLearning
@@ -42,6 +48,7 @@ class MonitorSpec:
     truth_column: str | None = None
     max_gap_s: float = DEFAULT_MAX_GAP_S
     config: dict | None = field(default=None, repr=False)
+    trust: object = None
 
     def __post_init__(self):
         if not isinstance(self.learning, OnlineLearning):
@@ -86,6 +93,12 @@ class MonitorSpec:
     def inputs(self):
         return tuple(self.model.input_names)
 
+    @property
+    def extra_columns(self):
+        """Data columns read besides the model's: those the validity conditions test."""
+        return () if self.trust is None else tuple(c for c in self.trust.rule.columns
+                                                   if c not in (self.output, *self.inputs))
+
     def replace(self, **changes):
         return replace(self, **changes)
 
@@ -95,7 +108,8 @@ class MonitorSpec:
         return {"output": self.output, "inputs": list(self.inputs), "sample_time_s": self.sample_time_s,
                 "schedule": None if s is None else s.to_dict(), "time_column": self.time_column,
                 "truth_column": self.truth_column, "max_gap_s": self.max_gap_s,
-                "fault_channel": self.estimator.fault_channel, "n_rules": self.model.n_rules}
+                "fault_channel": self.estimator.fault_channel, "n_rules": self.model.n_rules,
+                "trust": None if self.trust is None else self.trust.to_dict()}
 
 
 def schedule_from_text(text):

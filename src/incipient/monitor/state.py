@@ -28,6 +28,11 @@ class MonitorState:
     n_samples, n_filled, n_restarts, n_dropped, seq : int
         Samples estimated (bridged ones included), samples bridged by interpolation, restarts after long
         gaps, rows dropped for a missing value, and updates applied.
+    settled_from_s : float or None
+        Samples before this time are within the estimator's settling after its last start or restart
+        (not valid); ``None`` before the first sample.
+    n_valid : int
+        Samples reported valid so far.
     """
 
     estimator: object
@@ -40,6 +45,8 @@ class MonitorState:
     n_restarts: int = 0
     n_dropped: int = 0
     seq: int = 0
+    settled_from_s: float | None = None
+    n_valid: int = 0
 
     @property
     def stage(self):
@@ -59,4 +66,5 @@ class MonitorState:
                 "mi_stages_done": int(self.learning.mi_done), "samples": int(self.n_samples),
                 "time_seen_s": float(self.n_samples * sample_time_s), "last_t_s": last,
                 "filled_samples": int(self.n_filled), "restarts": int(self.n_restarts),
-                "dropped_rows": int(self.n_dropped), "updates": int(self.seq)}
+                "dropped_rows": int(self.n_dropped), "updates": int(self.seq), "valid_samples": int(self.n_valid),
+                "valid_fraction": float(self.n_valid / self.n_samples) if self.n_samples else None}

@@ -93,7 +93,7 @@ def _spec_dict(spec):
             "learning": {"schedule": None if ol.schedule is None else ol.schedule.to_dict(),
                          **{k: getattr(ol, k) for k in _POLICY_KEYS}},
             "time_column": spec.time_column, "truth_column": spec.truth_column, "max_gap_s": spec.max_gap_s,
-            "config": spec.config}
+            "config": spec.config, "trust": None if spec.trust is None else spec.trust.to_dict()}
 
 
 def _spec_from(d, model):
@@ -101,8 +101,13 @@ def _spec_from(d, model):
     pol = {**_POLICY_BEFORE, **d["learning"]}
     s = pol.pop("schedule")
     schedule = None if s is None else Schedule(s["mi_s"], s["fe_s"], s.get("name", ""))
+    trust = None
+    if d.get("trust") is not None:  # absent in files written before the validity rule
+        from ..trust import EstimateTrust
+
+        trust = EstimateTrust.from_dict(d["trust"], est)
     return MonitorSpec(OnlineLearning(est, schedule=schedule, **pol), time_column=d["time_column"],
-                       truth_column=d["truth_column"], max_gap_s=d["max_gap_s"], config=d.get("config"))
+                       truth_column=d["truth_column"], max_gap_s=d["max_gap_s"], config=d.get("config"), trust=trust)
 
 
 def save_unit(path, spec, state, parts=0):
@@ -116,7 +121,8 @@ def save_unit(path, spec, state, parts=0):
             "n_filled": state.n_filled, "n_restarts": state.n_restarts, "n_dropped": state.n_dropped,
             "seq": state.seq, "parts": int(parts), "started": es is not None,
             "estimator_t_s": None if es is None else es.t_s, "stage": ls.stage, "pos": ls.pos,
-            "mi_done": ls.mi_done, "held": ls.held, "learned": learned,
+            "mi_done": ls.mi_done, "held": ls.held, "learned": learned, "settled_from_s": state.settled_from_s,
+            "n_valid": state.n_valid,
             "learned_counts": [ls.model.n_clipped_, ls.model.n_samples_] if learned else None,
             "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     z = np.zeros(0)
@@ -197,7 +203,7 @@ def load_unit(path):
         _check_shape("est_aaf", a["est_aaf"], (setup.aaf.order,), where)
         _check_shape("est_fef", a["est_fef"], (setup.fef.order,), where)
         _check_shape("est_mem", a["est_mem"], (4,), where)
-        _check_shape("last_row", a["last_row"], (n_in + 1,), where)
+        _check_shape("last_row", a["last_row"], (n_in + 1 + len(spec.extra_columns),), where)
         est = EstimatorState(a["est_model"], a["est_rf"], a["est_aaf"], a["est_fef"], a["est_mem"],
                              float(meta["estimator_t_s"]))
     else:
@@ -229,7 +235,8 @@ def load_unit(path):
                        a["tail_y"], a["tail_exog"], *buf, fe_recent)
     state = MonitorState(est, ls, meta["t_next_s"], a["last_row"] if meta["started"] else None, float(meta["f_hat"]),
                          int(meta["n_samples"]), int(meta["n_filled"]), int(meta["n_restarts"]),
-                         int(meta["n_dropped"]), int(meta["seq"]))
+                         int(meta["n_dropped"]), int(meta["seq"]), meta.get("settled_from_s"),
+                         int(meta.get("n_valid", 0)))
     return Unit(spec, state, int(meta.get("parts", 0)))
 
 

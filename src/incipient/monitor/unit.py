@@ -6,6 +6,7 @@ memory follows the batch, not the record.
 """
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -45,8 +46,15 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
         raw.setdefault(section, {})[name] = value
     cfg = ModelConfig.from_dict(raw)
     assert isinstance(model, FuzzyRelationalModel)
-    return MonitorSpec.with_schedule(cfg.estimator(model), schedule, truth_column=cfg.truth_column,
-                                     max_gap_s=max_gap_s, config=raw, **guards)
+    from ..trust import EstimateTrust
+
+    est = cfg.estimator(model)
+    trust = EstimateTrust.from_fit(model.saved_extra_.get("trust"), est)
+    if trust is not None and trust.band is None and (model.saved_extra_.get("trust") or {}).get("band"):
+        warnings.warn("the band stored with the model was calibrated for other estimator settings: estimates "
+                      "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
+    return MonitorSpec.with_schedule(est, schedule, truth_column=cfg.truth_column, max_gap_s=max_gap_s, config=raw,
+                                     trust=trust, **guards)
 
 
 def _load_model(path):
@@ -91,7 +99,7 @@ def _estimate_batches(monitor, state, data_path, progress=None):
     from ..io.tables import read_columns
 
     spec = monitor.spec
-    wanted = [spec.output, *spec.inputs]
+    wanted = [spec.output, *spec.inputs, *spec.extra_columns]
     optional = [spec.time_column] + ([spec.truth_column] if spec.truth_column else [])
     for batch in read_columns(data_path, wanted, optional, batch_rows=BATCH_ROWS):
         result, state = monitor.update(batch, state)
@@ -156,7 +164,7 @@ def _remove_stale_temporaries(*finals):
 
 
 #: columns of an estimates file (``--out``); the history keeps every column of :class:`MonitorResult`
-OUT_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "filled", "fault")
+OUT_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "filled", "valid", "f_hat_lo", "f_hat_hi", "at_limit", "fault")
 
 
 def _arrow(result, history):

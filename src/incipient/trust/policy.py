@@ -1,0 +1,81 @@
+"""What a monitor needs to say whether its estimates mean something: the validity rule, the band and the
+reachable range of f_hat, kept with a fitted model and carried by the monitor's spec."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .band import FaultBand
+from .saturation import at_limit, reachable_range
+from .validity import ValidityRule, sample_validity, settling_times
+
+__all__ = ["EstimateTrust"]
+
+
+@dataclass(frozen=True)
+class EstimateTrust:
+    """The validity rule, the band calibrated on fault-free data (None when it was not, or was for other
+    estimator settings) and f_hat's reachable range; settling times in seconds (after a start, after a
+    restart with f_hat held)."""
+
+    rule: ValidityRule
+    band: FaultBand | None
+    reachable: tuple
+    settle_start_s: float
+    settle_restart_s: float
+
+    @classmethod
+    def for_estimator(cls, estimator, rule, band=None):
+        start, restart = settling_times(estimator, rule)
+        return cls(rule, band, reachable_range(estimator), start, restart)
+
+    @classmethod
+    def from_fit(cls, trust, estimator):
+        """From the ``trust`` entry a fit stored (:meth:`FitReport.trust_dict`), for ``estimator``: the band
+        is kept only if the estimator's reachable range is the one it was calibrated with (the same
+        injection scaling); returns None when the fit stored no validity rule."""
+        if not trust or trust.get("rule") is None:
+            return None
+        rule = ValidityRule.from_dict(trust["rule"])
+        if rule.channel != estimator.fault_channel or np.sign(rule.expected_sign) != np.sign(estimator.injection_gain):
+            rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)), None,
+                                rule.min_coverage, rule.settle_start_multiple, rule.settle_restart_multiple,
+                                rule.conditions)
+        band = FaultBand.from_dict(trust["band"]) if trust.get("band") else None
+        stored = trust.get("reachable")
+        if band is not None and (stored is None or not np.allclose(stored, reachable_range(estimator))):
+            band = None
+        return cls.for_estimator(estimator, rule, band)
+
+    def to_dict(self):
+        return {"rule": self.rule.to_dict(), "band": None if self.band is None else self.band.to_dict(),
+                "reachable": list(self.reachable)}
+
+    @classmethod
+    def from_dict(cls, d, estimator):
+        rule = ValidityRule.from_dict(d["rule"])
+        band = None if d.get("band") is None else FaultBand.from_dict(d["band"])
+        return cls.for_estimator(estimator, rule, band)
+
+    def gate(self, model, y, exog, prefix_y, prefix_exog, extra):
+        """The estimator's gate over rows ``y`` (N,), ``exog`` (N, n_inputs) after the lag history
+        ``prefix_y``/``prefix_exog`` (the last rows before them; the first row is repeated where fewer than
+        max_lag are given); ``extra`` the conditions' columns over the rows."""
+        L = model.max_lag
+        k = min(L, len(prefix_y))
+        py = np.concatenate([np.repeat(y[:1], L - k), np.asarray(prefix_y, dtype=float)[len(prefix_y) - k:]])
+        pe = np.concatenate([np.repeat(exog[:1], L - k, axis=0),
+                             np.asarray(prefix_exog, dtype=float).reshape(-1, exog.shape[1])[len(prefix_y) - k:]])
+        data = {model.output: np.concatenate([py, y])}
+        for c, name in enumerate(model.input_names):
+            data[name] = np.concatenate([pe[:, c], exog[:, c]])
+        return sample_validity(model, self.rule, data, L, extra)["gate"]
+
+    def at_limit(self, f_hat):
+        return at_limit(f_hat, self.reachable)
+
+    def bounds(self, f_hat):
+        if self.band is None:
+            nan = np.full(len(f_hat), np.nan)
+            return nan, nan
+        return self.band.bounds(f_hat)
