@@ -43,19 +43,22 @@ def _segments(data):
     return list(data) if isinstance(data, (list, tuple)) else [data]
 
 
-def free_run_rmse(model, data):
-    """Free-run RMSE of ``model`` over one record or a list of segments (each run from its own measured
-    lags), pooled over all predicted samples."""
+def free_run_rmse(model, data, masks=None, mode="free-run"):
+    """Free-run (or 'one-step') RMSE of ``model`` over one record or a list of segments (each run from its
+    own measured lags), pooled over the predicted samples, or over those ``masks`` (per segment, rows
+    max_lag..) select."""
     sq, n = 0.0, 0
-    for seg in _segments(data):
+    for i, seg in enumerate(_segments(data)):
         y = model._series(seg, model.output)[model.max_lag:]
-        e = model.predict(seg, "free-run") - y
+        e = model.predict(seg, mode) - y
+        if masks is not None:
+            e = e[np.asarray(masks[i], dtype=bool)]
         sq += float(np.sum(e * e))
         n += e.size
-    return float(np.sqrt(sq / n))
+    return float(np.sqrt(sq / n)) if n else float("nan")
 
 
-def _prepared(model, seg, stride):
+def _prepared(model, seg, stride, mask=None):
     cols = {v: model._series(seg, v) for v in (*model.input_names, model.output)}
     L = model.max_lag
     n = len(cols[model.output])
@@ -63,11 +66,11 @@ def _prepared(model, seg, stride):
         raise ValueError(f"a training segment of {n} rows is too short for max_lag={L}")
     exog = np.ascontiguousarray(np.column_stack([cols[v] for v in model.input_names])[L:]) if model.input_names \
         else np.zeros((n - L, 0))
-    rows = np.arange(0, n - L, stride, dtype=np.int64)
-    return exog, model._history(cols, L), cols[model.output][L:], rows
+    rows = np.arange(n - L, dtype=np.int64) if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
+    return exog, model._history(cols, L), cols[model.output][L:], np.ascontiguousarray(rows[::stride])
 
 
-def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3):
+def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3, masks=None):
     """Refine a fitted FRM's confidences to minimise its free-run error on ``data``; returns the report.
 
     Parameters
@@ -84,6 +87,9 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3
     ridge : float
         Weight of the pull toward the least-squares consequents, per parameter, relative to the
         root-sum-square residual scale: small, it only decides rules the free run cannot see.
+    masks : list of bool arrays or None
+        Per segment (rows max_lag..), the samples whose free-run error counts (e.g. where the validity
+        conditions hold: the fan on); the run itself goes through every sample.  Default all.
     """
     from scipy.optimize import least_squares
 
@@ -94,9 +100,13 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3
     positive("max_evaluations", max_evaluations)
     positive("max_rows", max_rows)
     segs = _segments(data)
-    total = sum(len(model._series(s, model.output)) - model.max_lag for s in segs)
+    masks = [None] * len(segs) if masks is None else list(masks)
+    total = sum(len(model._series(s, model.output)) - model.max_lag if m is None else int(np.sum(m))
+                for s, m in zip(segs, masks))
+    if total == 0:
+        raise ValueError("no sample to refine on (the masks select none)")
     stride = max(1, int(np.ceil(total / max_rows)))
-    prepared = [_prepared(model, s, stride) for s in segs]
+    prepared = [_prepared(model, s, stride, m) for s, m in zip(segs, masks)]
     centres, _ = model._output_sets()
     g0 = model.R_ @ centres
     free = np.flatnonzero(~model.unvisited_)
@@ -127,14 +137,17 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3
             cache[key] = (np.concatenate(res), np.vstack(jac))
         return cache[key]
 
-    before = free_run_rmse(model, segs)
+    mask_arg = None if all(m is None for m in masks) else \
+        [np.ones(len(model._series(s, model.output)) - model.max_lag, bool) if m is None else m
+         for s, m in zip(segs, masks)]
+    before = free_run_rmse(model, segs, mask_arg)
     sol = least_squares(lambda x: evaluate(x)[0], g0[free], jac=lambda x: evaluate(x)[1], bounds=(0.0, 1.0),
                         method="trf", tr_solver="lsmr", max_nfev=int(max_evaluations), x_scale="jac")
     g = g0.copy()
     g[free] = sol.x
     theta_before = model.theta_.copy()
     model.set_confidences(triangular_memberships(g, model.consequent.breakpoints))
-    after = free_run_rmse(model, segs)
+    after = free_run_rmse(model, segs, mask_arg)
     if not after < before:
         model.set_confidences(theta_before)
         after = before

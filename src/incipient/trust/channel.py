@@ -57,15 +57,24 @@ class ChannelCheck:
         return self.weak_fraction * self.typical_gain
 
 
-def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1, min_agree=0.5,
-                        warn_fraction=0.1):
+def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1, min_agree=0.1,
+                        warn_fraction=0.1, masks=None):
     """Measure the fault channel's sign and size over ``data`` (a record or list of segments).
 
-    Raises :class:`FaultChannelError` when the sign agrees with ``injection_gain`` on less than
-    ``min_agree`` of the samples (default half); warns (:class:`TrustWarning`) with the fractions when more
-    than ``warn_fraction`` (10 %) of the samples are weak or reversed.  Returns a :class:`ChannelCheck`."""
+    Raises :class:`FaultChannelError` when, among the samples where the input has an effect (not weak),
+    the gain's sign disagrees with ``injection_gain`` more often than it agrees, or when it agrees on less
+    than ``min_agree`` (10 %) of all samples (no authority anywhere); warns (:class:`TrustWarning`) with the
+    fractions when more than ``warn_fraction`` (10 %) of the samples are weak or reversed.  ``masks``: per
+    segment, the samples (rows max_lag..) to judge, e.g. where the validity conditions hold (default all).
+    Returns a :class:`ChannelCheck`."""
     segs = list(data) if isinstance(data, (list, tuple)) else [data]
-    gains = np.concatenate([model.local_gains(s, channel)[0] for s in segs])
+    gains = [model.local_gains(s, channel)[0] for s in segs]
+    if masks is not None:
+        gains = [g[np.asarray(m, dtype=bool)] for g, m in zip(gains, masks)]
+    gains = np.concatenate(gains)
+    if gains.size == 0:
+        raise FaultChannelError(f"no training sample to judge the fault channel {channel!r} on (the validity "
+                                "conditions hold nowhere in the training data)")
     sign = float(np.sign(injection_gain))
     finite = np.isfinite(gains)
     n = gains.size
@@ -80,14 +89,14 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
     check = ChannelCheck(str(channel), sign, float(np.median(g)), typical, float(agree.sum() / n),
                          float(weak.sum() / n), float(rev.sum() / n), float((~finite).sum() / n),
                          float(weak_fraction), int(n))
-    if check.fraction_agree < min_agree:
+    if check.fraction_reversed >= check.fraction_agree or check.fraction_agree < min_agree:
         raise FaultChannelError(
             f"the fault channel {channel!r}: a positive injection (injection_gain {injection_gain:g}) must raise the "
             f"model output, but the identified gain has that sign on only {100 * check.fraction_agree:.0f} % of the "
             f"training samples (median gain {check.median_gain:.3g} per unit; reversed on "
             f"{100 * check.fraction_reversed:.0f} %, near zero on {100 * check.fraction_weak:.0f} %). Check the sign "
             "of injection_gain, or the data: closed-loop data whose controller cancels the fault input's effect do "
-            "not identify it")
+            "not identify it, and an input that does not move in the training data cannot be")
     bad = check.fraction_weak + check.fraction_reversed + check.fraction_unstable
     if bad > warn_fraction:
         warnings.warn(f"the fault channel {channel!r} has little or reversed authority on {100 * bad:.0f} % of the "

@@ -117,17 +117,27 @@ def split_segments(segments, fraction, min_rows):
     return train, held
 
 
-def _errors(model, data):
-    one = [model.predict(s, "one-step") - np.asarray(s[model.output], float)[model.max_lag:] for s in data]
-    e = np.concatenate(one)
-    return {"one_step": float(np.sqrt(np.mean(e * e))), "free_run": free_run_rmse(model, data)}
+def _errors(model, data, masks):
+    return {"one_step": free_run_rmse(model, data, masks, "one-step"), "free_run": free_run_rmse(model, data, masks)}
 
 
-def _arx_errors(arx, data, output):
+def _arx_errors(arx, data, output, masks):
     out = {}
     for mode, key in (("one-step", "one_step"), ("free-run", "free_run")):
-        e = np.concatenate([arx.predict(s, mode) - np.asarray(s[output], float)[arx.max_lag:] for s in data])
-        out[key] = float(np.sqrt(np.mean(e * e)))
+        e = np.concatenate([(arx.predict(s, mode) - np.asarray(s[output], float)[arx.max_lag:])[m]
+                            for s, m in zip(data, masks)])
+        out[key] = float(np.sqrt(np.mean(e * e))) if e.size else float("nan")
+    return out
+
+
+def condition_masks(segments, conditions, max_lag):
+    """Per segment (rows max_lag..), where every condition holds (all True without conditions)."""
+    out = []
+    for s in segments:
+        m = np.ones(_length(s) - max_lag, dtype=bool)
+        for c in conditions:
+            m &= c.holds(np.asarray(s[c.column], dtype=float)[max_lag:])
+        out.append(m)
     return out
 
 
@@ -167,15 +177,19 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
         notes.append("no held-out data (segments too short): errors are on the training data, no band")
     step(FIT_PHASES[0])
     model.fit(train)
+    L = model.max_lag
     check_on = held or train
-    errors = {"least_squares": _errors(model, check_on)}
+    check_masks = condition_masks(check_on, opt.conditions, L)
+    train_masks = condition_masks(train, opt.conditions, L)
+    errors = {"least_squares": _errors(model, check_on, check_masks)}
     refinement, kept = None, False
     step(FIT_PHASES[1])
     if opt.refine:
         if model.composition == "sum-product" and model.defuzzification == "height":
             candidate = copy.deepcopy(model)
-            refinement = refine_free_run(candidate, train, max_evaluations=opt.refine_evaluations)
-            cand_err = _errors(candidate, check_on)
+            refinement = refine_free_run(candidate, train, max_evaluations=opt.refine_evaluations,
+                                         masks=train_masks if opt.conditions else None)
+            cand_err = _errors(candidate, check_on, check_masks)
             errors["refined"] = cand_err
             if cand_err["free_run"] < errors["least_squares"]["free_run"]:
                 model, kept = candidate, True
@@ -183,7 +197,7 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
             notes.append("free-run refinement skipped: it needs sum-product composition and height defuzzification")
     step(FIT_PHASES[2])
     arx = LinearARX(model.output, model.antecedents).fit(train)
-    errors["arx"] = _arx_errors(arx, check_on, model.output)
+    errors["arx"] = _arx_errors(arx, check_on, model.output, check_masks)
     errors["model"] = errors["refined"] if kept else errors["least_squares"]
     report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept,
                   n_train_rows=sum(_length(s) for s in train), n_validation_rows=sum(_length(s) for s in held),
@@ -193,7 +207,7 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     step(FIT_PHASES[3])
     estimator = estimator_for(model)
     channel = check_fault_channel(model, train, estimator.fault_channel, estimator.injection_gain,
-                                  weak_fraction=opt.weak_fraction)
+                                  weak_fraction=opt.weak_fraction, masks=train_masks)
     rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)),
                         channel.authority_floor if estimator.fault_channel != "output" else None,
                         opt.min_coverage, opt.settle_start_multiple, opt.settle_restart_multiple, opt.conditions)
