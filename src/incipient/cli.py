@@ -505,6 +505,13 @@ def monitor_show(state_path, as_json):
     click.echo(f"  last sample at    {last}")
     click.echo(f"  gaps              {s['filled_samples']} samples bridged, {s['restarts']} restarts; "
                f"{s['dropped_rows']} rows dropped")
+    trust = s["spec"].get("trust")
+    if s["valid_fraction"] is not None:
+        click.echo(f"  valid             {100 * s['valid_fraction']:.0f} % of the samples")
+    if trust and trust.get("band"):
+        h = trust["band"]["half_width"]
+        verdict = "a fault: outside the band" if abs(s["f_hat"]) > h else "inside the band: no fault detectable"
+        click.echo(f"  band              +-{h:.4g} (calibrated on fault-free data): {verdict}")
     if "metrics" in s:
         m = s["metrics"]
         click.echo(f"  against the truth RMSE {m['rmse']:.4g}, mean absolute error {m['mean_abs_error']:.4g}, "
@@ -655,3 +662,36 @@ def reproduce(study, out_dir, smoke):
         click.echo(f"{sid}: {time.perf_counter() - t0:.2f} s -> {Path(out_dir) / sid}.{{png,csv,json}}")
         click.echo(json.dumps(result.headline(), default=float))
 
+
+
+@main.command()
+@click.option("--plant", "plants", multiple=True,
+              help="A validation plant (repeatable; see docs/validation-plants.md).  Default: all of them.")
+@click.option("--days", type=_POSITIVE, default=None,
+              help="Days of the faulty test record and of its fault-free twin.  Default: 56 (7 with --smoke).")
+@click.option("--train-days", type=_POSITIVE, default=None,
+              help="Days of the fault-free training record (another seed).  Default: 28 (3 with --smoke).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/validation", show_default=True,
+              help="Directory for validation.csv, .json, .png and validation-series.csv (created if needed).")
+@click.option("--smoke", is_flag=True, help="Tiny records (a check of the pipeline for CI, not numbers to report).")
+def validate(plants, days, train_days, out_dir, smoke):
+    """The validation study: each validation plant fitted with its example configuration on a fault-free
+    record, then estimated (FE alone and OLFES two-week) on a faulty record and on its fault-free twin; RMSE
+    against the truth, valid time, band, band coverage on the twin, saturation, against issue 10's targets."""
+    from .plants.validation import plant_names
+    from .plotting import plot_validation
+    from .studies.validation import SMOKE, ValidationSettings, run_validation
+
+    unknown = [p for p in plants if p not in plant_names()]
+    if unknown:
+        raise click.BadParameter(f"unknown plant(s) {', '.join(unknown)}; known: {', '.join(plant_names())}",
+                                 param_hint="--plant")
+    base = {**ValidationSettings().to_dict(), **(SMOKE if smoke else {})}
+    base.update({k: v for k, v in (("days", days), ("train_days", train_days)) if v is not None})
+    settings = ValidationSettings(**{**base, "plants": tuple(plants) or None})
+    result = run_validation(settings, progress=lambda name: click.echo(f"{name} ...", err=True))
+    paths = result.save(out_dir)
+    png = plot_validation(result, Path(out_dir) / "validation.png")
+    for line in result.table_lines():
+        click.echo(line)
+    click.echo(f"-> {paths['csv']}, {paths['json']}, {png}")
