@@ -668,7 +668,7 @@ def reproduce(study, out_dir, smoke):
 @click.option("--plant", "plants", multiple=True,
               help="A validation plant (repeatable; see docs/validation-plants.md).  Default: all of them.")
 @click.option("--days", type=_POSITIVE, default=None,
-              help="Days of the faulty test record and of its fault-free twin.  Default: 56 (7 with --smoke).")
+              help="Days of the faulty test record and of its fault-free twin.  Default: 56 (8 with --smoke).")
 @click.option("--train-days", type=_POSITIVE, default=None,
               help="Days of the fault-free training record (another seed).  Default: 28 (3 with --smoke).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/validation", show_default=True,

@@ -201,3 +201,37 @@ def _save(fig, path):
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_validation(result, path):
+    """The validation study (:class:`~incipient.studies.validation.ValidationResult`): one panel per plant
+    with the true fault, f̂ of fault estimation alone with its band, f̂ with OLFES, f̂ on the fault-free twin,
+    and the time when the estimate was not valid shaded; a plant whose fit failed shows its status."""
+    rows = result.rows
+    fig, axes = plt.subplots(len(rows), 1, figsize=(9, 2.6 * len(rows) + 0.6), squeeze=False)
+    for ax, row in zip(axes[:, 0], rows):
+        name = row["plant"]
+        s = result.series.get(name)
+        if s is None:
+            ax.text(0.5, 0.5, f"{name}: {row['status']}", ha="center", va="center", wrap=True, fontsize=8,
+                    transform=ax.transAxes)
+            ax.set_axis_off()
+            continue
+        t = s["t_s"].to_numpy() / DAY_S
+        invalid = ~s["valid"].to_numpy(dtype=bool)
+        ax.fill_between(t, 0, 1, where=invalid, transform=ax.get_xaxis_transform(), color="0.9", lw=0,
+                        label="not valid (f̂ held)")
+        if np.isfinite(s["f_hat_lo"].to_numpy()).any():
+            ax.fill_between(t, s["f_hat_lo"], s["f_hat_hi"], color="C0", alpha=0.2, lw=0, label="band")
+        ax.axhline(0.0, color="0.4", lw=0.6)
+        ax.plot(t, s["fault"], "k-", lw=1.5, label="actual fault")
+        ax.plot(t, s["f_hat"], "C0-", lw=0.9, label=f"FE f̂ (RMSE {row['fe_rmse_pct']:.0f} %)")
+        ax.plot(t, s["f_hat_olfes"], "C1-", lw=0.7, alpha=0.8, label=f"OLFES f̂ ({row['olfes_rmse_pct']:.0f} %)")
+        ax.plot(t, s["f_hat_twin"], "C2-", lw=0.7, alpha=0.8,
+                label=f"FE f̂ on the fault-free twin (coverage {100 * row['twin_coverage']:.0f} %)")
+        ax.set_title(f"{name}: {row['fault']} ({row.get('truth_column', '')})\n{row['verdict']}", fontsize=9)
+        ax.set_ylabel("fault size")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="upper left", ncol=2)
+    axes[-1, 0].set_xlabel("time [day]")
+    return _save(fig, path)
