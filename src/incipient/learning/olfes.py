@@ -3,7 +3,9 @@
 The scheme alternates two stages on the incoming record:
 
 - **MI** (model identification): GRLS (Eq. 4) updates the fuzzy relational model from the stage's data,
-  with the fault input held at the last fault estimate (ṁ_a = ṁ_aD - f̂).  The reported f̂ is held.
+  with the fault input held at the fault estimate of the FE stage before it (ṁ_a = ṁ_aD - f̂; the
+  median of its last day, guard 8), and the update is kept only if it passes a free-run check (guard 7).
+  The reported f̂ is held.
 - **FE** (fault estimation): the model is frozen and the FRSMO (Eq. 10) estimates the fault.
 
 The sliding-mode estimator runs through both stages (its filters stay continuous; in an MI stage it
