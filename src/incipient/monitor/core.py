@@ -6,7 +6,6 @@ import warnings
 import numpy as np
 
 from ..io.tables import time_seconds
-from ..learning import LearningState
 from .result import MonitorResult
 from .spec import MonitorSpec
 from .state import MonitorState
@@ -262,8 +261,9 @@ class FaultMonitor:
 
 
 def _restart_learning(ls):
-    """After a long gap: the lag history is gone, and an MI stage in progress starts again."""
-    empty_exog = ls.tail_exog[:0]
-    if ls.stage == "MI":
-        return LearningState(ls.model, "MI", 0, ls.mi_done, ls.held, ls.tail_y[:0], empty_exog, (), ())
-    return LearningState(ls.model, ls.stage, ls.pos, ls.mi_done, ls.held, ls.tail_y[:0], empty_exog, (), ())
+    """After a long gap: the lag history is gone, and an MI stage in progress starts again (the FE stage's
+    recent f̂, from which the next MI stage's held value is taken, is kept)."""
+    from dataclasses import replace
+
+    return replace(ls, pos=0 if ls.stage == "MI" else ls.pos, tail_y=ls.tail_y[:0], tail_exog=ls.tail_exog[:0],
+                   buf_y=(), buf_exog=())
