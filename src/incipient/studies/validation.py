@@ -221,6 +221,7 @@ def _plant(name, s, work):
         except ValueError as err:  # the fault-channel check among them
             row["status"] = f"fit refused: {type(err).__name__}: {' '.join(str(err).split())}"
             row["warnings"] = sorted({str(w.message) for w in caught})
+            row["verdict"] = "not met: the fit refused the model, no estimate"
             return row, None
     row["warnings"] = sorted({str(w.message) for w in caught})
     model = report.model
