@@ -293,6 +293,11 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
                           f"held-out data ({e['model']['free_run']:.4g} against {e['arx']['free_run']:.4g}): its "
                           "partitions buy nothing here; consider fewer sets, other lags or more output sets",
                           TrustWarning)
+        if report.band is not None and report.reachable is not None and \
+                report.band.half_width >= 0.5 * (report.reachable[1] - report.reachable[0]) / 2:
+            warnings.warn(f"the band (+-{report.band.half_width:.4g}) is at least half of the range f_hat can reach "
+                          f"{report.reachable}: few faults can leave it; raise injection_gain or improve the model",
+                          TrustWarning)
         if report.saturation is not None and report.saturation.saturated:
             warnings.warn(f"on the held-out fault-free data f_hat sat at the edge of its reachable range "
                           f"{report.reachable} for {100 * report.saturation.fraction_at_limit:.1f} % of the valid "
@@ -677,7 +682,7 @@ def reproduce(study, out_dir, smoke):
 def validate(plants, days, train_days, out_dir, smoke):
     """The validation study: each validation plant fitted with its example configuration on a fault-free
     record, then estimated (FE alone and OLFES two-week) on a faulty record and on its fault-free twin; RMSE
-    against the truth, valid time, band, band coverage on the twin, saturation, against issue 10's targets."""
+    against the truth, valid time, band, band coverage on the twin, saturation, against the project's validation targets (VALIDATION.md)."""
     from .plants.validation import plant_names
     from .plotting import plot_validation
     from .studies.validation import SMOKE, ValidationSettings, run_validation

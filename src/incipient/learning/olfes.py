@@ -43,7 +43,7 @@ and two that address the trap itself:
    ``mi_novel_excitation`` — operating regions the model has not yet learned — and ``'all'`` lets them
    change every excited rule (the paper's scheme, guards 1-5 only).
 
-and two that make sure an MI stage does no harm (issue 10, point 8):
+and two that make sure an MI stage does no harm:
 
 7. ``mi_accept``: with ``'free-run'`` (default) the stage learns from its first part only and the update
    is kept only if it lowers the model's free-run RMSE (``model.score(data, 'free-run')``) on the held-out

@@ -1,4 +1,4 @@
-"""The validation study (issue 10, point 9): every validation plant through the user's own path.
+"""The validation study: every validation plant through the user's own path.
 
 For each plant of :func:`incipient.plants.validation.plant_names`:
 
@@ -44,7 +44,7 @@ from ..units import DAY_S
 
 __all__ = ["ValidationSettings", "ValidationResult", "run_validation", "TARGETS", "FAULTS", "SMOKE"]
 
-#: the targets of issue 10 (RMSE as % of the final fault, coverage on twins, saturated share of valid time)
+#: the validation targets (RMSE as % of the final fault, coverage on twins, saturated share of valid time)
 TARGETS = {"rmse_pct": 15.0, "twin_coverage": 0.95, "max_at_limit": 0.01, "twin_days_inside": 1.0,
            "last_week_detected": 0.95}
 

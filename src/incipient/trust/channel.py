@@ -95,8 +95,8 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
             f"model output, but the identified gain has that sign on only {100 * check.fraction_agree:.0f} % of the "
             f"training samples (median gain {check.median_gain:.3g} per unit; reversed on "
             f"{100 * check.fraction_reversed:.0f} %, near zero on {100 * check.fraction_weak:.0f} %). Check the sign "
-            "of injection_gain, or the data: closed-loop data whose controller cancels the fault input's effect do "
-            "not identify it, and an input that does not move in the training data cannot be")
+            "of injection_gain, or the data: neither closed-loop data whose controller cancels the fault input's "
+            "effect nor data in which that input does not move identify it")
     bad = check.fraction_weak + check.fraction_reversed + check.fraction_unstable
     if bad > warn_fraction:
         warnings.warn(f"the fault channel {channel!r} has little or reversed authority on {100 * bad:.0f} % of the "
