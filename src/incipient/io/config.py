@@ -183,13 +183,13 @@ class ModelConfig:
             if not np.all(np.isfinite(t)):
                 raise ValueError(f"column 't_s' has a missing or non-finite time at row {int(np.argmax(~np.isfinite(t)))}")
             steps = np.diff(t) / self.sample_time_s
-            if (steps <= 0).any():
-                i = int(np.argmax(steps <= 0))
-                raise ValueError(f"column 't_s' must increase: row {i + 1} does not come after row {i}")
             k = np.rint(steps)
+            backwards = steps <= 0
             off = np.abs(steps - k) > 1e-6 * np.maximum(1.0, k)
-            if off.any():
-                i = int(np.argmax(off))
+            if (backwards | off).any():  # the first bad row, whichever way it is bad
+                i = int(np.argmax(backwards | off))
+                if backwards[i]:
+                    raise ValueError(f"column 't_s' must increase: row {i + 1} does not come after row {i}")
                 raise ValueError(f"rows must be {self.sample_time_s:g} s apart (sample_time_s) or whole multiples "
                                  f"of it (a gap); rows {i} and {i + 1} are {t[i + 1] - t[i]:g} s apart")
             cuts = [0, *(np.flatnonzero(k > 1) + 1).tolist(), len(df)]
