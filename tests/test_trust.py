@@ -230,3 +230,29 @@ def test_fit_without_a_fault_channel_still_reports_errors(coil_train):
         rep = fit_for_estimation(C.coil_frm(), coil_train, options=FitOptions(refine=False))
     assert rep.band is None and rep.channel is None
     assert "arx" in rep.errors and rep.errors["model"] == rep.errors["least_squares"]
+
+
+def test_monitor_with_validity_chunked_equals_whole_and_holds_where_not_valid(coil_fit):
+    from incipient.monitor import FaultMonitor, MonitorSpec
+    from incipient.trust import EstimateTrust
+
+    est = _single_rate(coil_fit.model)
+    spec = MonitorSpec.fe_only(est, trust=EstimateTrust.for_estimator(est, coil_fit.rule, coil_fit.band))
+    data = _coil_data(2, 7)
+    m = data["m_air"].copy()
+    m[6000:7000] = 0.52  # the air flow just below the trained universe (0.55): no authority, not covered
+    data["m_air"] = m
+    n = data["t_ao"].size
+    monitor = FaultMonitor(spec)
+    whole, _ = monitor.update(data, monitor.start())
+    state, parts = monitor.start(), []
+    for a, b in ((0, 4321), (4321, 6500), (6500, n)):
+        r, state = monitor.update({k: v[a:b] for k, v in data.items()}, state)
+        parts.append(r)
+    for col in ("f_hat", "valid", "f_hat_lo", "at_limit"):
+        np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col))
+    assert not whole.valid[6001:7000].any()
+    assert np.ptp(whole.f_hat[6001:7000]) < 1e-9  # held
+    assert whole.valid[: int(spec.trust.settle_start_s / 10.0) - 1].sum() == 0  # settling flagged
+    assert whole.valid[8000:].mean() > 0.9
+    np.testing.assert_allclose(whole.f_hat_hi - whole.f_hat, coil_fit.band.half_width)
