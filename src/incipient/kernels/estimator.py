@@ -17,7 +17,7 @@ from .lti import df2t_step
 from .switching import sliding_surface, switching_term
 
 __all__ = [
-    "observer_fine_step", "observer_held_step", "observer_period", "load_settings", "load_memory", "store_memory",
+    "observer_fine_step", "observer_held_step", "observer_period", "observer_held_period", "load_settings", "load_memory", "store_memory",
     "run_hammerstein_estimator", "N_PARAMS", "N_MEM",
 ]
 
@@ -89,27 +89,19 @@ def observer_held_step(y, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat
 
 @njit(cache=True, error_model="numpy", inline="always")
 def observer_period(
-    y, i0, m, yhat_d, e_prev, started, nu_prev, aaf_prev, active, params,
+    y, i0, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold, fhat_scale,
     rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
     out_yhat, out_e, out_s, out_nu, out_fhat,
 ):
-    """The ``m`` fine steps of one model sample (:func:`observer_fine_step` each, or
-    :func:`observer_held_step` when ``active`` is False), writing outputs from index ``i0``; shared by
-    every model's estimator loop.  ``aaf_prev`` is the AaF output carried in; ``params`` the settings
-    (``P_*`` layout; passed as the array, not as scalars, to stay within the argument count numba's inliner
-    accepts).  Returns (e_prev, started, nu_prev, aaf_out)."""
-    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, _ = load_settings(params)
-    aaf_out = aaf_prev
+    """The ``m`` fine steps of one model sample (:func:`observer_fine_step` each), writing outputs from
+    index ``i0``; shared by every model's estimator loop.  Returns (e_prev, started, nu_prev, aaf_out)."""
+    aaf_out = 0.0
     for j in range(m):
         i = i0 + j
-        if active:
-            yh, e, s, nu, fh, aaf_out = observer_fine_step(
-                y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-            )
-        else:
-            yh, e, s, nu, fh = observer_held_step(y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt,
-                                                  fhat_scale, rf_b, rf_a, rf_z, fef_b, fef_z)
+        yh, e, s, nu, fh, aaf_out = observer_fine_step(
+            y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+            fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+        )
         e_prev, started, nu_prev = e, True, nu
         out_yhat[i] = yh
         out_e[i] = e
@@ -119,6 +111,33 @@ def observer_period(
     return e_prev, started, nu_prev, aaf_out
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def observer_held_period(
+    y, i0, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat_scale, rf_b, rf_a, rf_z, fef_b, fef_z,
+    out_yhat, out_e, out_s, out_nu, out_fhat,
+):
+    """The ``m`` fine steps of one model sample that is not valid for estimation
+    (:func:`observer_held_step` each; the AaF output, hence the injection, stays as it was).  Returns
+    (e_prev, started, nu_prev)."""
+    for j in range(m):
+        i = i0 + j
+        yh, e, s, nu, fh = observer_held_step(y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt,
+                                              fhat_scale, rf_b, rf_a, rf_z, fef_b, fef_z)
+        e_prev, started = e, True
+        out_yhat[i] = yh
+        out_e[i] = e
+        out_s[i] = s
+        out_nu[i] = nu
+        out_fhat[i] = fh
+    return e_prev, started, nu_prev
+
+
+# The held period is a separate function, not a flag inside observer_period: with the flag (and the
+# settings passed as an array, to stay within the 30 arguments numba's inliner accepts) the single-rate
+# loop measured 4.3 M samples/s against 32 M (benchmarks/bench_observer.py).  A gate of None prunes the
+# held branch at compile time; an array gate pays for the branch, paid only where validity is used
+# (single-rate Hammerstein through SlidingModeFaultEstimator.update, 2 M samples: 3.9 M samples/s with an
+# all-True gate against 7.1 M with None).
 @njit(cache=True, error_model="numpy", inline="always")
 def load_settings(params):
     """The estimator settings from ``params`` (``P_*`` layout), in the order every estimator loop uses:
@@ -174,20 +193,20 @@ def run_hammerstein_estimator(
         Fine steps per model sample (1 for the single-rate loop).
     params, mem : ndarray
         Settings (``P_*`` layout) and memory (``M_*`` layout, updated in place).
-    gate : ndarray of bool, shape (K,) or (0,)
+    gate : ndarray of bool, shape (K,), or None
         Per model sample, whether the estimate may integrate (False: held, see
-        :func:`observer_held_step`); an empty array means every sample.
+        :func:`observer_held_period`); None means every sample, and numba then compiles the loop with the
+        held branch pruned (the same speed as a loop without it).
     out_* : ndarray, shape (K * m,)
         Written with yhat, e, S, nu, fhat per fine step.
     """
-    g_n = params[P_INJECTION_GAIN]
+    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n = load_settings(params)
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
     # A strictly proper G(z) (b[0] = 0, as the zero-order-hold Eq. 28 is) has y_d(k) = z[0] before the
     # update, whatever this sample's input: read it first.  The number is the one df2t_step returns
     # (0 * q + z[0]), but Eq. 27's log no longer sits between one sample's injection and the next
     # sample's output error in the loop-carried chain (single-rate loop measured 34 -> 41 M samples/s).
     proper = model_z.shape[0] > 0 and model_b[0] == 0.0
-    all_active = gate.shape[0] == 0
     for k in range(exog.shape[0]):
         v = g_n * aaf_out
         w = exog[k, 0]
@@ -201,10 +220,18 @@ def run_hammerstein_estimator(
             yhat_d = df2t_step(model_b, model_a, model_z, q)
         if channel == OUTPUT_CHANNEL:
             yhat_d += v
-        active = True if all_active else gate[k]
-        e_prev, started, nu_prev, aaf_out = observer_period(
-            y, k * m, m, yhat_d, e_prev, started, nu_prev, aaf_out, active, params,
-            rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-            out_yhat, out_e, out_s, out_nu, out_fhat,
-        )
+        active = True
+        if gate is not None:  # None: compiled with this branch pruned (the plain loop)
+            active = gate[k]
+        if active:
+            e_prev, started, nu_prev, aaf_out = observer_period(
+                y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+                out_yhat, out_e, out_s, out_nu, out_fhat,
+            )
+        else:
+            e_prev, started, nu_prev = observer_held_period(
+                y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat_scale, rf_b, rf_a, rf_z,
+                fef_b, fef_z, out_yhat, out_e, out_s, out_nu, out_fhat,
+            )
     store_memory(mem, e_prev, started, nu_prev, aaf_out)

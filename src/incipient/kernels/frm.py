@@ -10,7 +10,7 @@ output sets have centres ``centres`` and areas ``areas`` on the normalised outpu
 import numpy as np
 from numba import njit, prange
 
-from .estimator import P_INJECTION_GAIN, load_memory, observer_period, store_memory
+from .estimator import load_memory, load_settings, observer_held_period, observer_period, store_memory
 
 __all__ = [
     "fire", "fire_rows", "compose_defuzzify", "normalise_into", "memberships_into", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
@@ -353,7 +353,7 @@ def run_frm_estimator(
     ``gate``, the per-sample validity that holds the estimate) as in
     :func:`incipient.kernels.estimator.run_hammerstein_estimator`; ``hist`` is the model state.
     """
-    g_n = params[P_INJECTION_GAIN]
+    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n = load_settings(params)
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
     n = ante_var.shape[0]
     xn = np.empty(n)
@@ -361,7 +361,6 @@ def run_frm_estimator(
     w = np.empty(1 << n)
     fuzzy_out = np.empty(R.shape[1])
     row = np.empty(exog.shape[1])
-    all_active = gate.shape[0] == 0
     for k in range(exog.shape[0]):
         v = g_n * aaf_out
         yhat_d = frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres,
@@ -373,12 +372,20 @@ def run_frm_estimator(
         _push(hist, row, yhat_d)
         if channel < 0:
             yhat_d += v
-        active = True if all_active else gate[k]
-        e_prev, started, nu_prev, aaf_out = observer_period(
-            y, k * m, m, yhat_d, e_prev, started, nu_prev, aaf_out, active, params,
-            rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-            out_yhat, out_e, out_s, out_nu, out_fhat,
-        )
+        active = True
+        if gate is not None:  # None: compiled with this branch pruned (the plain loop)
+            active = gate[k]
+        if active:
+            e_prev, started, nu_prev, aaf_out = observer_period(
+                y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
+                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+                out_yhat, out_e, out_s, out_nu, out_fhat,
+            )
+        else:
+            e_prev, started, nu_prev = observer_held_period(
+                y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat_scale, rf_b, rf_a, rf_z,
+                fef_b, fef_z, out_yhat, out_e, out_s, out_nu, out_fhat,
+            )
     store_memory(mem, e_prev, started, nu_prev, aaf_out)
 
 

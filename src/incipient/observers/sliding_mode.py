@@ -90,9 +90,6 @@ class EstimatorState:
 _UNSET = object()
 
 
-_ALL_VALID = np.zeros(0, dtype=np.bool_)  # an empty gate: every sample may integrate
-
-
 class _Setup(NamedTuple):
     dt: float
     m: int
@@ -357,9 +354,7 @@ class SlidingModeFaultEstimator:
             finite_array("exog", exog.ravel())
         if not isinstance(state, EstimatorState):
             raise TypeError(f"state must be an EstimatorState, got {type(state).__name__}")
-        if gate is None:
-            gate = _ALL_VALID
-        else:
+        if gate is not None:
             gate = np.ascontiguousarray(gate, dtype=np.bool_)
             if gate.shape != (exog.shape[0],):
                 raise ValueError(f"gate must have one value per model sample ({exog.shape[0]}), got shape {gate.shape}")
