@@ -162,9 +162,10 @@ def test_free_run_refinement_lowers_the_free_run_error_and_keeps_confidences_in_
 def test_refinement_refuses_other_inference():
     model = C.coil_frm()
     model.composition = "max-min"
+    data = _coil_data(1, 4)
+    model.fit(data)
     with pytest.raises(ValueError, match="sum-product"):
-        model.fit(_coil_data(1, 4))
-        refine_free_run(model, _coil_data(1, 4))
+        refine_free_run(model, data)
 
 
 def test_arx_yardstick_is_exact_on_a_linear_plant():
@@ -176,6 +177,12 @@ def test_arx_yardstick_is_exact_on_a_linear_plant():
     arx = LinearARX("y", (("u", 1), ("y", 1), ("y", 2))).fit({"u": u, "y": y})
     np.testing.assert_allclose(arx.coef_, [0.5, 1.2, -0.4, 0.1], atol=1e-9)
     np.testing.assert_allclose(arx.predict({"u": u, "y": y}), y[2:], atol=1e-8)
+    # free run from the measured lags equals a loop over the difference equation, on data it does not fit
+    y_noisy = y + rng.normal(0, 0.05, y.size)
+    ref = y_noisy.copy()
+    for k in range(2, ref.size):
+        ref[k] = arx.coef_ @ [u[k - 1], ref[k - 1], ref[k - 2], 1.0]
+    np.testing.assert_allclose(arx.predict({"u": u, "y": y_noisy}), ref[2:], atol=1e-8)
 
 
 # ---------------------------------------------------------------- the whole fit and the calibrated band

@@ -55,12 +55,18 @@ class LinearARX:
             return X @ self.coef_
         if mode != "free-run":
             raise ValueError(f"mode must be 'one-step' or 'free-run', got {mode!r}")
+        from scipy.signal import lfilter, lfiltic
+
         y_meas = cols[self.output]
         n = len(y_meas)
-        y = y_meas.copy()
-        for k in range(L, n):
-            acc = self.coef_[-1]
-            for c, (v, l) in zip(self.coef_, self.antecedents):
-                acc += c * (y[k - l] if v == self.output else cols[v][k - l])
-            y[k] = acc
-        return y[L:]
+        # y(k) - sum_l a_l y(k - l) = x(k), with x the exogenous part and the constant: an all-pole filter
+        a = np.zeros(L + 1)
+        a[0] = 1.0
+        x = np.full(n - L, self.coef_[-1])
+        for c, (v, l) in zip(self.coef_, self.antecedents):
+            if v == self.output:
+                a[l] -= c
+            else:
+                x += c * cols[v][L - l: n - l]
+        zi = lfiltic([1.0], a, y_meas[L - 1::-1][:L])  # the measured lags start the run
+        return lfilter([1.0], a, x, zi=zi)[0]

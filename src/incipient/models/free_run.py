@@ -46,12 +46,12 @@ def _segments(data):
 def free_run_rmse(model, data, masks=None, mode="free-run"):
     """Free-run (or 'one-step') RMSE of ``model`` over one record or a list of segments (each run from its
     own measured lags), pooled over the predicted samples, or over those ``masks`` (per segment, rows
-    max_lag..) select."""
+    max_lag..; None for all of a segment's) select."""
     sq, n = 0.0, 0
     for i, seg in enumerate(_segments(data)):
         y = model._series(seg, model.output)[model.max_lag:]
         e = model.predict(seg, mode) - y
-        if masks is not None:
+        if masks is not None and masks[i] is not None:
             e = e[np.asarray(masks[i], dtype=bool)]
         sq += float(np.sum(e * e))
         n += e.size
@@ -137,17 +137,14 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3
             cache[key] = (np.concatenate(res), np.vstack(jac))
         return cache[key]
 
-    mask_arg = None if all(m is None for m in masks) else \
-        [np.ones(len(model._series(s, model.output)) - model.max_lag, bool) if m is None else m
-         for s, m in zip(segs, masks)]
-    before = free_run_rmse(model, segs, mask_arg)
+    before = free_run_rmse(model, segs, masks)
     sol = least_squares(lambda x: evaluate(x)[0], g0[free], jac=lambda x: evaluate(x)[1], bounds=(0.0, 1.0),
                         method="trf", tr_solver="lsmr", max_nfev=int(max_evaluations), x_scale="jac")
     g = g0.copy()
     g[free] = sol.x
     theta_before = model.theta_.copy()
     model.set_confidences(triangular_memberships(g, model.consequent.breakpoints))
-    after = free_run_rmse(model, segs, mask_arg)
+    after = free_run_rmse(model, segs, masks)
     if not after < before:
         model.set_confidences(theta_before)
         after = before

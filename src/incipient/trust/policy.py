@@ -7,7 +7,7 @@ import numpy as np
 
 from .band import FaultBand
 from .saturation import at_limit, reachable_range
-from .validity import ValidityRule, sample_validity, settling_times
+from .validity import ValidityRule, settling_times, validity_with_history
 
 __all__ = ["EstimateTrust"]
 
@@ -61,15 +61,7 @@ class EstimateTrust:
         """The estimator's gate over rows ``y`` (N,), ``exog`` (N, n_inputs) after the lag history
         ``prefix_y``/``prefix_exog`` (the last rows before them; the first row is repeated where fewer than
         max_lag are given); ``extra`` the conditions' columns over the rows."""
-        L = model.max_lag
-        k = min(L, len(prefix_y))
-        py = np.concatenate([np.repeat(y[:1], L - k), np.asarray(prefix_y, dtype=float)[len(prefix_y) - k:]])
-        pe = np.concatenate([np.repeat(exog[:1], L - k, axis=0),
-                             np.asarray(prefix_exog, dtype=float).reshape(-1, exog.shape[1])[len(prefix_y) - k:]])
-        data = {model.output: np.concatenate([py, y])}
-        for c, name in enumerate(model.input_names):
-            data[name] = np.concatenate([pe[:, c], exog[:, c]])
-        return sample_validity(model, self.rule, data, L, extra)["gate"]
+        return validity_with_history(model, self.rule, y, exog, prefix_y, prefix_exog, extra)["gate"]
 
     def at_limit(self, f_hat):
         return at_limit(f_hat, self.reachable)

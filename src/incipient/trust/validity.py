@@ -23,7 +23,8 @@ import numpy as np
 
 from .._validate import in_range, non_negative
 
-__all__ = ["Condition", "ValidityRule", "sample_validity", "record_validity", "settling_times", "time_constants_s"]
+__all__ = ["Condition", "ValidityRule", "sample_validity", "validity_with_history", "record_validity", "settling_times",
+           "time_constants_s"]
 
 _OPS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt, "==": operator.eq,
         "!=": operator.ne}
@@ -154,14 +155,27 @@ def sample_validity(model, rule, data, n_prefix, extra=None):
     return {"gate": authority & covered & cond, "authority": authority, "covered": covered, "conditions": cond}
 
 
-def record_validity(model, rule, record):
-    """:func:`sample_validity` over a whole record from its start (the first row repeated as the lag
-    history), with the conditions' columns read from ``record``."""
+def validity_with_history(model, rule, y, exog, prefix_y=(), prefix_exog=(), extra=None):
+    """:func:`sample_validity` over rows ``y`` (N,), ``exog`` (N, n_inputs, the model's input order) after
+    the lag history ``prefix_y``/``prefix_exog`` (the rows before them; where fewer than max_lag are given,
+    e.g. at a start, the first row is repeated); ``extra`` the conditions' columns over the rows."""
     L = model.max_lag
-    names = (*model.input_names, model.output)
-    data = {}
-    for v in names:
-        x = np.asarray(record[v], dtype=float)
-        data[v] = np.concatenate([np.repeat(x[:1], L), x])
-    extra = {c: record[c] for c in rule.columns if c in record}
+    y = np.asarray(y, dtype=float)
+    exog = np.asarray(exog, dtype=float).reshape(len(y), -1)
+    prefix_y = np.asarray(prefix_y, dtype=float)
+    prefix_exog = np.asarray(prefix_exog, dtype=float).reshape(len(prefix_y), exog.shape[1])
+    k = min(L, len(prefix_y))
+    py = np.concatenate([np.repeat(y[:1], L - k), prefix_y[len(prefix_y) - k:]])
+    pe = np.concatenate([np.repeat(exog[:1], L - k, axis=0), prefix_exog[len(prefix_y) - k:]])
+    data = {model.output: np.concatenate([py, y])}
+    for c, name in enumerate(model.input_names):
+        data[name] = np.concatenate([pe[:, c], exog[:, c]])
     return sample_validity(model, rule, data, L, extra)
+
+
+def record_validity(model, rule, record):
+    """:func:`validity_with_history` over a whole record from its start, with the conditions' columns read
+    from ``record``."""
+    y = record[model.output]
+    exog = np.column_stack([np.asarray(record[v], dtype=float) for v in model.input_names])
+    return validity_with_history(model, rule, y, exog, extra={c: record[c] for c in rule.columns if c in record})
