@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["TimeSeriesResult", "EstimationResult", "FaultTrace", "error_metrics", "rmse", "mean_offset",
+__all__ = ["TimeSeriesResult", "SimulatedRecord", "EstimationResult", "FaultTrace", "error_metrics", "rmse", "mean_offset",
            "write_result_table", "read_result_table", "META_KEY", "CSV_PREFIX", "TABLE_SUFFIXES"]
 
 #: key of the metadata in a Parquet file's schema
@@ -239,6 +239,24 @@ class TimeSeriesResult:
         t = np.asarray(self.t_s)[known]
         return error_metrics(t, truth[known], np.asarray(getattr(self, self.ESTIMATE))[known],
                              t[0] if start_s is None else start_s)
+
+
+class SimulatedRecord(TimeSeriesResult):
+    """A simulated record: a ``columns`` dict (name -> 1-D array, ``t_s`` first) with the true faults in
+    ``fault_*`` columns and no estimate; ``record["name"]`` and ``len(record)`` read it.  Floats go to CSV
+    with ten significant digits."""
+
+    ESTIMATE = None
+    CSV_FLOAT_FORMAT = "%.10g"
+
+    def __getitem__(self, name):
+        return self.columns[name]
+
+    def __len__(self):
+        return len(self.columns["t_s"])
+
+    def _columns(self):
+        return self.columns
 
 
 @dataclass(frozen=True)

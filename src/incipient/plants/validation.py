@@ -25,7 +25,7 @@ import numpy as np
 
 from .._validate import in_range, non_negative, positive
 from ..faults import Ramp
-from ..results import TimeSeriesResult
+from ..results import SimulatedRecord
 from ..units import DAY_S, HOUR_S
 
 __all__ = ["PlantRecord", "Weather", "Occupancy", "GrowingFault", "sensor_reading", "random_streams", "first_order_lag",
@@ -230,7 +230,7 @@ class Occupancy:
 
 
 @dataclass(frozen=True)
-class PlantRecord(TimeSeriesResult):
+class PlantRecord(SimulatedRecord):
     """One run of a validation plant.
 
     ``columns``: name -> 1-D array, ``t_s`` first, units in the names; ``measured``: the names a
@@ -242,18 +242,6 @@ class PlantRecord(TimeSeriesResult):
     columns: dict
     measured_names: tuple
     metadata: dict = field(default_factory=dict)
-
-    ESTIMATE = None
-    CSV_FLOAT_FORMAT = "%.10g"
-
-    def __getitem__(self, name):
-        return self.columns[name]
-
-    def __len__(self):
-        return len(self.columns["t_s"])
-
-    def _columns(self):
-        return self.columns
 
     def _metadata(self):
         return {**self.metadata, "measured": list(self.measured_names)}

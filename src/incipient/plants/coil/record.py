@@ -3,7 +3,7 @@ family's format, :mod:`incipient.results`)."""
 
 from dataclasses import dataclass, field
 
-from ...results import TimeSeriesResult, read_result_table
+from ...results import SimulatedRecord, read_result_table
 
 __all__ = ["CoilRecord", "read_record", "MEASURED_COLUMNS"]
 
@@ -15,7 +15,7 @@ MEASURED_COLUMNS = ("t_s", "t_ao_degc", "t_aod_degc", "u_v", "m_air_desired_kg_s
 
 
 @dataclass(frozen=True)
-class CoilRecord(TimeSeriesResult):
+class CoilRecord(SimulatedRecord):
     """Columns (name -> array, units in the name: ``t_ao_degc``, ``m_air_kg_s``, ``u_v`` ...), metadata
     (design, faults, seed, ...) and the simulator state at the end (a ``CoilState``: a run continued from
     it equals one run; ``final_state.to_dict()`` is JSON-able, to save it).
@@ -26,18 +26,6 @@ class CoilRecord(TimeSeriesResult):
     columns: dict
     metadata: dict
     final_state: object = field(default=None, repr=False)
-
-    ESTIMATE = None
-    CSV_FLOAT_FORMAT = "%.10g"
-
-    def __getitem__(self, name):
-        return self.columns[name]
-
-    def __len__(self):
-        return len(self.columns["t_s"])
-
-    def _columns(self):
-        return self.columns
 
     def measured(self):
         """The record as a trend log would hold it: :data:`MEASURED_COLUMNS` only, the fault description
