@@ -70,6 +70,18 @@ class Fault(_Strict):
     gain: float = Field(default=1.0, description="D of x = x_0 + D f (-1 for a reduction); non-zero")
     injection_gain: float = Field(default=1.0, description="G_n, column units per unit of switching output; "
                                                            "a positive injection must raise the model output")
+    kind: Literal["offset", "gain"] = Field(default="offset", description="'offset': x = x_0 + D f; 'gain': "
+                                                                          "x = x_0 (1 + D f), f a fraction")
+    label: str | None = Field(default=None, min_length=1, description="the fault's name in outputs, e.g. "
+                                                                      "'air-flow loss' (default: 'fault')")
+    unit: str | None = Field(default=None, min_length=1, description="the fault's unit in outputs, e.g. 'kg/s' "
+                                                                     "(a gain fault is shown in %)")
+    expected_max: float | None = Field(default=None, gt=0.0, description="the largest fault expected, in f's "
+                                                                          "units (fit --tune sizes the estimator "
+                                                                          "for it)")
+    time_scale_s: float | None = Field(default=None, gt=0.0, description="how fast the fault grows: the time to "
+                                                                         "reach expected_max, s (fit --tune; "
+                                                                         "default 30 days)")
 
     @field_validator("gain", "injection_gain")
     @classmethod
