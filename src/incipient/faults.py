@@ -6,6 +6,9 @@ A fault is a *shape* (how its size evolves in time) placed at a *location* (pape
 - component: a named model input x_i = x_i0 + sign * f (e.g. an air-flow reduction, sign = -1);
 - sensor: y_measured = y + f.
 
+Each location takes the fault as an offset (above, the default) or as a gain (``kind="gain"``, f a
+fraction): u = u0 (1 + f), x_i = x_i0 (1 + sign * f), y_measured = y (1 + f), a share lost or gained.
+
 Shapes are small frozen dataclasses whose :meth:`value` maps time (s) to fault size; ``a + b`` sums them.
 """
 
@@ -137,13 +140,15 @@ _LOCATIONS = ("actuator", "component", "sensor")
 class Fault:
     """A fault shape at a location; ``input_name`` names the model input for component faults.
 
-    ``sign`` maps fault size to the input change: x_i = x_i0 + sign * f.
+    ``sign`` maps fault size to the input change: x_i = x_i0 + sign * f, or, with ``kind="gain"``,
+    x_i = x_i0 (1 + sign * f).
     """
 
     location: str
     shape: FaultShape
     input_name: str | None = None
     sign: float = 1.0
+    kind: str = "offset"
 
     def __post_init__(self):
         if self.location not in _LOCATIONS:
@@ -154,35 +159,41 @@ class Fault:
             raise TypeError(f"shape must be a FaultShape, got {type(self.shape).__name__}")
         if self.sign not in (1.0, -1.0):
             raise ValueError(f"sign must be +1 or -1, got {self.sign!r}")
+        if self.kind not in ("offset", "gain"):
+            raise ValueError(f"kind must be 'offset' or 'gain', got {self.kind!r}")
 
     def value(self, t_s):
         """True fault size at ``t_s`` (the ground truth)."""
         return self.shape.value(t_s)
 
+    def _apply(self, x, change):
+        return x * (1.0 + change) if self.kind == "gain" else x + change
+
     def apply_to_input(self, name, t_s, x):
-        """Input ``name`` as the plant sees it: x + sign * f where this fault acts on it, else x."""
+        """Input ``name`` as the plant sees it: x + sign * f (or x (1 + sign * f) for a gain fault) where
+        this fault acts on it, else x."""
         hits = (self.location == "actuator" and name == "u") or (
             self.location == "component" and name == self.input_name
         )
         x = np.asarray(x, dtype=float)
-        return x + self.sign * self.value(t_s) if hits else x
+        return self._apply(x, self.sign * self.value(t_s)) if hits else x
 
     def apply_to_output(self, t_s, y):
-        """Measured output: y + f for a sensor fault, else y."""
+        """Measured output: y + f (or y (1 + f) for a gain fault) for a sensor fault, else y."""
         y = np.asarray(y, dtype=float)
-        return y + self.value(t_s) if self.location == "sensor" else y
+        return self._apply(y, self.value(t_s)) if self.location == "sensor" else y
 
 
-def actuator_fault(shape):
-    """Actuator fault u = u0 + f (paper §2.2)."""
-    return Fault("actuator", shape)
+def actuator_fault(shape, kind="offset"):
+    """Actuator fault u = u0 + f (paper §2.2), or u = u0 (1 + f) with ``kind="gain"``."""
+    return Fault("actuator", shape, kind=kind)
 
 
-def component_fault(input_name, shape, sign=1.0):
-    """Component fault on model input ``input_name``: x = x0 + sign * f."""
-    return Fault("component", shape, input_name=input_name, sign=sign)
+def component_fault(input_name, shape, sign=1.0, kind="offset"):
+    """Component fault on model input ``input_name``: x = x0 + sign * f, or x0 (1 + sign * f) (gain)."""
+    return Fault("component", shape, input_name=input_name, sign=sign, kind=kind)
 
 
-def sensor_fault(shape):
-    """Sensor fault y_measured = y + f."""
-    return Fault("sensor", shape)
+def sensor_fault(shape, kind="offset"):
+    """Sensor fault y_measured = y + f, or y (1 + f) with ``kind="gain"``."""
+    return Fault("sensor", shape, kind=kind)

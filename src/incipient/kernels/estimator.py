@@ -18,12 +18,12 @@ from .switching import sliding_surface, switching_term
 
 __all__ = [
     "observer_fine_step", "observer_held_step", "observer_period", "observer_held_period", "load_settings", "load_memory", "store_memory",
-    "run_hammerstein_estimator", "N_PARAMS", "N_MEM",
+    "inject", "run_hammerstein_estimator", "N_PARAMS", "N_MEM",
 ]
 
-# params
-P_C1, P_C2, P_INV_DT, P_ON, P_OFF, P_HIGH, P_LOW, P_HOLD, P_FHAT_SCALE, P_INJECTION_GAIN = range(10)
-N_PARAMS = 10
+# params; P_GAIN_KIND is 0.0 for an offset fault channel (x + v) and 1.0 for a gain channel (x (1 + v))
+P_C1, P_C2, P_INV_DT, P_ON, P_OFF, P_HIGH, P_LOW, P_HOLD, P_FHAT_SCALE, P_INJECTION_GAIN, P_GAIN_KIND = range(11)
+N_PARAMS = 11
 # mem
 M_E_PREV, M_STARTED, M_NU_PREV, M_AAF_OUT = range(4)
 N_MEM = 4
@@ -141,9 +141,17 @@ def observer_held_period(
 @njit(cache=True, error_model="numpy", inline="always")
 def load_settings(params):
     """The estimator settings from ``params`` (``P_*`` layout), in the order every estimator loop uses:
-    (c1, c2, 1/dt, on, off, high, low, hold, G_n / D, G_n)."""
+    (c1, c2, 1/dt, on, off, high, low, hold, G_n / D, G_n, gain kind)."""
     return (params[P_C1], params[P_C2], params[P_INV_DT], params[P_ON], params[P_OFF], params[P_HIGH],
-            params[P_LOW], params[P_HOLD], params[P_FHAT_SCALE], params[P_INJECTION_GAIN])
+            params[P_LOW], params[P_HOLD], params[P_FHAT_SCALE], params[P_INJECTION_GAIN], params[P_GAIN_KIND])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def inject(x, v, kind):
+    """The fault channel's value with the injection ``v`` (Eq. 10) entered where the fault enters the plant:
+    x (1 + kind v) + (1 - kind) v, i.e. x + v for an offset channel (``kind`` 0: exactly, since x (1 + 0 v)
+    is x) and x (1 + v) for a gain channel (``kind`` 1, the fault a fraction of x)."""
+    return x * (1.0 + kind * v) + (1.0 - kind) * v
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -181,7 +189,8 @@ def run_hammerstein_estimator(
 
     The injection v = G_n * AaF(nu), sampled at each model instant, enters the model's fault channel:
     the control input (``channel == 0``: u + v, saturated to [u_lo, u_hi]) or the output
-    (``channel == -1``: y_d + v, a sensor-fault channel).
+    (``channel == -1``: y_d + v, a sensor-fault channel); for a gain channel (``params[P_GAIN_KIND]`` 1)
+    u (1 + v) or y_d (1 + v) instead (:func:`inject`).
 
     Parameters
     ----------
@@ -200,7 +209,7 @@ def run_hammerstein_estimator(
     out_* : ndarray, shape (K * m,)
         Written with yhat, e, S, nu, fhat per fine step.
     """
-    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n = load_settings(params)
+    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n, kind = load_settings(params)
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
     # A strictly proper G(z) (b[0] = 0, as the zero-order-hold Eq. 28 is) has y_d(k) = z[0] before the
     # update, whatever this sample's input: read it first.  The number is the one df2t_step returns
@@ -211,7 +220,7 @@ def run_hammerstein_estimator(
         v = g_n * aaf_out
         w = exog[k, 0]
         if channel == 0:
-            w += v
+            w = inject(w, v, kind)
         q = log_static_gain(min(max(w, u_lo), u_hi), q_scale, q_divisor)
         if proper:
             yhat_d = model_z[0]
@@ -219,7 +228,7 @@ def run_hammerstein_estimator(
         else:
             yhat_d = df2t_step(model_b, model_a, model_z, q)
         if channel == OUTPUT_CHANNEL:
-            yhat_d += v
+            yhat_d = inject(yhat_d, v, kind)
         active = True
         if gate is not None:  # None: compiled with this branch pruned (the plain loop)
             active = gate[k]

@@ -10,7 +10,7 @@ output sets have centres ``centres`` and areas ``areas`` on the normalised outpu
 import numpy as np
 from numba import njit, prange
 
-from .estimator import load_memory, load_settings, observer_held_period, observer_period, store_memory
+from .estimator import inject, load_memory, load_settings, observer_held_period, observer_period, store_memory
 
 __all__ = [
     "fire", "fire_rows", "compose_defuzzify", "normalise_into", "memberships_into", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
@@ -349,11 +349,12 @@ def run_frm_estimator(
     """FRSMO (Eq. 10): the estimator loop of Fig. 4 with the fuzzy relational model in the model slot.
 
     The injection v = G_n AaF(nu), sampled at each model instant, is added to exogenous input ``channel``
-    (or, for ``channel == -1``, to the model output) before it enters the model's history.  Shapes (and
+    (or, for ``channel == -1``, to the model output) before it enters the model's history; for a gain
+    channel (``params[P_GAIN_KIND]`` 1) it multiplies it by (1 + v) instead (:func:`~.estimator.inject`).  Shapes (and
     ``gate``, the per-sample validity that holds the estimate) as in
     :func:`incipient.kernels.estimator.run_hammerstein_estimator`; ``hist`` is the model state.
     """
-    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n = load_settings(params)
+    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n, kind = load_settings(params)
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
     n = ante_var.shape[0]
     xn = np.empty(n)
@@ -368,10 +369,10 @@ def run_frm_estimator(
         for c in range(exog.shape[1]):
             row[c] = exog[k, c]
         if channel >= 0:
-            row[channel] += v
+            row[channel] = inject(row[channel], v, kind)
         _push(hist, row, yhat_d)
         if channel < 0:
-            yhat_d += v
+            yhat_d = inject(yhat_d, v, kind)
         active = True
         if gate is not None:  # None: compiled with this branch pruned (the plain loop)
             active = gate[k]

@@ -24,7 +24,7 @@ from ..paper import (AAF_ORDER, FEF_ORDER, FINE_STEP_S, RF_TAU_S, SEC43_RELAY, T
                      TABLE1_C2, TABLE1_FEF_TAU_S, TABLE1_SWITCHING_GAIN)
 from ..results import EstimationResult
 
-__all__ = ["SignSwitching", "HysteresisRelay", "EstimatorState", "SlidingModeFaultEstimator"]
+__all__ = ["SignSwitching", "HysteresisRelay", "EstimatorState", "SlidingModeFaultEstimator", "FAULT_KINDS"]
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,11 @@ class SignSwitching:
     def encode(self):
         """(on, off, high, low, hold) for :func:`~incipient.kernels.switching.switching_term`."""
         return (0.0, 0.0, self.gain, -self.gain, 0.0)
+
+    @property
+    def levels(self):
+        """(low, high): the values nu takes."""
+        return (-self.gain, self.gain)
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,11 @@ class HysteresisRelay:
         """(on, off, high, low, hold) for :func:`~incipient.kernels.switching.switching_term`."""
         return (self.switch_on, self.switch_off, self.high, self.low, 1.0)
 
+    @property
+    def levels(self):
+        """(low, high): the values nu takes."""
+        return (self.low, self.high)
+
 
 @dataclass(frozen=True, eq=False)
 class EstimatorState:
@@ -88,6 +98,9 @@ class EstimatorState:
 
 
 _UNSET = object()
+
+#: how a fault enters its channel: 'offset' x = x_0 + D f, 'gain' x = x_0 (1 + D f) (f a fraction)
+FAULT_KINDS = ("offset", "gain")
 
 
 class _Setup(NamedTuple):
@@ -142,6 +155,12 @@ class SlidingModeFaultEstimator:
         D of Eq. 11-15: how the fault enters that channel (x = x0 + D f); f_hat = FEF(nu) G_n / D.
     injection_gain : float
         G_n of Eq. 10 (default 1); its sign must make a positive injection raise the model output.
+    fault_kind : {'offset', 'gain'}
+        'offset' (default): x = x0 + D f and the injection v = G_n AaF(nu) is added to the channel;
+        'gain': x = x0 (1 + D f), f a fraction (a share of the air flow lost, a valve's capacity fallen),
+        and the injection multiplies the channel by (1 + v), G_n dimensionless; f_hat = FEF(nu) G_n / D
+        either way.  A gain channel refuses settings whose reachable injection reaches -1 (the
+        multiplier 1 + v would not stay positive).
     discretisation : {'zoh', 'tustin'}
         How the continuous filters are discretised.
     """
@@ -159,6 +178,7 @@ class SlidingModeFaultEstimator:
     fault_gain: float = 1.0
     injection_gain: float = 1.0
     discretisation: str = "zoh"
+    fault_kind: str = "offset"
 
     # ------------------------------------------------------------------ validation and set-up
     def __post_init__(self):
@@ -180,6 +200,8 @@ class SlidingModeFaultEstimator:
             value = finite_array(name, [getattr(self, name)])[0]
             if value == 0.0:
                 raise ValueError(f"{name} must be non-zero, got {value!r}")
+        if self.fault_kind not in FAULT_KINDS:
+            raise ValueError(f"fault_kind must be 'offset' or 'gain', got {self.fault_kind!r}")
         for name in ("aaf", "fef"):
             if not isinstance(getattr(self, name), ContinuousTF):
                 raise TypeError(f"{name} must be a ContinuousTF (e.g. low_pass(tau_s)), got {getattr(self, name)!r}")
@@ -193,7 +215,19 @@ class SlidingModeFaultEstimator:
             m = multiple_of("model sample time", T, dt, "fine_step_s")
         channel = self.model.channel_index(self.fault_channel)
         rf, aaf, fef = self._filters(dt)
+        if self.fault_kind == "gain":
+            self._check_gain_multiplier(aaf.dc_gain)
         return _Setup(dt, m, channel, rf, aaf, fef, self._params(dt), len(self.model.input_names))
+
+    def _check_gain_multiplier(self, aaf_dc_gain):
+        """A gain channel's multiplier 1 + v, v = G_n AaF(nu) between G_n times the switching levels, must
+        stay positive (else the injection would flip the sign of the channel it scales)."""
+        v = [self.injection_gain * aaf_dc_gain * level for level in self.switching.levels]
+        if 1.0 + min(v) <= 0.0:
+            raise ValueError(
+                f"injection_gain={self.injection_gain!r} with switching levels {self.switching.levels} lets the gain "
+                f"channel's injection reach {min(v):.3g} (a multiplier 1 + v of {1.0 + min(v):.3g}): for "
+                f"fault_kind='gain' |injection_gain| times the switching level must stay below 1")
 
     def _validated(self):
         s = self._setup
@@ -220,6 +254,7 @@ class SlidingModeFaultEstimator:
         p[[K.P_ON, K.P_OFF, K.P_HIGH, K.P_LOW, K.P_HOLD]] = self.switching.encode()
         p[K.P_FHAT_SCALE] = self.injection_gain / self.fault_gain
         p[K.P_INJECTION_GAIN] = self.injection_gain
+        p[K.P_GAIN_KIND] = 1.0 if self.fault_kind == "gain" else 0.0
         return p
 
     def _kernel(self):
@@ -254,6 +289,7 @@ class SlidingModeFaultEstimator:
             "mode": self.mode, "fine_step_s": dt, "model_sample_time_s": self.model.sample_time_s,
             "substeps": m, "fault_channel": self.fault_channel, "fault_gain": self.fault_gain,
             "injection_gain": self.injection_gain, "discretisation": self.discretisation,
+            "fault_kind": self.fault_kind,
         }
         return d
 
@@ -271,18 +307,20 @@ class SlidingModeFaultEstimator:
                 "switching": {"type": type(self.switching).__name__, **asdict(self.switching)},
                 "aaf": tf(self.aaf), "fef": tf(self.fef), "rf": tf(self.rf), "fine_step_s": float(self.fine_step_s),
                 "mode": self.mode, "fault_channel": self.fault_channel, "fault_gain": float(self.fault_gain),
-                "injection_gain": float(self.injection_gain), "discretisation": self.discretisation}
+                "injection_gain": float(self.injection_gain), "discretisation": self.discretisation,
+                "fault_kind": self.fault_kind}
 
     @classmethod
     def from_dict(cls, model, d):
         """Inverse of :meth:`to_dict`; unknown or missing keys are an error naming them.  The stored
-        discrete filter coefficients are reused (the filters are not discretised again)."""
-        d = dict(d)
+        discrete filter coefficients are reused (the filters are not discretised again).  Settings written
+        before the fault kind existed load as ``fault_kind='offset'``."""
+        d = {"fault_kind": "offset", **d}
         for f in d.pop("discrete", ()):
             remember_discretisation(ContinuousTF(tuple(f["num"]), tuple(f["den"])), f["dt"], f["method"], f["b"],
                                     f["a"], f.get("zi"))
         expected = {"c1", "c2", "switching", "aaf", "fef", "rf", "fine_step_s", "mode", "fault_channel",
-                    "fault_gain", "injection_gain", "discretisation"}
+                    "fault_gain", "injection_gain", "discretisation", "fault_kind"}
         if set(d) != expected:
             raise ValueError(f"estimator settings: unknown keys {sorted(set(d) - expected)}, missing keys "
                              f"{sorted(expected - set(d))}")
@@ -304,7 +342,8 @@ class SlidingModeFaultEstimator:
         With ``f_hat0`` = 0 (default) there is no injection.  Otherwise the estimator starts as if it had
         been estimating a constant fault ``f_hat0`` for a long time: the switching term's mean nu0 =
         f_hat0 D / (G_n FEF(0)) fills the AaF and FEF, the injection G_n AaF(0) nu0 enters the model's fault
-        channel, and the first fault estimate is ``f_hat0`` (a restart after a gap with f̂ held)."""
+        channel (added, or as a factor 1 + v on a gain channel), and the first fault estimate is ``f_hat0``
+        (a restart after a gap with f̂ held)."""
         s = self._setup
         exog0 = finite_array("exog0", np.atleast_1d(np.asarray(exog0, dtype=float))).copy()
         y0 = finite_array("y0", [y0])[0]
@@ -315,7 +354,7 @@ class SlidingModeFaultEstimator:
             nu0 = f0 / (s.params[K.P_FHAT_SCALE] * s.fef.dc_gain)
             v = s.params[K.P_INJECTION_GAIN] * s.aaf.dc_gain * nu0
             if s.channel >= 0:
-                exog0[s.channel] += v
+                exog0[s.channel] = K.inject(exog0[s.channel], v, s.params[K.P_GAIN_KIND])
             mem[K.M_AAF_OUT] = s.aaf.dc_gain * nu0
             mem[K.M_NU_PREV] = nu0
         return EstimatorState(

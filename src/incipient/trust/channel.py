@@ -6,6 +6,12 @@ where the model's local steady-state gain from the channel to the output has the
 gain G_n.  Least squares on closed-loop data can identify that sensitivity with the wrong sign, or none
 (the controller moves the input to cancel the output's changes).  :func:`check_fault_channel` measures the
 gain at every sample of the training data (:meth:`FuzzyRelationalModel.local_gains`).
+
+For a gain channel (``kind='gain'``: the fault scales the channel, x = x_0 (1 + D f), and the injection
+multiplies it by 1 + v) the quantity is the sensitivity of the output to that factor,
+:func:`channel_sensitivity`: d y / d u times u for an input, y for the output.  It is d y / d f divided
+by the constant D, so its sign is the injection's to check and its size the authority; a gain channel on
+an input that sits at zero has none.
 """
 
 import warnings
@@ -13,7 +19,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["ChannelCheck", "FaultChannelError", "TrustWarning", "check_fault_channel"]
+__all__ = ["ChannelCheck", "FaultChannelError", "TrustWarning", "check_fault_channel", "channel_sensitivity"]
 
 
 class FaultChannelError(ValueError):
@@ -57,8 +63,24 @@ class ChannelCheck:
         return self.weak_fraction * self.typical_gain
 
 
+def channel_sensitivity(model, data, channel, kind="offset"):
+    """Per sample of ``data`` (rows max_lag..), the model output's steady-state sensitivity to a unit
+    injection on ``channel``: for ``kind='offset'`` d y / d x (:meth:`FuzzyRelationalModel.local_gains`);
+    for ``kind='gain'`` (x (1 + v)) d y / d u * u on an input (u at lag 1, the value the injection
+    scales) and the output y itself on 'output' (y (1 + v)).  Multiplied by D it is d y / d f."""
+    gain = model.local_gains(data, channel)[0]
+    if kind == "offset":
+        return gain
+    if kind != "gain":
+        raise ValueError(f"fault kind must be 'offset' or 'gain', got {kind!r}")
+    L = model.max_lag
+    if channel == "output":
+        return np.asarray(data[model.output], dtype=float)[L:]
+    return gain * np.asarray(data[channel], dtype=float)[L - 1:-1]
+
+
 def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1, min_agree=0.1,
-                        warn_fraction=0.1, masks=None):
+                        warn_fraction=0.1, masks=None, kind="offset"):
     """Measure the fault channel's sign and size over ``data`` (a record or list of segments).
 
     Raises :class:`FaultChannelError` when, among the samples where the input has an effect (not weak),
@@ -66,9 +88,10 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
     than ``min_agree`` (10 %) of all samples (no authority anywhere); warns (:class:`TrustWarning`) with the
     fractions when more than ``warn_fraction`` (10 %) of the samples are weak or reversed.  ``masks``: per
     segment, the samples (rows max_lag..) to judge, e.g. where the validity conditions hold (default all).
-    Returns a :class:`ChannelCheck`."""
+    ``kind``: the fault channel's kind, 'offset' or 'gain' (:func:`channel_sensitivity`).  Returns a
+    :class:`ChannelCheck`."""
     segs = list(data) if isinstance(data, (list, tuple)) else [data]
-    gains = [model.local_gains(s, channel)[0] for s in segs]
+    gains = [channel_sensitivity(model, s, channel, kind) for s in segs]
     if masks is not None:
         gains = [g[np.asarray(m, dtype=bool)] for g, m in zip(gains, masks)]
     gains = np.concatenate(gains)

@@ -207,10 +207,11 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     step(FIT_PHASES[3])
     estimator = estimator_for(model)
     channel = check_fault_channel(model, train, estimator.fault_channel, estimator.injection_gain,
-                                  weak_fraction=opt.weak_fraction, masks=train_masks)
+                                  weak_fraction=opt.weak_fraction, masks=train_masks, kind=estimator.fault_kind)
     rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)),
                         channel.authority_floor if estimator.fault_channel != "output" else None,
-                        opt.min_coverage, opt.settle_start_multiple, opt.settle_restart_multiple, opt.conditions)
+                        opt.min_coverage, opt.settle_start_multiple, opt.settle_restart_multiple, opt.conditions,
+                        estimator.fault_kind)
     rng = reachable_range(estimator)
     report.update(channel=channel, rule=rule, reachable=rng)
     step(FIT_PHASES[4])

@@ -37,10 +37,11 @@ class EstimateTrust:
         if not trust or trust.get("rule") is None:
             return None
         rule = ValidityRule.from_dict(trust["rule"])
-        if rule.channel != estimator.fault_channel or np.sign(rule.expected_sign) != np.sign(estimator.injection_gain):
+        if rule.channel != estimator.fault_channel or np.sign(rule.expected_sign) != np.sign(estimator.injection_gain) \
+                or rule.fault_kind != estimator.fault_kind:
             rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)), None,
                                 rule.min_coverage, rule.settle_start_multiple, rule.settle_restart_multiple,
-                                rule.conditions)
+                                rule.conditions, estimator.fault_kind)
         band = FaultBand.from_dict(trust["band"]) if trust.get("band") else None
         stored = trust.get("reachable")
         if band is not None and (stored is None or not np.allclose(stored, reachable_range(estimator))):

@@ -3,6 +3,8 @@
 f_hat = FEF(nu) G_n / D (Eq. 12, 15) with nu the switching term, bounded by the relay's levels (or +-M for
 sign switching); the FEF is a low-pass of unit gain without overshoot, so f_hat stays inside
 G_n / D * FEF(0) * [low, high].  An estimate at that edge is the estimator's limit, not the fault's size.
+The same holds for a gain channel (f a fraction, x = x_0 (1 + D f)): f_hat is scaled alike, and the
+estimator refuses settings whose injection would drive the channel's multiplier 1 + v to zero or below.
 """
 
 from dataclasses import asdict, dataclass
@@ -14,8 +16,7 @@ __all__ = ["reachable_range", "SaturationReport", "saturation_report"]
 
 def reachable_range(estimator):
     """(lo, hi): the interval f_hat cannot leave (fault units)."""
-    sw = estimator.switching
-    levels = (sw.low, sw.high) if hasattr(sw, "high") else (-sw.gain, sw.gain)
+    levels = estimator.switching.levels
     scale = estimator.injection_gain / estimator.fault_gain * estimator.fef.dc_gain
     ends = sorted(scale * np.asarray(levels, dtype=float))
     return float(ends[0]), float(ends[1])

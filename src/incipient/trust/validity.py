@@ -3,7 +3,8 @@
 A sample is valid for fault estimation when
 
 1. **authority**: the model's local steady-state gain from the fault channel to the output
-   (:meth:`FuzzyRelationalModel.local_gains`) has the injection's sign and at least ``authority_floor`` in
+   (:meth:`FuzzyRelationalModel.local_gains`; for a gain channel the sensitivity to the factor 1 + v,
+   :func:`~.channel.channel_sensitivity`) has the injection's sign and at least ``authority_floor`` in
    size (with the valve shut or the fan off the fault input moves nothing, and the relay would integrate
    model bias into f_hat);
 2. **coverage**: at least ``min_coverage`` of the sample's firing strength falls on rules the training
@@ -22,6 +23,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .._validate import in_range, non_negative
+from .channel import channel_sensitivity
 
 __all__ = ["Condition", "ValidityRule", "sample_validity", "validity_with_history", "record_validity", "settling_times",
            "time_constants_s"]
@@ -76,6 +78,9 @@ class ValidityRule:
         (default 3: RF + AaF; the FEF starts at the held value).
     conditions : tuple of Condition
         Gating conditions on data columns, all of which must hold.
+    fault_kind : {'offset', 'gain'}
+        The fault channel's kind; authority is judged on :func:`~.channel.channel_sensitivity` of it
+        (default 'offset'; a rule stored before the kind existed loads as offset).
     """
 
     channel: str
@@ -85,11 +90,14 @@ class ValidityRule:
     settle_start_multiple: float = 1.0
     settle_restart_multiple: float = 3.0
     conditions: tuple = ()
+    fault_kind: str = "offset"
 
     def __post_init__(self):
         in_range("min_coverage", self.min_coverage, 0.0, 1.0)
         non_negative("settle_start_multiple", self.settle_start_multiple)
         non_negative("settle_restart_multiple", self.settle_restart_multiple)
+        if self.fault_kind not in ("offset", "gain"):
+            raise ValueError(f"fault_kind must be 'offset' or 'gain', got {self.fault_kind!r}")
         if self.authority_floor is not None:
             non_negative("authority_floor", self.authority_floor)
         object.__setattr__(self, "conditions", tuple(c if isinstance(c, Condition) else Condition.parse(c)
@@ -137,7 +145,7 @@ def sample_validity(model, rule, data, n_prefix, extra=None):
     if n_prefix < L:
         raise ValueError(f"sample_validity needs at least max_lag={L} rows of history, got {n_prefix}")
     cut = {k: np.asarray(v)[n_prefix - L:] for k, v in data.items()}
-    gain, _ = model.local_gains(cut, rule.channel)
+    gain = channel_sensitivity(model, cut, rule.channel, rule.fault_kind)
     with np.errstate(invalid="ignore"):
         authority = np.isfinite(gain) & (np.sign(gain) == np.sign(rule.expected_sign))
         if rule.authority_floor is not None:
