@@ -258,7 +258,11 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="Refine the least-squares confidences for free run (kept only if the held-out free-run error "
                    "falls).")
-def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine):
+@click.option("--tune", is_flag=True, default=False, show_default=True,
+              help="Choose the injection gain, FEF, AaF, sliding surface and relay on a surrogate plant (the "
+                   "fitted model with synthetic faults up to [fault] expected_max, on the held-out data); "
+                   "settings given in the configuration are kept.  The choice is printed and stored.")
+def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, tune):
     """Identify a fuzzy relational model from data files and check it on held-out data.
 
     Batch least squares (Eq. 4), then free-run refinement, a linear ARX yardstick and, with a [fault] table,
@@ -283,7 +287,8 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
                         bar.update(1)
 
                 cfg, report = fit_files(config_path, data_paths, validate_paths,
-                                        {"validation_fraction": validation_fraction, "refine": refine}, progress)
+                                        {"validation_fraction": validation_fraction, "refine": refine,
+                                         "tune": tune}, progress)
         except ValueError as err:  # FaultChannelError among them
             _echo_warnings(caught)
             raise DataError(str(err)) from None
@@ -297,6 +302,11 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
                 report.band.half_width >= 0.5 * (report.reachable[1] - report.reachable[0]) / 2:
             warnings.warn(f"the band (+-{report.band.half_width:.4g}) is at least half of the range f_hat can reach "
                           f"{report.reachable}: few faults can leave it; raise injection_gain or improve the model",
+                          TrustWarning)
+        if report.tuning is not None and report.tuning.score > 0.5:
+            warnings.warn(f"even the tuned estimator errs by {100 * report.tuning.score:.0f} % of expected_max "
+                          f"({report.tuning.expected_max:g}) on the surrogate plant: this model cannot size faults "
+                          "of that size; improve the model (partitions, lags, data) before trusting its estimates",
                           TrustWarning)
         if report.saturation is not None and report.saturation.saturated:
             warnings.warn(f"on the held-out fault-free data f_hat sat at the edge of its reachable range "
@@ -434,9 +444,19 @@ def monitor():
 @click.option("--max-gap-s", type=float, default=60.0, show_default=True,
               help="Gaps up to this long are bridged by interpolation; longer ones restart the estimator with "
                    "f_hat held.")
+@click.option("--alarm-threshold", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="Raise an alarm when the band's bound nearest zero stays beyond +-this (fault units).  Default: "
+                   "the band's half-width (no alarm when the model has no band).")
+@click.option("--alarm-clear", type=click.FloatRange(min=0.0), default=None,
+              help="Clear it when that bound is back within this of zero (hysteresis).  Default: half the threshold.")
+@click.option("--alarm-persistence-h", type=click.FloatRange(min=0.0, max=1e6), default=12.0, show_default=True,
+              help="Valid hours the threshold must be exceeded without a break to raise the alarm.")
+@click.option("--alarm-clear-h", type=click.FloatRange(min=0.0, max=1e6), default=None,
+              help="Valid hours within the clear level to clear it.  Default: the persistence time.")
 @click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
-def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, max_gap_s, force):
-    """Create a unit to monitor from a fitted model."""
+def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, max_gap_s,
+                  alarm_threshold, alarm_clear, alarm_persistence_h, alarm_clear_h, force):
+    """Create a unit to monitor from a fitted model (with its alarm rule: docs/report.md)."""
     from .monitor import schedule_from_text
     from .monitor.unit import spec_from_model_file, start_unit
 
@@ -446,7 +466,10 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
     try:
         spec = spec_from_model_file(model_path, _schedule_option(online),
                                     {"c1": c1, "c2": c2, "aaf_tau_s": aaf_tau_s, "fef_tau_s": fef_tau_s,
-                                     "injection_gain": injection_gain}, max_gap_s=max_gap_s)
+                                     "injection_gain": injection_gain}, max_gap_s=max_gap_s,
+                                    alarm={"threshold": alarm_threshold, "clear": alarm_clear,
+                                           "persistence_s": alarm_persistence_h * 3600.0,
+                                           "clear_s": None if alarm_clear_h is None else alarm_clear_h * 3600.0})
         path = start_unit(spec, out_path, force=force)
     except (ValueError, OSError) as err:
         raise DataError(str(err)) from None
@@ -454,6 +477,14 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
     click.echo(f"started {path}: {spec.output} from {', '.join(spec.inputs)}, fault on "
                f"{spec.estimator.fault_channel!r}; "
                + ("fault estimation only" if sched is None else f"OLFES {sched.name or online}"))
+    click.echo("  alarm: " + ("none (the model has no band: give --alarm-threshold)" if spec.alarm is None else
+                              _alarm_rule_text(spec.alarm.to_dict())))
+
+
+def _alarm_rule_text(rule):
+    return (f"raised when the band's bound nearest zero stays beyond +-{rule['threshold']:.4g} for "
+            f"{rule['persistence_s'] / 3600:g} valid h, cleared within +-{rule['clear']:.4g} for "
+            f"{rule['clear_s'] / 3600:g} valid h (threshold: {rule['basis']})")
 
 
 @monitor.command("update")
@@ -517,10 +548,31 @@ def monitor_show(state_path, as_json):
         h = trust["band"]["half_width"]
         verdict = "a fault: outside the band" if abs(s["f_hat"]) > h else "inside the band: no fault detectable"
         click.echo(f"  band              +-{h:.4g} (calibrated on fault-free data): {verdict}")
+    _echo_alarm(s.get("alarm"))
     if "metrics" in s:
         m = s["metrics"]
         click.echo(f"  against the truth RMSE {m['rmse']:.4g}, mean absolute error {m['mean_abs_error']:.4g}, "
                    f"final error {m['final_error']:.4g}")
+
+
+def _echo_alarm(alarm):
+    if alarm is None:
+        click.echo("  alarm             none configured")
+        return
+    if alarm["active"]:
+        since = alarm["raised_at_t_s"]
+        now = f"ACTIVE ({'positive' if alarm['active'] > 0 else 'negative'} fault) since day {since / 86_400.0:.2f}"
+    elif alarm["pending_s"]:
+        now = f"not active; beyond the threshold for {alarm['pending_s'] / 3600:.1f} valid h (confirming)"
+    else:
+        now = "not active"
+    click.echo(f"  alarm             {now}")
+    click.echo(f"    rule            {_alarm_rule_text(alarm['rule'])}")
+    events = alarm.get("events", [])
+    for e in events[-5:]:
+        click.echo(f"    {e['kind']:<8} day {e['t_s'] / 86_400.0:8.2f}  bound {e['bound']:.4g} (level {e['level']:.4g})")
+    if len(events) > 5:
+        click.echo(f"    ... {len(events) - 5} earlier event(s) (--json lists all)")
 
 
 @monitor.command("plot")
@@ -679,10 +731,14 @@ def reproduce(study, out_dir, smoke):
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out/validation", show_default=True,
               help="Directory for validation.csv, .json, .png and validation-series.csv (created if needed).")
 @click.option("--smoke", is_flag=True, help="Tiny records (a check of the pipeline for CI, not numbers to report).")
-def validate(plants, days, train_days, out_dir, smoke):
+@click.option("--tune/--no-tune", default=True, show_default=True,
+              help="Fit as 'fit --tune' does (the estimator's settings chosen from each configuration's "
+                   "expected_max), or with the configurations' settings as written.")
+def validate(plants, days, train_days, out_dir, smoke, tune):
     """The validation study: each validation plant fitted with its example configuration on a fault-free
     record, then estimated (FE alone and OLFES two-week) on a faulty record and on its fault-free twin; RMSE
-    against the truth, valid time, band, band coverage on the twin, saturation, against the project's validation targets (VALIDATION.md)."""
+    against the truth, valid time, band, band coverage on the twin, saturation, against the project's validation
+    targets (VALIDATION.md).  The estimator's settings are chosen as by 'fit --tune' unless --no-tune."""
     from .plants.validation import plant_names
     from .plotting import plot_validation
     from .studies.validation import SMOKE, ValidationSettings, run_validation
@@ -693,7 +749,7 @@ def validate(plants, days, train_days, out_dir, smoke):
                                  param_hint="--plant")
     base = {**ValidationSettings().to_dict(), **(SMOKE if smoke else {})}
     base.update({k: v for k, v in (("days", days), ("train_days", train_days)) if v is not None})
-    settings = ValidationSettings(**{**base, "plants": tuple(plants) or None})
+    settings = ValidationSettings(**{**base, "plants": tuple(plants) or None, "tune": tune})
     result = run_validation(settings, progress=lambda name: click.echo(f"{name} ...", err=True))
     paths = result.save(out_dir)
     png = plot_validation(result, Path(out_dir) / "validation.png")

@@ -2,10 +2,12 @@
 estimate (a whole record is one update; a day at a time gives the same numbers)."""
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
 from ..io.tables import time_seconds
+from .alarms import scan_alarms
 from .result import MonitorResult
 from .spec import MonitorSpec
 from .state import MonitorState
@@ -223,10 +225,15 @@ class FaultMonitor:
             last_row = seg[-1].copy()
             f_last = float(out["f_hat"][-1])
         result = MonitorResult.from_parts(parts, truth is not None, updates, events, self._describe, dropped, trust)
+        alarm = state.alarm
+        if spec.alarm is not None:
+            raised, alarm = scan_alarms(spec.alarm, dt, result.t_s, result.f_hat, result.f_hat_lo, result.f_hat_hi,
+                                        result.valid, state.alarm)
+            result = replace(result, alarms=raised)
         new = MonitorState(est_state, lstate, float(result.t_s[-1] + dt), last_row, f_last,
                            state.n_samples + len(result.t_s), state.n_filled + n_filled,
                            state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1,
-                           settled_from, state.n_valid + n_valid)
+                           settled_from, state.n_valid + n_valid, alarm)
         return result, new
 
     @staticmethod
@@ -263,7 +270,5 @@ class FaultMonitor:
 def _restart_learning(ls):
     """After a long gap: the lag history is gone, and an MI stage in progress starts again (the FE stage's
     recent f̂, from which the next MI stage's held value is taken, is kept)."""
-    from dataclasses import replace
-
     return replace(ls, pos=0 if ls.stage == "MI" else ls.pos, tail_y=ls.tail_y[:0], tail_exog=ls.tail_exog[:0],
                    buf_y=(), buf_exog=())

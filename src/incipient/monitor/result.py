@@ -39,6 +39,8 @@ class MonitorResult(TimeSeriesResult):
         One entry per MI stage completed in this update.
     events : list of dict
         Restarts after long gaps.
+    alarms : list of dict
+        Alarms raised and cleared in this update (:func:`~incipient.monitor.alarms.scan_alarms`).
     dropped : dict
         Rows dropped for a missing value, per column.
     spec : dict
@@ -59,6 +61,7 @@ class MonitorResult(TimeSeriesResult):
     at_limit: np.ndarray | None = None
     updates: list = field(default_factory=list)
     events: list = field(default_factory=list)
+    alarms: list = field(default_factory=list)
     dropped: dict = field(default_factory=dict)
     spec: dict = field(default_factory=dict)
 
@@ -111,13 +114,15 @@ class MonitorResult(TimeSeriesResult):
         return self.columns()
 
     def _metadata(self):
-        return {"spec": self.spec, "updates": self.updates, "events": self.events, "dropped": self.dropped}
+        return {"spec": self.spec, "updates": self.updates, "events": self.events, "alarms": self.alarms,
+                "dropped": self.dropped}
 
     @classmethod
     def _from_table(cls, df, meta):
         return cls(**{c: df[c].to_numpy() for c in ESTIMATE_COLUMNS[:-1] if c in df.columns},
                    fault=df["fault"].to_numpy(dtype=float) if "fault" in df.columns else None,
                    updates=list(meta.get("updates", [])), events=list(meta.get("events", [])),
+                   alarms=list(meta.get("alarms", [])),
                    dropped=dict(meta.get("dropped", {})), spec=dict(meta.get("spec", {})))
 
     def metrics(self, start_s=None):

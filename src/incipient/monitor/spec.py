@@ -4,6 +4,7 @@ from dataclasses import dataclass, field, replace
 
 from .._validate import non_negative
 from ..learning import OnlineLearning, Schedule
+from .alarms import AlarmSpec
 
 __all__ = ["MonitorSpec", "DEFAULT_MAX_GAP_S"]
 
@@ -41,6 +42,9 @@ class MonitorSpec:
         configured conditions, settling), f̂ is held where a sample is not valid, and the estimates carry
         ``valid``, ``f_hat_lo``/``f_hat_hi`` and ``at_limit``; ``None``: every sample integrates (the
         paper's estimator) and is reported valid.
+    alarm : AlarmSpec or None
+        The alarm rule (:class:`~incipient.monitor.alarms.AlarmSpec`: threshold on the band's bound nearest
+        zero, confirmation and clear times, hysteresis); ``None``: no alarms.
     """
 
     learning: OnlineLearning
@@ -49,6 +53,7 @@ class MonitorSpec:
     max_gap_s: float = DEFAULT_MAX_GAP_S
     config: dict | None = field(default=None, repr=False)
     trust: object = None
+    alarm: object = None
 
     def __post_init__(self):
         if not isinstance(self.learning, OnlineLearning):
@@ -56,6 +61,8 @@ class MonitorSpec:
         if not hasattr(self.model, "R_"):
             raise ValueError("the monitor needs a fitted model (call fit() first)")
         non_negative("max_gap_s", self.max_gap_s)
+        if self.alarm is not None and not isinstance(self.alarm, AlarmSpec):
+            raise TypeError(f"alarm must be an AlarmSpec or None, got {type(self.alarm).__name__}")
 
     @classmethod
     def fe_only(cls, estimator, **kw):
@@ -109,7 +116,8 @@ class MonitorSpec:
                 "schedule": None if s is None else s.to_dict(), "time_column": self.time_column,
                 "truth_column": self.truth_column, "max_gap_s": self.max_gap_s,
                 "fault_channel": self.estimator.fault_channel, "n_rules": self.model.n_rules,
-                "trust": None if self.trust is None else self.trust.to_dict()}
+                "trust": None if self.trust is None else self.trust.to_dict(),
+                "alarm": None if self.alarm is None else self.alarm.to_dict()}
 
 
 def schedule_from_text(text):

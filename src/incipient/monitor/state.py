@@ -4,6 +4,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .alarms import AlarmState
+
 __all__ = ["MonitorState"]
 
 
@@ -33,6 +35,8 @@ class MonitorState:
         (not valid); ``None`` before the first sample.
     n_valid : int
         Samples reported valid so far.
+    alarm : AlarmState
+        The alarm's phase: active or not, and the confirmation or clearing run in progress.
     """
 
     estimator: object
@@ -47,6 +51,7 @@ class MonitorState:
     seq: int = 0
     settled_from_s: float | None = None
     n_valid: int = 0
+    alarm: AlarmState = AlarmState()
 
     @property
     def stage(self):
@@ -67,4 +72,5 @@ class MonitorState:
                 "time_seen_s": float(self.n_samples * sample_time_s), "last_t_s": last,
                 "filled_samples": int(self.n_filled), "restarts": int(self.n_restarts),
                 "dropped_rows": int(self.n_dropped), "updates": int(self.seq), "valid_samples": int(self.n_valid),
-                "valid_fraction": float(self.n_valid / self.n_samples) if self.n_samples else None}
+                "valid_fraction": float(self.n_valid / self.n_samples) if self.n_samples else None,
+                "alarm_state": self.alarm.to_dict()}

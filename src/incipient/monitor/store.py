@@ -6,7 +6,9 @@ state (estimator arrays, schedule phase, held f̂, learned confidences, counters
 holds one Parquet part per update (``part-000001.parquet`` ...); the state records how many parts belong
 to it, so a part left by an interrupted update is ignored and overwritten.  Every file is written to a
 temporary name, flushed and renamed; the state is renamed last, so an update either happens whole or
-not at all.  ``UNIT.state.lock`` serialises updates of one unit across processes.
+not at all.  ``UNIT.state.lock`` serialises updates of one unit across processes.  ``UNIT.history/events.parquet`` holds
+the alarm events (raised, cleared), each with the part of the update that produced it; rows of parts above
+the state's count (left by an interrupted update) are ignored and dropped by the next update.
 """
 
 import copy
@@ -25,11 +27,12 @@ import numpy as np
 from ..io.tables import atomic_path
 from ..learning import LearningState, OnlineLearning, Schedule
 from ..observers.sliding_mode import EstimatorState, SlidingModeFaultEstimator
+from .alarms import EVENT_COLUMNS, AlarmSpec, AlarmState
 from .spec import MonitorSpec
 from .state import MonitorState
 
 __all__ = ["FORMAT", "VERSION", "StateFileError", "UnitBusyError", "save_unit", "load_unit", "unit_lock",
-           "history_dir", "history_parts", "read_history", "Unit"]
+           "history_dir", "history_parts", "read_history", "Unit", "events_path", "read_events", "write_events"]
 
 FORMAT = "incipient-monitor-state"
 VERSION = 1
@@ -93,7 +96,8 @@ def _spec_dict(spec):
             "learning": {"schedule": None if ol.schedule is None else ol.schedule.to_dict(),
                          **{k: getattr(ol, k) for k in _POLICY_KEYS}},
             "time_column": spec.time_column, "truth_column": spec.truth_column, "max_gap_s": spec.max_gap_s,
-            "config": spec.config, "trust": None if spec.trust is None else spec.trust.to_dict()}
+            "config": spec.config, "trust": None if spec.trust is None else spec.trust.to_dict(),
+            "alarm": None if spec.alarm is None else spec.alarm.to_dict()}
 
 
 def _spec_from(d, model):
@@ -107,7 +111,8 @@ def _spec_from(d, model):
 
         trust = EstimateTrust.from_dict(d["trust"], est)
     return MonitorSpec(OnlineLearning(est, schedule=schedule, **pol), time_column=d["time_column"],
-                       truth_column=d["truth_column"], max_gap_s=d["max_gap_s"], config=d.get("config"), trust=trust)
+                       truth_column=d["truth_column"], max_gap_s=d["max_gap_s"], config=d.get("config"), trust=trust,
+                       alarm=AlarmSpec.from_dict(d.get("alarm")))  # absent in files written before alarms
 
 
 def save_unit(path, spec, state, parts=0):
@@ -122,7 +127,7 @@ def save_unit(path, spec, state, parts=0):
             "seq": state.seq, "parts": int(parts), "started": es is not None,
             "estimator_t_s": None if es is None else es.t_s, "stage": ls.stage, "pos": ls.pos,
             "mi_done": ls.mi_done, "held": ls.held, "learned": learned, "settled_from_s": state.settled_from_s,
-            "n_valid": state.n_valid,
+            "n_valid": state.n_valid, "alarm": state.alarm.to_dict(),
             "learned_counts": [ls.model.n_clipped_, ls.model.n_samples_] if learned else None,
             "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     z = np.zeros(0)
@@ -236,7 +241,7 @@ def load_unit(path):
     state = MonitorState(est, ls, meta["t_next_s"], a["last_row"] if meta["started"] else None, float(meta["f_hat"]),
                          int(meta["n_samples"]), int(meta["n_filled"]), int(meta["n_restarts"]),
                          int(meta["n_dropped"]), int(meta["seq"]), meta.get("settled_from_s"),
-                         int(meta.get("n_valid", 0)))
+                         int(meta.get("n_valid", 0)), AlarmState.from_dict(meta.get("alarm")))
     return Unit(spec, state, int(meta.get("parts", 0)))
 
 
@@ -295,3 +300,46 @@ def read_history(path, parts, columns=None):
     return pd.concat([pq.read_table(f, columns=columns).to_pandas() for f in files], ignore_index=True)
 
 
+
+
+def events_path(path):
+    """The unit's alarm events table, ``UNIT.history/events.parquet``."""
+    return history_dir(path) / "events.parquet"
+
+
+def read_events(path, parts=None):
+    """The unit's alarm events (:data:`~incipient.monitor.alarms.EVENT_COLUMNS` and ``part``) as a DataFrame,
+    oldest first: those of the first ``parts`` updates (None: every row in the file)."""
+    import pandas as pd
+
+    p = events_path(path)
+    if not p.exists():
+        return pd.DataFrame({c: pd.Series(dtype=t) for c, t in _EVENT_TYPES.items()})
+    df = pd.read_parquet(p)
+    if parts is not None:
+        df = df[df["part"] <= parts].reset_index(drop=True)
+    return df
+
+
+_EVENT_TYPES = {"part": "int64", "t_s": "float64", "kind": "string", "sign": "int8", "bound": "float64",
+                "level": "float64", "since_t_s": "float64"}
+
+
+def write_events(path, parts, new_events, part):
+    """Keep the events of the first ``parts`` updates, append ``new_events`` (dicts with
+    :data:`~incipient.monitor.alarms.EVENT_COLUMNS`) as update ``part``'s, and rewrite the table atomically
+    when that changes it.  Call before the state is saved (the state's part count makes the rows count)."""
+    import pandas as pd
+
+    old = read_events(path, None)
+    keep = old[old["part"] <= parts]
+    if not new_events and len(keep) == len(old):
+        return
+    new = pd.DataFrame([{**{c: e[c] for c in EVENT_COLUMNS}, "part": part} for e in new_events],
+                       columns=list(_EVENT_TYPES))
+    df = pd.concat([keep, new], ignore_index=True) if len(keep) else new
+    df = df[list(_EVENT_TYPES)].astype(_EVENT_TYPES)
+    target = events_path(path)
+    target.parent.mkdir(exist_ok=True)
+    with atomic_path(target) as tmp:
+        df.to_parquet(tmp, index=False)

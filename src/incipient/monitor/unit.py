@@ -14,9 +14,10 @@ import numpy as np
 from ..units import DAY_S
 from .core import FaultMonitor
 from .spec import DEFAULT_MAX_GAP_S, MonitorSpec
-from .store import Unit, history_dir, load_unit, read_history, save_unit, unit_lock
+from .store import Unit, events_path, history_dir, load_unit, read_events, read_history, save_unit, unit_lock, \
+    write_events
 
-__all__ = ["spec_from_model_file", "start_unit", "update_unit", "estimate_file", "unit_summary",
+__all__ = ["spec_from_model_file", "start_unit", "update_unit", "estimate_file", "unit_summary", "alarm_status",
            "ESTIMATOR_OVERRIDES", "BATCH_ROWS"]
 
 #: rows read and estimated at a time (a long record is processed in batches of this many rows)
@@ -27,9 +28,12 @@ ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
                        "injection_gain": ("fault", "injection_gain")}
 
 
-def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, **guards):
+def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, alarm=None,
+                         **guards):
     """A :class:`MonitorSpec` from a model written by ``incipient fit`` (its configuration is stored in it),
-    with ``schedule`` (None: FE only) and estimator ``overrides`` (keys of :data:`ESTIMATOR_OVERRIDES`)."""
+    with ``schedule`` (None: FE only), estimator ``overrides`` (keys of :data:`ESTIMATOR_OVERRIDES`) and
+    ``alarm`` settings (keywords of :func:`~incipient.monitor.alarms.alarm_spec`: threshold, clear,
+    persistence_s, clear_s, factor; None values take the defaults, which derive the threshold from the band)."""
     from ..io import ModelConfig
     from ..models import FuzzyRelationalModel
 
@@ -53,8 +57,12 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     if trust is not None and trust.band is None and (model.saved_extra_.get("trust") or {}).get("band"):
         warnings.warn("the band stored with the model was calibrated for other estimator settings: estimates "
                       "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
+    from .alarms import alarm_spec
+
+    alarm_rule = alarm_spec(None if trust is None else trust.band,
+                            **{k: v for k, v in (alarm or {}).items() if v is not None})
     return MonitorSpec.with_schedule(est, schedule, truth_column=cfg.truth_column, max_gap_s=max_gap_s, config=raw,
-                                     trust=trust, **guards)
+                                     trust=trust, alarm=alarm_rule, **guards)
 
 
 def _load_model(path):
@@ -88,8 +96,8 @@ def start_unit(spec, path, force=False):
             raise FileExistsError(f"{path} exists: a unit is already monitored there (use --force to start anew)")
         hist = history_dir(path)
         if hist.exists():
-            for p in hist.glob("part-*.parquet"):
-                p.unlink()
+            for p in (*hist.glob("part-*.parquet"), events_path(path)):
+                p.unlink(missing_ok=True)
         save_unit(path, spec, FaultMonitor(spec).start(), parts=0)
     return path
 
@@ -204,7 +212,7 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
         _remove_stale_temporaries(path, *hist.glob("part-*.parquet"), hist / f"part-{part:06d}.parquet",
                                   *([out_path] if out_path is not None else []))
         writers = _Writers()
-        n_rows, mi, restarts, dropped, metrics_parts = 0, 0, [], {}, []
+        n_rows, mi, restarts, alarms, dropped = 0, 0, [], [], {}
         try:
             for result, state in _estimate_batches(monitor, state, data_path, progress):
                 if len(result) == 0:
@@ -212,6 +220,7 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
                 n_rows += len(result)
                 mi += len(result.updates)
                 restarts += result.events
+                alarms += result.alarms
                 for k, v in result.dropped.items():
                     dropped[k] = dropped.get(k, 0) + v
                 writers.add(hist / f"part-{part:06d}.parquet", _arrow(result, True))
@@ -220,13 +229,14 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
             if n_rows == 0:
                 raise ValueError(f"{data_path} has no rows to estimate")
             writers.commit()
+            write_events(path, unit.parts, alarms, part)
             save_unit(path, unit.spec, state, parts=part)
         except BaseException:
             writers.abort()
             raise
     summary = unit_summary(Unit(unit.spec, state, part), path, metrics=False)
-    summary["update"] = {"rows": n_rows, "mi_stages": mi, "restarts": restarts, "dropped": dropped,
-                         "part": part}
+    summary["update"] = {"rows": n_rows, "mi_stages": mi, "restarts": restarts, "alarms": alarms,
+                         "dropped": dropped, "part": part}
     return summary
 
 
@@ -253,16 +263,20 @@ def estimate_file(spec, data_path, out_path=None, progress=None):
 
 
 def unit_summary(unit, path, metrics=True):
-    """What ``monitor show`` prints: the spec, the state's figures and, with ``metrics``, error metrics if
-    the history has a truth (this reads the whole history)."""
+    """What ``monitor show`` prints: the spec, the state's figures and, with ``metrics``, the alarm events
+    and error metrics if the history has a truth (this reads the whole history)."""
     from ..results import error_metrics
 
     spec, state = unit.spec, unit.state
     out = {"unit": str(path), **state.summary(spec.sample_time_s), "spec": spec.describe()}
     out["days_seen"] = out["time_seen_s"] / DAY_S
     out["history_parts"] = unit.parts
+    out["alarm"] = None if spec.alarm is None else alarm_status(spec.alarm, state.alarm, spec.sample_time_s)
     if not metrics:
         return out
+    if out["alarm"] is not None:
+        events = read_events(path, unit.parts).drop(columns="part").to_dict("records")
+        out["alarm"]["events"] = [{k: v.item() if hasattr(v, "item") else v for k, v in e.items()} for e in events]
     hist = read_history(path, unit.parts, columns=["t_s", "f_hat", "fault"]) if unit.parts else None
     out["history_rows"] = 0 if hist is None else len(hist)
     if hist is not None and len(hist) and np.isfinite(hist["fault"].to_numpy()).any():
@@ -273,3 +287,14 @@ def unit_summary(unit, path, metrics=True):
     return out
 
 
+
+
+def alarm_status(alarm, alarm_state, sample_time_s):
+    """Plain data on a unit's alarm: the rule (:class:`~incipient.monitor.alarms.AlarmSpec`) and where its
+    :class:`~incipient.monitor.alarms.AlarmState` stands (active sign, since when; valid time confirmed
+    toward raising or clearing)."""
+    st = alarm_state.to_dict()
+    return {"rule": alarm.to_dict(), "active": st["active"], "raised_at_t_s": st["raised_at_t_s"],
+            "pending_sign": st["pending_sign"], "pending_s": st["pending_n"] * sample_time_s,
+            "pending_since_t_s": st["pending_since_t_s"], "clearing_s": st["clearing_n"] * sample_time_s,
+            "clearing_since_t_s": st["clearing_since_t_s"]}

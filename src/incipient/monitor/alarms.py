@@ -1,0 +1,216 @@
+"""Alarms on a unit's fault estimate: raised when the band's bound nearest zero stays beyond a threshold for
+a confirmation time, cleared with hysteresis.
+
+The rule, per valid sample (samples that are not valid neither count nor reset anything):
+
+- a positive fault: the band's lower bound ``f_hat_lo`` (or f̂ where there is no band) above ``threshold``;
+  a negative fault (a valve stuck closed gives f̂ < 0): the upper bound ``f_hat_hi`` below ``-threshold``;
+- **raised** when that holds for ``persistence_s`` of valid time in a row (one sign throughout);
+- **cleared** when the same bound is back within ``clear`` of zero (``f_hat_lo < clear``, or
+  ``f_hat_hi > -clear``) for ``clear_s`` of valid time in a row.  ``clear < threshold`` is the hysteresis:
+  an estimate that wanders about the threshold does not chatter.
+
+Time is counted in samples (each valid sample is one sample time), so an update split anywhere gives the
+same events as one update: :class:`AlarmState` carries the counts across.  :func:`scan_alarms` is the one
+code path (a compiled loop over the samples).
+"""
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numba import njit
+
+from .._validate import non_negative
+from ..units import HOUR_S
+
+__all__ = ["AlarmSpec", "AlarmState", "alarm_spec", "scan_alarms", "EVENT_COLUMNS", "DEFAULT_THRESHOLD_FACTOR",
+           "DEFAULT_CLEAR_RATIO", "DEFAULT_PERSISTENCE_S"]
+
+#: without a threshold given, the threshold is this many band half-widths: the bound nearest zero must sit
+#: a whole band clear of zero, i.e. f̂ beyond twice the half-width (the smallest detectable fault)
+DEFAULT_THRESHOLD_FACTOR = 1.0
+#: without a clear level given, the alarm clears below this fraction of the threshold
+DEFAULT_CLEAR_RATIO = 0.5
+#: valid time the condition must hold to raise (and, by default, to clear) an alarm
+DEFAULT_PERSISTENCE_S = 12 * HOUR_S
+#: columns of the events table (``UNIT.history/events.parquet``); ``part`` is added by the store
+EVENT_COLUMNS = ("t_s", "kind", "sign", "bound", "level", "since_t_s")
+
+_KINDS = ("raised", "cleared")
+
+
+@dataclass(frozen=True)
+class AlarmSpec:
+    """An alarm rule in fault units (those of f̂).
+
+    Parameters
+    ----------
+    threshold : float
+        Raise level, > 0: the bound nearest zero beyond ``+threshold`` (or ``-threshold``).
+    clear : float
+        Clear level, 0 <= clear < threshold: the bound back within ``clear`` of zero.
+    persistence_s, clear_s : float
+        Valid time (s) the raise or the clear condition must hold without a break.
+    basis : str
+        How the threshold was chosen (for the report): ``"given"`` or ``"band x FACTOR"``.
+    """
+
+    threshold: float
+    clear: float
+    persistence_s: float = DEFAULT_PERSISTENCE_S
+    clear_s: float = DEFAULT_PERSISTENCE_S
+    basis: str = "given"
+
+    def __post_init__(self):
+        if not (math.isfinite(self.threshold) and self.threshold > 0):
+            raise ValueError(f"alarm threshold must be a positive number (fault units), got {self.threshold!r}")
+        if not (math.isfinite(self.clear) and 0.0 <= self.clear < self.threshold):
+            raise ValueError(f"alarm clear level must lie in [0, threshold {self.threshold:g}) (the hysteresis), "
+                             f"got {self.clear!r}")
+        non_negative("alarm persistence_s", self.persistence_s)
+        non_negative("alarm clear_s", self.clear_s)
+
+    def samples(self, sample_time_s):
+        """(samples to raise, samples to clear): at least one each."""
+        def count(s):
+            return max(1, int(math.ceil(s / sample_time_s - 1e-9)))
+
+        return count(self.persistence_s), count(self.clear_s)
+
+    def f_hat_level(self, band_half_width=None):
+        """The f̂ at which the bound reaches the threshold (threshold + the band's half-width)."""
+        return self.threshold + (band_half_width or 0.0)
+
+    def to_dict(self):
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d):
+        return None if d is None else cls(**d)
+
+
+def alarm_spec(band=None, threshold=None, clear=None, persistence_s=DEFAULT_PERSISTENCE_S, clear_s=None,
+               factor=DEFAULT_THRESHOLD_FACTOR):
+    """The :class:`AlarmSpec` a unit is started with, or ``None`` (no alarm) when neither a ``threshold``
+    nor a ``band`` (:class:`~incipient.trust.FaultBand`) to derive one from is given.
+
+    Defaults: threshold = ``factor`` x the band's half-width; clear = half the threshold; clear time = the
+    persistence time."""
+    if threshold is None:
+        if band is None:
+            return None
+        non_negative("alarm threshold factor", factor)
+        threshold, basis = factor * band.half_width, f"band x {factor:g}"
+    else:
+        basis = "given"
+    clear = DEFAULT_CLEAR_RATIO * threshold if clear is None else clear
+    return AlarmSpec(float(threshold), float(clear), float(persistence_s),
+                     float(persistence_s if clear_s is None else clear_s), basis)
+
+
+@dataclass(frozen=True)
+class AlarmState:
+    """What an alarm carries from one update to the next.
+
+    ``active``: +1 (a positive fault alarmed), -1 (negative), 0 (none); ``pending_sign`` and
+    ``pending_n``: the sign and valid samples in a row beyond the threshold while none is active, since
+    ``pending_since_t_s``; ``clearing_n``: valid samples in a row within the clear level while one is active,
+    since ``clearing_since_t_s``; ``raised_at_t_s``: when the active alarm was raised (NaN: none)."""
+
+    active: int = 0
+    pending_sign: int = 0
+    pending_n: int = 0
+    pending_since_t_s: float = math.nan
+    clearing_n: int = 0
+    clearing_since_t_s: float = math.nan
+    raised_at_t_s: float = math.nan
+
+    def to_dict(self):
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d):
+        if not d:
+            return cls()
+        return cls(**{k: (math.nan if v is None else v) for k, v in d.items()})
+
+
+@njit(cache=True)
+def _scan(t_s, pos, neg, valid, threshold, clear, need_raise, need_clear, counts, times, ev_index, ev_kind,
+          ev_sign, ev_since):
+    """The alarm rule over the samples (module docstring).  ``pos``/``neg``: the bound nearest zero turned
+    positive for each sign (f_hat_lo and -f_hat_hi); ``counts`` = [active, pending_sign, pending_n,
+    clearing_n] and ``times`` = [pending_since, clearing_since, raised_at], updated in place.  Writes each
+    event's sample index, kind (0 raised, 1 cleared), sign and the start of the run that confirmed it;
+    returns the number of events."""
+    active, psign, pn, cn = counts[0], counts[1], counts[2], counts[3]
+    n_ev = 0
+    for i in range(t_s.shape[0]):
+        if not valid[i]:
+            continue
+        if active == 0:
+            s = 1 if pos[i] > threshold else (-1 if neg[i] > threshold else 0)
+            if s == 0:
+                psign, pn = 0, 0
+                continue
+            if s != psign:
+                psign, pn = s, 0
+                times[0] = t_s[i]
+            pn += 1
+            if pn >= need_raise:
+                ev_index[n_ev], ev_kind[n_ev], ev_sign[n_ev], ev_since[n_ev] = i, 0, s, times[0]
+                n_ev += 1
+                active, psign, pn, cn = s, 0, 0, 0
+                times[2] = t_s[i]
+        else:
+            b = pos[i] if active > 0 else neg[i]
+            if b < clear:
+                if cn == 0:
+                    times[1] = t_s[i]
+                cn += 1
+                if cn >= need_clear:
+                    ev_index[n_ev], ev_kind[n_ev], ev_sign[n_ev], ev_since[n_ev] = i, 1, active, times[1]
+                    n_ev += 1
+                    active, cn = 0, 0
+            else:
+                cn = 0
+    counts[0], counts[1], counts[2], counts[3] = active, psign, pn, cn
+    return n_ev
+
+
+def scan_alarms(spec, sample_time_s, t_s, f_hat, f_hat_lo, f_hat_hi, valid, state):
+    """Apply the alarm rule ``spec`` (:class:`AlarmSpec`) to new samples after ``state``
+    (:class:`AlarmState`).
+
+    Arrays of shape (N,): times (s), f̂, the band (NaN where there is none: f̂ is used), validity.
+    Returns ``(events, new_state)``; ``events`` a list of dicts with :data:`EVENT_COLUMNS`: ``kind``
+    'raised'/'cleared', ``sign`` +1/-1, ``bound`` the bound's value at the event, ``level`` the threshold
+    (raised) or the clear level (cleared), signed like the fault, ``since_t_s`` the first sample of the run
+    that confirmed it.  Nothing passed in is changed."""
+    t_s = np.ascontiguousarray(t_s, dtype=float)
+    f = np.asarray(f_hat, dtype=float)
+    lo = np.asarray(f_hat_lo, dtype=float)
+    hi = np.asarray(f_hat_hi, dtype=float)
+    lo = np.where(np.isfinite(lo), lo, f)
+    hi = np.where(np.isfinite(hi), hi, f)
+    need_raise, need_clear = spec.samples(sample_time_s)
+    counts = np.array([state.active, state.pending_sign, state.pending_n, state.clearing_n], dtype=np.int64)
+    times = np.array([state.pending_since_t_s, state.clearing_since_t_s, state.raised_at_t_s])
+    n = t_s.shape[0]
+    ev_index, ev_kind, ev_sign = (np.empty(n, dtype=np.int64) for _ in range(3))
+    ev_since = np.empty(n)
+    n_ev = _scan(t_s, lo, -hi, np.ascontiguousarray(valid, dtype=np.bool_), float(spec.threshold),
+                 float(spec.clear), need_raise, need_clear, counts, times, ev_index, ev_kind, ev_sign, ev_since)
+    events = []
+    for k in range(n_ev):
+        i, kind, sign = int(ev_index[k]), int(ev_kind[k]), int(ev_sign[k])
+        level = spec.threshold if kind == 0 else spec.clear
+        events.append({"t_s": float(t_s[i]), "kind": _KINDS[kind], "sign": sign,
+                       "bound": float(lo[i] if sign > 0 else hi[i]), "level": float(sign * level),
+                       "since_t_s": float(ev_since[k])})
+    active, pending_sign, pending_n, clearing_n = (int(c) for c in counts)
+    new = AlarmState(active, pending_sign, pending_n, float(times[0]) if pending_n else math.nan, clearing_n,
+                     float(times[1]) if clearing_n else math.nan, float(times[2]) if active else math.nan)
+    return events, new
+

@@ -1,0 +1,219 @@
+"""Alarms on the fault estimate: persistence, hysteresis, both signs, pieces equal the whole, and the events
+a unit keeps (saved with its state, shown by `monitor show`)."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from incipient.monitor.alarms import AlarmSpec, AlarmState, alarm_spec, scan_alarms
+from incipient.trust import FaultBand
+
+DT = 10.0
+HOUR = 3600.0
+DAY = 86_400.0
+ENV = {**os.environ, "MPLBACKEND": "Agg"}
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _series(hours, f_of_t, half_width=0.01):
+    """t, f_hat and a band of +-half_width (NaN half-width: no band), one sample per 10 s."""
+    t = np.arange(int(hours * HOUR / DT)) * DT
+    f = f_of_t(t)
+    return t, f, f - half_width, f + half_width
+
+
+def _scan(spec, t, f, lo, hi, valid=None, state=None):
+    valid = np.ones(len(t), dtype=bool) if valid is None else valid
+    return scan_alarms(spec, DT, t, f, lo, hi, valid, state or AlarmState())
+
+
+RULE = AlarmSpec(threshold=0.05, clear=0.025, persistence_s=12 * HOUR, clear_s=12 * HOUR)
+
+
+def test_a_spike_shorter_than_the_persistence_raises_nothing_a_longer_one_raises_once():
+    def plateau(length_h):
+        return lambda t: np.where((t >= 10 * HOUR) & (t < (10 + length_h) * HOUR), 0.2, 0.0)
+
+    events, state = _scan(RULE, *_series(60, plateau(11.9)))
+    assert events == [] and state.active == 0
+    events, state = _scan(RULE, *_series(60, plateau(14.0)))
+    assert [e["kind"] for e in events] == ["raised", "cleared"]
+    raised, cleared = events
+    # raised on the 12 h-th sample of the run (4320 samples from 10 h on); cleared 12 h after the drop
+    assert raised["since_t_s"] == 10 * HOUR and raised["t_s"] == 10 * HOUR + 12 * HOUR - DT
+    assert raised["sign"] == 1 and raised["level"] == 0.05 and raised["bound"] == pytest.approx(0.19)
+    assert cleared["since_t_s"] == 24 * HOUR and cleared["t_s"] == 24 * HOUR + 12 * HOUR - DT
+    assert state.active == 0
+
+
+def test_only_valid_samples_count_and_invalid_ones_do_not_break_the_run():
+    t, f, lo, hi = _series(60, lambda t: np.where((t >= 10 * HOUR) & (t < 30 * HOUR), 0.2, 0.0))
+    # 20 h above the threshold, but valid only every other hour: 10 valid hours, not enough
+    half = (t // HOUR) % 2 == 0
+    assert _scan(RULE, t, f, lo, hi, half)[0] == []
+    # invalid samples in the run read zero (f_hat held elsewhere, say): they neither count nor reset it
+    f2 = np.where(half, f, 0.0)
+    events, _ = _scan(RULE, t, f2, f2 - 0.01, f2 + 0.01, half | (t >= 30 * HOUR))
+    assert events == []  # still only 10 valid hours
+    longer = (t >= 10 * HOUR) & (t < 40 * HOUR)
+    f3 = np.where(longer, np.where(half, 0.2, 0.0), 0.0)
+    valid = half | ~longer
+    events, _ = _scan(RULE, t, f3, f3 - 0.01, f3 + 0.01, valid)
+    assert [e["kind"] for e in events][:1] == ["raised"]
+    k = np.flatnonzero(valid & (f3 > 0))[4319]  # the 12 h-th valid sample above zero
+    assert events[0]["t_s"] == t[k] and events[0]["since_t_s"] == 10 * HOUR
+
+
+def test_hysteresis_no_chatter_about_the_threshold():
+    """An estimate that rises to the threshold and then wanders about it (+-0.02 around 0.06 on the lower
+    bound, so it crosses 0.05 every few hours) raises once and never clears; with the clear level at the
+    threshold and no clear time (no hysteresis) the same data chatter."""
+    rng = np.random.default_rng(3)
+    t = np.arange(int(20 * DAY / DT)) * DT
+    wander = 0.02 * np.sin(2 * np.pi * t / (5 * HOUR)) + 0.003 * rng.standard_normal(t.size)
+    f = np.where(t < 2 * DAY, 0.07 * t / (2 * DAY), 0.07) + np.where(t < 2 * DAY, 0.0, wander)
+    lo, hi = f - 0.01, f + 0.01
+    events, state = _scan(AlarmSpec(0.05, 0.025, 2 * HOUR, 2 * HOUR), t, f, lo, hi)
+    assert [e["kind"] for e in events] == ["raised"] and state.active == 1
+    chatter, _ = _scan(AlarmSpec(0.05, 0.0499, 600.0, 0.0), t, f, lo, hi)
+    assert sum(e["kind"] == "raised" for e in chatter) > 10
+
+
+def test_negative_faults_alarm_on_the_upper_bound_and_without_a_band_on_f_hat():
+    t, f, lo, hi = _series(48, lambda t: -0.2 * np.minimum(t / (24 * HOUR), 1.0))
+    events, state = _scan(RULE, t, f, lo, hi)
+    assert [(e["kind"], e["sign"]) for e in events] == [("raised", -1)] and state.active == -1
+    e = events[0]
+    assert e["level"] == -0.05 and e["bound"] == pytest.approx(hi[t == e["t_s"]][0])
+    first = t[np.argmax(hi < -0.05)]
+    assert e["since_t_s"] == first and e["t_s"] == first + 12 * HOUR - DT
+    # the upper bound, not f_hat: f_hat is beyond -0.05 a band's width (0.01) earlier
+    assert t[np.argmax(f < -0.05)] < first
+    nan = np.full(t.size, np.nan)
+    events, _ = _scan(RULE, t, f, nan, nan)
+    assert events[0]["since_t_s"] == t[np.argmax(f < -0.05)] and events[0]["bound"] < -0.05
+    # a positive fault that turns negative: cleared first, then raised with the other sign
+    t, f, lo, hi = _series(120, lambda t: np.where(t < 48 * HOUR, 0.2, -0.2))
+    events, _ = _scan(RULE, t, f, lo, hi)
+    assert [(e["kind"], e["sign"]) for e in events] == [("raised", 1), ("cleared", 1), ("raised", -1)]
+
+
+def test_pieces_give_the_events_and_state_of_one_scan():
+    rng = np.random.default_rng(7)
+    t = np.arange(int(30 * DAY / DT)) * DT
+    f = 0.08 * np.sin(2 * np.pi * t / (6 * DAY)) + 0.002 * rng.standard_normal(t.size)
+    lo, hi = f - 0.01, f + 0.01
+    valid = rng.random(t.size) > 0.3
+    rule = AlarmSpec(0.04, 0.01, 6 * HOUR, 3 * HOUR)
+    whole, end = _scan(rule, t, f, lo, hi, valid)
+    assert sum(e["kind"] == "raised" for e in whole) >= 4 and {e["sign"] for e in whole} == {1, -1}
+    for seed in range(3):
+        cuts = np.sort(np.random.default_rng(seed).choice(t.size, 40, replace=False))
+        state, events = AlarmState(), []
+        for a, b in zip([0, *cuts], [*cuts, t.size]):
+            ev, state = _scan(rule, t[a:b], f[a:b], lo[a:b], hi[a:b], valid[a:b], state)
+            events += ev
+            state = AlarmState.from_dict(json.loads(json.dumps(state.to_dict())))  # as the state file keeps it
+        assert events == whole
+        assert state == end or state.to_dict() == end.to_dict()
+
+
+def test_the_default_threshold_comes_from_the_band_and_bad_settings_are_refused():
+    band = FaultBand(half_width=0.04, rms=0.01, quantile=0.0267, level=0.95, factor=1.5, drift_per_day=0.0,
+                     n_samples=1000, duration_s=DAY, coverage=1.0)
+    a = alarm_spec(band)
+    assert (a.threshold, a.clear, a.persistence_s, a.clear_s, a.basis) == (0.04, 0.02, 12 * HOUR, 12 * HOUR,
+                                                                           "band x 1")
+    assert alarm_spec(None) is None and alarm_spec(None, threshold=0.1).clear == 0.05
+    assert a.f_hat_level(band.half_width) == pytest.approx(0.08)
+    with pytest.raises(ValueError, match="threshold"):
+        AlarmSpec(-1.0, 0.0)
+    with pytest.raises(ValueError, match="clear level"):
+        AlarmSpec(0.1, 0.1)
+    with pytest.raises(ValueError, match="persistence_s"):
+        AlarmSpec(0.1, 0.05, persistence_s=-1.0)
+    assert not math.isnan(AlarmState.from_dict({"pending_since_t_s": 5.0}).pending_since_t_s)
+
+
+# ---------------------------------------------------------------- a unit: events saved with the state
+def _cli(*args, check=True):
+    r = subprocess.run([sys.executable, "-m", "incipient", *map(str, args)], capture_output=True, text=True, env=ENV)
+    if check:
+        assert r.returncode == 0, r.stdout + r.stderr
+    return r
+
+
+@pytest.fixture(scope="module")
+def hammerstein_unit(tmp_path_factory):
+    """An identified FRM of the Hammerstein plant and 8 days of a drifting actuator offset (0.04 per 6 days;
+    f_hat crosses 0.02 on day 4), one file a day."""
+    from incipient import HammersteinPlant, Ramp, actuator_fault
+    from incipient.experiments.identification import excitation_record
+    from incipient.io import load_config
+
+    tmp = tmp_path_factory.mktemp("alarm-unit")
+    cfg = load_config(EXAMPLES / "hammerstein_model.toml")
+    model = cfg.model().fit(excitation_record(HammersteinPlant(), 50_000, seed=1))
+    model_path = model.save(tmp / "hamm.npz", extra={"config": cfg.raw})
+    r = HammersteinPlant().simulate(8 * DAY, 0.3, dt_s=10.0, fault=actuator_fault(Ramp(0.04 / (6 * DAY))))
+    df = pd.DataFrame({"t_s": r.t_s + 10.0, "u": r.u, "y": r.y, "fault": r.fault})
+    files = []
+    for k in range(8):
+        p = tmp / f"day{k:02d}.parquet"
+        df.iloc[k * 8640 : (k + 1) * 8640].to_parquet(p)
+        files.append(p)
+    return tmp, model_path, df, files
+
+
+def test_a_units_alarm_events_are_saved_with_its_state_and_shown(hammerstein_unit, tmp_path):
+    from incipient.monitor import FaultMonitor
+    from incipient.monitor.store import load_unit, read_events, write_events
+    from incipient.monitor.unit import spec_from_model_file
+
+    _, model_path, df, files = hammerstein_unit
+    unit = tmp_path / "u.state"
+    r = _cli("monitor", "start", "--model", model_path, "--out", unit, "--alarm-threshold", "0.02",
+             "--alarm-persistence-h", "6")
+    assert "beyond +-0.02 for 6 valid h" in r.stdout
+    for f in files:
+        _cli("monitor", "update", unit, "--data", f)
+    spec = spec_from_model_file(model_path, None, alarm={"threshold": 0.02, "persistence_s": 6 * HOUR})
+    mon = FaultMonitor(spec)
+    whole, end = mon.update(df, mon.start())
+    assert [e["kind"] for e in whole.alarms] == ["raised"]
+    stored = load_unit(unit)
+    assert stored.spec.alarm == spec.alarm and stored.state.alarm == end.alarm and end.alarm.active == 1
+    events = read_events(unit, stored.parts)
+    assert len(events) == 1 and events["part"].iloc[0] == 1 + int(whole.alarms[0]["t_s"] // DAY)
+    for c in ("t_s", "kind", "sign", "bound", "level", "since_t_s"):
+        assert events[c].iloc[0] == whole.alarms[0][c], c
+    s = json.loads(_cli("monitor", "show", unit, "--json").stdout)
+    assert s["alarm"]["active"] == 1 and s["alarm"]["raised_at_t_s"] == whole.alarms[0]["t_s"]
+    assert s["alarm"]["events"] == [whole.alarms[0]]
+    text = _cli("monitor", "show", unit).stdout
+    assert "ACTIVE (positive fault)" in text and "raised" in text
+    # rows a killed update left (a part above the state's count) are not the unit's, and the next update drops them
+    write_events(unit, stored.parts, [{**whole.alarms[0], "kind": "cleared"}], stored.parts + 1)
+    assert len(read_events(unit, stored.parts)) == 1 and len(read_events(unit)) == 2
+    write_events(unit, stored.parts, [], stored.parts + 1)
+    assert len(read_events(unit)) == 1
+
+
+def test_a_unit_without_a_band_or_threshold_has_no_alarm(hammerstein_unit, tmp_path):
+    _, model_path, _, files = hammerstein_unit
+    unit = tmp_path / "u.state"
+    r = _cli("monitor", "start", "--model", model_path, "--out", unit)
+    assert "alarm: none" in r.stdout
+    _cli("monitor", "update", unit, "--data", files[0])
+    s = json.loads(_cli("monitor", "show", unit, "--json").stdout)
+    assert s["alarm"] is None
+    r = _cli("monitor", "start", "--model", model_path, "--out", tmp_path / "v.state", "--alarm-threshold", "0.02",
+             "--alarm-clear", "0.03", check=False)
+    assert r.returncode == 1 and "clear level" in r.stderr and not (tmp_path / "v.state").exists()
