@@ -1,0 +1,151 @@
+"""When will the fault estimate reach a limit?  A straight-line trend of f̂'s daily means and its prediction
+interval.
+
+The samples of f̂ are strongly autocorrelated (the fault estimation filter smooths over hours), so a line
+fitted to them would claim far more certainty than the data hold.  The regression unit is therefore the
+day: the mean of f̂ over each day's valid samples (a day counts when at least ``min_day_fraction`` of it is
+valid), over the last ``window_days`` days.  Ordinary least squares gives the line f = a + b t; the time
+the limit is reached is where the line meets it, and its interval is the set of times at which the limit
+lies inside the ``level`` prediction interval of a daily mean (inverse prediction, Fieller's method, with
+Student's t on n - 2 degrees of freedom from :mod:`scipy.stats`).  When the slope is not significant at
+that level the interval is unbounded, and the forecast says "no trend" rather than a number.
+"""
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .._validate import in_range, positive
+from ..units import DAY_S
+
+__all__ = ["Forecast", "forecast_crossing", "daily_means", "DEFAULT_WINDOW_DAYS", "DEFAULT_LEVEL"]
+
+#: days of history the trend is fitted over
+DEFAULT_WINDOW_DAYS = 28.0
+#: the prediction interval's probability
+DEFAULT_LEVEL = 0.95
+#: a day enters the regression when at least this share of its samples is valid
+DEFAULT_MIN_DAY_FRACTION = 0.25
+#: fewest daily means a trend is fitted to
+MIN_DAYS = 5
+
+#: what a forecast can say: the limit will be reached (a number), or why there is no number
+STATUSES = ("crossing", "beyond", "no trend", "away", "too few days")
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """The forecast of f̂ reaching ``limit`` (fault units), made at ``as_of_t_s`` (the last sample).
+
+    ``status``: 'crossing' (``days`` with the interval ``days_lo``..``days_hi``, from ``as_of_t_s``),
+    'beyond' (the last daily mean, or the trend line now, is past the limit already), 'no trend' (the slope is not significant at ``level``), 'away' (a significant trend
+    away from the limit) or 'too few days' (fewer than the days needed).  ``slope_per_day`` and its
+    standard error, ``p_value`` (two-sided, slope = 0), ``n_days`` used, ``last_mean`` (the last daily mean)
+    and ``current`` (the line at ``as_of_t_s``) describe the fit (NaN where there was none)."""
+
+    status: str
+    limit: float
+    days: float = math.nan
+    days_lo: float = math.nan
+    days_hi: float = math.nan
+    slope_per_day: float = math.nan
+    slope_stderr: float = math.nan
+    p_value: float = math.nan
+    n_days: int = 0
+    window_days: float = DEFAULT_WINDOW_DAYS
+    level: float = DEFAULT_LEVEL
+    as_of_t_s: float = math.nan
+    last_mean: float = math.nan
+    current: float = math.nan
+
+    @property
+    def has_number(self):
+        return self.status == "crossing"
+
+    def sentence(self, fmt=".3g"):
+        """One line for a person: "limit 0.15 expected in 140 days (95 %: 110-190)", or why not."""
+        lim = f"limit {self.limit:{fmt}}"
+        pct = f"{100 * self.level:g} %"
+        if self.status == "crossing":
+            return f"{lim} expected in {self.days:.0f} days ({pct}: {self.days_lo:.0f}–{self.days_hi:.0f})"
+        if self.status == "beyond":
+            line = "" if math.isnan(self.current) else f", the trend line {self.current:{fmt}}"
+            return f"{lim} already reached: the last daily mean of f̂ is {self.last_mean:{fmt}}{line}"
+        if self.status == "no trend":
+            return (f"{lim}: no trend — the slope over the last {self.n_days} days ({self.slope_per_day:+{fmt}} "
+                    f"per day) is not significant at {pct}")
+        if self.status == "away":
+            return f"{lim}: not approaching — f̂ moves away from it ({self.slope_per_day:+{fmt}} per day)"
+        return f"{lim}: too few days of valid data for a trend ({self.n_days}, need {MIN_DAYS})"
+
+    def to_dict(self):
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in asdict(self).items()} | {"sentence": self.sentence()}
+
+
+def daily_means(t_s, f_hat, valid, sample_time_s, min_day_fraction=DEFAULT_MIN_DAY_FRACTION):
+    """(day midpoints in days, daily means of f̂ over its valid samples) for the days with at least
+    ``min_day_fraction`` of a day's samples valid.  Days are counted from t = 0 (``t_s // 86400``)."""
+    t = np.asarray(t_s, dtype=float)
+    v = np.asarray(valid, dtype=bool) & np.isfinite(np.asarray(f_hat, dtype=float))
+    if not v.any():
+        return np.zeros(0), np.zeros(0)
+    day = np.floor(t[v] / DAY_S).astype(np.int64)
+    days, idx, counts = np.unique(day, return_inverse=True, return_counts=True)
+    sums = np.bincount(idx, weights=np.asarray(f_hat, dtype=float)[v])
+    keep = counts >= min_day_fraction * DAY_S / sample_time_s
+    return days[keep] + 0.5, sums[keep] / counts[keep]
+
+
+def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAULT_WINDOW_DAYS,
+                      level=DEFAULT_LEVEL, min_day_fraction=DEFAULT_MIN_DAY_FRACTION):
+    """The :class:`Forecast` of f̂ reaching ``limit`` (its sign says from which side: a negative limit for a
+    negative fault) from the samples ``t_s`` (s), ``f_hat``, ``valid`` (arrays of one length, time order),
+    fitting the last ``window_days`` of them (module docstring)."""
+    from scipy import stats
+
+    positive("window_days", window_days)
+    in_range("level", level, 0.0, 1.0)
+    if not math.isfinite(limit) or limit == 0:
+        raise ValueError(f"limit must be a finite, non-zero fault size, got {limit!r}")
+    t = np.asarray(t_s, dtype=float)
+    base = {"limit": float(limit), "window_days": float(window_days), "level": float(level)}
+    if t.size == 0:
+        return Forecast("too few days", **base)
+    as_of = float(t[-1])
+    keep = t > as_of - window_days * DAY_S
+    x, y = daily_means(t[keep], np.asarray(f_hat)[keep], np.asarray(valid)[keep], sample_time_s, min_day_fraction)
+    base.update(as_of_t_s=as_of, n_days=int(x.size), last_mean=float(y[-1]) if y.size else math.nan)
+    if x.size < MIN_DAYS:
+        return Forecast("too few days", **base)
+    side = math.copysign(1.0, limit)
+    if side * (y[-1] - limit) >= 0:
+        return Forecast("beyond", **base)
+    fit = stats.linregress(x, y)
+    now = as_of / DAY_S
+    b = float(fit.slope)
+    base.update(slope_per_day=b, slope_stderr=float(fit.stderr), p_value=float(fit.pvalue),
+                current=float(fit.intercept + b * now))
+    n = x.size
+    q = float(stats.t.ppf(0.5 + level / 2, n - 2))
+    resid = y - (fit.intercept + b * x)
+    s2 = float(resid @ resid) / (n - 2)
+    sxx = float(((x - x.mean()) ** 2).sum())
+    # inverse prediction: times u (from the mean day) where (d - b u)^2 = q^2 s^2 (1 + 1/n + u^2 / sxx)
+    d = limit - float(y.mean())
+    A = b * b - q * q * s2 / sxx
+    if A <= 0:  # the slope's interval holds zero: no significant trend
+        return Forecast("no trend", **base)
+    if side * b <= 0:
+        return Forecast("away", **base)
+    if side * (base["current"] - limit) >= 0:
+        return Forecast("beyond", **base)
+    C = d * d - q * q * s2 * (1 + 1 / n)
+    disc = (d * b) ** 2 - A * C
+    root = math.sqrt(max(disc, 0.0))
+    u_lo, u_hi = sorted(((d * b - root) / A, (d * b + root) / A))
+    mean_day = float(x.mean())
+    crossing = mean_day + d / b
+    return Forecast("crossing", days=crossing - now, days_lo=max(mean_day + u_lo - now, 0.0),
+                    days_hi=mean_day + u_hi - now, **base)

@@ -1,0 +1,91 @@
+"""The time until f̂ reaches a limit: a trend of daily means with a prediction interval, checked against
+ramps whose crossing time is known exactly."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from incipient.monitor.forecast import Forecast, daily_means, forecast_crossing
+
+DT = 60.0
+DAY = 86_400.0
+
+
+def _record(days, rate_per_day, seed, sigma=0.01, tau_s=4 * 3600.0, start=0.0):
+    """f_hat = start + rate t + AR(1) noise of correlation time ``tau_s`` (the FEF's smoothing), one
+    sample a minute, and validity (the fan off 8 h a night: not valid)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(days * DAY / DT)) * DT
+    phi = math.exp(-DT / tau_s)
+    noise = lfilter([sigma * math.sqrt(1 - phi * phi)], [1, -phi], rng.standard_normal(t.size))
+    f = start + rate_per_day * t / DAY + noise
+    valid = (t % DAY) >= 8 * 3600.0
+    return t, f, valid
+
+
+def test_the_interval_holds_the_known_crossing_time():
+    """A ramp of 0.002 per day seen for 60 days reaches 0.15 on day 75, 15 days after the last sample: over
+    40 noise seeds the 95 % interval holds that day at least 36 times (the interval is for a daily mean;
+    an honest one holds it about 95 % of the time), and the point forecasts centre on it."""
+    rate, limit = 0.002, 0.15
+    true_days = limit / rate - 60.0
+    held, points = 0, []
+    for seed in range(40):
+        t, f, valid = _record(60, rate, seed)
+        fc = forecast_crossing(t, f, valid, limit, DT)
+        assert fc.status == "crossing" and fc.n_days == 28
+        held += fc.days_lo <= true_days <= fc.days_hi
+        points.append(fc.days)
+        assert fc.days_lo < fc.days < fc.days_hi
+    assert held >= 36, held
+    assert np.median(points) == pytest.approx(true_days, abs=1.5)
+    assert "limit 0.15 expected in" in fc.sentence() and "(95 %:" in fc.sentence()
+
+
+def test_a_negative_fault_forecasts_to_a_negative_limit():
+    t, f, valid = _record(60, -0.002, 1)
+    fc = forecast_crossing(t, f, valid, -0.15, DT)
+    assert fc.status == "crossing" and fc.days_lo <= 15.0 <= fc.days_hi
+    assert forecast_crossing(t, f, valid, 0.15, DT).status == "away"
+
+
+def test_invalid_samples_do_not_enter_the_trend():
+    t, f, valid = _record(60, 0.002, 2)
+    clean = forecast_crossing(t, f, valid, 0.15, DT)
+    spoiled = np.where(valid, f, 5.0)  # what a held or meaningless f_hat might read where not valid
+    assert forecast_crossing(t, spoiled, valid, 0.15, DT) == clean
+    assert forecast_crossing(t, spoiled, np.ones(t.size, dtype=bool), 0.15, DT) != clean
+
+
+def test_no_trend_falling_beyond_and_too_few_days_are_stated_not_numbers():
+    flats = [forecast_crossing(*_record(60, 0.0, seed, start=0.05), 0.15, DT) for seed in range(20)]
+    # a flat record's slope is significant by chance at most about 5 % of the time
+    assert sum(fc.status == "no trend" for fc in flats) >= 17
+    flat = next(fc for fc in flats if fc.status == "no trend")
+    assert math.isnan(flat.days) and "no trend" in flat.sentence()
+    t, f, valid = _record(60, -0.001, 4, start=0.1)
+    away = forecast_crossing(t, f, valid, 0.15, DT)
+    assert away.status == "away" and "not approaching" in away.sentence()
+    t, f, valid = _record(60, 0.002, 5, start=0.1)
+    beyond = forecast_crossing(t, f, valid, 0.15, DT)
+    assert beyond.status == "beyond" and beyond.last_mean > 0.15 and "already reached" in beyond.sentence()
+    t, f, valid = _record(3, 0.01, 6)
+    few = forecast_crossing(t, f, valid, 0.15, DT)
+    assert few.status == "too few days" and few.n_days == 3 and not few.has_number
+    assert forecast_crossing(t[:0], f[:0], valid[:0], 0.15, DT).status == "too few days"
+    with pytest.raises(ValueError, match="limit"):
+        forecast_crossing(t, f, valid, 0.0, DT)
+    d = away.to_dict()
+    assert d["days"] is None and d["sentence"] == away.sentence() and isinstance(Forecast(**{
+        k: v for k, v in d.items() if k != "sentence" and v is not None}), Forecast)
+
+
+def test_daily_means_count_valid_samples_and_skip_thin_days():
+    t = np.arange(3 * 1440) * DT
+    f = np.floor(t / DAY)  # day k reads k
+    valid = np.ones(t.size, dtype=bool)
+    valid[1440 : 1440 + 1200] = False  # day 1: 240 valid minutes, under a quarter of the day
+    x, y = daily_means(t, f, valid, DT)
+    assert x.tolist() == [0.5, 2.5] and y.tolist() == [0.0, 2.0]
