@@ -378,7 +378,8 @@ def estimate(model_path, data_path, out_path, online):
     cat = {k: np.concatenate([getattr(p, k) for p in parts])[::every] for k in ("stage", "residual")}
     plot_monitor(t[::every], f_hat[::every], cat["stage"], cat["residual"], png, fault=truth[::every],
                  title=f"{Path(data_path).name}: fault estimate" + (f" (OLFES {online})" if online else ""),
-                 band=(full["f_hat_lo"][::every], full["f_hat_hi"][::every]), valid=full["valid"][::every])
+                 band=(full["f_hat_lo"][::every], full["f_hat_hi"][::every]), valid=full["valid"][::every],
+                 label=_fault_terms(spec).axis_label(), scale=_fault_terms(spec).scale)
     click.echo(f"{len(t):,} samples in {time.perf_counter() - t0:.1f} s -> {out_path}, {png}")
     for line in _trust_lines(f_hat, full, spec):
         click.echo(line)
@@ -401,6 +402,8 @@ def _trust_lines(f_hat, cols, spec):
     if h["f_hat_lo"] is not None:
         verdict = "a fault: the band excludes zero" if h["detected"] else "no fault detectable: the band holds zero"
         lines[0] += f", band [{h['f_hat_lo']:.4g}, {h['f_hat_hi']:.4g}]: {verdict}"
+    if _fault_terms(spec).named:
+        lines.insert(0, f"  {_fault_terms(spec).format(h['f_hat'])} (last valid estimate)")
     lines.append(f"  valid {100 * h['valid_fraction']:.0f} % of the time")
     if h["saturated"] and spec.trust is not None:
         lo, hi = spec.trust.reachable
@@ -408,6 +411,13 @@ def _trust_lines(f_hat, cols, spec):
                      f"{100 * h['at_limit_fraction']:.1f} % of the valid time: the estimator's limit, not the fault's "
                      "size (raise injection_gain)")
     return lines
+
+
+def _fault_terms(spec):
+    """How the unit's configuration names its fault (label and unit; a gain fault in %)."""
+    from .faults import FaultTerms
+
+    return FaultTerms.from_config((spec.config or {}).get("fault"))
 
 
 @main.group()
@@ -526,7 +536,8 @@ def monitor_show(state_path, as_json):
     from .monitor.unit import unit_summary
 
     try:
-        s = unit_summary(load_unit(state_path), state_path)
+        unit = load_unit(state_path)
+        s = unit_summary(unit, state_path)
     except (ValueError, OSError) as err:
         raise DataError(str(err)) from None
     if as_json:
@@ -534,6 +545,8 @@ def monitor_show(state_path, as_json):
         return
     click.echo(f"unit {state_path}")
     click.echo(f"  f_hat             {s['f_hat']:.6g}")
+    if _fault_terms(unit.spec).named:
+        click.echo(f"  fault             {_fault_terms(unit.spec).format(s['f_hat'])}")
     click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "
                "stages done)")
     click.echo(f"  samples seen      {s['samples']:,} ({s['days_seen']:.2f} days)")

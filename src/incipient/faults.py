@@ -10,6 +10,7 @@ Each location takes the fault as an offset (above, the default) or as a gain (``
 fraction): u = u0 (1 + f), x_i = x_i0 (1 + sign * f), y_measured = y (1 + f), a share lost or gained.
 
 Shapes are small frozen dataclasses whose :meth:`value` maps time (s) to fault size; ``a + b`` sums them.
+:class:`FaultTerms` names an estimated fault in the user's terms ("valve capacity loss 9.1 %").
 """
 
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ __all__ = [
     "actuator_fault",
     "component_fault",
     "sensor_fault",
+    "FaultTerms",
 ]
 
 
@@ -197,3 +199,48 @@ def component_fault(input_name, shape, sign=1.0, kind="offset"):
 def sensor_fault(shape, kind="offset"):
     """Sensor fault y_measured = y + f, or y (1 + f) with ``kind="gain"``."""
     return Fault("sensor", shape, kind=kind)
+
+
+@dataclass(frozen=True)
+class FaultTerms:
+    """How an estimated fault is named in outputs: its ``kind`` ('offset' or 'gain'), ``label`` and
+    ``unit``.  A gain fault is a fraction and is shown in percent whatever ``unit`` says."""
+
+    kind: str = "offset"
+    label: str = "fault"
+    unit: str | None = None
+
+    def __post_init__(self):
+        if self.kind not in ("offset", "gain"):
+            raise ValueError(f"kind must be 'offset' or 'gain', got {self.kind!r}")
+
+    @classmethod
+    def from_config(cls, fault):
+        """From a configuration's ``[fault]`` table (a dict, or None: an unnamed offset fault)."""
+        fault = fault or {}
+        return cls(fault.get("kind") or "offset", fault.get("label") or "fault", fault.get("unit"))
+
+    @property
+    def named(self):
+        """Whether the configuration names the fault (a label, or a gain fault shown in %)."""
+        return self.label != "fault" or self.kind == "gain" or self.unit is not None
+
+    @property
+    def scale(self):
+        """Factor from f to the shown number (100 for a gain fault, shown in %)."""
+        return 100.0 if self.kind == "gain" else 1.0
+
+    @property
+    def shown_unit(self):
+        """The unit of the shown number ('%' for a gain fault; '' when an offset fault has none)."""
+        return "%" if self.kind == "gain" else (self.unit or "")
+
+    def format(self, value):
+        """``value`` (f) in the user's terms, e.g. 'valve capacity loss 9.1 %' or 'fault 0.1234 kg/s'."""
+        v = float(value) * self.scale
+        number = f"{v:.1f}" if self.kind == "gain" else f"{v:.4g}"
+        return f"{self.label} {number} {self.shown_unit}".rstrip()
+
+    def axis_label(self):
+        """A plot axis label, e.g. 'valve capacity loss [%]'."""
+        return f"{self.label} [{self.shown_unit}]" if self.shown_unit else self.label

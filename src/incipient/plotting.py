@@ -35,12 +35,17 @@ def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
 
 
 def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault estimate", time_unit=None,
-                 label="fault size", band=None, valid=None):
+                 label="fault size", band=None, valid=None, scale=1.0):
     """A monitored unit's estimates: f̂ (and the true fault when known, with the error f - f̂) with the MI
     stages shaded, and the output residual y - ŷ below.  Arrays of equal length; ``fault`` may be None or
     NaN where unknown.  ``band``: (f_hat_lo, f_hat_hi), drawn as a shaded band around f̂; ``valid``: where
     False, f̂ is drawn faded (held: not valid for estimation).  ``time_unit`` defaults to days for records
-    over three days, else hours."""
+    over three days, else hours.  ``label`` names the fault axis and ``scale`` multiplies f̂, the fault and
+    the band for it (100 for a gain fault in %, :class:`~incipient.faults.FaultTerms`)."""
+    f_hat = np.asarray(f_hat, dtype=float) * scale
+    fault = None if fault is None else np.asarray(fault, dtype=float) * scale
+    if band is not None:
+        band = tuple(np.asarray(b, dtype=float) * scale for b in band)
     t_s = np.asarray(t_s, dtype=float)
     if time_unit is None:
         time_unit = "day" if t_s[-1] - t_s[0] > 3 * DAY_S else "h"

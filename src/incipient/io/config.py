@@ -146,7 +146,7 @@ class ModelConfig:
         return SlidingModeFaultEstimator(
             model, c1=float(e["c1"]), c2=float(e["c2"]), switching=switching, mode="single-rate",
             fault_channel=_need(fault, "column", "[fault]"), fault_gain=float(fault.get("gain", 1.0)),
-            injection_gain=float(fault.get("injection_gain", fault.get("injection_sign", 1.0))), aaf=low_pass(float(e["aaf_tau_s"]), P.AAF_ORDER),
+            injection_gain=float(fault.get("injection_gain", 1.0)), aaf=low_pass(float(e["aaf_tau_s"]), P.AAF_ORDER),
             fef=low_pass(float(e["fef_tau_s"]), P.FEF_ORDER), fault_kind=fault.get("kind", "offset"))
 
     def arrays(self, df, model):

@@ -70,9 +70,6 @@ class Fault(_Strict):
     gain: float = Field(default=1.0, description="D of x = x_0 + D f (-1 for a reduction); non-zero")
     injection_gain: float = Field(default=1.0, description="G_n, column units per unit of switching output; "
                                                            "a positive injection must raise the model output")
-    injection_sign: Literal[-1, 1] | None = Field(default=None, description="the sign of G_n alone, for fit --tune "
-                                                                         "to choose its size (default +1; "
-                                                                         "ignored when injection_gain is given)")
     kind: Literal["offset", "gain"] = Field(default="offset", description="'offset': x = x_0 + D f; 'gain': "
                                                                           "x = x_0 (1 + D f), f a fraction")
     label: str | None = Field(default=None, min_length=1, description="the fault's name in outputs, e.g. "
@@ -84,7 +81,7 @@ class Fault(_Strict):
                                                                           "for it)")
     time_scale_s: float | None = Field(default=None, gt=0.0, description="how fast the fault grows: the time to "
                                                                          "reach expected_max, s (fit --tune; "
-                                                                         "default: the held-out record's length)")
+                                                                         "default 30 days)")
 
     @field_validator("gain", "injection_gain")
     @classmethod

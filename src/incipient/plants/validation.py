@@ -282,6 +282,9 @@ PLANTS = {
                       "AHU cooling coil in building operation, air-side fouling (60 s)"),
     "coil-building-leak": ("incipient.plants.coil.building", "simulate_coil_building", "coil-building-leak.toml",
                            "AHU cooling coil in building operation, valve offset (leak) growing (60 s)"),
+    "heating-coil-capacity": ("incipient.plants.heating_coil_capacity", "simulate_heating_coil_capacity",
+                              "heating-coil-capacity.toml",
+                              "AHU heating coil, the valve's flow capacity falling (a gain fault), daily load (60 s)"),
 }
 
 _FAULTS = {"coil-building": "fouling", "coil-building-leak": "valve-leak"}
