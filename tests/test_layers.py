@@ -9,7 +9,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "incipient"
 ORDER = {"kernels": 0, "_validate": 0, "_lazy": 0,
          "units": 0, "paper": 0, "blocks": 1, "faults": 1, "results": 1, "plants": 2,
          "models": 2, "observers": 2, "simulation": 3, "learning": 3, "presets": 3, "trust": 3, "experiments": 4, "io": 4,
-         "plotting": 4, "monitor": 5, "fleet": 6, "studies": 6, "cli": 7}
+         "plotting": 4, "plotting_report": 4, "monitor": 5, "fleet": 6, "studies": 6, "report": 6, "cli": 7}
 
 
 def _layer(parts):

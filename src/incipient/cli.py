@@ -613,6 +613,36 @@ def monitor_plot(state_path, out_path):
     click.echo(f"picture: {out_path}")
 
 
+@main.command()
+@click.argument("state_path", type=click.Path(dir_okay=False))
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), required=True,
+              help="The HTML page to write (self-contained: opens without a network).")
+@click.option("--limit", type=float, default=None,
+              help="The fault size the forecast is for (e.g. a cleaning limit, in the fault's units; negative for a "
+                   "negative fault).  Default: the f_hat at which the unit's alarm is raised.")
+@click.option("--window-days", type=_POSITIVE, default=28.0, show_default=True,
+              help="Days of history the forecast's trend is fitted over.")
+def report(state_path, out_path, limit, window_days):
+    """One HTML page on a monitored unit: the fault estimate with its band and alarm threshold over time, the
+    alarm events, the forecast, data coverage, model quality and the settings (docs/report.md)."""
+    from .report import write_unit_report
+
+    if not str(out_path).lower().endswith((".html", ".htm")):
+        raise click.BadParameter(f"must end in .html, got {Path(out_path).name!r}", param_hint="--out")
+    _check_out_dir(out_path)
+    if limit is not None and (limit == 0 or not np.isfinite(limit)):
+        raise click.BadParameter(f"must be a finite, non-zero fault size, got {limit!r}", param_hint="--limit")
+    try:
+        path, rep = write_unit_report(state_path, out_path, limit=limit, window_days=window_days)
+    except (ValueError, OSError) as err:
+        raise DataError(str(err)) from None
+    alarm = rep.alarm
+    click.echo(f"report: {path}")
+    click.echo("  alarm: " + ("not configured" if alarm is None else
+                              "ACTIVE" if alarm["active"] else "none active") + f" ({len(rep.events)} event(s))")
+    click.echo("  forecast: " + ("no limit given" if rep.forecast is None else rep.forecast.sentence()))
+
+
 @main.group()
 def fleet():
     """Many units at once: each unit's monitor update a dask task (a LocalCluster in this process by default,

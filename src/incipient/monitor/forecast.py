@@ -19,7 +19,7 @@ import numpy as np
 from .._validate import in_range, positive
 from ..units import DAY_S
 
-__all__ = ["Forecast", "forecast_crossing", "daily_means", "DEFAULT_WINDOW_DAYS", "DEFAULT_LEVEL"]
+__all__ = ["Forecast", "forecast_crossing", "unit_forecast", "daily_means", "DEFAULT_WINDOW_DAYS", "DEFAULT_LEVEL"]
 
 #: days of history the trend is fitted over
 DEFAULT_WINDOW_DAYS = 28.0
@@ -120,8 +120,6 @@ def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAU
     if x.size < MIN_DAYS:
         return Forecast("too few days", **base)
     side = math.copysign(1.0, limit)
-    if side * (y[-1] - limit) >= 0:
-        return Forecast("beyond", **base)
     fit = stats.linregress(x, y)
     now = as_of / DAY_S
     b = float(fit.slope)
@@ -135,12 +133,13 @@ def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAU
     # inverse prediction: times u (from the mean day) where (d - b u)^2 = q^2 s^2 (1 + 1/n + u^2 / sxx)
     d = limit - float(y.mean())
     A = b * b - q * q * s2 / sxx
-    if A <= 0:  # the slope's interval holds zero: no significant trend
+    significant = A > 0  # otherwise the slope's interval holds zero: no significant trend
+    if side * (y[-1] - limit) >= 0 or (significant and side * (base["current"] - limit) >= 0):
+        return Forecast("beyond", **base)
+    if not significant:
         return Forecast("no trend", **base)
     if side * b <= 0:
         return Forecast("away", **base)
-    if side * (base["current"] - limit) >= 0:
-        return Forecast("beyond", **base)
     C = d * d - q * q * s2 * (1 + 1 / n)
     disc = (d * b) ** 2 - A * C
     root = math.sqrt(max(disc, 0.0))
@@ -149,3 +148,19 @@ def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAU
     crossing = mean_day + d / b
     return Forecast("crossing", days=crossing - now, days_lo=max(mean_day + u_lo - now, 0.0),
                     days_hi=mean_day + u_hi - now, **base)
+
+
+def unit_forecast(spec, t_s, f_hat, valid, limit=None, window_days=DEFAULT_WINDOW_DAYS, level=DEFAULT_LEVEL):
+    """The :class:`Forecast` for a unit (``spec`` a :class:`~incipient.monitor.MonitorSpec`) over its
+    history arrays toward ``limit``.  Without a limit: the f̂ at which the unit's alarm is raised (its
+    threshold plus the band's half-width), on the side of the last valid daily means (negative when their
+    mean is below zero); ``None`` when there is neither a limit nor an alarm."""
+    if limit is None:
+        if spec.alarm is None:
+            return None
+        band = None if spec.trust is None else spec.trust.band
+        t = np.asarray(t_s, dtype=float)
+        recent = np.asarray(valid, dtype=bool) & (t > t[-1] - window_days * DAY_S) if t.size else np.zeros(0, bool)
+        side = -1.0 if recent.any() and float(np.mean(np.asarray(f_hat)[recent])) < 0 else 1.0
+        limit = side * spec.alarm.f_hat_level(None if band is None else band.half_width)
+    return forecast_crossing(t_s, f_hat, valid, limit, spec.sample_time_s, window_days, level)

@@ -1,0 +1,182 @@
+"""`incipient report`: one self-contained HTML page from a real unit (fitted, started and updated through the
+command line), with its alarm events, forecast, coverage, model quality and settings; rendered in a real
+headless browser, which must load it without console errors and show the figure."""
+
+import base64
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+DAY = 86_400.0
+ENV = {**os.environ, "MPLBACKEND": "Agg"}
+
+
+def _cli(*args, check=True):
+    r = subprocess.run([sys.executable, "-m", "incipient", *map(str, args)], capture_output=True, text=True, env=ENV)
+    if check:
+        assert r.returncode == 0, r.stdout + r.stderr
+    return r
+
+
+@pytest.fixture(scope="module")
+def unit(tmp_path_factory):
+    """A Hammerstein unit: an FRM fitted by `incipient fit` (held-out check and band, no refinement, to be
+    quick) and 14 days of an actuator offset drifting 0.03 per 10 days, applied in two updates."""
+    from incipient import HammersteinPlant, Ramp, actuator_fault
+    from incipient.experiments.identification import excitation_record
+
+    tmp = tmp_path_factory.mktemp("report-unit")
+    plant = HammersteinPlant()
+    rec = excitation_record(plant, 40_000, seed=1)
+    pd.DataFrame({k: np.asarray(v) for k, v in rec.items()}).to_parquet(tmp / "train.parquet")
+    _cli("fit", "--data", tmp / "train.parquet", "--config", EXAMPLES / "hammerstein_model.toml", "--out",
+         tmp / "hamm.npz", "--no-refine")
+    r = plant.simulate(14 * DAY, 0.3, dt_s=10.0, fault=actuator_fault(Ramp(0.03 / (10 * DAY))))
+    df = pd.DataFrame({"t_s": r.t_s + 10.0, "u": r.u, "y": r.y, "fault": r.fault})
+    half = len(df) // 2
+    df.iloc[:half].to_parquet(tmp / "week1.parquet")
+    df.iloc[half:].to_parquet(tmp / "week2.parquet")
+    state = tmp / "ahu.state"
+    _cli("monitor", "start", "--model", tmp / "hamm.npz", "--out", state)
+    for f in ("week1", "week2"):
+        _cli("monitor", "update", state, "--data", tmp / f"{f}.parquet")
+    return tmp, state
+
+
+def _img_src(html):
+    return re.search(r'<img[^>]*src="([^"]+)"', html).group(1)
+
+
+def test_the_report_from_a_real_unit_shows_its_events_forecast_and_checks(unit, tmp_path):
+    from incipient.monitor.store import load_unit
+
+    _, state = unit
+    out = tmp_path / "report.html"
+    r = _cli("report", state, "--out", out, "--limit", "0.05")
+    assert f"report: {out}" in r.stdout
+    html = out.read_text()
+    show = json.loads(_cli("monitor", "show", state, "--json").stdout)
+    events = show["alarm"]["events"]
+    assert [e["kind"] for e in events] == ["raised"] and show["alarm"]["active"] == 1
+    # the alarm card, and one table row per event at its time
+    assert "ACTIVE: positive fault" in html
+    rows = re.findall(r"<tr><td>(raised|cleared)</td><td>day ([0-9.]+)</td>", html)
+    assert rows == [(e["kind"], f"{e['t_s'] / DAY:.2f}") for e in events]
+    # the forecast: f_hat rises about 0.003 a day to 0.04 on day 14, so the limit 0.05 lies days ahead
+    m = re.search(r"limit 0.05 expected in (\d+) days \(95 %: (\d+)–(\d+)\)", html)
+    assert m, re.findall(r"limit 0.05[^<]*", html)
+    days, lo, hi = (int(g) for g in m.groups())
+    assert lo <= days <= hi and 0 < days < 30
+    assert m.group(0) in r.stdout
+    # coverage, model quality (the fit's stored errors and band) and the settings
+    u = load_unit(state)
+    assert f"{u.state.n_samples:,}" in html
+    trust = u.spec.model.saved_extra_["trust"]
+    assert f"{trust['errors']['arx']['free_run']:.4g}" in html and "linear ARX yardstick" in html
+    assert f"±{trust['band']['half_width']:.4g}" in html
+    assert f"threshold ±{u.spec.alarm.threshold:.4g} (band x 1)" in html
+    assert "1/(3600s+1)^2" in html and "none (fault estimation only)" in html
+    # without --limit: the alarm's level, reached already
+    r = _cli("report", state, "--out", tmp_path / "default.html")
+    assert "already reached" in r.stdout
+
+
+def test_the_report_is_self_contained(unit, tmp_path):
+    _, state = unit
+    out = tmp_path / "report.html"
+    _cli("report", state, "--out", out)
+    html = out.read_text()
+    assert not re.search(r'(src|href)\s*=\s*"(https?:)?//', html, flags=re.I)
+    assert "<link" not in html and "<script" not in html and "@import" not in html and "url(" not in html
+    src = _img_src(html)
+    assert src.startswith("data:image/png;base64,")
+    png = base64.b64decode(src.split(",", 1)[1])
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    assert not list(tmp_path.glob(".*tmp-*"))
+
+
+def test_report_errors_write_nothing(unit, tmp_path):
+    tmp, state = unit
+    r = _cli("report", state, "--out", tmp_path / "r.txt", check=False)
+    assert r.returncode == 2 and "must end in .html" in r.stderr
+    r = _cli("report", state, "--out", tmp_path / "r.html", "--limit", "0", check=False)
+    assert r.returncode == 2 and "--limit" in r.stderr
+    r = _cli("report", state, "--out", tmp_path / "nowhere" / "r.html", check=False)
+    assert r.returncode == 2 and "does not exist" in r.stderr
+    empty = tmp_path / "empty.state"
+    _cli("monitor", "start", "--model", tmp / "hamm.npz", "--out", empty)
+    r = _cli("report", empty, "--out", tmp_path / "r.html", check=False)
+    assert r.returncode == 1 and "no history yet" in r.stderr
+    r = _cli("report", tmp_path / "nope.state", "--out", tmp_path / "r.html", check=False)
+    assert r.returncode == 1 and "no such unit state file" in r.stderr
+    assert not (tmp_path / "r.html").exists() and not list(tmp_path.glob(".*tmp-*"))
+
+
+# ---------------------------------------------------------------- in a real browser
+def _chromium():
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is not installed: .ci/run installs it (apt-get install chromium); the browser "
+                        "test must run in CI")
+        pytest.skip("chromium is not installed (apt-get install chromium); in CI this is a failure")
+    return exe
+
+
+def _screenshot(exe, page, png, profile):
+    """Render ``page`` at 1200 x 2000 into ``png``; returns chromium's log (stderr)."""
+    r = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--no-first-run",
+                        f"--user-data-dir={profile}", "--enable-logging=stderr", "--v=0", f"--screenshot={png}",
+                        "--window-size=1200,2000", page.as_uri()], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and png.exists(), r.stderr[-2000:]
+    return r.stderr
+
+
+def test_the_report_renders_in_a_headless_browser(unit, tmp_path):
+    """The page loads without a console message, and the figure's area holds a picture: against the same
+    page with a blank image in its place, the pixels that differ fill most of the figure's box, and a good
+    share of them are not white."""
+    import io
+
+    from matplotlib.image import imread, imsave
+
+    exe = _chromium()
+    _, state = unit
+    page = tmp_path / "report.html"
+    _cli("report", state, "--out", page)
+    html = page.read_text()
+    white = io.BytesIO()
+    imsave(white, np.ones((1, 1, 3)), format="png")
+    blank = tmp_path / "blank.html"
+    blank.write_text(html.replace(_img_src(html), "data:image/png;base64," + base64.b64encode(white.getvalue()).decode()))
+    t0 = time.perf_counter()
+    log = _screenshot(exe, page, tmp_path / "page.png", tmp_path / "profile-a")
+    seconds = time.perf_counter() - t0
+    _screenshot(exe, blank, tmp_path / "blank.png", tmp_path / "profile-b")
+    console = [line for line in log.splitlines() if ":CONSOLE" in line or "Uncaught" in line]
+    assert console == [], console
+    shot, ref = imread(tmp_path / "page.png")[..., :3], imread(tmp_path / "blank.png")[..., :3]
+    assert shot.shape == ref.shape == (2000, 1200, 3)
+    differ = np.abs(shot - ref).max(axis=2) > 0.02
+    rows, cols = np.flatnonzero(differ.any(axis=1)), np.flatnonzero(differ.any(axis=0))
+    assert rows.size and cols.size, "the figure changed nothing on the page"
+    box = shot[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    height, width = box.shape[:2]
+    # the figure is drawn 1100 x 682 CSS pixels (the page at scale 1): its box must be about that
+    assert width >= 0.9 * 1100 and height >= 0.9 * 682, (width, height)
+    assert rows[0] < 600, "the figure should sit near the top of the page"
+    not_white = (box < 0.94).any(axis=2).mean()
+    assert not_white > 0.10, not_white
+    blank_box = ref[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    assert (blank_box < 0.94).any(axis=2).mean() < 0.02
+    print(f"chromium rendered the report in {seconds:.2f} s")
