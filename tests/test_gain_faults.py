@@ -267,3 +267,32 @@ def test_registry_lists_the_heating_coil_with_a_gain_fault_and_a_twin():
     np.testing.assert_allclose(rec["fault_command_equivalent"], rec["fault_capacity_loss"] * rec["valve_command"])
     df = pd.DataFrame(rec.measured())
     assert set(df.columns) == set(rec.measured_names)
+
+
+def test_estimate_and_monitor_show_name_the_fault_in_percent(heating_coil, tmp_path):
+    from click.testing import CliRunner
+
+    from incipient.cli import main
+
+    cfg, report = heating_coil
+    model_path = tmp_path / "hcc.npz"
+    report.model.save(model_path, extra={"config": cfg.raw, "trust": report.trust_dict()})
+    rec = simulate_heating_coil_capacity(6, seed=5, fault=CapacityLossFault(1.0, 1e3, 0.10))
+    rec.measured().to_parquet(tmp_path / "test.parquet")
+    runner = CliRunner()
+    res = runner.invoke(main, ["estimate", "--model", str(model_path), "--data", str(tmp_path / "test.parquet"),
+                               "--out", str(tmp_path / "est.csv")])
+    assert res.exit_code == 0, res.output
+    est = pd.read_csv(tmp_path / "est.csv", comment="#")
+    k = np.flatnonzero(est["valid"].to_numpy())[-1]
+    # the headline is the last valid f_hat in percent under the configured label
+    assert f"valve capacity loss {100 * est['f_hat'].iloc[k]:.1f} % (last valid estimate)" in res.output
+    assert (tmp_path / "est.png").stat().st_size > 0
+    res = runner.invoke(main, ["monitor", "start", "--model", str(model_path), "--out", str(tmp_path / "u.state")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(main, ["monitor", "update", str(tmp_path / "u.state"), "--data", str(tmp_path / "test.parquet")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(main, ["monitor", "show", str(tmp_path / "u.state")])
+    assert res.exit_code == 0, res.output
+    line = next(x for x in res.output.splitlines() if x.strip().startswith("fault "))
+    assert "valve capacity loss" in line and line.rstrip().endswith("%")
