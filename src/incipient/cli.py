@@ -186,13 +186,20 @@ def _demo_hammerstein(out, duration_s):
                    "inlet conditions): no true fault, no true outlet state.")
 @click.option("--daily", is_flag=True,
               help="Write one file per simulated day, OUT's name with -dayNNN added (day001, day002, ...).")
-def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_truth, daily):
+@click.option("--format", "out_format", type=click.Choice(["table", "trend-log"]), default="table", show_default=True,
+              help="table: incipient's own columns; trend-log: the coil in building operation (schedule, economiser, "
+                   "1-min log; faults none, fouling, valve-leak, valve-stuck) as a vendor's CSV export: local times "
+                   "in America/New_York from 3 July 2017, degF, percent, cfm, On/Off, error cells and gaps "
+                   "(docs/trend-logs.md).")
+def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_truth, daily, out_format):
     """Simulate the cooling-coil subsystem in closed loop (10 s records, set point moving 12-30 degC)."""
     from .plants.coil import AirFlowSchedule, CoolingCoilSubsystem
     from .plants.coil.faults import preset
     from .results import rmse
     from .units import DAY_S
 
+    if out_format == "trend-log":
+        return _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, daily)
     if not str(out_path).lower().endswith((".parquet", ".csv")):
         raise click.BadParameter(f"must end in .parquet or .csv, got {out_path!r}", param_hint="--out")
     if plot_path is not None and not str(plot_path).lower().endswith(".png"):
@@ -241,6 +248,26 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
         click.echo(f"  picture: {plot_path}")
 
 
+def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, daily):
+    """``simulate --format trend-log``: the building scenario written as a vendor's trend-log CSV."""
+    from .plants.coil.trendlog import simulate_trend_log
+
+    if not str(out_path).lower().endswith(".csv"):
+        raise click.BadParameter(f"a trend log is a .csv file, got {out_path!r}", param_hint="--out")
+    for given, name in ((plot_path, "--plot"), (daily or None, "--daily")):
+        if given is not None:
+            raise click.BadParameter("not with --format trend-log", param_hint=name)
+    _check_out_dir(out_path)
+    t0 = time.perf_counter()
+    try:
+        info = simulate_trend_log(out_path, days, fault=fault_name, seed=seed, design=design)
+    except ValueError as err:
+        raise click.UsageError(str(err)) from None
+    click.echo(f"{design}, building operation, fault {fault_name}, {days:g} days in {time.perf_counter() - t0:.1f} s "
+               f"-> {out_path} ({info['rows']:,} rows, {len(info['left_out_t_s'])} left out in gaps; local time "
+               f"{info['time_zone']} from {info['start']})")
+
+
 @main.command()
 @click.option("--data", "data_paths", type=click.Path(exists=True, dir_okay=False), required=True, multiple=True,
               help="Training data, .csv or .parquet, one row per sample; repeat for several files.  Each file, and "
@@ -262,7 +289,11 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
               help="Choose the injection gain, FEF, AaF, sliding surface and relay on a surrogate plant (the "
                    "fitted model with synthetic faults up to [fault] expected_max, on the held-out data); "
                    "settings given in the configuration are kept.  The choice is printed and stored.")
-def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, tune):
+@click.option("--points", "points_path", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="The unit's mapping file (.toml or .csv): role or model column -> the trend log's point name; "
+                   "kept with the model (docs/trend-logs.md).  Default: none (the points are named like the "
+                   "columns or their roles).")
+def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, tune, points_path):
     """Identify a fuzzy relational model from data files and check it on held-out data.
 
     Batch least squares (Eq. 4), then free-run refinement, a linear ARX yardstick and, with a [fault] table,
@@ -288,7 +319,7 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
 
                 cfg, report = fit_files(config_path, data_paths, validate_paths,
                                         {"validation_fraction": validation_fraction, "refine": refine,
-                                         "tune": tune}, progress)
+                                         "tune": tune}, progress, points=points_path)
         except ValueError as err:  # FaultChannelError among them
             _echo_warnings(caught)
             raise DataError(str(err)) from None
@@ -344,7 +375,10 @@ def _echo_warnings(caught):
 @click.option("--online", "online", default=None,
               help="On-line learning (OLFES) schedule: once-only, weekly, two-week, or MI_DAYS,FE_DAYS. "
                    "Default: none (fault estimation only, the model is not changed).")
-def estimate(model_path, data_path, out_path, online):
+@click.option("--points", "points_path", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="This unit's mapping file (.toml or .csv) for a trend log.  Default: the one kept with the "
+                   "model, if any.")
+def estimate(model_path, data_path, out_path, online, points_path):
     """Estimate the fault size per sample with the FRSMO (optionally with on-line learning), from rest; for a
     unit watched day after day use `incipient monitor`."""
     import warnings
@@ -365,7 +399,7 @@ def estimate(model_path, data_path, out_path, online):
             # a bar on stderr, only when it is a terminal (none in logs or pipes)
             with tqdm(total=count_rows(data_path), unit="row", desc="estimate", leave=False, unit_scale=True,
                       disable=None) as bar:
-                parts, _ = estimate_file(spec, data_path, out_path, progress=bar.update)
+                parts, _ = estimate_file(spec, data_path, out_path, progress=bar.update, points=points_path)
         except ValueError as err:
             raise DataError(str(err)) from None
     _echo_warnings(caught)

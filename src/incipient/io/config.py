@@ -20,6 +20,10 @@ partition, the fault channel and the estimator settings.  The README has a worke
                        FEF (:mod:`incipient.paper`)
 ``[training]``         optional: ``forgetting``, ``initial_covariance``
 ``[truth]``            optional: ``column`` holding the true fault, for the error figures
+``[reading]``          optional: the data files are building-automation trend logs (datetimes and a time
+                       zone, wide or long, gaps, duplicates, change-of-value points); with it, or with a
+                       column's ``role``, ``unit`` / ``model_unit``, ``cov`` or ``resample``, every data
+                       file is read by :mod:`incipient.io.trendlog` (docs/trend-logs.md)
 """
 
 import tomllib
@@ -87,6 +91,22 @@ class ModelConfig:
         return tuple(Condition.parse(c) for c in self.validity["conditions"])
 
     @property
+    def reads_trend_log(self):
+        """Whether data files are read as trend logs (:func:`~incipient.io.trendlog.uses_trend_log`)."""
+        from .trendlog import uses_trend_log
+
+        return uses_trend_log(self.raw)
+
+    def trend_log(self, path, model, extra_columns=(), fitting=False, points=None):
+        """The trend log ``path`` read for ``model``'s columns and ``extra_columns`` (a
+        :class:`~incipient.io.trendlog.TrendLog`; its :meth:`segments` are training segments)."""
+        from .points import as_mapping
+        from .trendlog import read_trend_log
+
+        needed = [self.output, *model.input_names, *[c for c in extra_columns if c not in model.variables]]
+        return read_trend_log(path, self.raw, needed, points=as_mapping(points), fitting=fitting)
+
+    @property
     def output(self):
         return _need(self.raw, "output", "config")
 
@@ -146,7 +166,7 @@ class ModelConfig:
         return SlidingModeFaultEstimator(
             model, c1=float(e["c1"]), c2=float(e["c2"]), switching=switching, mode="single-rate",
             fault_channel=_need(fault, "column", "[fault]"), fault_gain=float(fault.get("gain", 1.0)),
-            injection_gain=float(fault.get("injection_gain", 1.0)), aaf=low_pass(float(e["aaf_tau_s"]), P.AAF_ORDER),
+            injection_gain=float(fault.get("injection_gain", fault.get("injection_sign", 1.0))), aaf=low_pass(float(e["aaf_tau_s"]), P.AAF_ORDER),
             fef=low_pass(float(e["fef_tau_s"]), P.FEF_ORDER), fault_kind=fault.get("kind", "offset"))
 
     def arrays(self, df, model):
@@ -242,11 +262,23 @@ def check_training_data(cfg, model, data):
                           FitWarning, stacklevel=2)
 
 
-def load_config(path):
-    """Parse a TOML configuration file into a validated ModelConfig."""
+def load_config(path, points=None):
+    """Parse a TOML configuration file into a validated ModelConfig.
+
+    ``points``: a unit's mapping file (role or column -> the export's point name, :mod:`incipient.io.points`),
+    checked against the configuration and kept in its ``[reading] points`` (so a model fitted with it keeps
+    it); the data are then read as trend logs."""
     path = Path(path)
     try:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{path}: not valid TOML ({err})") from None
+    if points is not None:
+        from .points import load_points, resolve_points
+
+        mapping = load_points(points)
+        resolve_points(raw.get("columns", {}), mapping, source=str(points))
+        reading = dict(raw.get("reading") or {})
+        reading["points"] = {**reading.get("points", {}), **mapping}
+        raw = {**raw, "reading": reading}
     return ModelConfig.from_dict(raw, source=str(path))

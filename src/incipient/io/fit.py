@@ -16,21 +16,28 @@ __all__ = ["fit_files", "report_lines"]
 
 
 def _segments(cfg, model, paths, extra):
+    """Training segments of the data files: a trend log's stretches between long gaps (its reader names
+    the file), or a plain table split where its ``t_s`` jumps."""
     segs = []
     for path in paths:
+        if cfg.reads_trend_log:
+            segs += cfg.trend_log(path, model, extra, fitting=True).segments()
+            continue
         df = read_table(path)
         try:
             segs += cfg.segments(df, model, extra)
         except ValueError as err:
             raise ValueError(f"{path}: {err}") from None
+    if not segs:
+        raise ValueError(f"no complete samples to train on in {', '.join(str(p) for p in paths)}")
     return segs
 
 
-def fit_files(config_path, data_paths, validate_paths=(), options=None, progress=None):
+def fit_files(config_path, data_paths, validate_paths=(), options=None, progress=None, points=None):
     """(ModelConfig, FitReport) for the data files ``data_paths`` (and held-out ``validate_paths``)."""
     from ..trust.fitting import FitOptions, fit_for_estimation
 
-    cfg = load_config(config_path)
+    cfg = load_config(config_path, points)  # points: a unit's mapping file for trend logs
     model = cfg.model()
     v = cfg.validity
     conditions = cfg.validity_conditions()

@@ -33,19 +33,39 @@ class Antecedent(_Strict):
 
 
 class Column(_Strict):
-    """Range and fuzzy partition of one column."""
+    """Range and fuzzy partition of one column, and how a trend log holds it ([columns.NAME])."""
 
-    range: list[float] = Field(min_length=2, max_length=2, description="[lo, hi] in the column's units, lo < hi")
+    range: list[float] | None = Field(default=None, min_length=2, max_length=2,
+                                      description="[lo, hi] in the model's units, lo < hi (required for a column "
+                                                  "the model uses)")
     sets: int | None = Field(default=None, ge=2, description="number of uniform triangular sets (or breakpoints)")
     breakpoints: list[float] | None = Field(default=None, min_length=2,
                                             description="normalised set peaks from 0 to 1, increasing")
     out_of_range: Literal["clip", "error"] = Field(default="clip",
                                                    description="values outside the range: clip (counted) or error")
+    role: str | None = Field(default=None, min_length=1,
+                             description="the point's Brick class, e.g. 'Supply_Air_Temperature_Sensor': a mapping "
+                                         "file (--points) names the export's point for it")
+    unit: str | None = Field(default=None, min_length=1,
+                             description="the unit in the data file (pint spelling: degF, degC, K, percent, "
+                                         "fraction, V, cfm, m3/s, kg/s ...); default: model_unit")
+    model_unit: str | None = Field(default=None, min_length=1,
+                                   description="the unit the model uses (and range is in); needed with unit")
+    density_kg_m3: float | None = Field(default=None, gt=0.0,
+                                        description="density for a volume flow read as a mass flow (cfm -> kg/s), "
+                                                    "e.g. 1.2 for air")
+    resample: Literal["mean", "last"] | None = Field(default=None,
+                                                     description="onto the sample grid: 'mean' of the readings in "
+                                                                 "a sample (measurements) or the 'last' (commands, "
+                                                                 "statuses); default 'last' for a cov column or a "
+                                                                 "*_Command / *_Status role, else 'mean'")
+    cov: bool = Field(default=False, description="logged on change of value: the last reading holds until the "
+                                                 "next (up to [reading] cov_hold_s)")
 
     @field_validator("range")
     @classmethod
     def _ordered(cls, v):
-        if not v[0] < v[1]:
+        if v is not None and not v[0] < v[1]:
             raise ValueError(f"range must be [lo, hi] with lo < hi, got {v}")
         return v
 
@@ -56,11 +76,71 @@ class Column(_Strict):
             raise ValueError(f"breakpoints must increase from 0 to 1, got {v}")
         return v
 
+    @field_validator("role")
+    @classmethod
+    def _known_role(cls, v):
+        from .points import check_role
+
+        return None if v is None else check_role(v)
+
     @model_validator(mode="after")
     def _one_partition(self):
-        if (self.sets is None) == (self.breakpoints is None):
+        if self.range is not None and (self.sets is None) == (self.breakpoints is None):
             raise ValueError("give exactly one of 'sets' or 'breakpoints'")
+        if self.range is None and (self.sets is not None or self.breakpoints is not None):
+            raise ValueError("a partition ('sets' or 'breakpoints') needs a 'range'")
+        if self.unit is not None and self.model_unit is None:
+            raise ValueError(f"unit {self.unit!r} (the data file's) needs model_unit (the model's) to convert to")
+        if self.unit is not None:
+            from .quantities import convert
+
+            convert([1.0], self.unit, self.model_unit, None, self.density_kg_m3)  # convertible at all?
+        elif self.model_unit is not None:
+            from .quantities import check_unit
+
+            check_unit(self.model_unit, "model_unit")
         return self
+
+
+class Reading(_Strict):
+    """How a trend log is read ([reading]): its time stamps, shape, gaps and duplicates."""
+
+    time_column: str = Field(default="t_s", min_length=1,
+                             description="the time column: numbers are seconds since 1970 UTC, text is parsed as "
+                                         "date and time (ISO 8601, '9/20/2017 13:05[:00] [PM]', with or without an "
+                                         "offset or the zone's abbreviation)")
+    time_zone: str = Field(default="UTC", min_length=1,
+                           description="IANA zone of stamps without an offset (local wall-clock time there), e.g. "
+                                       "'America/New_York'")
+    time_format: str | None = Field(default=None, min_length=1,
+                                    description="strftime format of the stamps, when the usual ones do not fit")
+    format: Literal["wide", "long"] = Field(default="wide", description="'wide': a column per point; 'long': rows "
+                                                                        "of time, point name and value")
+    point_column: str = Field(default="point", min_length=1, description="long format: the point-name column")
+    value_column: str = Field(default="value", min_length=1, description="long format: the value column")
+    max_gap_s: float = Field(default=300.0, ge=0.0,
+                             description="missing samples up to this long are interpolated (counted); a longer gap "
+                                         "splits the record, never bridged, s")
+    cov_hold_s: float = Field(default=21600.0, ge=0.0,
+                              description="a cov column holds its last reading at most this long, s")
+    duplicates: Literal["error", "last"] = Field(default="error",
+                                                 description="two different readings of a point at one time: an "
+                                                             "error naming it, or the last row wins (identical "
+                                                             "repeats are always dropped)")
+    points: dict[str, str] = Field(default={}, description="the export's point name per role or model column "
+                                                           "(normally from --points FILE; kept with the model)")
+
+    @field_validator("time_zone")
+    @classmethod
+    def _zone(cls, v):
+        from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+        try:
+            ZoneInfo(v)
+        except (ZoneInfoNotFoundError, ValueError):
+            raise ValueError(f"unknown time zone {v!r} (an IANA name, e.g. 'America/New_York', 'Europe/Berlin', "
+                             "'UTC')") from None
+        return v
 
 
 class Fault(_Strict):
@@ -70,6 +150,9 @@ class Fault(_Strict):
     gain: float = Field(default=1.0, description="D of x = x_0 + D f (-1 for a reduction); non-zero")
     injection_gain: float = Field(default=1.0, description="G_n, column units per unit of switching output; "
                                                            "a positive injection must raise the model output")
+    injection_sign: Literal[-1, 1] | None = Field(default=None, description="the sign of G_n alone, for fit --tune "
+                                                                         "to choose its size (default +1; "
+                                                                         "ignored when injection_gain is given)")
     kind: Literal["offset", "gain"] = Field(default="offset", description="'offset': x = x_0 + D f; 'gain': "
                                                                           "x = x_0 (1 + D f), f a fraction")
     label: str | None = Field(default=None, min_length=1, description="the fault's name in outputs, e.g. "
@@ -81,7 +164,7 @@ class Fault(_Strict):
                                                                           "for it)")
     time_scale_s: float | None = Field(default=None, gt=0.0, description="how fast the fault grows: the time to "
                                                                          "reach expected_max, s (fit --tune; "
-                                                                         "default 30 days)")
+                                                                         "default: the held-out record's length)")
 
     @field_validator("gain", "injection_gain")
     @classmethod
@@ -165,6 +248,8 @@ class ConfigSchema(_Strict):
     training: Training = Field(default_factory=Training, description="[training]: optional")
     truth: Truth | None = Field(default=None, description="[truth]: optional")
     validity: Validity = Field(default_factory=Validity, description="[validity]: optional")
+    reading: Reading | None = Field(default=None, description="[reading]: optional; a trend log (datetimes, units, "
+                                                              "roles, gaps) instead of a plain numeric table")
 
     @model_validator(mode="after")
     def _columns_declared(self):
@@ -172,6 +257,16 @@ class ConfigSchema(_Strict):
         missing = sorted({c for c in used if c not in self.columns})
         if missing:
             raise ValueError("; ".join(f"column {c!r} is used but has no [columns.{c}] table" for c in missing))
+        no_range = sorted({c for c in used if self.columns[c].range is None})
+        if no_range:
+            raise ValueError("; ".join(f"[columns.{c}]: missing key 'range' (the model uses {c!r})" for c in no_range))
+        roles = {}
+        for name, col in self.columns.items():
+            if col.role is not None:
+                roles.setdefault(col.role, []).append(name)
+        twice = {r: c for r, c in roles.items() if len(c) > 1}
+        if twice:
+            raise ValueError("; ".join(f"role {r!r} is given to several columns: {', '.join(c)}" for r, c in twice.items()))
         if self.fault is not None and self.fault.column != "output" and \
                 self.fault.column not in {a.column for a in self.antecedents}:
             raise ValueError(f"[fault] column {self.fault.column!r} is not an antecedent column (or 'output')")
@@ -247,10 +342,11 @@ def schema_reference():
     out = ["Model configuration (TOML).  Tables and keys; * marks a required key.", ""]
     for title, model in (("top level", ConfigSchema), ("[[antecedents]]", Antecedent), ("[columns.NAME]", Column),
                          ("[fault]", Fault), ("[estimator]", Estimator), ("[training]", Training),
-                         ("[truth]", Truth)):
+                         ("[truth]", Truth), ("[validity]", Validity), ("[reading]", Reading)):
         out.append(title)
         for name, f in model.model_fields.items():
-            if model is ConfigSchema and name in ("antecedents", "columns", "fault", "estimator", "training", "truth"):
+            if model is ConfigSchema and name in ("antecedents", "columns", "fault", "estimator", "training", "truth",
+                                                     "validity", "reading"):
                 continue
             req = "*" if f.is_required() else " "
             ann = getattr(f.annotation, "__name__", None) or str(f.annotation).replace("typing.", "")

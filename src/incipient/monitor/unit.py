@@ -102,13 +102,29 @@ def start_unit(spec, path, force=False):
     return path
 
 
-def _estimate_batches(monitor, state, data_path, progress=None):
-    """Yield (MonitorResult, state) per batch of the data file."""
+def _estimate_batches(monitor, state, data_path, progress=None, points=None):
+    """Yield (MonitorResult, state) per batch of the data file.
+
+    A trend log (the model's configuration has a [reading] table, or ``points`` maps its points) is read
+    whole onto the sample grid (:mod:`incipient.io.trendlog`) and estimated in one update, its gaps
+    bridged or restarted by the [reading] ``max_gap_s`` rule; a plain table is read batch by batch."""
     from ..io.tables import read_columns
+    from ..io.trendlog import uses_trend_log
 
     spec = monitor.spec
     wanted = [spec.output, *spec.inputs, *spec.extra_columns]
     optional = [spec.time_column] + ([spec.truth_column] if spec.truth_column else [])
+    if uses_trend_log(spec.config or {}, points):
+        from ..io.points import as_mapping
+        from ..io.trendlog import read_trend_log
+
+        log = read_trend_log(data_path, spec.config, wanted, optional[1:], points=as_mapping(points))
+        table = log.table(optional[1:])
+        result, state = FaultMonitor(spec.replace(max_gap_s=log.max_gap_s)).update(table, state)
+        if progress is not None:
+            progress(len(table["t_s"]))
+        yield result, state
+        return
     for batch in read_columns(data_path, wanted, optional, batch_rows=BATCH_ROWS):
         result, state = monitor.update(batch, state)
         if progress is not None:
@@ -240,15 +256,16 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
     return summary
 
 
-def estimate_file(spec, data_path, out_path=None, progress=None):
+def estimate_file(spec, data_path, out_path=None, progress=None, points=None):
     """One monitor update over a whole data file from a fresh state (``incipient estimate``): returns the
-    concatenated :class:`MonitorResult` columns as a dict and the final state; writes ``out_path``."""
+    concatenated :class:`MonitorResult` columns as a dict and the final state; writes ``out_path``.
+    ``points``: a unit's mapping file (or dict) for a trend log, over the one kept with the model."""
     monitor = FaultMonitor(spec)
     writers = _Writers()
     keep = []
     state = monitor.start()
     try:
-        for result, state in _estimate_batches(monitor, state, data_path, progress):
+        for result, state in _estimate_batches(monitor, state, data_path, progress, points):
             if len(result):
                 keep.append(result)
                 if out_path is not None:

@@ -1,0 +1,116 @@
+"""The cells of a trend log's column as numbers: error text and bad quality flags become missing values
+(counted), status words become 1/0, a number may carry its unit (``55.2 °F``).
+
+- missing: an empty cell and ``#VALUE!``, ``#N/A``, ``#DIV/0!``, ``#REF!``, ``#NUM!``, ``N/A``, ``NA``,
+  ``NaN``, ``null``, ``None``, ``--``, ``-``, ``?``, ``***``, ``error`` (in any case);
+- quality flags in braces: ``{ok}``, ``{overridden}``, ``{alarm}``, ``{unackedAlarm}`` keep the value;
+  ``{stale}``, ``{fault}``, ``{down}``, ``{disabled}``, ``{null}``, ``{unknown}`` make it missing;
+- words: ``On``/``Off``, ``True``/``False``, ``Yes``/``No``, ``Open``/``Closed``, ``Occupied``/
+  ``Unoccupied``, ``Active``/``Inactive``, ``Enabled``/``Disabled``, ``Run``/``Stop``,
+  ``Running``/``Stopped`` are 1/0;
+- a number followed by a unit (``55.2 °F``, ``55.2 degF``, ``40 %``, ``1,250 cfm``): the number, and the
+  unit returned for the caller to convert (every cell of a column must carry the same one).
+
+Anything else (``high``, ``12..5``) is an error naming the column, the row and the cell.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["CellCounts", "parse_cells", "MISSING_TEXT", "STATE_WORDS"]
+
+MISSING_TEXT = frozenset(["", "#value!", "#n/a", "#div/0!", "#ref!", "#num!", "#name?", "n/a", "na", "nan", "null",
+                          "none", "--", "-", "?", "***", "error", "err"])
+_GOOD_FLAGS = frozenset(["ok", "overridden", "alarm", "unackedalarm"])
+_BAD_FLAGS = frozenset(["stale", "fault", "down", "disabled", "null", "unknown", "nan"])
+STATE_WORDS = {"on": 1.0, "off": 0.0, "true": 1.0, "false": 0.0, "yes": 1.0, "no": 0.0, "open": 1.0, "closed": 0.0,
+               "occupied": 1.0, "unoccupied": 0.0, "active": 1.0, "inactive": 0.0, "enabled": 1.0, "disabled": 0.0,
+               "run": 1.0, "stop": 0.0, "running": 1.0, "stopped": 0.0}
+_NUMBER = r"^(?P<num>[+-]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d*)?(?:[eE][+-]?\d+)?|[+-]?\.\d+(?:[eE][+-]?\d+)?)" \
+          r"\s*(?P<unit>[^\d\s].*)?$"
+
+
+@dataclass
+class CellCounts:
+    """What became of one column's cells: ``missing`` (error text or empty), ``flagged`` (a stale/fault
+    quality flag), ``examples`` (the error texts seen, with their counts) and the ``unit`` the cells carry."""
+
+    missing: int = 0
+    flagged: int = 0
+    examples: dict = field(default_factory=dict)
+    unit: str | None = None
+
+    @property
+    def total(self):
+        return self.missing + self.flagged
+
+
+def parse_cells(values, name, first_row=0, rows=None):
+    """(float array, :class:`CellCounts`) of the cells ``values`` of column ``name``; NaN where missing.
+
+    ``rows``: the file row of each cell (for the error message), default ``first_row + index``."""
+    import pandas as pd
+
+    from .quantities import canonical_unit
+
+    a = np.asarray(values)
+    counts = CellCounts()
+    if a.dtype.kind in "fiub":
+        v = a.astype(float)
+        counts.missing = int(np.count_nonzero(~np.isfinite(v)))
+        if counts.missing:
+            counts.examples["nan"] = counts.missing
+        return np.where(np.isfinite(v), v, np.nan), counts
+    text = pd.Series(a, dtype=object).map(lambda c: "" if c is None or (isinstance(c, float) and np.isnan(c))
+                                          else " ".join(str(c).split()))
+    out = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float, copy=True)  # the common case: numbers
+    todo = np.isnan(out)
+    if not todo.any():
+        return out, counts
+    rest = text[todo]
+    flag = rest.str.extract(r"\{(\w+)\}", expand=False).str.casefold()
+    rest = rest.str.replace(r"\s*\{\w+\}\s*", " ", regex=True).str.strip()
+    unknown_flag = flag.notna() & ~flag.isin(_GOOD_FLAGS | _BAD_FLAGS)
+    if unknown_flag.any():
+        _refuse(name, text, todo, unknown_flag, first_row, rows, "an unknown quality flag")
+    bad_flag = flag.isin(_BAD_FLAGS).to_numpy()
+    folded = rest.str.casefold()
+    missing = folded.isin(MISSING_TEXT).to_numpy() & ~bad_flag
+    words = folded.map(STATE_WORDS).to_numpy(dtype=float)
+    parts = rest.str.extract(_NUMBER)
+    number = pd.to_numeric(parts["num"].str.replace(",", "", regex=False), errors="coerce").to_numpy(dtype=float)
+    value = np.where(np.isfinite(words), words, number)
+    value[missing | bad_flag] = np.nan
+    unreadable = ~(missing | bad_flag) & ~np.isfinite(value)
+    if unreadable.any():
+        _refuse(name, text, todo, pd.Series(unreadable, index=rest.index), first_row, rows, "a cell that is not a "
+                "number, a known status word or error text")
+    units = parts["unit"].where(np.isfinite(number) & ~bad_flag & ~missing).dropna().map(canonical_unit).dropna()
+    if len(units):
+        distinct = list(dict.fromkeys(units))
+        if len(distinct) > 1:
+            i = units.index[units != distinct[0]][0]
+            row = _row(i, first_row, rows)
+            raise ValueError(f"column {name!r} mixes units in its cells: {distinct[0]!r} and, at row {row}, "
+                             f"{text.iloc[i]!r}")
+        counts.unit = distinct[0]
+    out[todo] = value
+    counts.flagged = int(bad_flag.sum())
+    counts.missing = int(missing.sum())
+    for t in rest[missing]:
+        key = t or "(empty)"
+        counts.examples[key] = counts.examples.get(key, 0) + 1
+    for t in flag[bad_flag]:
+        key = "{" + t + "}"
+        counts.examples[key] = counts.examples.get(key, 0) + 1
+    return out, counts
+
+
+def _row(i, first_row, rows):
+    return first_row + int(i) if rows is None else int(rows[int(i)])
+
+
+def _refuse(name, text, todo, mask, first_row, rows, what):
+    i = int(mask[mask].index[0])
+    raise ValueError(f"column {name!r} has {what} at row {_row(i, first_row, rows)}: {text.iloc[i]!r}")

@@ -1,0 +1,173 @@
+"""Time stamps of a trend log as nanoseconds since 1970-01-01 UTC.
+
+Numbers are seconds since 1970 UTC (as in incipient's own tables).  Text is parsed in the usual export
+formats: ISO 8601 (``2017-09-20 13:05:00``, ``2017-09-20T13:05:00-04:00``), US ``9/20/2017 13:05`` with or
+without seconds or an AM/PM, and ``20-Sep-17 1:05 PM``; or the ``time_format`` given.  A stamp with an
+offset (or ending in the zone's abbreviation, ``EDT``/``EST``) is exact.  A stamp without one is local
+wall-clock time in ``time_zone``:
+
+- the autumn hour that a daylight-saving change repeats is resolved by the order of the rows (for each
+  point on its own): a stamp in that hour is the first (daylight-saving) occurrence until the wall clock
+  steps back or the same stamp comes again; from there on it is the second (standard-time) occurrence;
+- a stamp in the spring hour that does not exist is an error naming its row (the hour itself is simply
+  absent from a log, and in UTC nothing is missing).
+"""
+
+import re
+
+import numpy as np
+
+__all__ = ["stamps_ns", "TimeStampError"]
+
+_FORMATS = ("ISO8601", "%m/%d/%Y %H:%M:%S", "%m/%d/%Y %H:%M", "%m/%d/%Y %I:%M:%S %p", "%m/%d/%Y %I:%M %p",
+            "%m/%d/%y %H:%M:%S", "%m/%d/%y %H:%M", "%m/%d/%y %I:%M:%S %p", "%m/%d/%y %I:%M %p",
+            "%d-%b-%y %I:%M:%S %p", "%d-%b-%y %I:%M %p", "%d-%b-%y %H:%M:%S", "%d-%b-%y %H:%M",
+            "%Y/%m/%d %H:%M:%S", "%Y/%m/%d %H:%M")
+_OFFSET = re.compile(r"(?:Z|[+-]\d\d:?\d\d)$")
+_ABBREVIATION = re.compile(r"\s+([A-Z]{2,5})$")
+
+
+class TimeStampError(ValueError):
+    """A time stamp that cannot be read or placed; the message names the column and the row."""
+
+
+def _abbreviations(zone, years):
+    """The zone's abbreviations (``EST``, ``EDT``) in ``years`` -> their offset as text (``-05:00``)."""
+    from datetime import datetime
+    from zoneinfo import ZoneInfo
+
+    z = ZoneInfo(zone)
+    out = {"UTC": "+00:00", "GMT": "+00:00", "Z": "+00:00"}
+    for year in years:
+        for month in range(1, 13):
+            d = datetime(year, month, 15, 12, tzinfo=z)
+            minutes = int(d.utcoffset().total_seconds() // 60)
+            out[d.tzname()] = f"{'+' if minutes >= 0 else '-'}{abs(minutes) // 60:02d}:{abs(minutes) % 60:02d}"
+    return out
+
+
+def _parse(text, name, first_row, time_format):
+    """Parse the stamps ``text`` (strings, no blanks) with the first format that reads every one."""
+    import pandas as pd
+
+    formats = (time_format,) if time_format else _FORMATS
+    best, best_n = None, -1
+    for fmt in formats:
+        got = pd.to_datetime(text, format=fmt, errors="coerce", utc=True)
+        n = int(got.notna().sum())
+        if n == len(text):
+            return got
+        if n > best_n:
+            best, best_n = got, n
+    i = int(np.argmax(best.isna()))
+    tried = f"the format {time_format!r}" if time_format else "ISO 8601 and the usual m/d/Y H:M[:S] [AM/PM] forms"
+    raise TimeStampError(f"column {name!r}: cannot read the time stamp {text.iloc[i]!r} at row {first_row + i} "
+                         f"(tried {tried}; set [reading] time_format)")
+
+
+def _second_occurrence(local_ns, ambiguous, groups):
+    """For the ambiguous rows (an autumn hour that the clock repeats): True where a row is the second,
+    standard-time occurrence, by the order of the rows within each group."""
+    second = np.zeros(len(local_ns), dtype=bool)
+    state = {}  # group -> (last wall clock seen in the hour, stamps seen, stepped back)
+    for i in np.flatnonzero(ambiguous):
+        g = None if groups is None else groups[i]
+        last, seen, back = state.get(g, (None, set(), False))
+        w = int(local_ns[i])
+        back = back or (last is not None and w < last) or w in seen
+        second[i] = back
+        seen.add(w)
+        state[g] = (w, seen, back)
+    return second
+
+
+def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, first_row=0):
+    """The time column ``values`` as int64 nanoseconds since 1970 UTC (see the module docstring).
+
+    ``groups`` (one label per row, e.g. the point of a long export) orders the repeated autumn hour within
+    each group.  An empty or unreadable stamp is an error naming the column ``name`` and its row (counted
+    from ``first_row``)."""
+    import pandas as pd
+
+    a = np.asarray(values)
+    if a.dtype.kind in "fiu":
+        t = a.astype(float)
+        if not np.all(np.isfinite(t)):
+            raise TimeStampError(f"column {name!r} has a missing time at row {first_row + int(np.argmax(~np.isfinite(t)))}")
+        return np.rint(t * 1e9).astype(np.int64)
+    if a.dtype.kind == "M" or isinstance(getattr(values, "dtype", None), pd.DatetimeTZDtype):
+        stamps = pd.DatetimeIndex(values)
+        if stamps.isna().any():
+            raise TimeStampError(f"column {name!r} has a missing time at row {first_row + int(np.argmax(stamps.isna()))}")
+        if stamps.tz is not None:
+            return _ns(stamps.tz_convert("UTC"))
+        return _localize(stamps, np.ones(len(stamps), bool), name, time_zone, groups, first_row)
+    text = pd.Series(a, dtype=object).map(lambda v: "" if v is None or (isinstance(v, float) and np.isnan(v))
+                                          else " ".join(str(v).split()))
+    empty = (text == "").to_numpy()
+    if empty.any():
+        raise TimeStampError(f"column {name!r} has an empty time stamp at row {first_row + int(np.argmax(empty))}")
+    seconds = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
+    if np.isfinite(seconds).all():  # numbers written as text (a CSV): seconds since 1970 UTC
+        return np.rint(seconds * 1e9).astype(np.int64)
+    abbr = text.str.extract(_ABBREVIATION, expand=False)
+    if abbr.notna().any() and not abbr.isin(["AM", "PM"]).all():
+        years = sorted({int(y) for y in text.str.extract(r"((?:19|20)\d\d)", expand=False).dropna().unique()}) or \
+            [2000]
+        known = _abbreviations(time_zone, years)
+        tagged = abbr.notna() & ~abbr.isin(["AM", "PM"])
+        unknown = tagged & ~abbr.isin(list(known))
+        if unknown.any():
+            i = int(np.argmax(unknown.to_numpy()))
+            raise TimeStampError(f"column {name!r}: the zone {abbr.iloc[i]!r} at row {first_row + i} is not one of "
+                                 f"{time_zone}'s ({', '.join(sorted(set(known) - {'Z'}))}); set [reading] time_zone")
+        text = text.where(~tagged, text.str.replace(_ABBREVIATION, "", regex=True))
+        parsed = _parse(text, name, first_row, time_format)
+        offsets = abbr.map(known)
+        shift = pd.to_timedelta(offsets.where(tagged, "+00:00").map(_offset_minutes), unit="min")
+        aware = tagged.to_numpy()
+    else:
+        aware = text.str.contains(_OFFSET).to_numpy()
+        parsed = _parse(text, name, first_row, time_format)
+        shift = None
+    ns = _ns(pd.DatetimeIndex(parsed))  # utc=True: zone-free stamps as if they were UTC
+    if shift is not None:
+        ns[aware] -= np.asarray(shift.dt.total_seconds().to_numpy() * 1e9, dtype=np.int64)[aware]
+    if (~aware).any():
+        local = pd.DatetimeIndex(ns[~aware].astype("datetime64[ns]"))
+        sub_groups = None if groups is None else np.asarray(groups)[~aware]
+        ns[~aware] = _localize(local, np.ones(len(local), bool), name, time_zone, sub_groups, first_row,
+                               rows=np.flatnonzero(~aware))
+    return ns
+
+
+def _ns(stamps):
+    """int64 nanoseconds of a DatetimeIndex, whatever its resolution."""
+    return np.asarray(stamps.as_unit("ns").asi8, dtype=np.int64).copy()
+
+
+def _offset_minutes(text):
+    sign = -1 if text[0] == "-" else 1
+    h, m = text[1:].split(":")
+    return sign * (int(h) * 60 + int(m))
+
+
+def _localize(local, _, name, time_zone, groups, first_row, rows=None):
+    """Zone-free wall-clock stamps ``local`` (a DatetimeIndex) in ``time_zone`` as UTC nanoseconds."""
+    import pandas as pd
+
+    local = local.as_unit("ns")
+    wall = local.asi8
+    probe = local.tz_localize(time_zone, ambiguous="NaT", nonexistent="NaT")
+    missing = np.asarray(probe.isna())
+    if not missing.any():
+        return _ns(probe.tz_convert("UTC"))
+    early = local.tz_localize(time_zone, ambiguous=np.ones(len(local), bool), nonexistent="NaT")
+    gone = np.asarray(early.isna())
+    if gone.any():
+        i = int(np.argmax(gone))
+        row = first_row + int(i if rows is None else rows[i])
+        raise TimeStampError(f"column {name!r}: {local[i]} at row {row} does not exist in {time_zone} (the clock "
+                             "skips that hour at the spring daylight-saving change)")
+    second = _second_occurrence(wall, missing, groups)
+    return _ns(local.tz_localize(time_zone, ambiguous=~second).tz_convert("UTC"))

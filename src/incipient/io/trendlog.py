@@ -1,0 +1,376 @@
+"""Reading a building-automation trend log onto the model's sample grid.
+
+What a configuration with a ``[reading]`` table (or a column with a ``role``, ``unit``, ``cov`` or
+``resample`` key) reads instead of a plain numeric table; the rules, each in one place:
+
+- **points**: each column the model needs is the export's point named by the mapping (for the column or
+  its role), else the point named like the column, else like its role; names are matched after trimming
+  white space and without regard to case (:mod:`.points`);
+- **time**: :mod:`.clock` (formats, zones, the repeated autumn hour); rows need not be sorted;
+- **cells**: :mod:`.cells` (error text and stale or fault flags missing and counted, status words 1/0,
+  units in cells);
+- **duplicates**: a point read twice at one time with the same value keeps one row (counted); with two
+  different values it is an error naming the point and the time, or with ``duplicates = "last"`` the
+  later row of the file wins;
+- **units**: converted from the file's ``unit`` to the ``model_unit`` by pint, once, here (:mod:`.quantities`);
+- **grid**: readings binned onto ``sample_time_s`` from 1970-01-01 UTC (so that files of one unit share
+  a grid), each sample labelled by its start: the ``mean`` of a sample's readings, or the ``last`` for a
+  command or status (a ``cov`` column, or a ``*_Command``/``*_Status`` role); a ``cov`` column then holds
+  its last reading over samples without one, up to ``cov_hold_s`` (a reading that is missing stops the hold);
+- **gaps**: a sample lacking any needed value is missing; a run of missing samples lasting at most
+  ``max_gap_s`` (``k`` samples: ``k * sample_time_s <= max_gap_s``) is bridged by linear interpolation
+  between its neighbours, a longer run splits the record (never bridged), and samples before the first
+  or after the last complete one are left out;
+- **ranges**: values (after conversion) far outside their column's range in more than
+  :data:`~.config.MAX_FAR_FRACTION` of the samples are an error when fitting and a warning naming the
+  column when estimating.
+"""
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .cells import parse_cells
+from .points import PointError, match_name, resolve_points
+
+__all__ = ["TrendLog", "TrendLogWarning", "read_trend_log", "uses_trend_log", "reading_settings",
+           "TRENDLOG_COLUMN_KEYS"]
+
+#: keys of [columns.NAME] that only a trend log reads
+TRENDLOG_COLUMN_KEYS = ("role", "unit", "model_unit", "density_kg_m3", "resample", "cov")
+
+
+class TrendLogWarning(UserWarning):
+    """Something in a trend log handled by its stated rule: missing cells, bridged or long gaps, far values."""
+
+
+def uses_trend_log(raw, points=None):
+    """Whether a configuration (raw dict) reads its data files as trend logs: it has a [reading] table or a
+    column with a trend-log key (:data:`TRENDLOG_COLUMN_KEYS`), or a points mapping is given."""
+    return bool(points) or raw.get("reading") is not None or \
+        any(k in c for c in raw.get("columns", {}).values() for k in TRENDLOG_COLUMN_KEYS)
+
+
+def reading_settings(raw):
+    """The [reading] table of a configuration with every default filled in (a plain dict)."""
+    from .schema import Reading
+
+    return Reading(**(raw.get("reading") or {})).model_dump()
+
+
+@dataclass(frozen=True)
+class TrendLog:
+    """A trend log on the sample grid: every sample from the first to the last reading.
+
+    ``t_s``: sample times, s since 1970-01-01 UTC, shape (n,); ``values``: column -> floats in the model's
+    units, NaN where missing, shape (n,) each; ``required``: the columns a complete sample needs;
+    ``points``: column -> the export's point; ``cells``: column -> :class:`~.cells.CellCounts`;
+    ``duplicates``: identical repeated readings dropped."""
+
+    t_s: np.ndarray
+    values: dict
+    required: tuple
+    sample_time_s: float
+    max_gap_s: float
+    points: dict = field(default_factory=dict)
+    cells: dict = field(default_factory=dict)
+    duplicates: int = 0
+    source: str = "trend log"
+
+    @property
+    def complete(self):
+        """Samples with every required value, shape (n,) bool."""
+        ok = np.ones(len(self.t_s), dtype=bool)
+        for c in self.required:
+            ok &= np.isfinite(self.values[c])
+        return ok
+
+    def gaps(self):
+        """Runs of incomplete samples between complete ones: arrays (first sample, length, bridged)."""
+        ok = self.complete
+        idx = np.flatnonzero(ok)
+        if idx.size < 2:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0, bool)
+        lengths = np.diff(idx) - 1
+        at = lengths > 0
+        first, lengths = idx[:-1][at] + 1, lengths[at]
+        return first, lengths, lengths * self.sample_time_s <= self.max_gap_s * (1 + 1e-9)
+
+    def segments(self, columns=None, with_time=False):
+        """Contiguous stretches of complete samples, short gaps bridged by linear interpolation: a list of
+        dicts column -> floats (and ``t_s`` ``with_time``); a long gap starts a new segment."""
+        columns = tuple(self.required if columns is None else columns)
+        ok = self.complete
+        idx = np.flatnonzero(ok)
+        if idx.size == 0:
+            return []
+        first, lengths, bridged = self.gaps()
+        cuts = first[~bridged]
+        bounds = [idx[0], *cuts.tolist(), idx[-1] + 1]
+        out = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            keep = idx[(idx >= a) & (idx < b)]
+            a, b = keep[0], keep[-1] + 1
+            grid = np.arange(a, b)
+            seg = {"t_s": self.t_s[a:b]} if with_time else {}
+            for c in columns:
+                seg[c] = np.interp(grid, keep, self.values[c][keep])
+            out.append(seg)
+        return out
+
+    def table(self, optional=()):
+        """The complete samples as columns (``t_s`` and the required columns, and ``optional`` ones, NaN
+        where missing): what a monitor update reads; it bridges the short gaps by the same rule."""
+        ok = self.complete
+        out = {"t_s": self.t_s[ok]}
+        for c in (*self.required, *(c for c in optional if c in self.values and c not in self.required)):
+            out[c] = self.values[c][ok]
+        return out
+
+    def summary(self):
+        """Plain data: samples, complete samples, per-column missing cells and empty samples, gaps."""
+        first, lengths, bridged = self.gaps()
+        return {"source": self.source, "samples": int(len(self.t_s)), "complete": int(self.complete.sum()),
+                "sample_time_s": self.sample_time_s, "points": dict(self.points),
+                "missing_cells": {c: n.total for c, n in self.cells.items() if n.total},
+                "empty_samples": {c: int(np.count_nonzero(~np.isfinite(v))) for c, v in self.values.items()
+                                  if c in self.required and not np.isfinite(v).all()},
+                "bridged_gaps": int(bridged.sum()), "bridged_samples": int(lengths[bridged].sum()),
+                "long_gaps": int((~bridged).sum()), "long_gap_samples": int(lengths[~bridged].sum()),
+                "duplicates_dropped": self.duplicates}
+
+    def to_dataframe(self):
+        """The grid as a DataFrame: ``t_s``, the columns and ``complete``."""
+        import pandas as pd
+
+        return pd.DataFrame({"t_s": self.t_s, **self.values, "complete": self.complete})
+
+
+def _read_frame(path):
+    import pandas as pd
+
+    from .tables import _csv_skip
+    from ..results import _suffix
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such data file: {path}")
+    if _suffix(path) == ".parquet":
+        return pd.read_parquet(path)
+    return pd.read_csv(path, skiprows=_csv_skip(path), dtype=str, keep_default_na=False, skipinitialspace=False)
+
+
+def _header(df, source):
+    """Normalised name -> the file's column name; two columns equal after normalising are an error."""
+    out = {}
+    for c in df.columns:
+        k = match_name(c)
+        if k in out:
+            raise PointError(f"{source}: the columns {out[k]!r} and {c!r} have the same name once trimmed "
+                             "(names are matched without regard to case)")
+        out[k] = c
+    return out
+
+
+def _point_for(name, col, resolved, available, source, required):
+    """The export's point (its normalised name) for column ``name``, or None for an absent optional one."""
+    if name in resolved:
+        want = resolved[name]
+        if match_name(want) not in available:
+            raise PointError(f"{source}: the point {want!r} mapped to column {name!r} is not in the file "
+                             f"(points: {', '.join(repr(available[k]) for k in list(available)[:20])})")
+        return match_name(want)
+    for candidate in (name, col.get("role")):
+        if candidate and match_name(candidate) in available:
+            return match_name(candidate)
+    if not required:
+        return None
+    role = f" (role {col['role']!r})" if col.get("role") else ""
+    raise PointError(f"{source}: no point for column {name!r}{role}: the mapping names none and the file has no "
+                     f"point of that name (points: {', '.join(repr(available[k]) for k in list(available)[:20])})")
+
+
+def _dedupe(t_ns, v, rows, name, point, rule, zone):
+    """Sort one point's readings by time; drop identical repeats; conflicting ones by ``rule``."""
+    order = np.argsort(t_ns, kind="stable")
+    t_ns, v, rows = t_ns[order], v[order], rows[order]
+    same = np.flatnonzero(t_ns[1:] == t_ns[:-1])
+    if same.size == 0:
+        return t_ns, v, rows, 0
+    a, b = v[same], v[same + 1]
+    conflict = ~((a == b) | (np.isnan(a) & np.isnan(b)))
+    if conflict.any() and rule == "error":
+        import pandas as pd
+
+        i = same[int(np.argmax(conflict))]
+        when = pd.Timestamp(int(t_ns[i]), tz="UTC").tz_convert(zone)
+        raise ValueError(f"point {point!r} (column {name!r}) has two different readings at {when} (rows {rows[i]} "
+                         f"and {rows[i + 1]}: {v[i]:g} and {v[i + 1]:g}); set [reading] duplicates = \"last\" to "
+                         "keep the later row")
+    drop = np.zeros(len(t_ns), dtype=bool)
+    drop[same] = True  # of equal times, the later row of the file stays (sorting was stable)
+    return t_ns[~drop], v[~drop], rows[~drop], int(drop.sum())
+
+
+def _unit_of(name, col, counts, source):
+    from .quantities import check_unit
+
+    declared, carried = col.get("unit"), counts.unit
+    if carried is not None and col.get("model_unit") is None:
+        raise ValueError(f"{source}: column {name!r}: the cells carry a unit ({carried}) but [columns.{name}] has "
+                         "no model_unit to convert it to")
+    if declared is not None and carried is not None and \
+            check_unit(declared, f"[columns.{name}] unit") != check_unit(carried, f"column {name!r} cells"):
+        raise ValueError(f"{source}: column {name!r}: the cells say {carried} but [columns.{name}] unit is "
+                         f"{declared!r}")
+    return declared or carried
+
+
+def _resample_rule(col):
+    if col.get("resample"):
+        return col["resample"]
+    role = col.get("role") or ""
+    return "last" if col.get("cov") or role.endswith(("_Command", "_Status")) else "mean"
+
+
+def _on_grid(bins, v, lo, n, rule, hold):
+    """Per-sample values on the grid ``lo ... lo + n - 1`` (bin numbers); with ``hold`` (samples, or None)
+    a sample without a reading takes the last one, up to ``hold`` samples."""
+    import pandas as pd
+
+    grouped = pd.Series(v).groupby(bins)
+    per_bin = grouped.mean() if rule == "mean" else grouped.last()
+    out = np.full(n, np.nan)
+    out[per_bin.index.to_numpy() - lo] = per_bin.to_numpy()
+    if hold is None:
+        return out
+    read = np.zeros(n, dtype=bool)
+    read[np.unique(bins) - lo] = True
+    marked = np.where(read & np.isnan(out), np.inf, out)  # a reading that is missing: nothing to hold
+    held = pd.Series(marked).ffill(limit=int(hold)).to_numpy(copy=True) if hold > 0 else marked
+    held[np.isinf(held)] = np.nan
+    return held
+
+
+def read_trend_log(path, raw, required, optional=(), points=None, fitting=False):
+    """Read the trend log ``path`` for the configuration ``raw`` (a dict, as in the TOML): the columns
+    ``required`` (a sample lacking one is missing) and ``optional`` ones if the file has them.
+
+    ``points``: a mapping role-or-column -> point name (a unit's mapping file, :func:`~.points.load_points`),
+    over the configuration's [reading] points.  ``fitting``: values far outside their range are an error
+    (else a warning).  Returns a :class:`TrendLog`; warns (:class:`TrendLogWarning`) with per-column counts."""
+    source = Path(path).name
+    reading = reading_settings(raw)
+    dt = float(raw["sample_time_s"])
+    columns = raw.get("columns", {})
+    mapping = {**reading["points"], **(points or {})}
+    resolved = resolve_points(columns, mapping)
+    df = _read_frame(path)
+    header = _header(df, source)
+    time_key = match_name(reading["time_column"])
+    if time_key not in header:
+        raise ValueError(f"{source}: no time column {reading['time_column']!r} (set [reading] time_column; columns: "
+                         f"{', '.join(repr(c) for c in df.columns[:20])})")
+    time_col = header[time_key]
+    zone = reading["time_zone"]
+    from .clock import stamps_ns
+
+    if reading["format"] == "long":
+        for key in ("point_column", "value_column"):
+            if match_name(reading[key]) not in header:
+                raise ValueError(f"{source}: a long trend log needs the {key.split('_')[0]} column "
+                                 f"{reading[key]!r} (set [reading] {key}; columns: {list(df.columns)})")
+        names = df[header[match_name(reading["point_column"])]].map(match_name).to_numpy()
+        available = {}
+        for p in df[header[match_name(reading["point_column"])]].drop_duplicates():
+            available.setdefault(match_name(p), p)
+        t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"], groups=names)
+        value_col = df[header[match_name(reading["value_column"])]].to_numpy()
+    else:
+        names = None
+        available = {k: c for k, c in header.items() if k != time_key}
+        t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"])
+    dt_ns = int(round(dt * 1e9))
+    wanted = list(dict.fromkeys([*required, *optional]))
+    series, cells, found, dropped = {}, {}, {}, 0
+    for name in wanted:
+        col = columns.get(name, {})
+        key = _point_for(name, col, resolved, available, source, name in required)
+        if key is None:
+            continue
+        found[name] = available[key]
+        if names is None:
+            rows = np.arange(len(df))
+            raw_values = df[header[key]].to_numpy()
+        else:
+            rows = np.flatnonzero(names == key)
+            raw_values = value_col[rows]
+        if col.get("cov"):  # a change-of-value point: an empty cell is no reading (the last one holds)
+            read = np.array([not (c is None or (isinstance(c, float) and np.isnan(c)) or not str(c).strip())
+                             for c in raw_values], dtype=bool)
+            rows, raw_values = rows[read], raw_values[read]
+        v, counts = parse_cells(raw_values, name, rows=rows)
+        unit = _unit_of(name, col, counts, source)
+        if unit is not None and col.get("model_unit") is not None:
+            from .quantities import convert
+
+            v = convert(v, unit, col["model_unit"], name, col.get("density_kg_m3"))
+        t, v, rows, n_dup = _dedupe(t_all[rows], v, rows, name, available[key], reading["duplicates"], zone)
+        dropped += n_dup
+        series[name], cells[name] = (t, v), counts
+    bins_of = {name: np.floor_divide(t, dt_ns) for name, (t, _) in series.items()}
+    req = [bins_of[c] for c in required if bins_of[c].size]
+    if not req:
+        raise ValueError(f"{source}: no readings of the columns {list(required)}")
+    lo = min(int(b[0]) for b in req)
+    n = max(int(b[-1]) for b in req) - lo + 1
+    hold_samples = int(np.floor(reading["cov_hold_s"] / dt + 1e-9))
+    values = {}
+    for name, (t, v) in series.items():
+        col = columns.get(name, {})
+        b = bins_of[name]
+        inside = (b >= lo) & (b < lo + n)
+        values[name] = _on_grid(b[inside], v[inside], lo, n, _resample_rule(col),
+                                hold_samples if col.get("cov") else None)
+    log = TrendLog(t_s=(lo + np.arange(n)) * dt_ns / 1e9, values=values, required=tuple(required), sample_time_s=dt,
+                   max_gap_s=float(reading["max_gap_s"]), points=found, cells=cells, duplicates=dropped,
+                   source=source)
+    _report(log, columns, fitting)
+    return log
+
+
+def _report(log, columns, fitting):
+    """Warnings with per-column counts; the far-outside-range rule (an error when ``fitting``)."""
+    from .config import FAR_OUTSIDE, MAX_FAR_FRACTION
+
+    for name, c in log.cells.items():
+        if c.total:
+            what = ", ".join(f"{k} x{n}" for k, n in c.examples.items())
+            warnings.warn(f"{log.source}: column {name!r} (point {log.points[name]!r}): {c.total} cell(s) missing "
+                          f"({what})", TrendLogWarning, stacklevel=3)
+    s = log.summary()
+    if s["bridged_gaps"] or s["long_gaps"]:
+        warnings.warn(f"{log.source}: {s['bridged_samples']} missing sample(s) in {s['bridged_gaps']} short gap(s) "
+                      f"(<= {log.max_gap_s:g} s) interpolated; {s['long_gap_samples']} in {s['long_gaps']} long "
+                      f"gap(s) left out, the record split there (samples missing per column: {s['empty_samples']})",
+                      TrendLogWarning, stacklevel=3)
+    ok = log.complete
+    for name in log.required:
+        rng = columns.get(name, {}).get("range")
+        if rng is None:
+            continue
+        v = log.values[name][ok]
+        lo, hi = rng
+        span = hi - lo
+        far = int(np.count_nonzero((v < lo - FAR_OUTSIDE * span) | (v > hi + FAR_OUTSIDE * span)))
+        if v.size and far > MAX_FAR_FRACTION * v.size:
+            col = columns[name]
+            unit = f" after converting {col['unit']} to {col['model_unit']}" if col.get("unit") else ""
+            msg = (f"{log.source}: column {name!r} (point {log.points[name]!r}): {far:,} of {v.size:,} samples "
+                   f"({100 * far / v.size:.1f} %) lie far outside its range [{lo:g}, {hi:g}]{unit} (they span "
+                   f"{np.min(v):g} to {np.max(v):g}); is the unit in [columns.{name}] right?")
+            if fitting:
+                raise ValueError(msg)
+            warnings.warn(msg + " They are clipped.", TrendLogWarning, stacklevel=3)

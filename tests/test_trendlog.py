@@ -1,0 +1,442 @@
+"""Reading building-automation trend logs: datetimes and zones (the daylight-saving changes), error cells,
+resampling, gaps, long form, change-of-value points, units (pint), point roles and mapping files, and the
+coil's example export read back and used by `incipient fit` / `incipient estimate`."""
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from incipient.io.clock import TimeStampError
+from incipient.io.config import ModelConfig, load_config
+from incipient.io.points import PointError, load_points
+from incipient.io.schema import ConfigError
+from incipient.io.trendlog import TrendLogWarning, read_trend_log
+
+ZONE = "America/New_York"
+CFM_M3_S = 0.3048**3 / 60.0  # one cubic foot per minute (the foot is 0.3048 m exactly)
+
+
+def _raw(**reading):
+    """A small configuration: y from u and its own lag, 1-min samples, a [reading] table."""
+    return {"sample_time_s": 60.0, "output": "y",
+            "antecedents": [{"column": "u", "lag": 1}, {"column": "y", "lag": 1}],
+            "columns": {"u": {"range": [0.0, 1.0], "sets": 2}, "y": {"range": [10.0, 30.0], "sets": 2}},
+            "reading": {"time_column": "Time", "time_zone": ZONE, **reading}}
+
+
+def _csv(tmp_path, columns, name="log.csv"):
+    path = tmp_path / name
+    pd.DataFrame(columns).to_csv(path, index=False)
+    return path
+
+
+def _minutes(start, n, fmt="%m/%d/%Y %H:%M"):
+    """n local wall-clock stamps a minute apart (naive, as an export writes them)."""
+    return list(pd.date_range(start, periods=n, freq="60s").strftime(fmt))
+
+
+def _read(path, raw, required=("y", "u"), **kw):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = read_trend_log(path, raw, list(required), **kw)
+    return log, [str(w.message) for w in caught]
+
+
+def _utc(text):
+    return pd.Timestamp(text, tz="UTC").timestamp()
+
+
+# ---------------------------------------------------------------- time stamps
+@pytest.mark.parametrize("stamps", [
+    ["9/20/2017 13:05", "9/20/2017 13:06"],
+    ["9/20/2017 13:05:00", "9/20/2017 13:06:00"],
+    ["9/20/2017 1:05 PM", "9/20/2017 1:06 PM"],
+    ["2017-09-20 13:05:00", "2017-09-20T13:06"],
+    ["2017-09-20T17:05:00Z", "2017-09-20T13:06:00-04:00"],  # offsets: exact, whatever the zone
+    ["20-Sep-17 1:05 PM EDT", "20-Sep-17 1:06 PM EDT"],     # the zone's abbreviation
+])
+def test_datetimes_in_the_usual_export_formats_are_local_time_in_the_zone(tmp_path, stamps):
+    path = _csv(tmp_path, {"Time": stamps, "y": [20.0, 21.0], "u": [0.5, 0.6]})
+    log, _ = _read(path, _raw())
+    # 13:05 EDT is 17:05 UTC (EDT = UTC-4 in September)
+    assert log.t_s.tolist() == [_utc("2017-09-20 17:05"), _utc("2017-09-20 17:06")]
+    assert log.values["y"].tolist() == [20.0, 21.0]
+
+
+def test_zone_free_stamps_default_to_utc_and_numbers_are_seconds(tmp_path):
+    raw = _raw()
+    del raw["reading"]["time_zone"]
+    log, _ = _read(_csv(tmp_path, {"Time": ["9/20/2017 13:05"], "y": [20.0], "u": [0.5]}), raw)
+    assert log.t_s.tolist() == [_utc("2017-09-20 13:05")]
+    raw["reading"]["time_column"] = "t_s"
+    log, _ = _read(_csv(tmp_path, {"t_s": [600.0, 660.0], "y": [20.0, 21.0], "u": [0.5, 0.6]}, "n.csv"), raw)
+    assert log.t_s.tolist() == [600.0, 660.0]
+
+
+def _autumn_rows():
+    """00:00 to 02:59 local on 5 Nov 2017 as a logger writes it: 01:00-01:59 twice (EDT, then EST)."""
+    stamps = _minutes("2017-11-05 00:00", 120) + _minutes("2017-11-05 01:00", 60) + _minutes("2017-11-05 02:00", 60)
+    return stamps, np.arange(len(stamps), dtype=float)
+
+
+def test_the_repeated_autumn_hour_is_read_in_the_order_of_the_rows(tmp_path):
+    stamps, order = _autumn_rows()
+    path = _csv(tmp_path, {"Time": stamps, "y": 10.0 + order / 24.0, "u": order / 240.0})
+    log, messages = _read(path, _raw())
+    # 4 hours of real time, 00:00 EDT = 04:00 UTC to 02:59 EST = 07:59 UTC, one sample a minute, none lost
+    assert len(log.t_s) == 240 and log.t_s[0] == _utc("2017-11-05 04:00") and log.t_s[-1] == _utc("2017-11-05 07:59")
+    assert np.all(np.diff(log.t_s) == 60.0) and log.complete.all() and log.duplicates == 0
+    assert np.array_equal(log.values["u"], order / 240.0)  # the rows in their lived order
+    assert not messages
+
+
+def test_the_repeated_autumn_hour_in_a_long_export_sorted_by_point(tmp_path):
+    stamps, order = _autumn_rows()
+    long = pd.DataFrame({"Time": stamps * 2, "point": ["Y"] * 240 + ["U"] * 240,
+                         "value": np.r_[10.0 + order / 24.0, order / 240.0]})
+    path = tmp_path / "long.csv"
+    long.to_csv(path, index=False)
+    raw = _raw(format="long", points={"y": "Y", "u": "U"})
+    log, _ = _read(path, raw)
+    assert len(log.t_s) == 240 and np.all(np.diff(log.t_s) == 60.0)
+    assert np.array_equal(log.values["u"], order / 240.0)
+
+
+def test_the_spring_change_loses_no_sample_and_a_stamp_in_the_skipped_hour_is_an_error(tmp_path):
+    stamps = ["3/12/2017 1:58", "3/12/2017 1:59", "3/12/2017 3:00", "3/12/2017 3:01"]  # 02:00-02:59 do not exist
+    log, _ = _read(_csv(tmp_path, {"Time": stamps, "y": [20.0] * 4, "u": [0.5] * 4}), _raw())
+    assert log.t_s.tolist() == [_utc("2017-03-12 06:58") + 60.0 * k for k in range(4)] and log.complete.all()
+    bad = _csv(tmp_path, {"Time": ["3/12/2017 1:59", "3/12/2017 2:30"], "y": [20.0] * 2, "u": [0.5] * 2}, "b.csv")
+    with pytest.raises(TimeStampError, match=r"column 'Time': 2017-03-12 02:30:00 at row 1 does not exist"):
+        _read(bad, _raw())
+
+
+def test_an_unreadable_time_stamp_names_its_row(tmp_path):
+    path = _csv(tmp_path, {"Time": ["9/20/2017 13:05", "9/20/2017 13:06", "yesterday"], "y": [20.0] * 3,
+                           "u": [0.5] * 3})
+    with pytest.raises(TimeStampError, match=r"column 'Time': cannot read the time stamp 'yesterday' at row 2"):
+        _read(path, _raw())
+
+
+# ---------------------------------------------------------------- cells
+def test_error_cells_become_missing_and_are_counted_per_column(tmp_path):
+    y = ["20.0", "#VALUE!", "--", "21.0", "NaN", "22.0", "{null}", "23.0 {stale}", "24.0 {ok}", "25.0"]
+    u = ["0.5", "0.5", "", "0.5", "0.5", "#N/A", "0.5", "0.5", "0.5", "0.5"]
+    log, messages = _read(_csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 10), "y": y, "u": u}), _raw())
+    assert log.cells["y"].total == 5 and log.cells["y"].flagged == 2  # #VALUE!, --, NaN; {null} and {stale}
+    assert log.cells["u"].total == 2
+    assert np.isnan(log.values["y"][[1, 2, 4, 6, 7]]).all() and log.values["y"][8] == 24.0
+    text = " | ".join(messages)
+    assert "column 'y' (point 'y'): 5 cell(s) missing" in text and "#VALUE! x1" in text and "{stale} x1" in text
+    assert "column 'u' (point 'u'): 2 cell(s) missing" in text
+
+
+def test_a_cell_that_cannot_be_read_is_an_error_naming_column_and_row(tmp_path):
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 5), "y": [20.0] * 5,
+                           "u": ["0.1", "0.2", "0.3", "high", "0.5"]})
+    with pytest.raises(ValueError, match=r"column 'u' has a cell that is not a number.* at row 3: 'high'"):
+        _read(path, _raw())
+
+
+def test_units_and_status_words_in_the_cells(tmp_path):
+    raw = _raw()
+    raw["columns"]["y"]["model_unit"] = "degC"
+    raw["columns"]["fan"] = {"role": "Supply_Fan_Status"}
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 3), "y": ["55.2 °F", "57.0 degF", "212 °F"],
+                           "u": ["40 %", "50 %", "60 %"], "fan": ["On", "Off", "Occupied"]})
+    raw["columns"]["u"]["model_unit"] = "fraction"
+    log, _ = _read(path, raw, ("y", "u", "fan"))
+    np.testing.assert_allclose(log.values["y"], (np.array([55.2, 57.0, 212.0]) - 32.0) / 1.8, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(log.values["u"], [0.4, 0.5, 0.6], rtol=0, atol=1e-12)
+    assert log.values["fan"].tolist() == [1.0, 0.0, 1.0]
+    raw["columns"]["y"]["unit"] = "degC"  # the file declared in degC, the cells say degF: a contradiction
+    with pytest.raises(ValueError, match=r"column 'y': the cells say degF but \[columns.y\] unit is 'degC'"):
+        _read(path, raw, ("y", "u", "fan"))
+
+
+# ---------------------------------------------------------------- units
+def test_unit_conversion_degf_percent_and_cfm_with_a_density(tmp_path):
+    raw = _raw()
+    raw["columns"]["y"].update(unit="degF", model_unit="degC")
+    raw["columns"]["u"].update(unit="percent", model_unit="fraction")
+    raw["columns"]["m"] = {"unit": "cfm", "model_unit": "kg/s", "density_kg_m3": 1.2, "range": [0.0, 4.0], "sets": 2}
+    f = np.array([50.0, 55.0, 60.0])
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 3), "y": f, "u": [0.0, 55.5, 100.0],
+                           "m": [2000.0, 4000.0, 6000.0]})
+    ModelConfig.from_dict(raw)  # a valid configuration
+    log, _ = _read(path, raw, ("y", "u", "m"))
+    np.testing.assert_allclose(log.values["y"], (f - 32.0) / 1.8, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.values["u"], [0.0, 0.555, 1.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.values["m"], np.array([2000.0, 4000.0, 6000.0]) * CFM_M3_S * 1.2, rtol=1e-12)
+
+
+def test_a_volume_flow_read_as_a_mass_flow_needs_a_density():
+    raw = _raw()
+    raw["columns"]["u"].update(unit="cfm", model_unit="kg/s", range=[0.0, 4.0])
+    with pytest.raises(ConfigError, match=r"columns.u: cfm \(a volume flow\) -> kg/s \(a mass flow\) needs the "
+                                          r"fluid's density: add density_kg_m3"):
+        ModelConfig.from_dict(raw)
+    raw["columns"]["u"].update(unit="degF", model_unit="V")
+    with pytest.raises(ConfigError, match=r"columns.u: cannot convert degF to V"):
+        ModelConfig.from_dict(raw)
+    raw["columns"]["u"] = {"unit": "percent", "range": [0.0, 1.0], "sets": 2}
+    with pytest.raises(ConfigError, match=r"columns.u: unit 'percent' \(the data file's\) needs model_unit"):
+        ModelConfig.from_dict(raw)
+
+
+def test_far_outside_the_range_after_conversion_is_an_error_when_fitting_and_a_warning_when_estimating(tmp_path):
+    raw = _raw()
+    raw["columns"]["y"].update(unit="degC", model_unit="degC")  # but the file holds degF
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 20), "y": np.linspace(55.0, 60.0, 20),
+                           "u": [0.5] * 20})
+    with pytest.raises(ValueError, match=r"column 'y' \(point 'y'\): 20 of 20 samples \(100.0 %\) lie far outside "
+                                         r"its range \[10, 30\] after converting degC to degC"):
+        _read(path, raw, fitting=True)
+    log, messages = _read(path, raw, fitting=False)
+    assert any("column 'y'" in m and "far outside" in m and "clipped" in m for m in messages)
+    assert log.values["y"][0] == 55.0  # nothing changed by the reader: the model clips, as it says
+
+
+# ---------------------------------------------------------------- grid, gaps, duplicates, COV
+def test_resampling_mean_for_measurements_last_for_commands(tmp_path):
+    stamps = list(pd.date_range("2017-09-20 13:00", periods=12, freq="10s").strftime("%Y-%m-%d %H:%M:%S"))
+    y = 20.0 + np.arange(12.0)
+    u = np.arange(12.0) / 12.0
+    raw = _raw()
+    raw["columns"]["u"]["role"] = "Cooling_Valve_Command"  # a *_Command role: 'last' by default
+    raw["columns"]["v"] = {"resample": "last"}
+    log, _ = _read(_csv(tmp_path, {"Time": stamps, "y": y, "u": u, "v": y}), raw, ("y", "u", "v"))
+    assert log.t_s.tolist() == [_utc("2017-09-20 17:00"), _utc("2017-09-20 17:01")]  # labelled by the start
+    assert log.values["y"].tolist() == [y[:6].mean(), y[6:].mean()]
+    assert log.values["u"].tolist() == [u[5], u[11]] and log.values["v"].tolist() == [y[5], y[11]]
+
+
+def test_a_long_gap_splits_the_record_and_a_short_one_is_interpolated_and_counted(tmp_path):
+    t = np.arange(40)
+    keep = ~np.isin(t, [10, 11]) & ~((t >= 20) & (t < 30))  # 2 missing minutes (120 s), then 10 (600 s)
+    y = 10.0 + 0.5 * t
+    path = _csv(tmp_path, {"Time": np.array(_minutes("2017-09-20 13:00", 40))[keep], "y": y[keep],
+                           "u": (t / 40.0)[keep]})
+    log, messages = _read(path, _raw(max_gap_s=300.0))
+    s = log.summary()
+    assert (s["bridged_gaps"], s["bridged_samples"], s["long_gaps"], s["long_gap_samples"]) == (1, 2, 1, 10)
+    segs = log.segments(with_time=True)
+    assert [len(g["t_s"]) for g in segs] == [20, 10]  # the 10 missing minutes are in neither segment
+    assert segs[1]["t_s"][0] - segs[0]["t_s"][-1] == 11 * 60.0
+    np.testing.assert_allclose(segs[0]["y"], y[:20], rtol=0, atol=1e-12)  # linear data: interpolation is exact
+    assert any("2 missing sample(s) in 1 short gap(s) (<= 300 s) interpolated; 10 in 1 long gap(s) left out" in m
+               for m in messages)
+    table = log.table()  # for a monitor: the complete samples only (it bridges the short gap by the same rule)
+    assert len(table["t_s"]) == 28 and np.isfinite(table["y"]).all()
+    log, _ = _read(path, _raw(max_gap_s=60.0))  # now the 2-minute gap is long too
+    assert len(log.segments()) == 3
+
+
+def test_long_form_reads_as_the_wide_form(tmp_path):
+    stamps = _minutes("2017-09-20 13:00", 6)
+    y, u = 20.0 + np.arange(6.0), np.linspace(0.0, 1.0, 6)
+    wide, _ = _read(_csv(tmp_path, {"Time": stamps, "y": y, "u": u}), _raw())
+    rows = pd.DataFrame({"ts": stamps * 2, "name": ["AHU:SAT"] * 6 + ["AHU:VLV"] * 6, "val": np.r_[y, u]})
+    path = tmp_path / "long.csv"
+    rows.sample(frac=1.0, random_state=1).to_csv(path, index=False)  # shuffled rows: sorted by the reader
+    raw = _raw(format="long", time_column="ts", point_column="name", value_column="val",
+               points={"y": "AHU:SAT", "u": "AHU:VLV"})
+    long, _ = _read(path, raw)
+    assert np.array_equal(long.t_s, wide.t_s)
+    assert all(np.array_equal(long.values[c], wide.values[c]) for c in ("y", "u"))
+
+
+def test_identical_duplicates_are_dropped_and_conflicting_ones_refused_or_the_last_kept(tmp_path):
+    stamps = _minutes("2017-09-20 13:00", 3)
+    path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y": [20.0, 21.0, 22.0, 21.0], "u": [0.1, 0.2, 0.3, 0.2]})
+    log, _ = _read(path, _raw())
+    assert log.values["y"].tolist() == [20.0, 21.0, 22.0] and log.duplicates == 2  # one repeat in each column
+    path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y": [20.0, 21.0, 22.0, 25.0], "u": [0.1, 0.2, 0.3, 0.2]},
+                "c.csv")
+    with pytest.raises(ValueError, match=r"point 'y' \(column 'y'\) has two different readings at "
+                                         r"2017-09-20 13:01:00-04:00 \(rows 1 and 3: 21 and 25\)"):
+        _read(path, _raw())
+    log, _ = _read(path, _raw(duplicates="last"))
+    assert log.values["y"].tolist() == [20.0, 25.0, 22.0]
+
+
+def test_a_cov_point_holds_its_last_reading_up_to_the_hold_limit(tmp_path):
+    raw = _raw(cov_hold_s=300.0)
+    raw["columns"]["fan"] = {"role": "Supply_Fan_Status", "cov": True}
+    fan = [""] * 20
+    fan[0], fan[3], fan[14] = "On", "Off", "On {stale}"
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 20), "y": [20.0] * 20, "u": [0.5] * 20, "fan": fan})
+    log, _ = _read(path, raw, ("y", "u", "fan"))
+    v = log.values["fan"]
+    assert v[:3].tolist() == [1.0] * 3 and v[3:9].tolist() == [0.0] * 6  # Off held 5 samples (300 s)
+    assert np.isnan(v[9:]).all()  # beyond the hold; and the stale reading at 14 holds nothing
+    assert log.cells["fan"].total == 1  # blanks of a COV column are no readings, not missing cells
+
+
+# ---------------------------------------------------------------- roles and mapping files
+def _role_raw():
+    raw = _raw()
+    raw["columns"]["y"]["role"] = "Supply_Air_Temperature_Sensor"
+    raw["columns"]["u"]["role"] = "Cooling_Valve_Command"
+    return raw
+
+
+def _vendor_csv(tmp_path):
+    return _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 3), "  AHU-1:SA-T ": [20.0, 21.0, 22.0],
+                           "AHU-1:CLG-VLV": [0.1, 0.2, 0.3], "AHU-1:OA-T": [25.0] * 3})
+
+
+@pytest.mark.parametrize("suffix, text", [
+    (".toml", 'Supply_Air_Temperature_Sensor = "ahu-1:sa-t"\nCooling_Valve_Command = "AHU-1:CLG-VLV"\n'
+              'Outside_Air_Temperature_Sensor = "AHU-1:OA-T"\n'),
+    (".csv", "role,point\nSupply_Air_Temperature_Sensor,AHU-1:SA-T\nu,AHU-1:CLG-VLV\n"),
+])
+def test_roles_and_a_mapping_file_name_the_exports_points_trimmed_and_without_case(tmp_path, suffix, text):
+    mapping = tmp_path / f"points{suffix}"
+    mapping.write_text(text)
+    log, _ = _read(_vendor_csv(tmp_path), _role_raw(), points=load_points(mapping))
+    assert log.values["y"].tolist() == [20.0, 21.0, 22.0] and log.values["u"].tolist() == [0.1, 0.2, 0.3]
+    assert log.points == {"y": "  AHU-1:SA-T ", "u": "AHU-1:CLG-VLV"}
+
+
+def test_an_export_with_brick_names_needs_no_mapping(tmp_path):
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 2), "Supply_Air_Temperature_Sensor ": [20.0, 21.0],
+                           "cooling_valve_command": [0.1, 0.2]})
+    log, _ = _read(path, _role_raw())
+    assert log.values["y"].tolist() == [20.0, 21.0] and log.values["u"].tolist() == [0.1, 0.2]
+
+
+@pytest.mark.parametrize("text, message", [
+    ('Supply_Air_Temp_Sensor = "AHU-1:SA-T"\n',
+     r"'Supply_Air_Temp_Sensor' is neither a column of the configuration nor a role: unknown role "
+     r"'Supply_Air_Temp_Sensor'; did you mean 'Supply_Air_Temperature_Sensor'\?"),
+    ('Supply_Air_Temperature_Sensor = "AHU-1:SA-T"\ny = "AHU-1:OA-T"\n',
+     r"column 'y' is mapped twice \('Supply_Air_Temperature_Sensor' -> 'AHU-1:SA-T' and 'y' -> 'AHU-1:OA-T'\)"),
+    ('Supply_Air_Temperature_Sensor = "AHU-1:SAT"\n',
+     r"the point 'AHU-1:SAT' mapped to column 'y' is not in the file"),
+])
+def test_mapping_mistakes_are_errors_naming_them(tmp_path, text, message):
+    mapping = tmp_path / "points.toml"
+    mapping.write_text(text)
+    with pytest.raises(PointError, match=message):
+        _read(_vendor_csv(tmp_path), _role_raw(), points=load_points(mapping))
+
+
+def test_a_role_twice_in_a_mapping_or_a_configuration_and_a_missing_point_are_errors(tmp_path):
+    mapping = tmp_path / "points.csv"
+    mapping.write_text("role,point\nCooling_Valve_Command,A\nCooling_Valve_Command,B\n")
+    with pytest.raises(PointError, match=r"'Cooling_Valve_Command' is mapped twice \(to 'A' and, on line 3, 'B'\)"):
+        load_points(mapping)
+    raw = _role_raw()
+    raw["columns"]["u"]["role"] = "Supply_Air_Temperature_Sensor"
+    with pytest.raises(ConfigError, match=r"role 'Supply_Air_Temperature_Sensor' is given to several columns: u, y"):
+        ModelConfig.from_dict(raw)
+    with pytest.raises(PointError, match=r"no point for column 'u' \(role 'Cooling_Valve_Command'\)"):
+        _read(_csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 2), "y": [20.0, 21.0]}, "n.csv"), _role_raw())
+
+
+def test_load_config_keeps_the_mapping_in_the_reading_table(tmp_path):
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "trendlog"
+    cfg = load_config(example / "coil_trendlog.toml", points=example / "ahu1_points.toml")
+    assert cfg.reads_trend_log and cfg.raw["reading"]["points"]["Supply_Air_Temperature_Sensor"] == "AHU-1:SA-T"
+    assert load_points(example / "ahu1_points.csv") == {k: v for k, v in load_points(example / "ahu1_points.toml")
+                                                        .items() if k != "Outside_Air_Temperature_Sensor"}
+
+
+# ---------------------------------------------------------------- the coil's example export
+@pytest.fixture(scope="module")
+def autumn_export(tmp_path_factory):
+    """Three days of the coil in building operation from 3 Nov 2017 (the clocks go back on the 5th),
+    written as a vendor's trend log."""
+    from incipient.plants.coil.building import simulate_coil_building
+    from incipient.plants.coil.trendlog import write_trend_log
+
+    record = simulate_coil_building(3.0, fault="none", seed=2, start_day_of_year=307)
+    path = tmp_path_factory.mktemp("autumn") / "ahu1.csv"
+    info = write_trend_log(record, path, start="2017-11-03 00:00", time_zone=ZONE)
+    return record.to_dataframe(), path, info
+
+
+def test_the_example_export_reads_back_to_the_simulated_record(autumn_export):
+    from pathlib import Path
+
+    df, path, info = autumn_export
+    example = Path(__file__).resolve().parents[1] / "examples" / "trendlog"
+    cfg = load_config(example / "coil_trendlog.toml", points=example / "ahu1_points.toml")
+    model = cfg.model()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = cfg.trend_log(path, model, ["fan_on"], fitting=True)
+    text = " | ".join(str(w.message) for w in caught)
+    assert "column 't_ao_degc' (point 'AHU-1:SA-T '): 4 cell(s) missing (#VALUE! x4)" in text
+    # the UTC grid is the simulator's: local midnight EDT + t_s, through the repeated hour
+    t_sim = pd.Timestamp("2017-11-03 00:00", tz=ZONE).timestamp() + df["t_s"].to_numpy()
+    assert np.array_equal(log.t_s, t_sim)
+    ok = log.complete
+    # within the export's rounding: 0.05 degF, 0.05 % of a 10 V stroke, 0.5 cfm at 1.2 kg/m3
+    for column, sim, scale, tol in (("t_ao_degc", "t_ao_degc", 1.0, 0.05 / 1.8), ("t_ai_degc", "t_ai_degc", 1.0,
+                                    0.05 / 1.8), ("valve_frac", "u_v", 10.0, 0.005),
+                                    ("m_air_desired_kg_s", "m_air_desired_kg_s", 1.0, 0.5 * CFM_M3_S * 1.2),
+                                    ("fan_on", "fan_on", 1.0, 0.0)):
+        err = np.abs(scale * log.values[column][ok] - df[sim].to_numpy()[ok])
+        assert err.max() <= tol + 1e-9, (column, err.max())
+    # the two outages are segment breaks, never bridged; the 2-minute one is bridged
+    segs = log.segments(with_time=True)
+    assert len(segs) == 3
+    inside = np.concatenate([s["t_s"] for s in segs])
+    left_out = pd.Timestamp("2017-11-03 00:00", tz=ZONE).timestamp() + info["left_out_t_s"]
+    s = log.summary()
+    assert s["long_gaps"] == 2 and s["long_gap_samples"] == 10 + 120
+    assert np.isin(left_out, inside).sum() == 2  # only the 2-minute gap's samples are in a segment
+
+
+def test_simulate_format_trend_log_refuses_a_parquet_file(tmp_path):
+    from click.testing import CliRunner
+
+    from incipient.cli import main
+
+    res = CliRunner().invoke(main, ["simulate", "--format", "trend-log", "--days", "1", "--out",
+                                    str(tmp_path / "x.parquet")])
+    assert res.exit_code == 2 and "a trend log is a .csv file" in res.output
+
+
+def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from incipient.cli import main
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "trendlog"
+    runner = CliRunner()
+    train, test = tmp_path / "train.csv", tmp_path / "test.csv"
+    for path, seed, fault in ((train, 0, "none"), (test, 1, "fouling")):
+        res = runner.invoke(main, ["simulate", "--format", "trend-log", "--days", "4", "--seed", str(seed),
+                                   "--fault", fault, "--out", str(path)])
+        assert res.exit_code == 0, res.output
+    model = tmp_path / "ahu1.npz"
+    res = runner.invoke(main, ["fit", "--data", str(train), "--config", str(example / "coil_trendlog.toml"),
+                               "--points", str(example / "ahu1_points.toml"), "--out", str(model)])
+    assert res.exit_code == 0 and model.exists(), res.output
+    assert "(3 segment(s))" in res.output  # the two outages split the record
+    assert "WARNING: train.csv: column 'valve_frac' (point 'AHU-1:CLG-VLV '): 4 cell(s) missing" in res.output
+    out = tmp_path / "est.csv"
+    res = runner.invoke(main, ["estimate", "--model", str(model), "--data", str(test), "--out", str(out),
+                               "--points", str(example / "ahu1_points.csv")])
+    assert res.exit_code == 0 and out.exists(), res.output
+    est = pd.read_csv(out)
+    start = pd.Timestamp("2017-07-03 00:01", tz=ZONE).timestamp()  # the first row, local EDT
+    assert est["t_s"].iloc[0] == start and np.all(np.mod(est["t_s"] - start, 60.0) == 0)
+    assert np.isfinite(est["f_hat"]).all()
+    # the outages are not bridged: no estimate inside them (the 2-minute one is, flagged filled)
+    steps = np.diff(est["t_s"].to_numpy()) / 60.0
+    assert sorted(steps[steps > 1]) == [11.0, 121.0] and est["filled"].sum() >= 2
+    # the mapping kept with the model serves without --points
+    res = runner.invoke(main, ["estimate", "--model", str(model), "--data", str(test), "--out",
+                               str(tmp_path / "est2.csv")])
+    assert res.exit_code == 0, res.output
+    assert pd.read_csv(tmp_path / "est2.csv")["f_hat"].equals(est["f_hat"])
