@@ -31,9 +31,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .._validate import in_range, non_negative, positive
-from ..units import HOUR_S, MINUTE_S
-from .validation import (GrowingFault, Occupancy, PlantRecord, Weather, choose_fault, grid, random_streams,
-                         sensor_reading)
+from ..units import MINUTE_S
+from .validation import (GrowingFault, Occupancy, PlantRecord, Weather, choose_fault, grid, held_trims,
+                         random_streams, sensor_reading)
 
 __all__ = ["HeatingCoil", "CapacityLossFault", "simulate_heating_coil_capacity", "coil_effectiveness",
            "HEATING_COIL_MEASURED", "C_AIR_J_KG_K", "C_WATER_J_KG_K"]
@@ -76,10 +76,7 @@ class CapacityLossFault(GrowingFault):
         f = self.value(t_s)
         if self.hold_at is not None:
             f = np.minimum(f, self.hold_at)
-        if np.any(f >= 1.0):
-            raise ValueError(f"the capacity loss reaches {float(np.max(f)):.3g} (the whole flow); shorten the run or "
-                             "lower rate_per_day")
-        return f
+        return self.share_below_one(f, "the capacity loss", "the flow capacity")
 
 
 @dataclass(frozen=True)
@@ -122,15 +119,6 @@ class HeatingCoil:
             non_negative(name, getattr(self, name))
 
 
-def _trims(t, size, rng):
-    """A trim uniform in +-``size``, each held 1-4 h (uniform draws from ``rng``)."""
-    ends, levels = [0.0], []
-    while ends[-1] <= t[-1]:
-        ends.append(ends[-1] + HOUR_S * (1.0 + 3.0 * rng.random()))
-        levels.append(size * (2.0 * rng.random() - 1.0))
-    return np.asarray(levels)[np.searchsorted(np.asarray(ends[1:]), t, side="right")]
-
-
 def simulate_heating_coil_capacity(days, fault=True, seed=0, fault_free_twin=False, coil=HeatingCoil(),
                                    weather=Weather(), occupancy=Occupancy(start_h=7.0, end_h=19.0),
                                    start_day_of_year=15):
@@ -162,7 +150,7 @@ def simulate_heating_coil_capacity(days, fault=True, seed=0, fault_free_twin=Fal
     rng = random_streams(seed)
     t_oa, _, _ = weather.draw(t, start_day_of_year, rng["weather"])
     occ = occupancy.draw(t, rng["occupancy"])
-    trims = _trims(t, coil.trim, rng["operation"])
+    trims = held_trims(t, coil.trim, rng["operation"])
     noise = rng["noise"].standard_normal((2, n))
     loss = flt.loss(t) if flt is not None else np.zeros(n)
     m_air = np.where(occ > 0.0, coil.m_air_min_kg_s + (coil.m_air_max_kg_s - coil.m_air_min_kg_s) * occ,

@@ -26,7 +26,7 @@ import numpy as np
 
 from .._validate import in_range, non_negative, positive
 from ..units import DAY_S, HOUR_S, MINUTE_S
-from .validation import GrowingFault, PlantRecord, ar1, choose_fault, grid, random_streams
+from .validation import GrowingFault, PlantRecord, ar1, choose_fault, grid, held_trims, random_streams
 
 __all__ = ["PumpedTank", "PumpWearFault", "simulate_pumped_tank", "pump_flow", "PUMPED_TANK_MEASURED",
            "GRAVITY_M_S2"]
@@ -56,11 +56,7 @@ class PumpWearFault(GrowingFault):
         non_negative("rate_per_day", self.rate_per_day)
 
     def wear(self, t_s):
-        w = self.value(t_s)
-        if np.any(w >= 1.0):
-            raise ValueError(f"pump wear reaches {float(np.max(w)):.3g} (>= 100 % of the flow); shorten the run "
-                             "or lower rate_per_day")
-        return w
+        return self.share_below_one(self.value(t_s), "pump wear", "the flow")
 
 
 @dataclass(frozen=True)
@@ -124,12 +120,7 @@ def _programme(t, tank, rng):
     """The operator's open-loop pump speed: night or day speed plus a trim held 1-4 h (uniform draws)."""
     h = (t % DAY_S) / HOUR_S
     base = np.where((h >= 6.0) & (h < 22.0), tank.day_speed, tank.night_speed)
-    ends, levels = [0.0], []
-    while ends[-1] <= t[-1]:
-        ends.append(ends[-1] + HOUR_S * (1.0 + 3.0 * rng.random()))
-        levels.append(tank.trim * (2.0 * rng.random() - 1.0))
-    trim = np.asarray(levels)[np.searchsorted(np.asarray(ends[1:]), t, side="right")]
-    return np.clip(base + trim, 0.0, 1.0)
+    return np.clip(base + held_trims(t, tank.trim, rng), 0.0, 1.0)
 
 
 def simulate_pumped_tank(days, fault=True, seed=0, fault_free_twin=False, tank=PumpedTank(), control="open-loop",

@@ -29,7 +29,7 @@ from ..results import SimulatedRecord
 from ..units import DAY_S, HOUR_S
 
 __all__ = ["PlantRecord", "Weather", "Occupancy", "GrowingFault", "sensor_reading", "random_streams", "first_order_lag",
-           "ar1", "choose_fault", "PLANTS", "simulate", "example_config", "plant_names", "STREAMS"]
+           "ar1", "held_trims", "choose_fault", "PLANTS", "simulate", "example_config", "plant_names", "STREAMS"]
 
 #: the random streams of every validation run, in ``SeedSequence.spawn`` order (a plant that does not use
 #: one still spawns it, so the order never depends on the plant's options)
@@ -82,6 +82,16 @@ def ar1(n, a, sigma, rng):
     return x
 
 
+def held_trims(t_s, size, rng):
+    """An operator's trim at the times ``t_s``: uniform in +-``size``, each held 1-4 h (the hold, then the
+    level, drawn from ``rng`` in turn until the record is covered)."""
+    ends, levels = [0.0], []
+    while ends[-1] <= t_s[-1]:
+        ends.append(ends[-1] + HOUR_S * (1.0 + 3.0 * rng.random()))
+        levels.append(size * (2.0 * rng.random() - 1.0))
+    return np.asarray(levels)[np.searchsorted(np.asarray(ends[1:]), t_s, side="right")]
+
+
 def first_order_lag(x, a, x0, before=False):
     """First-order lag y' = a y + (1 - a) x of the held samples ``x`` from ``y = x0`` (exact for an input
     held over each step when a = exp(-dt/tau); ``a`` a scalar or one value per step).  Returns the values
@@ -115,6 +125,14 @@ class GrowingFault:
     def value(self, t_s):
         """Fault size at the times ``t_s`` (s)."""
         return Ramp(self.rate_per_day / DAY_S, self.onset_day * DAY_S).value(t_s)
+
+    @staticmethod
+    def share_below_one(share, name, of):
+        """``share`` (a fraction lost), refused where it reaches 1: the whole ``of`` lost."""
+        if np.any(share >= 1.0):
+            raise ValueError(f"{name} reaches {float(np.max(share)):.3g} (>= 100 % of {of}); shorten the run or "
+                             "lower rate_per_day")
+        return share
 
 
 def choose_fault(fault, fault_free_twin, cls):
