@@ -3,14 +3,11 @@ a unit keeps (saved with its state, shown by `monitor show`)."""
 
 import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from test_monitor_cli import EXAMPLES, _cli
 
 from incipient.monitor.alarms import AlarmSpec, AlarmState, alarm_spec, scan_alarms
 from incipient.trust import FaultBand
@@ -18,8 +15,6 @@ from incipient.trust import FaultBand
 DT = 10.0
 HOUR = 3600.0
 DAY = 86_400.0
-ENV = {**os.environ, "MPLBACKEND": "Agg"}
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _series(hours, f_of_t, half_width=0.01):
@@ -143,13 +138,6 @@ def test_the_default_threshold_comes_from_the_band_and_bad_settings_are_refused(
 
 
 # ---------------------------------------------------------------- a unit: events saved with the state
-def _cli(*args, check=True):
-    r = subprocess.run([sys.executable, "-m", "incipient", *map(str, args)], capture_output=True, text=True, env=ENV)
-    if check:
-        assert r.returncode == 0, r.stdout + r.stderr
-    return r
-
-
 @pytest.fixture(scope="module")
 def hammerstein_unit(tmp_path_factory):
     """An identified FRM of the Hammerstein plant and 8 days of a drifting actuator offset (0.04 per 6 days;

@@ -8,24 +8,14 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from test_monitor_cli import EXAMPLES, _cli
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 DAY = 86_400.0
-ENV = {**os.environ, "MPLBACKEND": "Agg"}
-
-
-def _cli(*args, check=True):
-    r = subprocess.run([sys.executable, "-m", "incipient", *map(str, args)], capture_output=True, text=True, env=ENV)
-    if check:
-        assert r.returncode == 0, r.stdout + r.stderr
-    return r
 
 
 @pytest.fixture(scope="module")
