@@ -440,3 +440,21 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
                                str(tmp_path / "est2.csv")])
     assert res.exit_code == 0, res.output
     assert pd.read_csv(tmp_path / "est2.csv")["f_hat"].equals(est["f_hat"])
+    # a unit started from the model reads its daily exports by the kept mapping; two files give the numbers
+    # of one (the fan's COV status restated at the top of the second file, as a daily export does)
+    rows = pd.read_csv(test, dtype=str, keep_default_na=False)
+    cut = len(rows) // 2
+    first, second = rows.iloc[:cut].copy(), rows.iloc[cut:].copy()
+    fan = "AHU-1:SF-S "
+    second.iloc[0, second.columns.get_loc(fan)] = [v for v in rows[fan].iloc[:cut + 1] if v][-1]
+    first.to_csv(tmp_path / "day1.csv", index=False)
+    second.to_csv(tmp_path / "day2.csv", index=False)
+    unit = tmp_path / "ahu1.state"
+    res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(unit)])
+    assert res.exit_code == 0, res.output
+    for k in (1, 2):
+        res = runner.invoke(main, ["monitor", "update", str(unit), "--data", str(tmp_path / f"day{k}.csv"),
+                                   "--out", str(tmp_path / f"part{k}.csv")])
+        assert res.exit_code == 0, res.output
+    parts = pd.concat([pd.read_csv(tmp_path / f"part{k}.csv") for k in (1, 2)], ignore_index=True)
+    assert parts["t_s"].equals(est["t_s"]) and parts["f_hat"].equals(est["f_hat"])
