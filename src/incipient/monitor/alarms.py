@@ -137,20 +137,21 @@ class AlarmState:
 
 
 @njit(cache=True)
-def _scan(t_s, pos, neg, valid, threshold, clear, need_raise, need_clear, counts, times, ev_index, ev_kind,
+def _scan(t_s, f_hat, lo, hi, valid, threshold, clear, need_raise, need_clear, counts, times, ev_index, ev_kind,
           ev_sign, ev_since):
-    """The alarm rule over the samples (module docstring).  ``pos``/``neg``: the bound nearest zero turned
-    positive for each sign (f_hat_lo and -f_hat_hi); ``counts`` = [active, pending_sign, pending_n,
-    clearing_n] and ``times`` = [pending_since, clearing_since, raised_at], updated in place.  Writes each
-    event's sample index, kind (0 raised, 1 cleared), sign and the start of the run that confirmed it;
-    returns the number of events."""
+    """The alarm rule over the samples (module docstring): the bounds ``lo``/``hi`` (NaN: f̂ is used);
+    ``counts`` = [active, pending_sign, pending_n, clearing_n] and ``times`` = [pending_since,
+    clearing_since, raised_at], updated in place.  Writes each event's sample index, kind (0 raised, 1
+    cleared), sign and the start of the run that confirmed it; returns the number of events."""
     active, psign, pn, cn = counts[0], counts[1], counts[2], counts[3]
     n_ev = 0
     for i in range(t_s.shape[0]):
         if not valid[i]:
             continue
+        pos = lo[i] if lo[i] == lo[i] else f_hat[i]  # the bound nearest zero, as a positive fault reads it
+        neg = -(hi[i] if hi[i] == hi[i] else f_hat[i])  # and as a negative one, sign turned
         if active == 0:
-            s = 1 if pos[i] > threshold else (-1 if neg[i] > threshold else 0)
+            s = 1 if pos > threshold else (-1 if neg > threshold else 0)
             if s == 0:
                 psign, pn = 0, 0
                 continue
@@ -164,7 +165,7 @@ def _scan(t_s, pos, neg, valid, threshold, clear, need_raise, need_clear, counts
                 active, psign, pn, cn = s, 0, 0, 0
                 times[2] = t_s[i]
         else:
-            b = pos[i] if active > 0 else neg[i]
+            b = pos if active > 0 else neg
             if b < clear:
                 if cn == 0:
                     times[1] = t_s[i]
@@ -188,26 +189,23 @@ def scan_alarms(spec, sample_time_s, t_s, f_hat, f_hat_lo, f_hat_hi, valid, stat
     'raised'/'cleared', ``sign`` +1/-1, ``bound`` the bound's value at the event, ``level`` the threshold
     (raised) or the clear level (cleared), signed like the fault, ``since_t_s`` the first sample of the run
     that confirmed it.  Nothing passed in is changed."""
-    t_s = np.ascontiguousarray(t_s, dtype=float)
-    f = np.asarray(f_hat, dtype=float)
-    lo = np.asarray(f_hat_lo, dtype=float)
-    hi = np.asarray(f_hat_hi, dtype=float)
-    lo = np.where(np.isfinite(lo), lo, f)
-    hi = np.where(np.isfinite(hi), hi, f)
+    t_s, f, lo, hi = (np.ascontiguousarray(a, dtype=float) for a in (t_s, f_hat, f_hat_lo, f_hat_hi))
     need_raise, need_clear = spec.samples(sample_time_s)
     counts = np.array([state.active, state.pending_sign, state.pending_n, state.clearing_n], dtype=np.int64)
     times = np.array([state.pending_since_t_s, state.clearing_since_t_s, state.raised_at_t_s])
-    n = t_s.shape[0]
-    ev_index, ev_kind, ev_sign = (np.empty(n, dtype=np.int64) for _ in range(3))
-    ev_since = np.empty(n)
-    n_ev = _scan(t_s, lo, -hi, np.ascontiguousarray(valid, dtype=np.bool_), float(spec.threshold),
+    # each event ends a run of at least min(need) valid samples, the first one perhaps carried in
+    room = t_s.shape[0] // min(need_raise, need_clear) + 2
+    ev_index, ev_kind, ev_sign = (np.empty(room, dtype=np.int64) for _ in range(3))
+    ev_since = np.empty(room)
+    n_ev = _scan(t_s, f, lo, hi, np.ascontiguousarray(valid, dtype=np.bool_), float(spec.threshold),
                  float(spec.clear), need_raise, need_clear, counts, times, ev_index, ev_kind, ev_sign, ev_since)
     events = []
     for k in range(n_ev):
         i, kind, sign = int(ev_index[k]), int(ev_kind[k]), int(ev_sign[k])
         level = spec.threshold if kind == 0 else spec.clear
+        bound = lo[i] if sign > 0 else hi[i]
         events.append({"t_s": float(t_s[i]), "kind": _KINDS[kind], "sign": sign,
-                       "bound": float(lo[i] if sign > 0 else hi[i]), "level": float(sign * level),
+                       "bound": float(bound if math.isfinite(bound) else f[i]), "level": float(sign * level),
                        "since_t_s": float(ev_since[k])})
     active, pending_sign, pending_n, clearing_n = (int(c) for c in counts)
     new = AlarmState(active, pending_sign, pending_n, float(times[0]) if pending_n else math.nan, clearing_n,
