@@ -63,9 +63,9 @@ def test_the_report_from_a_real_unit_shows_its_events_forecast_and_checks(unit, 
     rows = re.findall(r"<tr><td>(raised|cleared)</td><td>day ([0-9.]+)</td>", html)
     assert rows == [(e["kind"], f"{e['t_s'] / DAY:.2f}") for e in events]
     # the forecast: f_hat rises about 0.003 a day to 0.04 on day 14, so the limit 0.05 lies days ahead
-    m = re.search(r"limit 0.05 expected in (\d+) days \(95 %: (\d+)–(\d+)\)", html)
+    m = re.search(r"limit 0.05 expected in ([\d.]+) days \(95 %: ([\d.]+)–([\d.]+)\)", html)
     assert m, re.findall(r"limit 0.05[^<]*", html)
-    days, lo, hi = (int(g) for g in m.groups())
+    days, lo, hi = (float(g) for g in m.groups())
     assert lo <= days <= hi and 0 < days < 30
     assert m.group(0) in r.stdout
     # coverage, model quality (the fit's stored errors and band) and the settings
@@ -79,6 +79,27 @@ def test_the_report_from_a_real_unit_shows_its_events_forecast_and_checks(unit, 
     # without --limit: the alarm's level, reached already
     r = _cli("report", state, "--out", tmp_path / "default.html")
     assert "already reached" in r.stdout
+
+
+def test_a_negative_fault_alarms_and_forecasts_on_its_side(unit, tmp_path):
+    """The same model on an offset drifting the other way (-0.03 per 10 days): the alarm is raised with the
+    sign -1 on the band's upper bound, and the forecast runs to a negative limit."""
+    from incipient import HammersteinPlant, Ramp, actuator_fault
+    from incipient.monitor.unit import start_unit, update_unit, spec_from_model_file
+    from incipient.report import build_unit_report
+
+    tmp, _ = unit
+    r = HammersteinPlant().simulate(12 * DAY, 0.5, dt_s=10.0, fault=actuator_fault(Ramp(-0.03 / (10 * DAY))))
+    pd.DataFrame({"t_s": r.t_s + 10.0, "u": r.u, "y": r.y, "fault": r.fault}).to_parquet(tmp_path / "d.parquet")
+    state = start_unit(spec_from_model_file(tmp / "hamm.npz"), tmp_path / "neg.state")
+    update_unit(state, tmp_path / "d.parquet")
+    rep = build_unit_report(state, limit=-0.05)
+    assert [(e["kind"], e["sign"]) for e in rep.events] == [("raised", -1)]
+    e = rep.events[0]
+    assert e["bound"] < e["level"] == -rep.alarm["rule"]["threshold"]
+    assert rep.forecast.status == "crossing" and rep.forecast.slope_per_day < 0 and rep.forecast.days > 0
+    html = rep.save(tmp_path / "neg.html").read_text()
+    assert "ACTIVE: negative fault" in html and "limit -0.05 expected in" in html
 
 
 def test_the_report_is_self_contained(unit, tmp_path):

@@ -41,7 +41,7 @@ def plot_unit_report(report, path=None, dpi=110):
     _forecast_line(ax, report, origin)
     ax.set_ylabel(f"fault estimate [{report.fault_unit}]" if report.fault_unit else "fault estimate")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8, ncols=2)
+    ax.legend(loc="best", fontsize=8, ncols=2)
     days, frac = report.daily_valid
     ax_v.bar(days - origin / DAY_S + 0.5, 100 * frac, width=0.9, color="C2", alpha=0.7)
     ax_v.set_ylim(0, 100)
@@ -65,7 +65,8 @@ def _alarm_levels(ax, report):
     if alarm is None:
         return
     rule = alarm["rule"]
-    signs = {int(np.sign(e["sign"])) for e in report.events} | {1 if np.nanmax(report.f_hat) > 0 else -1}
+    last = report.headline.get("f_hat")  # the side of the last valid estimate, and of every event so far
+    signs = {int(e["sign"]) for e in report.events} | {-1 if last is not None and last < 0 else 1}
     for k, s in enumerate(sorted(signs)):
         ax.axhline(s * rule["threshold"], color="C3", lw=1.0, ls="-",
                    label="alarm threshold (for the band's bound)" if k == 0 else None)

@@ -68,7 +68,8 @@ class Forecast:
         lim = f"limit {self.limit:{fmt}}"
         pct = f"{100 * self.level:g} %"
         if self.status == "crossing":
-            return f"{lim} expected in {self.days:.0f} days ({pct}: {self.days_lo:.0f}–{self.days_hi:.0f})"
+            d = ".1f" if self.days_hi - self.days_lo < 3 else ".0f"  # a narrow interval keeps a decimal
+            return f"{lim} expected in {self.days:{d}} days ({pct}: {self.days_lo:{d}}–{self.days_hi:{d}})"
         if self.status == "beyond":
             line = "" if math.isnan(self.current) else f", the trend line {self.current:{fmt}}"
             return f"{lim} already reached: the last daily mean of f̂ is {self.last_mean:{fmt}}{line}"
