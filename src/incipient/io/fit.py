@@ -12,7 +12,7 @@ import numpy as np
 from .config import check_training_data, load_config
 from .tables import read_table
 
-__all__ = ["fit_files", "report_lines"]
+__all__ = ["fit_files", "tuned_config", "report_lines"]
 
 
 def _segments(cfg, model, paths, extra):
@@ -33,8 +33,44 @@ def _segments(cfg, model, paths, extra):
     return segs
 
 
+def _tune_spec(cfg):
+    """The :class:`~incipient.trust.tuning.TuneSpec` of ``cfg``'s [fault] table; settings present in the
+    configuration are fixed (hand settings win)."""
+    from ..trust.tuning import TuneSpec
+
+    if not cfg.has_fault:
+        raise ValueError("--tune needs a [fault] table: the fault channel whose estimator is to be tuned")
+    fault = cfg.raw["fault"]
+    if fault.get("expected_max") is None:
+        raise ValueError("--tune needs [fault] expected_max: the largest fault you expect, in the fault's units "
+                         "(the injection gain is sized so that f_hat can reach it)")
+    est = cfg.raw.get("estimator", {})
+    given = {"injection_gain": "injection_gain" in fault, "fef_tau_s": "fef_tau_s" in est,
+             "aaf_tau_s": "aaf_tau_s" in est, "c1": "c1" in est or "c2" in est,
+             "relay": "relay" in est or est.get("switching", "relay") != "relay"}
+    return TuneSpec(float(fault["expected_max"]), fault.get("time_scale_s"),
+                    frozenset(k for k, v in given.items() if v))
+
+
+def tuned_config(cfg, tuning):
+    """A copy of ``cfg`` with the settings ``tuning`` chose written into its [fault] and [estimator]
+    tables (what the model file keeps, so every later estimate runs with them)."""
+    import copy
+
+    from .config import ModelConfig
+
+    raw = copy.deepcopy(cfg.raw)
+    for table, values in tuning.config_tables().items():
+        raw.setdefault(table, {}).update(values)
+    return ModelConfig.from_dict(raw, "the tuned configuration")
+
+
 def fit_files(config_path, data_paths, validate_paths=(), options=None, progress=None, points=None):
-    """(ModelConfig, FitReport) for the data files ``data_paths`` (and held-out ``validate_paths``)."""
+    """(ModelConfig, FitReport) for the data files ``data_paths`` (and held-out ``validate_paths``).
+
+    ``options``: keyword arguments of :class:`~incipient.trust.fitting.FitOptions`, and ``tune=True`` to
+    choose the estimator's settings (:mod:`incipient.trust.tuning`); the returned configuration then holds
+    the chosen settings."""
     from ..trust.fitting import FitOptions, fit_for_estimation
 
     cfg = load_config(config_path, points)  # points: a unit's mapping file for trend logs
@@ -43,15 +79,18 @@ def fit_files(config_path, data_paths, validate_paths=(), options=None, progress
     conditions = cfg.validity_conditions()
     extra = tuple(dict.fromkeys(c.column for c in conditions))
     opts = dict(options or {})
+    tune = _tune_spec(cfg) if opts.pop("tune", False) else None
     opt = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"],
                      settle_start_multiple=v["settle_start_multiple"],
-                     settle_restart_multiple=v["settle_restart_multiple"], conditions=conditions, **opts)
+                     settle_restart_multiple=v["settle_restart_multiple"], conditions=conditions, tune=tune, **opts)
     segs = _segments(cfg, model, data_paths, extra)
     whole = {c: np.concatenate([s[c] for s in segs]) for c in segs[0]}
     check_training_data(cfg, model, whole)
     validation = _segments(cfg, model, validate_paths, extra) if validate_paths else None
     estimator_for = cfg.estimator if cfg.has_fault else None
     report = fit_for_estimation(model, segs, estimator_for, validation, opt, progress)
+    if report.tuning is not None:
+        cfg = tuned_config(cfg, report.tuning)
     return cfg, report
 
 
@@ -71,6 +110,11 @@ def report_lines(report, output_span):
         c = report.channel
         lines.append(f"  fault channel {c.channel!r}: gain {c.median_gain:.3g} per unit (median), right sign on "
                      f"{100 * c.fraction_agree:.0f} % of the training samples, weak on {100 * c.fraction_weak:.0f} %")
+    if report.tuning is not None:
+        t = report.tuning
+        lines.append(f"  tuned on a surrogate plant (ramps to +-{t.expected_max:g} on the held-out records): error "
+                     f"{100 * t.score:.1f} % of expected_max (configured settings: {100 * t.start_score:.1f} %)")
+        lines += [f"    {r}" for r in t.reasons]
     if report.reachable is not None:
         lines.append(f"  f_hat can reach [{report.reachable[0]:.4g}, {report.reachable[1]:.4g}]")
     if report.band is not None:

@@ -11,8 +11,10 @@ For each plant of :func:`incipient.plants.validation.plant_names`:
    with fault estimation alone (FE) and with OLFES (``schedule``, two-week by default);
 3. the estimates are scored against the truth column of the configuration.
 
-Nothing is tuned against the truth: the settings are the example configurations' (``--tune`` does not
-exist yet).  Metrics (all over the valid samples from ``skip_days`` on):
+Nothing is tuned against the truth: the estimator's settings are chosen by ``fit --tune``
+(:mod:`incipient.trust.tuning`, on a surrogate of the fitted model over the held-out fault-free part of the
+training record) from the example configuration's ``expected_max``; ``tune=False`` runs the configurations
+as written.  Metrics (all over the valid samples from ``skip_days`` on):
 
 - ``*_rmse_pct``: RMSE of f_hat against the true fault, as a percentage of |final true fault| (the truth
   at the last sample where it is not zero: the coil's fouling truth is in kg/s of air flow lost, zero
@@ -59,7 +61,8 @@ BUILDING = ("coil-building", "coil-building-leak")
 class ValidationSettings:
     """What the study runs: ``days`` of test record (and of its twin), ``train_days`` of fault-free
     training record, the seeds, the OLFES schedule, the days skipped before scoring, the plants (None:
-    all) and the samples kept per plotted series (every ``plot_every``-th)."""
+    all), the samples kept per plotted series (every ``plot_every``-th) and whether the fit chooses the
+    estimator's settings (``tune``, as ``fit --tune``; default True)."""
 
     days: float = 56.0
     train_days: float = 28.0
@@ -69,6 +72,7 @@ class ValidationSettings:
     skip_days: float = 2.0
     plants: tuple | None = None
     plot_every: int = 10
+    tune: bool = True
 
     def to_dict(self):
         return asdict(self)
@@ -217,7 +221,7 @@ def _plant(name, s, work):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            cfg, report = fit_files(config, [train])
+            cfg, report = fit_files(config, [train], options={"tune": s.tune})
         except ValueError as err:  # the fault-channel check among them
             row["status"] = f"fit refused: {type(err).__name__}: {' '.join(str(err).split())}"
             row["warnings"] = sorted({str(w.message) for w in caught})

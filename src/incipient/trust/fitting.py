@@ -8,9 +8,11 @@
 3. free-run refinement (:func:`~incipient.models.free_run.refine_free_run`), kept only if it lowers the
    held-out free-run error;
 4. a linear ARX model of the same lags fitted beside it as a yardstick;
-5. with a fault channel: its sign and size (:func:`~.channel.check_fault_channel`), the validity rule, the
-   reachable range of f_hat, and the estimator run on the held-out (fault-free) data: the band
-   (:func:`~.band.calibrate_band`), the valid-time fraction and the saturation report.
+5. with a fault channel: its sign and size (:func:`~.channel.check_fault_channel`), the validity rule;
+   with a :class:`~.tuning.TuneSpec`, the estimator's settings chosen on a surrogate plant
+   (:func:`~.tuning.tune_estimator`); the reachable range of f_hat, and the estimator run on the held-out
+   (fault-free) data: the band (:func:`~.band.calibrate_band`), the valid-time fraction and the saturation
+   report.
 """
 
 import copy
@@ -24,6 +26,7 @@ from ..models.free_run import free_run_rmse, refine_free_run
 from .band import calibrate_band
 from .channel import check_fault_channel
 from .saturation import reachable_range, saturation_report
+from .tuning import tune_estimator
 from .validity import ValidityRule, record_validity, settling_times
 
 __all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record", "FIT_PHASES"]
@@ -42,6 +45,8 @@ class FitOptions:
     min_coverage : share of firing on trained rules for a sample to count as covered (0.5)
     settle_start_multiple, settle_restart_multiple : settling, see :class:`~.validity.ValidityRule` (1, 3)
     conditions : gating conditions ('column OP number') for validity (none)
+    tune : a :class:`~.tuning.TuneSpec` to choose the estimator's settings on held-out data (None: as
+        configured)
     """
 
     validation_fraction: float = 0.25
@@ -55,6 +60,7 @@ class FitOptions:
     settle_start_multiple: float = 1.0
     settle_restart_multiple: float = 3.0
     conditions: tuple = ()
+    tune: object = None
 
     def __post_init__(self):
         in_range("validation_fraction", self.validation_fraction, 0.0, 0.9)
@@ -74,6 +80,8 @@ class FitReport:
     reachable: tuple | None = None
     valid_fraction: float | None = None
     saturation: object = None
+    tuning: object = None
+    estimator: object = None
     n_train_rows: int = 0
     n_validation_rows: int = 0
     n_segments: int = 0
@@ -90,6 +98,7 @@ class FitReport:
             "reachable": None if self.reachable is None else list(self.reachable),
             "valid_fraction": self.valid_fraction,
             "saturation": None if self.saturation is None else self.saturation.to_dict(),
+            "tuning": None if self.tuning is None else self.tuning.to_dict(),
             "rows": {"train": self.n_train_rows, "validation": self.n_validation_rows, "segments": self.n_segments},
         }
 
@@ -157,7 +166,7 @@ def run_on_record(estimator, rule, record, t0_s=0.0):
 
 
 #: the phases of :func:`fit_for_estimation`, in order (for a progress bar)
-FIT_PHASES = ("least squares", "free-run refinement", "ARX yardstick", "fault channel", "band")
+FIT_PHASES = ("least squares", "free-run refinement", "ARX yardstick", "fault channel", "tuning", "band")
 
 
 def fit_for_estimation(model, segments, estimator_for=None, validation=None, options=None, progress=None):
@@ -212,9 +221,15 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
                         channel.authority_floor if estimator.fault_channel != "output" else None,
                         opt.min_coverage, opt.settle_start_multiple, opt.settle_restart_multiple, opt.conditions,
                         estimator.fault_kind)
-    rng = reachable_range(estimator)
-    report.update(channel=channel, rule=rule, reachable=rng)
     step(FIT_PHASES[4])
+    if opt.tune is not None:
+        if estimator.substeps != 1:
+            raise ValueError("--tune needs a single-rate estimator")
+        estimator, tuning = tune_estimator(estimator, rule, held, opt.tune)
+        report["tuning"] = tuning
+    rng = reachable_range(estimator)
+    report.update(channel=channel, rule=rule, reachable=rng, estimator=estimator)
+    step(FIT_PHASES[5])
     if held and estimator.substeps == 1:
         runs = [run_on_record(estimator, rule, h)[:3] for h in held]
         f = np.concatenate([r[1] for r in runs])
