@@ -204,6 +204,22 @@ def test_gain_channel_chunked_equals_whole_and_monitor_resumes_bit_identically(h
         assert np.array_equal(np.concatenate([getattr(p, col) for p in pieces]), getattr(one, col)), col
 
 
+@pytest.mark.parametrize("channel", ["u", "output"])
+def test_hammerstein_gain_channel_multi_rate_in_pieces_equals_one_run(channel):
+    plant = HammersteinPlant()
+    est = SlidingModeFaultEstimator(HammersteinModel.ideal(plant, T_S), fault_kind="gain", fault_channel=channel,
+                                    injection_gain=0.3)
+    r = plant.simulate(0.5 * DAY_S, lambda t: 0.4 + 0.2 * np.sin(2 * np.pi * t / 7200.0), dt_s=1.0,
+                       fault=actuator_fault(Step(-0.1, 3600.0), kind="gain"))
+    y, u = r.y, r.u[::10].reshape(-1, 1)
+    whole, _ = est.update(y, u, est.initial_state(y[0], u[0]))
+    state, parts = est.initial_state(y[0], u[0]), []
+    for a, b in ((0, 1), (1, 1234), (1234, len(u))):
+        out, state = est.update(y[a * 10:b * 10], u[a:b], state)
+        parts.append(out["f_hat"])
+    assert np.array_equal(np.concatenate(parts), whole["f_hat"]) and np.abs(whole["f_hat"]).max() > 0.0
+
+
 def test_restart_with_f_hat_held_on_a_gain_channel_starts_at_it():
     plant = HammersteinPlant()
     est = SlidingModeFaultEstimator(HammersteinModel.ideal(plant, T_S), mode="single-rate", fault_kind="gain",
