@@ -12,14 +12,13 @@ The rule, per valid sample (samples that are not valid neither count nor reset a
 
 Time is counted in samples (each valid sample is one sample time), so an update split anywhere gives the
 same events as one update: :class:`AlarmState` carries the counts across.  :func:`scan_alarms` is the one
-code path (a compiled loop over the samples).
+code path (a compiled loop over the samples, :mod:`.alarm_kernel`, imported when first used).
 """
 
 import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from numba import njit
 
 from .._validate import non_negative
 from ..units import HOUR_S
@@ -136,50 +135,6 @@ class AlarmState:
         return cls(**{k: (math.nan if v is None else v) for k, v in d.items()})
 
 
-@njit(cache=True)
-def _scan(t_s, f_hat, lo, hi, valid, threshold, clear, need_raise, need_clear, counts, times, ev_index, ev_kind,
-          ev_sign, ev_since):
-    """The alarm rule over the samples (module docstring): the bounds ``lo``/``hi`` (NaN: f̂ is used);
-    ``counts`` = [active, pending_sign, pending_n, clearing_n] and ``times`` = [pending_since,
-    clearing_since, raised_at], updated in place.  Writes each event's sample index, kind (0 raised, 1
-    cleared), sign and the start of the run that confirmed it; returns the number of events."""
-    active, psign, pn, cn = counts[0], counts[1], counts[2], counts[3]
-    n_ev = 0
-    for i in range(t_s.shape[0]):
-        if not valid[i]:
-            continue
-        pos = lo[i] if lo[i] == lo[i] else f_hat[i]  # the bound nearest zero, as a positive fault reads it
-        neg = -(hi[i] if hi[i] == hi[i] else f_hat[i])  # and as a negative one, sign turned
-        if active == 0:
-            s = 1 if pos > threshold else (-1 if neg > threshold else 0)
-            if s == 0:
-                psign, pn = 0, 0
-                continue
-            if s != psign:
-                psign, pn = s, 0
-                times[0] = t_s[i]
-            pn += 1
-            if pn >= need_raise:
-                ev_index[n_ev], ev_kind[n_ev], ev_sign[n_ev], ev_since[n_ev] = i, 0, s, times[0]
-                n_ev += 1
-                active, psign, pn, cn = s, 0, 0, 0
-                times[2] = t_s[i]
-        else:
-            b = pos if active > 0 else neg
-            if b < clear:
-                if cn == 0:
-                    times[1] = t_s[i]
-                cn += 1
-                if cn >= need_clear:
-                    ev_index[n_ev], ev_kind[n_ev], ev_sign[n_ev], ev_since[n_ev] = i, 1, active, times[1]
-                    n_ev += 1
-                    active, cn = 0, 0
-            else:
-                cn = 0
-    counts[0], counts[1], counts[2], counts[3] = active, psign, pn, cn
-    return n_ev
-
-
 def scan_alarms(spec, sample_time_s, t_s, f_hat, f_hat_lo, f_hat_hi, valid, state):
     """Apply the alarm rule ``spec`` (:class:`AlarmSpec`) to new samples after ``state``
     (:class:`AlarmState`).
@@ -189,6 +144,8 @@ def scan_alarms(spec, sample_time_s, t_s, f_hat, f_hat_lo, f_hat_hi, valid, stat
     'raised'/'cleared', ``sign`` +1/-1, ``bound`` the bound's value at the event, ``level`` the threshold
     (raised) or the clear level (cleared), signed like the fault, ``since_t_s`` the first sample of the run
     that confirmed it.  Nothing passed in is changed."""
+    from .alarm_kernel import alarm_scan
+
     t_s, f, lo, hi = (np.ascontiguousarray(a, dtype=float) for a in (t_s, f_hat, f_hat_lo, f_hat_hi))
     need_raise, need_clear = spec.samples(sample_time_s)
     counts = np.array([state.active, state.pending_sign, state.pending_n, state.clearing_n], dtype=np.int64)
@@ -197,7 +154,7 @@ def scan_alarms(spec, sample_time_s, t_s, f_hat, f_hat_lo, f_hat_hi, valid, stat
     room = t_s.shape[0] // min(need_raise, need_clear) + 2
     ev_index, ev_kind, ev_sign = (np.empty(room, dtype=np.int64) for _ in range(3))
     ev_since = np.empty(room)
-    n_ev = _scan(t_s, f, lo, hi, np.ascontiguousarray(valid, dtype=np.bool_), float(spec.threshold),
+    n_ev = alarm_scan(t_s, f, lo, hi, np.ascontiguousarray(valid, dtype=np.bool_), float(spec.threshold),
                  float(spec.clear), need_raise, need_clear, counts, times, ev_index, ev_kind, ev_sign, ev_since)
     events = []
     for k in range(n_ev):
