@@ -75,6 +75,17 @@ def test_zone_free_stamps_default_to_utc_and_numbers_are_seconds(tmp_path):
     assert log.t_s.tolist() == [600.0, 660.0]
 
 
+def test_a_parquet_log_with_a_datetime_column_and_a_missing_time_column(tmp_path):
+    local = pd.date_range("2017-09-20 13:05", periods=3, freq="60s")  # zone-free: local time in the zone
+    path = tmp_path / "log.parquet"
+    pd.DataFrame({"Time": local, "y": [20.0, np.nan, 22.0], "u": [0.1, 0.2, 0.3]}).to_parquet(path)
+    log, messages = _read(path, _raw())
+    assert log.t_s.tolist() == [_utc("2017-09-20 17:05") + 60.0 * k for k in range(3)]
+    assert log.cells["y"].total == 1 and any("column 'y' (point 'y'): 1 cell(s) missing" in m for m in messages)
+    with pytest.raises(ValueError, match=r"no time column 'Stamp' \(set \[reading\] time_column"):
+        _read(path, _raw(time_column="Stamp"))
+
+
 def _autumn_rows():
     """00:00 to 02:59 local on 5 Nov 2017 as a logger writes it: 01:00-01:59 twice (EDT, then EST)."""
     stamps = _minutes("2017-11-05 00:00", 120) + _minutes("2017-11-05 01:00", 60) + _minutes("2017-11-05 02:00", 60)
