@@ -12,7 +12,7 @@ from incipient.io.clock import TimeStampError
 from incipient.io.config import ModelConfig, load_config
 from incipient.io.points import PointError, load_points
 from incipient.io.schema import ConfigError
-from incipient.io.trendlog import TrendLogWarning, read_trend_log
+from incipient.io.trendlog import read_trend_log
 
 ZONE = "America/New_York"
 CFM_M3_S = 0.3048**3 / 60.0  # one cubic foot per minute (the foot is 0.3048 m exactly)

@@ -101,7 +101,7 @@ def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, firs
             raise TimeStampError(f"column {name!r} has a missing time at row {first_row + int(np.argmax(stamps.isna()))}")
         if stamps.tz is not None:
             return _ns(stamps.tz_convert("UTC"))
-        return _localize(stamps, np.ones(len(stamps), bool), name, time_zone, groups, first_row)
+        return _localize(stamps, name, time_zone, groups, first_row)
     text = pd.Series(a, dtype=object).map(lambda v: "" if v is None or (isinstance(v, float) and np.isnan(v))
                                           else " ".join(str(v).split()))
     empty = (text == "").to_numpy()
@@ -136,8 +136,7 @@ def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, firs
     if (~aware).any():
         local = pd.DatetimeIndex(ns[~aware].astype("datetime64[ns]"))
         sub_groups = None if groups is None else np.asarray(groups)[~aware]
-        ns[~aware] = _localize(local, np.ones(len(local), bool), name, time_zone, sub_groups, first_row,
-                               rows=np.flatnonzero(~aware))
+        ns[~aware] = _localize(local, name, time_zone, sub_groups, first_row, rows=np.flatnonzero(~aware))
     return ns
 
 
@@ -152,7 +151,7 @@ def _offset_minutes(text):
     return sign * (int(h) * 60 + int(m))
 
 
-def _localize(local, _, name, time_zone, groups, first_row, rows=None):
+def _localize(local, name, time_zone, groups, first_row, rows=None):
     """Zone-free wall-clock stamps ``local`` (a DatetimeIndex) in ``time_zone`` as UTC nanoseconds."""
     import pandas as pd
 
