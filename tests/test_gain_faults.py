@@ -59,8 +59,8 @@ def _hammerstein_run(kind, fault_kind, days=5.0, size=-0.1, **kw):
 def test_inject_offset_is_the_sum_bit_for_bit_and_gain_the_product():
     rng = np.random.default_rng(0)
     x, v = rng.normal(0, 10, 2000), rng.normal(0, 0.3, 2000)
-    assert all(inject(a, b, 0.0) == a + b for a, b in zip(x, v))  # x (1 + 0 v) + 1 v is x + v exactly
-    assert all(inject(a, b, 1.0) == a * (1.0 + b) for a, b in zip(x, v))
+    assert all(inject(a, b, 0.0) == a + b for a, b in zip(x, v))  # x + v (1 + 0 (x - 1)) is x + v exactly
+    np.testing.assert_allclose([inject(a, b, 1.0) for a, b in zip(x, v)], x * (1.0 + v), rtol=1e-14)
 
 
 def test_offset_kind_is_the_default_estimator_exactly():

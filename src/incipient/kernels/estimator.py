@@ -149,9 +149,11 @@ def load_settings(params):
 @njit(cache=True, error_model="numpy", inline="always")
 def inject(x, v, kind):
     """The fault channel's value with the injection ``v`` (Eq. 10) entered where the fault enters the plant:
-    x (1 + kind v) + (1 - kind) v, i.e. x + v for an offset channel (``kind`` 0: exactly, since x (1 + 0 v)
-    is x) and x (1 + v) for a gain channel (``kind`` 1, the fault a fraction of x)."""
-    return x * (1.0 + kind * v) + (1.0 - kind) * v
+    x + v (1 + kind (x - 1)), i.e. x + v for an offset channel (``kind`` 0: exactly, since 1 + 0 (x - 1)
+    is 1) and x + v x = x (1 + v) for a gain channel (``kind`` 1, the fault a fraction of x).  Written
+    so that v meets one product and one sum: the factor depends on x alone, which in the input channel
+    is data, off the chain that carries one sample's injection into the next sample's error."""
+    return x + v * (1.0 + kind * (x - 1.0))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
