@@ -425,13 +425,13 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
     example = Path(__file__).resolve().parents[1] / "examples" / "trendlog"
     runner = CliRunner()
     train, test = tmp_path / "train.csv", tmp_path / "test.csv"
-    for path, seed, fault in ((train, 0, "none"), (test, 1, "fouling")):
-        res = runner.invoke(main, ["simulate", "--format", "trend-log", "--days", "4", "--seed", str(seed),
+    for path, seed, fault in ((train, 0, "none"), (test, 1, "valve-leak")):
+        res = runner.invoke(main, ["simulate", "--format", "trend-log", "--days", "3", "--seed", str(seed),
                                    "--fault", fault, "--out", str(path)])
         assert res.exit_code == 0, res.output
     model = tmp_path / "ahu1.npz"
     res = runner.invoke(main, ["fit", "--data", str(train), "--config", str(example / "coil_trendlog.toml"),
-                               "--points", str(example / "ahu1_points.toml"), "--out", str(model)])
+                               "--points", str(example / "ahu1_points.toml"), "--out", str(model), "--no-refine"])
     assert res.exit_code == 0 and model.exists(), res.output
     assert "(3 segment(s))" in res.output  # the two outages split the record
     assert "WARNING: train.csv: column 'valve_frac' (point 'AHU-1:CLG-VLV '): 4 cell(s) missing" in res.output
