@@ -185,6 +185,54 @@ def test_arx_yardstick_is_exact_on_a_linear_plant():
     np.testing.assert_allclose(arx.predict({"u": u, "y": y_noisy}), ref[2:], atol=1e-8)
 
 
+def test_arx_written_as_an_frm_reproduces_the_arx_model():
+    """Multilinear interpolation of a linear function between the set peaks is exact, so an FRM whose
+    rules' crisp consequents are the ARX output at their peaks predicts what the ARX model predicts, one
+    step ahead and in free run, wherever nothing is clipped (uneven partitions on purpose)."""
+    from incipient.models import FuzzyRelationalModel, FuzzyVariable
+
+    rng = np.random.default_rng(1)
+    u = rng.uniform(0.05, 0.95, 4000)
+    y = np.zeros(u.size)
+    for k in range(2, u.size):
+        y[k] = 0.9 * y[k - 1] - 0.2 * y[k - 2] + 0.6 * u[k - 1] + 0.2 + rng.normal(0, 0.01)
+    ants = (("u", 1), ("y", 1), ("y", 2))
+    frm = FuzzyRelationalModel(output="y", antecedents=ants, sample_time_s=1.0, variables={
+        "u": FuzzyVariable(0.0, 1.0, (0.0, 0.3, 1.0)), "y": FuzzyVariable(0.0, 3.5, (0.0, 0.5, 0.6, 1.0))})
+    data = {"u": u, "y": y}
+    frm.fit(data)
+    arx = LinearARX("y", ants).fit(data)
+    frm.set_confidences(arx.frm_confidences(frm), fill_unvisited=False)
+    assert frm.unvisited_.any()  # rules the data never reached keep the ARX values too
+    np.testing.assert_allclose(frm.predict(data, "one-step"), arx.predict(data, "one-step"), atol=1e-9)
+    np.testing.assert_allclose(frm.predict(data, "free-run"), arx.predict(data, "free-run"), atol=1e-8)
+    with pytest.raises(ValueError, match="antecedents"):
+        LinearARX("y", (("u", 1), ("y", 1))).fit(data).frm_confidences(frm)
+
+
+def test_fit_keeps_the_best_start_for_free_run():
+    """On a plant whose least-squares FRM free-runs worse than the linear yardstick, the fit keeps a start
+    no worse than the yardstick on the held-out data and says which one it kept."""
+    from incipient.models import FuzzyRelationalModel, FuzzyVariable
+
+    rng = np.random.default_rng(2)
+    n = 6000
+    u = np.clip(np.cumsum(rng.normal(0, 0.05, n)) % 2.0, 0, 1)  # slow wandering input
+    y = np.zeros(n)
+    for k in range(2, n):
+        y[k] = 1.5 * y[k - 1] - 0.56 * y[k - 2] + 0.05 * u[k - 1] + rng.normal(0, 0.01)
+    frm = FuzzyRelationalModel(output="y", antecedents=(("u", 1), ("y", 1), ("y", 2)), sample_time_s=1.0,
+                               variables={"u": FuzzyVariable.uniform(0.0, 1.0, 3),
+                                          "y": FuzzyVariable.uniform(-0.5, 1.5, 4)})
+    rep = fit_for_estimation(frm, [{"u": u, "y": y}], options=FitOptions(refine_evaluations=5))
+    e = rep.errors
+    assert {"least_squares", "arx", "arx_start", "refined", "arx_start_refined", "model"} <= set(e)
+    assert e["model"]["free_run"] == min(e[k]["free_run"] for k in ("least_squares", "arx_start", "refined",
+                                                                      "arx_start_refined"))
+    assert e["model"]["free_run"] <= 1.01 * e["arx"]["free_run"]
+    assert rep.start in ("least squares", "ARX") and rep.trust_dict()["start"] == rep.start
+
+
 # ---------------------------------------------------------------- the whole fit and the calibrated band
 @pytest.fixture(scope="module")
 def coil_fit(coil_train):

@@ -103,9 +103,13 @@ def report_lines(report, output_span):
              f"{pct(e['model']['free_run'])}, one-step {e['model']['one_step']:.4g}",
              f"    least squares alone: free-run {e['least_squares']['free_run']:.4g}; linear ARX of the same lags: "
              f"free-run {e['arx']['free_run']:.4g}"]
-    if report.refinement is not None:
-        lines.append(f"    free-run refinement ({report.refinement.n_parameters} confidences): "
-                     f"{'kept' if report.refined_kept else 'not kept (no better on held-out data)'}")
+    tried = [(k, label) for k, label in (("refined", "least squares refined"), ("arx_start", "ARX start"),
+                                         ("arx_start_refined", "ARX start refined")) if k in e]
+    if tried:
+        lines.append("    other starts: " + "; ".join(f"{label} {e[k]['free_run']:.4g}" for k, label in tried))
+    kept = f"{report.start} start" + (", refined for free run" if report.refined_kept else "")
+    n = f" ({report.refinement.n_parameters} confidences refined)" if report.refined_kept else ""
+    lines.append(f"    kept: the {kept}{n}, the lowest held-out free-run error")
     if report.channel is not None:
         c = report.channel
         lines.append(f"  fault channel {c.channel!r}: gain {c.median_gain:.3g} per unit (median), right sign on "

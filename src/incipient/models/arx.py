@@ -46,6 +46,32 @@ class LinearARX:
         self.coef_, *_ = np.linalg.lstsq(X, y, rcond=None)
         return self
 
+    def frm_confidences(self, model):
+        """Fuzzy-relational confidences (n_rules, n_output_sets) that make ``model`` (same antecedents) the
+        linear ARX model inside its ranges.
+
+        With triangular partitions (memberships summing to one), sum-product composition and height
+        defuzzification the FRM's output is the multilinear interpolation, over the grid of set peaks, of
+        the rules' crisp consequents; a linear function is interpolated exactly by its values at the
+        peaks.  Each rule's crisp consequent is therefore this model's output at the rule's peak (clipped
+        to the consequent universe), written as memberships in the output sets.  A starting point for the
+        free-run refinement that is as good as the yardstick in free run wherever no value is clipped."""
+        from .fuzzy_sets import triangular_memberships
+
+        if tuple(model.antecedents) != tuple(self.antecedents) or model.output != self.output:
+            raise ValueError("the FRM's antecedents and output must be the ARX model's")
+        peaks = []
+        for v, _ in self.antecedents:
+            var = model.variables[v]
+            peaks.append(var.lo + np.asarray(var.breakpoints, dtype=float) * (var.hi - var.lo))
+        grid = np.meshgrid(*peaks, indexing="ij")  # rule index: last antecedent fastest (ravel order)
+        value = np.full(grid[0].shape, self.coef_[-1]) if grid else np.array(self.coef_[-1])
+        for c, g in zip(self.coef_[:-1], grid):
+            value = value + c * g
+        yv = model.consequent
+        gn = np.clip((value.ravel() - yv.lo) / (yv.hi - yv.lo), 0.0, 1.0)
+        return triangular_memberships(gn, yv.breakpoints)
+
     def predict(self, data, mode="free-run"):
         """Predicted output for rows max_lag.. ('one-step' with measured lags, or 'free-run')."""
         cols = self._columns(data)

@@ -70,7 +70,7 @@ def _prepared(model, seg, stride, mask=None):
     return exog, model._history(cols, L), cols[model.output][L:], np.ascontiguousarray(rows[::stride])
 
 
-def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3, masks=None):
+def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3, masks=None, fill_unvisited=True):
     """Refine a fitted FRM's confidences to minimise its free-run error on ``data``; returns the report.
 
     Parameters
@@ -90,6 +90,9 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3
     masks : list of bool arrays or None
         Per segment (rows max_lag..), the samples whose free-run error counts (e.g. where the validity
         conditions hold: the fan on); the run itself goes through every sample.  Default all.
+    fill_unvisited : bool
+        Refill the unvisited rules from their refined neighbours (True, as after least squares), or keep
+        the values they start with (False: a start that already defines them, such as the ARX start).
     """
     from scipy.optimize import least_squares
 
@@ -143,9 +146,9 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3
     g = g0.copy()
     g[free] = sol.x
     theta_before = model.theta_.copy()
-    model.set_confidences(triangular_memberships(g, model.consequent.breakpoints))
+    model.set_confidences(triangular_memberships(g, model.consequent.breakpoints), fill_unvisited)
     after = free_run_rmse(model, segs, masks)
     if not after < before:
-        model.set_confidences(theta_before)
+        model.set_confidences(theta_before, fill_unvisited)
         after = before
     return FreeRunRefinement(before, after, int(free.size), int(sol.nfev), str(sol.message))

@@ -266,7 +266,7 @@ class FuzzyRelationalModel:
         self.last_errors_ = errors
         return self
 
-    def _set_learned(self, theta, excitation, clipped, n_samples, P):
+    def _set_learned(self, theta, excitation, clipped, n_samples, P, fill_unvisited=True):
         sizes, *_ = self._grid()
         if not np.any(excitation >= self.min_excitation):
             raise ValueError("the data excite no rule of the model (check ranges and partitions)")
@@ -278,7 +278,8 @@ class FuzzyRelationalModel:
         self.unvisited_ = excitation < self.min_excitation
         self.n_confidences_clipped_ = int(np.sum((theta < 0.0) | (theta > 1.0)))
         R = np.clip(theta, 0.0, 1.0)
-        R = _fill_from_neighbours(R, self.unvisited_, sizes)
+        if fill_unvisited:
+            R = _fill_from_neighbours(R, self.unvisited_, sizes)
         sums = R.sum(axis=1, keepdims=True)
         R = np.where(sums > 0, R / np.where(sums > 0, sums, 1.0), 1.0 / R.shape[1])
         self.R_ = np.ascontiguousarray(R)
@@ -367,15 +368,18 @@ class FuzzyRelationalModel:
             gain = np.where(fb < 1.0, g_in / (1.0 - fb), np.nan)
         return gain, fb
 
-    def set_confidences(self, theta):
+    def set_confidences(self, theta, fill_unvisited=True):
         """Replace the estimated confidences (n_rules, n_output_sets) and rebuild R_ from them (clipped to
-        [0, 1], unvisited rules filled, rows normalised); the covariance and counts are kept."""
+        [0, 1], rows normalised, and unvisited rules filled from their neighbours unless
+        ``fill_unvisited=False``: then theta's rows are kept for them too); the covariance and counts are
+        kept."""
         self._require_fitted()
         theta = np.asarray(theta, dtype=float)
         if theta.shape != (self.n_rules, self.n_output_sets):
             raise ValueError(f"theta must have shape {(self.n_rules, self.n_output_sets)}, got {theta.shape}")
         finite_array("theta", theta.ravel())
-        self._set_learned(theta.copy(), self.excitation_, self.n_clipped_, self.n_samples_, self.P_)
+        self._set_learned(theta.copy(), self.excitation_, self.n_clipped_, self.n_samples_, self.P_,
+                          fill_unvisited=fill_unvisited)
         return self
 
     def firing_strengths(self, data):

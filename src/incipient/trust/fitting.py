@@ -5,9 +5,12 @@
 1. each training segment is split: its last ``validation_fraction`` is held out (or a separate validation
    record is given);
 2. batch least squares (Eq. 4) on the training parts (lags never cross a segment's ends);
-3. free-run refinement (:func:`~incipient.models.free_run.refine_free_run`), kept only if it lowers the
-   held-out free-run error;
-4. a linear ARX model of the same lags fitted beside it as a yardstick;
+3. a linear ARX model of the same lags fitted beside it as a yardstick;
+4. free-run refinement (:func:`~incipient.models.free_run.refine_free_run`) from the least-squares
+   confidences; where neither free-runs better than the yardstick on the held-out data, the ARX model
+   written as confidences (an FRM that is the ARX model inside its ranges) is a second start, refined
+   too; the candidate with the lowest held-out free-run error is kept, so the model free-runs no worse than
+   the yardstick wherever the ARX start is exact;
 5. with a fault channel: its sign and size (:func:`~.channel.check_fault_channel`), the validity rule;
    with a :class:`~.tuning.TuneSpec`, the estimator's settings chosen on a surrogate plant
    (:func:`~.tuning.tune_estimator`); the reachable range of f_hat, and the estimator run on the held-out
@@ -39,6 +42,10 @@ class FitOptions:
     validation_fraction : the last share of each training segment held out (0.25)
     min_validation_rows : segments shorter than this many held-out rows are used whole for training (50)
     refine : free-run refinement of the confidences after least squares (True)
+    arx_start : where no least-squares candidate free-runs better than the linear ARX yardstick on the
+        held-out data, also start from the yardstick written as confidences
+        (:meth:`~incipient.models.arx.LinearARX.frm_confidences`), refined too; the candidate with the
+        lowest held-out free-run error is kept (True)
     refine_evaluations : trust-region evaluations of the refinement (20)
     band_level, band_factor : the band's quantile of |f_hat| on fault-free data and its margin (0.95, 1.5)
     weak_fraction : authority floor as a share of the typical fault-channel gain (0.1)
@@ -52,6 +59,7 @@ class FitOptions:
     validation_fraction: float = 0.25
     min_validation_rows: int = 50
     refine: bool = True
+    arx_start: bool = True
     refine_evaluations: int = 20
     band_level: float = 0.95
     band_factor: float = 1.5
@@ -74,6 +82,7 @@ class FitReport:
     errors: dict
     refinement: object = None
     refined_kept: bool = False
+    start: str = "least squares"
     channel: object = None
     rule: object = None
     band: object = None
@@ -92,6 +101,7 @@ class FitReport:
             "errors": self.errors,
             "refinement": None if self.refinement is None else {**self.refinement.to_dict(),
                                                                  "kept": self.refined_kept},
+            "start": self.start,
             "channel": None if self.channel is None else self.channel.to_dict(),
             "rule": None if self.rule is None else self.rule.to_dict(),
             "band": None if self.band is None else self.band.to_dict(),
@@ -166,7 +176,7 @@ def run_on_record(estimator, rule, record, t0_s=0.0):
 
 
 #: the phases of :func:`fit_for_estimation`, in order (for a progress bar)
-FIT_PHASES = ("least squares", "free-run refinement", "ARX yardstick", "fault channel", "tuning", "band")
+FIT_PHASES = ("least squares", "ARX yardstick", "free-run refinement", "fault channel", "tuning", "band")
 
 
 def fit_for_estimation(model, segments, estimator_for=None, validation=None, options=None, progress=None):
@@ -191,24 +201,43 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     check_masks = condition_masks(check_on, opt.conditions, L)
     train_masks = condition_masks(train, opt.conditions, L)
     errors = {"least_squares": _errors(model, check_on, check_masks)}
-    refinement, kept = None, False
     step(FIT_PHASES[1])
-    if opt.refine:
-        if model.composition == "sum-product" and model.defuzzification == "height":
-            candidate = copy.deepcopy(model)
-            refinement = refine_free_run(candidate, train, max_evaluations=opt.refine_evaluations,
-                                         masks=train_masks if opt.conditions else None)
-            cand_err = _errors(candidate, check_on, check_masks)
-            errors["refined"] = cand_err
-            if cand_err["free_run"] < errors["least_squares"]["free_run"]:
-                model, kept = candidate, True
-        else:
-            notes.append("free-run refinement skipped: it needs sum-product composition and height defuzzification")
-    step(FIT_PHASES[2])
     arx = LinearARX(model.output, model.antecedents).fit(train)
     errors["arx"] = _arx_errors(arx, check_on, model.output, check_masks)
-    errors["model"] = errors["refined"] if kept else errors["least_squares"]
-    report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept,
+    step(FIT_PHASES[2])
+    # candidates: (name, model, refinement report, error key); the lowest held-out free-run error wins
+    candidates = [("least squares", model, None, "least_squares")]
+    reducible = model.composition == "sum-product" and model.defuzzification == "height"
+
+    def refine(name, start_model, key, fill):
+        refined = copy.deepcopy(start_model)
+        rep = refine_free_run(refined, train, max_evaluations=opt.refine_evaluations,
+                              masks=train_masks if opt.conditions else None, fill_unvisited=fill)
+        rkey = "refined" if key == "least_squares" else f"{key}_refined"
+        errors[rkey] = _errors(refined, check_on, check_masks)
+        candidates.append((name, refined, rep, rkey))
+
+    if opt.refine and reducible:
+        refine("least squares", model, "least_squares", True)
+    elif opt.refine:
+        notes.append("free-run refinement and the ARX start skipped: they need sum-product composition and height "
+                     "defuzzification")
+    # the paper's least-squares FRM first; the ARX start only where no least-squares candidate free-runs
+    # better than the linear yardstick (a lower free-run error alone does not make a better fault estimator:
+    # the fault channel's local gains matter too, and the nonlinear fit keeps them where it is good)
+    best_ls = min(errors[c[3]]["free_run"] for c in candidates)
+    if reducible and opt.arx_start and not best_ls < errors["arx"]["free_run"]:
+        from_arx = copy.deepcopy(model).set_confidences(arx.frm_confidences(model), fill_unvisited=False)
+        errors["arx_start"] = _errors(from_arx, check_on, check_masks)
+        candidates.append(("ARX", from_arx, None, "arx_start"))
+        if opt.refine:
+            refine("ARX", from_arx, "arx_start", False)
+    start_name, model, refinement, key = min(candidates, key=lambda c: (errors[c[3]]["free_run"], len(c[3])))
+    kept = refinement is not None
+    if refinement is None:  # the least-squares refinement's report, for the record, when it was not kept
+        refinement = next((c[2] for c in candidates if c[3] == "refined"), None)
+    errors["model"] = errors[key]
+    report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept, start=start_name,
                   n_train_rows=sum(_length(s) for s in train), n_validation_rows=sum(_length(s) for s in held),
                   n_segments=len(segments), notes=notes)
     if estimator_for is None:
