@@ -415,6 +415,27 @@ def test_simulate_format_trend_log_refuses_a_parquet_file(tmp_path):
     assert res.exit_code == 2 and "a trend log is a .csv file" in res.output
 
 
+def test_simulate_trend_log_start_sets_the_first_local_time(tmp_path):
+    import pandas as pd
+    from click.testing import CliRunner
+
+    from incipient.cli import main
+
+    runner = CliRunner()
+    out = tmp_path / "later.csv"
+    res = runner.invoke(main, ["simulate", "--format", "trend-log", "--days", "0.1", "--start", "2017-08-14 00:00",
+                               "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    first = pd.read_csv(out, nrows=1).iloc[0, 0]
+    assert pd.Timestamp(first) == pd.Timestamp("2017-08-14 00:01")  # the export's first 1-min row
+    for bad, why in (("14/08/2017 25:00", "not a date"), ("2017-08-14 00:00+02:00", "without a zone")):
+        res = runner.invoke(main, ["simulate", "--format", "trend-log", "--days", "0.1", "--start", bad,
+                                   "--out", str(tmp_path / "bad.csv")])
+        assert res.exit_code == 2 and "--start" in res.output and why in res.output
+    res = runner.invoke(main, ["simulate", "--days", "0.1", "--start", "2017-08-14", "--out", str(tmp_path / "t.csv")])
+    assert res.exit_code == 2 and "only with --format trend-log" in res.output
+
+
 def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
     from pathlib import Path
 

@@ -191,7 +191,10 @@ def _demo_hammerstein(out, duration_s):
                    "1-min log; faults none, fouling, valve-leak, valve-stuck) as a vendor's CSV export: local times "
                    "in America/New_York from 3 July 2017, degF, percent, cfm, On/Off, error cells and gaps "
                    "(docs/trend-logs.md).")
-def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_truth, daily, out_format):
+@click.option("--start", "start", default=None,
+              help="With --format trend-log: the local wall-clock time of the first row, e.g. '2017-07-24 00:00' "
+                   "(the season follows it; faults grow from day 5 of the record).  Default: 2017-07-03 00:00.")
+def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_truth, daily, out_format, start):
     """Simulate the cooling-coil subsystem in closed loop (10 s records, set point moving 12-30 degC)."""
     from .plants.coil import AirFlowSchedule, CoolingCoilSubsystem
     from .plants.coil.faults import preset
@@ -199,7 +202,9 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
     from .units import DAY_S
 
     if out_format == "trend-log":
-        return _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, daily)
+        return _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, daily, start)
+    if start is not None:
+        raise click.BadParameter("only with --format trend-log", param_hint="--start")
     if not str(out_path).lower().endswith((".parquet", ".csv")):
         raise click.BadParameter(f"must end in .parquet or .csv, got {out_path!r}", param_hint="--out")
     if plot_path is not None and not str(plot_path).lower().endswith(".png"):
@@ -248,7 +253,21 @@ def simulate(design, fault_name, days, seed, out_path, plot_path, air_flow, no_t
         click.echo(f"  picture: {plot_path}")
 
 
-def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, daily):
+def _local_start(text):
+    """``--start`` as 'YYYY-MM-DD HH:MM' (checked here, so that a typo is named, not a pandas trace)."""
+    import pandas as pd
+
+    try:
+        when = pd.Timestamp(text)
+    except (ValueError, TypeError):
+        raise click.BadParameter(f"not a date and time: {text!r} (e.g. '2017-07-24 00:00')", param_hint="--start") \
+            from None
+    if when.tzinfo is not None:
+        raise click.BadParameter(f"give the local wall-clock time without a zone, got {text!r}", param_hint="--start")
+    return when.strftime("%Y-%m-%d %H:%M")
+
+
+def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, daily, start=None):
     """``simulate --format trend-log``: the building scenario written as a vendor's trend-log CSV."""
     from .plants.coil.trendlog import simulate_trend_log
 
@@ -260,7 +279,8 @@ def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, dai
     _check_out_dir(out_path)
     t0 = time.perf_counter()
     try:
-        info = simulate_trend_log(out_path, days, fault=fault_name, seed=seed, design=design)
+        when = {} if start is None else {"start": _local_start(start)}
+        info = simulate_trend_log(out_path, days, fault=fault_name, seed=seed, design=design, **when)
     except ValueError as err:
         raise click.UsageError(str(err)) from None
     click.echo(f"{design}, building operation, fault {fault_name}, {days:g} days in {time.perf_counter() - t0:.1f} s "
