@@ -354,8 +354,8 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
             warnings.warn(f"the band (+-{report.band.half_width:.4g}) is at least half of the range f_hat can reach "
                           f"{report.reachable}: few faults can leave it; raise injection_gain or improve the model",
                           TrustWarning)
-        if report.tuning is not None and report.tuning.score > 0.5:
-            warnings.warn(f"even the tuned estimator errs by {100 * report.tuning.score:.0f} % of expected_max "
+        if report.tuning is not None and report.tuning.error > 0.5:
+            warnings.warn(f"even the tuned estimator errs by {100 * report.tuning.error:.0f} % of expected_max "
                           f"({report.tuning.expected_max:g}) on the surrogate plant: this model cannot size faults "
                           "of that size; improve the model (partitions, lags, data) before trusting its estimates",
                           TrustWarning)

@@ -117,7 +117,8 @@ def report_lines(report, output_span):
     if report.tuning is not None:
         t = report.tuning
         lines.append(f"  tuned on a surrogate plant (ramps to +-{t.expected_max:g} on the held-out records): error "
-                     f"{100 * t.score:.1f} % of expected_max (configured settings: {100 * t.start_score:.1f} %)")
+                     f"{100 * t.error:.1f} % of expected_max (score with the saturation penalty {100 * t.score:.1f} %; "
+                     f"configured settings {100 * t.start_score:.1f} %)")
         lines += [f"    {r}" for r in t.reasons]
     if report.reachable is not None:
         lines.append(f"  f_hat can reach [{report.reachable[0]:.4g}, {report.reachable[1]:.4g}]")

@@ -28,7 +28,9 @@ as written.  Metrics (all over the valid samples from ``skip_days`` on):
 - ``twin_days_inside``: share of the twin's days (with valid samples) whose mean f_hat lies inside the band;
 - ``last_week_detected``: share of the faulty run's valid samples of the last 7 days with the band
   excluding zero on the fault's side (f_hat_lo > 0 for a positive fault);
-- the fit's held-out free-run RMSE of least squares, of the refined model and of the ARX yardstick.
+- the fit's held-out free-run RMSE of least squares, of the refined model, of the ARX start (refined) when
+  it was tried, of the model kept (and which start it came from) and of the ARX yardstick; the settings
+  ``--tune`` chose and its surrogate score.
 
 A fit that fails (the fault-channel check refusing the model, say) is a result: the row carries the status
 and no estimates.
@@ -53,7 +55,8 @@ TARGETS = {"rmse_pct": 15.0, "twin_coverage": 0.95, "max_at_limit": 0.01, "twin_
 #: plant -> (fault, kind); building plants are judged on the building-scenario targets as well
 FAULTS = {"heating-zone": ("valve offset", "actuator"), "pumped-tank": ("pump wear", "component"),
           "room-sensor": ("sensor drift", "sensor"), "coil-building": ("air-side fouling", "component"),
-          "coil-building-leak": ("valve leak (offset)", "actuator")}
+          "coil-building-leak": ("valve leak (offset)", "actuator"),
+          "heating-coil-capacity": ("valve capacity loss (gain)", "actuator")}
 BUILDING = ("coil-building", "coil-building-leak")
 
 
@@ -235,6 +238,11 @@ def _plant(name, s, work):
     row.update(truth_column=cfg.truth_column, fit_ls_free_run=e["least_squares"]["free_run"],
                fit_refined_free_run=e.get("refined", {}).get("free_run", math.nan),
                fit_arx_free_run=e["arx"]["free_run"], fit_model_one_step=e["model"]["one_step"],
+               fit_model_free_run=e["model"]["free_run"], fit_start=report.start,
+               fit_arx_start_free_run=e.get("arx_start_refined", e.get("arx_start", {})).get("free_run", math.nan),
+               tuned=None if report.tuning is None else report.tuning.chosen,
+               tune_score=math.nan if report.tuning is None else report.tuning.score,
+               tune_error=math.nan if report.tuning is None else report.tuning.error,
                refined_kept=bool(report.refined_kept), beats_arx=bool(e["model"]["free_run"] < e["arx"]["free_run"]),
                channel_agree=math.nan if report.channel is None else float(report.channel.fraction_agree),
                channel_weak=math.nan if report.channel is None else float(report.channel.fraction_weak),

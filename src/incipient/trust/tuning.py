@@ -80,9 +80,9 @@ class TuneReport:
     """The settings chosen, their score and every candidate tried.
 
     ``chosen``: {setting: value} in configuration terms, the settings searched (those given by hand are
-    not); ``score``: the objective (RMS error of f_hat as a
-    share of expected_max); ``scenario_rmse``: per scenario ('zero', 'up', 'down') the RMS error in fault
-    units; ``trials``: list of (settings dict, score); ``reasons``: one line per setting saying why."""
+    not); ``score``: the objective (RMS error of f_hat as a share of expected_max, plus the saturation
+    penalty); ``scenario_rmse``: per scenario ('zero', 'up', 'down') the RMS error in fault units, and under
+    'error' the RMS error alone as a share of expected_max (:attr:`error`); ``trials``: list of (settings dict, score); ``reasons``: one line per setting saying why."""
 
     chosen: dict
     score: float
@@ -93,6 +93,11 @@ class TuneReport:
     expected_max: float
     time_scale_s: float | None
     eval_from_s: float
+
+    @property
+    def error(self):
+        """The chosen settings' RMS error on the surrogate as a share of expected_max (no penalty)."""
+        return float(self.scenario_rmse.get("error", self.score))
 
     def config_tables(self):
         """The chosen settings as the configuration's tables: {'fault': {...}, 'estimator': {...}}."""
@@ -105,7 +110,7 @@ class TuneReport:
         return out
 
     def to_dict(self):
-        return {"chosen": self.chosen, "score": self.score, "start_score": self.start_score,
+        return {"chosen": self.chosen, "score": self.score, "error": self.error, "start_score": self.start_score,
                 "scenario_rmse": self.scenario_rmse, "reasons": self.reasons, "expected_max": self.expected_max,
                 "time_scale_s": self.time_scale_s, "eval_from_s": self.eval_from_s, "n_trials": len(self.trials)}
 
@@ -223,9 +228,9 @@ def _score(estimator, rule, cases, expected_max, eval_from_s):
     if n_all == 0:
         return np.inf, {}
     rmse = {k: float(np.sqrt(s / n)) if n else float("nan") for k, (s, n) in sq.items()}
-    total = float(np.sqrt(sum(s for s, _ in sq.values()) / n_all)) / expected_max
-    total += _SATURATION_PENALTY * max(0.0, at_edge / n_all - 0.01)
-    return total, rmse
+    error = float(np.sqrt(sum(s for s, _ in sq.values()) / n_all)) / expected_max
+    rmse["error"] = error  # the RMS error alone, as a share of expected_max
+    return error + _SATURATION_PENALTY * max(0.0, at_edge / n_all - 0.01), rmse
 
 
 def _candidates(estimator, spec, records, model, residual_rms):
@@ -255,7 +260,7 @@ def _candidates(estimator, spec, records, model, residual_rms):
     return {k: v for k, v in out.items() if k not in spec.fixed and v}
 
 
-def _reasons(chosen, start, candidates, spec, estimator_reach, eval_from_s, shortest_s, score):
+def _reasons(chosen, start, candidates, spec, estimator_reach, eval_from_s, shortest_s, error):
     lines = []
     lo, hi = estimator_reach
     if "injection_gain" in candidates:
@@ -277,8 +282,8 @@ def _reasons(chosen, start, candidates, spec, estimator_reach, eval_from_s, shor
     if min(abs(lo), abs(hi)) < spec.expected_max:
         lines.append(f"warning: f_hat cannot reach expected_max {spec.expected_max:g} (its range is [{lo:.4g}, "
                      f"{hi:.4g}]): raise the hand-set injection_gain or the relay levels")
-    lines.append(f"the surrogate error is {100 * score:.0f} % of expected_max"
-                 + (": faults much smaller than expected_max cannot be sized with this model" if score > 0.5 else ""))
+    lines.append(f"the surrogate error is {100 * error:.0f} % of expected_max"
+                 + (": faults much smaller than expected_max cannot be sized with this model" if error > 0.5 else ""))
     lines.append(f"scored on the valid samples after {eval_from_s / HOUR_S:.1f} h of each held-out record "
                  "(the slowest candidate's settling)")
     if spec.time_scale_s is None or spec.time_scale_s > shortest_s:
@@ -357,7 +362,7 @@ def tune_estimator(estimator, rule, records, spec, progress=None):
     chosen = {k: _round(v) for k, v in current.items()}
     tuned = _build(estimator, chosen)
     best, rmse = evaluate(chosen)
-    reasons = _reasons(chosen, start, cands, spec, reachable_range(tuned), eval_from_s, shortest_s, best)
+    reasons = _reasons(chosen, start, cands, spec, reachable_range(tuned), eval_from_s, shortest_s, rmse['error'])
     report = TuneReport(chosen=chosen, score=float(best), start_score=float(start_score), scenario_rmse=rmse,
                         trials=trials, reasons=reasons, expected_max=spec.expected_max,
                         time_scale_s=spec.time_scale_s, eval_from_s=float(eval_from_s))
