@@ -211,3 +211,31 @@ def test_monitor_cli_errors(units, tmp_path):
     r = _cli("monitor", "start", "--model", model, "--out", tmp_path / "v.state", "--online", "fortnightly",
              check=False)
     assert r.returncode == 2 and "schedule must be" in r.stderr
+
+
+def test_a_model_fitted_without_a_fault_channel_gets_one_at_monitor_start(tmp_path):
+    """The fault channel may come at monitor start: refused without --fault-column (naming it), and with it
+    the same estimator as a [fault] table would give, validity without the fit's authority floor, no band,
+    and a warning that says so."""
+    from incipient import HammersteinPlant
+    from incipient.experiments.identification import excitation_record
+
+    cfg = load_config(EXAMPLES / "hammerstein_model.toml")
+    fault = cfg.raw["fault"]
+    model = cfg.model().fit(excitation_record(HammersteinPlant(), 20_000, seed=1))
+    bare = {k: v for k, v in cfg.raw.items() if k != "fault"}
+    path = model.save(tmp_path / "bare.npz", extra={"config": bare})
+    r = _cli("monitor", "start", "--model", path, "--out", tmp_path / "a.state", check=False)
+    assert r.returncode != 0 and "--fault-column" in r.stderr + r.stdout and not (tmp_path / "a.state").exists()
+    r = _cli("monitor", "start", "--model", path, "--out", tmp_path / "a.state", "--injection-gain", "2", check=False)
+    assert r.returncode != 0 and "--fault-column" in r.stderr + r.stdout
+    args = ["--fault-column", fault["column"], "--fault-gain", fault.get("gain", 1.0),
+            "--injection-gain", fault.get("injection_gain", 1.0)]
+    r = _cli("monitor", "start", "--model", path, "--out", tmp_path / "a.state", *args)
+    assert "named at monitor start" in r.stdout + r.stderr
+    unit = load_unit(tmp_path / "a.state")
+    with_fault = model.save(tmp_path / "full.npz", extra={"config": cfg.raw})
+    reference = spec_from_model_file(with_fault)
+    assert unit.spec.estimator.to_dict() == reference.estimator.to_dict()
+    assert unit.spec.trust is not None and unit.spec.trust.band is None
+    assert unit.spec.trust.rule.authority_floor is None

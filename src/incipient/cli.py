@@ -505,6 +505,13 @@ def monitor():
                    "days).  Default: the model's [estimator] fef_tau_s.")
 @click.option("--injection-gain", type=float, default=None,
               help="Override G_n, the injection gain.  Default: the model's [fault] injection_gain.")
+@click.option("--fault-column", default=None,
+              help="The fault channel (an input column or 'output'), for a model fitted without a [fault] table.  "
+                   "Default: the model's [fault] column.")
+@click.option("--fault-gain", type=float, default=None,
+              help="D of x = x_0 + D f (or x_0 (1 + D f)).  Default: the model's [fault] gain (1).")
+@click.option("--fault-kind", type=click.Choice(["offset", "gain"]), default=None,
+              help="How the fault enters its channel.  Default: the model's [fault] kind (offset).")
 @click.option("--max-gap-s", type=float, default=60.0, show_default=True,
               help="Gaps up to this long are bridged by interpolation; longer ones restart the estimator with "
                    "f_hat held.")
@@ -518,31 +525,47 @@ def monitor():
 @click.option("--alarm-clear-h", type=click.FloatRange(min=0.0, max=1e6), default=None,
               help="Valid hours within the clear level to clear it.  Default: the persistence time.")
 @click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
-def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, max_gap_s,
-                  alarm_threshold, alarm_clear, alarm_persistence_h, alarm_clear_h, force):
-    """Create a unit to monitor from a fitted model (with its alarm rule: docs/report.md)."""
-    from .monitor import schedule_from_text
-    from .monitor.unit import spec_from_model_file, start_unit
+def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, fault_column,
+                  fault_gain, fault_kind, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h, alarm_clear_h,
+                  force):
+    """Create a unit to monitor from a fitted model (with its alarm rule: docs/report.md).
+
+    A model fitted without a [fault] table gets its fault channel here (--fault-column, --fault-gain,
+    --fault-kind, --injection-gain); it then has no fit-time channel check and no band."""
+    import warnings
 
     if not str(out_path).endswith(".state"):
         raise click.BadParameter(f"a unit state file must end in .state, got {Path(out_path).name!r}",
                                  param_hint="--out")
-    try:
-        spec = spec_from_model_file(model_path, _schedule_option(online),
-                                    {"c1": c1, "c2": c2, "aaf_tau_s": aaf_tau_s, "fef_tau_s": fef_tau_s,
-                                     "injection_gain": injection_gain}, max_gap_s=max_gap_s,
-                                    alarm={"threshold": alarm_threshold, "clear": alarm_clear,
-                                           "persistence_s": alarm_persistence_h * 3600.0,
-                                           "clear_s": None if alarm_clear_h is None else alarm_clear_h * 3600.0})
-        path = start_unit(spec, out_path, force=force)
-    except (ValueError, OSError) as err:
-        raise DataError(str(err)) from None
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        spec, path = _start(model_path, out_path, online, force, max_gap_s,
+                            {"c1": c1, "c2": c2, "aaf_tau_s": aaf_tau_s, "fef_tau_s": fef_tau_s,
+                             "injection_gain": injection_gain, "fault_column": fault_column, "fault_gain": fault_gain,
+                             "fault_kind": fault_kind},
+                            {"threshold": alarm_threshold, "clear": alarm_clear,
+                             "persistence_s": alarm_persistence_h * 3600.0,
+                             "clear_s": None if alarm_clear_h is None else alarm_clear_h * 3600.0})
+    _echo_warnings(caught)
     sched = spec.schedule
     click.echo(f"started {path}: {spec.output} from {', '.join(spec.inputs)}, fault on "
                f"{spec.estimator.fault_channel!r}; "
                + ("fault estimation only" if sched is None else f"OLFES {sched.name or online}"))
     click.echo("  alarm: " + ("none (the model has no band: give --alarm-threshold)" if spec.alarm is None else
                               _alarm_rule_text(spec.alarm.to_dict())))
+
+
+def _start(model_path, out_path, online, force, max_gap_s, overrides, alarm):
+    from .monitor.unit import spec_from_model_file, start_unit
+
+    try:
+        spec = spec_from_model_file(model_path, _schedule_option(online), overrides, max_gap_s=max_gap_s,
+                                    alarm=alarm)
+        path = start_unit(spec, out_path, force=force)
+    except (ValueError, OSError) as err:
+        raise DataError(str(err)) from None
+    return spec, path
 
 
 def _alarm_rule_text(rule):

@@ -25,7 +25,8 @@ BATCH_ROWS = 65_536
 #: estimator settings ``monitor start`` may change without re-fitting: config section and key
 ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
                        "aaf_tau_s": ("estimator", "aaf_tau_s"), "fef_tau_s": ("estimator", "fef_tau_s"),
-                       "injection_gain": ("fault", "injection_gain")}
+                       "injection_gain": ("fault", "injection_gain"), "fault_column": ("fault", "column"),
+                       "fault_gain": ("fault", "gain"), "fault_kind": ("fault", "kind")}
 
 
 def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, alarm=None,
@@ -41,6 +42,11 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     if "config" not in model.saved_extra_:
         raise ValueError(f"{model_path} has no configuration: write it with `incipient fit`")
     raw = _deep_copy(model.saved_extra_["config"])
+    fitted_with_fault = raw.get("fault") is not None
+    given = {k for k, v in (overrides or {}).items() if v is not None}
+    if not fitted_with_fault and given & {"injection_gain", "fault_gain", "fault_kind"} and "fault_column" not in given:
+        raise ValueError(f"{model_path} was fitted without a [fault] table: name the fault channel with "
+                         "--fault-column (an input column or 'output')")
     for key, value in (overrides or {}).items():
         if value is None:
             continue
@@ -52,8 +58,23 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     assert isinstance(model, FuzzyRelationalModel)
     from ..trust import EstimateTrust
 
+    if not cfg.has_fault:
+        raise ValueError(f"{model_path} was fitted without a [fault] table, so it has no fault channel: name it "
+                         "with --fault-column (and --fault-gain, --injection-gain), or fit again with [fault]")
     est = cfg.estimator(model)
     trust = EstimateTrust.from_fit(model.saved_extra_.get("trust"), est)
+    if not fitted_with_fault:
+        # the channel came now: validity without the fit-time authority floor, no band
+        from ..trust import ValidityRule
+
+        v = cfg.validity
+        rule = ValidityRule(est.fault_channel, float(np.sign(est.injection_gain)), None, v["min_coverage"],
+                            v["settle_start_multiple"], v["settle_restart_multiple"], cfg.validity_conditions(),
+                            est.fault_kind)
+        trust = EstimateTrust.for_estimator(est, rule, None)
+        warnings.warn(f"the fault channel {est.fault_channel!r} was named at monitor start, not at fit: its sign was "
+                      "not checked on the training data and the estimates carry no band (fit with a [fault] "
+                      "table, or with --tune, to get both)", UserWarning, stacklevel=2)
     if trust is not None and trust.band is None and (model.saved_extra_.get("trust") or {}).get("band"):
         warnings.warn("the band stored with the model was calibrated for other estimator settings: estimates "
                       "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
