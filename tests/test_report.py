@@ -191,3 +191,20 @@ def test_the_report_renders_in_a_headless_browser(unit, tmp_path):
     blank_box = ref[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
     assert (blank_box < 0.94).any(axis=2).mean() < 0.02
     print(f"chromium rendered the report in {seconds:.2f} s")
+
+
+def test_a_named_gain_fault_is_shown_in_the_users_terms(unit):
+    """A gain fault named in the configuration ([fault] kind = "gain", label) reads in percent under its
+    name on the page, beside f_hat as a fraction."""
+    import dataclasses
+
+    from incipient.faults import FaultTerms
+    from incipient.report.unit import build_unit_report, render_html
+
+    _, state = unit
+    report = build_unit_report(state)
+    assert report.in_user_terms(report.headline["f_hat"]) is None  # the example names nothing
+    named = dataclasses.replace(report, terms=FaultTerms("gain", "valve capacity loss"), fault_unit="fraction")
+    f = named.headline["f_hat"]
+    html = render_html(named)
+    assert f"valve capacity loss {100 * f:.1f} %" in html and "fraction" in html

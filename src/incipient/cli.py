@@ -369,7 +369,9 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
     span = float(model.variables[model.output].hi - model.variables[model.output].lo)
     click.echo(f"fitted {model.n_rules} rules on {report.n_train_rows:,} rows ({report.n_segments} segment(s)) in "
                f"{time.perf_counter() - t0:.1f} s -> {out}")
-    for line in report_lines(report, span):
+    from .faults import FaultTerms
+
+    for line in report_lines(report, span, FaultTerms.from_config(cfg.raw.get("fault"))):
         click.echo(line)
     click.echo(f"  unvisited rules {int(model.unvisited_.sum())}; values clipped to ranges {model.n_clipped_}")
 

@@ -39,7 +39,8 @@ def plot_unit_report(report, path=None, dpi=110):
     _alarm_levels(ax, report)
     _alarm_spans(ax, report, origin)
     _forecast_line(ax, report, origin)
-    ax.set_ylabel(f"fault estimate [{report.fault_unit}]" if report.fault_unit else "fault estimate")
+    name = "fault estimate" if report.fault_label == "fault" else report.fault_label
+    ax.set_ylabel(f"{name} [{report.fault_unit}]" if report.fault_unit else name)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8, ncols=2)
     days, frac = report.daily_valid

@@ -94,8 +94,12 @@ def fit_files(config_path, data_paths, validate_paths=(), options=None, progress
     return cfg, report
 
 
-def report_lines(report, output_span):
-    """The fit's headline, line by line, for a terminal."""
+def report_lines(report, output_span, terms=None):
+    """The fit's headline, line by line, for a terminal; ``terms`` (:class:`~incipient.faults.FaultTerms`)
+    adds the reachable range and the band in the user's terms (a gain fault in percent)."""
+    def user(value):
+        return f" ({terms.format(value)})" if terms is not None and terms.named else ""
+
     e = report.errors
     pct = (lambda x: f" ({100 * x / output_span:.2f} % of the output's range)") if output_span > 0 else (lambda x: "")
     where = "held-out data" if report.n_validation_rows else "the training data (nothing held out)"
@@ -121,10 +125,12 @@ def report_lines(report, output_span):
                      f"configured settings {100 * t.start_score:.1f} %)")
         lines += [f"    {r}" for r in t.reasons]
     if report.reachable is not None:
-        lines.append(f"  f_hat can reach [{report.reachable[0]:.4g}, {report.reachable[1]:.4g}]")
+        lines.append(f"  f_hat can reach [{report.reachable[0]:.4g}, {report.reachable[1]:.4g}]"
+                     f"{user(report.reachable[1])}")
     if report.band is not None:
         b = report.band
-        lines.append(f"  band on held-out fault-free data: +-{b.half_width:.4g} (RMS {b.rms:.3g}, drift "
+        lines.append(f"  band on held-out fault-free data: +-{b.half_width:.4g}{user(b.half_width)} "
+                     f"(RMS {b.rms:.3g}, drift "
                      f"{b.drift_per_day:+.3g}/day; valid {100 * report.valid_fraction:.0f} % of the time); smallest "
                      f"detectable fault {b.smallest_detectable:.4g}")
     lines += [f"  note: {n}" for n in report.notes]

@@ -47,7 +47,10 @@ class UnitReport:
     settings : list of (str, str)
         The settings that produced the estimates, as label and value.
     fault_unit : str
-        The fault's unit from the model's configuration ("" when it does not say).
+        The fault's unit from the model's configuration ("" when it does not say; "fraction" for a gain
+        fault, whose headline is also given in percent).
+    terms : FaultTerms or None
+        How the configuration names the fault (:class:`~incipient.faults.FaultTerms`: kind, label, unit).
     """
 
     unit: str
@@ -64,7 +67,20 @@ class UnitReport:
     quality: dict | None
     settings: list
     fault_unit: str = ""
+    terms: object = None
     generated_at: str = field(default_factory=lambda: time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+
+    @property
+    def fault_label(self):
+        """The fault's name ("fault" when the configuration does not name it)."""
+        return "fault" if self.terms is None else self.terms.label
+
+    def in_user_terms(self, value):
+        """``value`` as the user states the fault ('valve capacity loss 9.8 %'), or None when the
+        configuration does not name it."""
+        if self.terms is None or not self.terms.named or value is None:
+            return None
+        return self.terms.format(value)
 
     @property
     def alarm(self):
@@ -166,9 +182,13 @@ def build_unit_report(state_path, limit=None, window_days=DEFAULT_WINDOW_DAYS, l
     forecast = unit_forecast(spec, h["t_s"], h["f_hat"], h["valid"], limit, window_days, level)
     extra = getattr(spec.model, "saved_extra_", None) or {}
     config = spec.config or {}
+    from ..faults import FaultTerms
+
+    terms = FaultTerms.from_config(config.get("fault"))
+    unit_text = "fraction" if terms.kind == "gain" else str(terms.unit or "")
     return UnitReport(path.name.removesuffix(".state"), str(path), h["t_s"], h["f_hat"], h["f_hat_lo"],
                       h["f_hat_hi"], h["valid"], fault, summary, headline, forecast, _quality(extra.get("trust"), spec),
-                      _settings(spec, forecast), str((config.get("fault") or {}).get("unit") or ""))
+                      _settings(spec, forecast), unit_text, terms)
 
 
 def _history(path, parts):

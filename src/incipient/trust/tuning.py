@@ -82,7 +82,8 @@ class TuneReport:
     ``chosen``: {setting: value} in configuration terms, the settings searched (those given by hand are
     not); ``score``: the objective (RMS error of f_hat as a share of expected_max, plus the saturation
     penalty); ``scenario_rmse``: per scenario ('zero', 'up', 'down') the RMS error in fault units, and under
-    'error' the RMS error alone as a share of expected_max (:attr:`error`); ``trials``: list of (settings dict, score); ``reasons``: one line per setting saying why."""
+    'error' the RMS error alone as a share of expected_max (:attr:`error`); ``trials``: list of (settings
+    dict, score); ``reasons``: one line per setting saying why."""
 
     chosen: dict
     score: float
