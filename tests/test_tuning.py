@@ -147,3 +147,25 @@ def test_cli_tune_needs_expected_max(records, tmp_path):
                                   str(tmp_path / "m.npz"), "--tune"])
     assert r.exit_code != 0
     assert "expected_max" in r.output and not (tmp_path / "m.npz").exists()
+
+
+def test_gain_fault_candidates_keep_the_multiplier_positive():
+    """For a gain channel the injection gains searched keep 1 + v >= 0.1 (|G_n| x relay level <= 0.9), and a
+    configured start the estimator would refuse is no candidate (tuning goes on without it)."""
+    import dataclasses
+
+    from incipient import HammersteinPlant, HysteresisRelay, SlidingModeFaultEstimator
+    from incipient.experiments.identification import excitation_record
+    from incipient.io import load_config
+    from incipient.trust.tuning import _candidates
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "examples" / "hammerstein_model.toml")
+    model = cfg.model().fit(excitation_record(HammersteinPlant(), 5_000, seed=1))
+    est = SlidingModeFaultEstimator(model, switching=HysteresisRelay(), mode="single-rate", fault_kind="gain",
+                                    fault_channel="u", injection_gain=0.5)
+    rec = {"u": np.full(50, 0.3), "y": np.zeros(50)}
+    for em in (0.1, 0.3, 2.0):
+        gains = _candidates(est, TuneSpec(em), [rec], model, 0.0)["injection_gain"]
+        assert gains and all(abs(g) * 0.5 <= 0.9 + 1e-12 for g in gains), (em, gains)
+    with pytest.raises(ValueError, match="gain"):
+        dataclasses.replace(est, injection_gain=3.0)

@@ -17,7 +17,8 @@ Settings searched (each one fixed when the configuration gives it by hand: hand 
 
 - the injection gain G_n, so that f_hat can reach 1.5, 3 or 6 times ``expected_max`` on either side
   (its sign stays the configured one, which the fault-channel check has confirmed; a configured G_n that
-  cannot reach 1.5 x ``expected_max`` is not kept);
+  cannot reach 1.5 x ``expected_max`` is not kept); for a gain fault only those that keep the multiplier
+  1 + v at 0.1 or more, or the largest that does;
 - the FEF time constant (Eq. 15) over 15 min .. 16 h, at most a tenth of the shortest held-out record and
   of ``time_scale_s``, at least five samples;
 - the AaF time constant (Eq. 16): 5, 20 or 80 samples;
@@ -54,6 +55,8 @@ _AAF_SAMPLES = (5.0, 20.0, 80.0)
 _C1_SAMPLES = (0.0, 0.5, 2.0)
 _RELAY_RMS = (0.25, 1.0)
 _SATURATION_PENALTY = 10.0
+#: a gain channel's injection keeps 1 + v >= 1 - this (|G_n| x level <= this)
+_GAIN_MULTIPLIER_MARGIN = 0.9
 
 
 @dataclass(frozen=True)
@@ -242,8 +245,14 @@ def _candidates(estimator, spec, records, model, residual_rms):
     unit = dataclasses.replace(estimator, injection_gain=float(np.sign(estimator.injection_gain)))
     lo, hi = reachable_range(unit)
     per_unit = min(abs(lo), abs(hi))
-    out["injection_gain"] = [float(np.sign(estimator.injection_gain) * m * spec.expected_max / per_unit)
-                             for m in _REACH_MULTIPLES]
+    gains = [float(np.sign(estimator.injection_gain) * m * spec.expected_max / per_unit) for m in _REACH_MULTIPLES]
+    if getattr(estimator, "fault_kind", "offset") == "gain":
+        # the multiplier 1 + v must stay positive: |G_n| times the largest switching level below 1
+        sw = estimator.switching
+        level = max(abs(sw.low), abs(sw.high)) if hasattr(sw, "high") else abs(sw.gain)
+        top = _GAIN_MULTIPLIER_MARGIN / level
+        gains = [g for g in gains if abs(g) <= top] or [float(np.sign(estimator.injection_gain) * top)]
+    out["injection_gain"] = gains
     cap = shortest / 10.0
     if spec.time_scale_s is not None:
         cap = min(cap, spec.time_scale_s / 10.0)
@@ -328,7 +337,12 @@ def tune_estimator(estimator, rule, records, spec, progress=None):
     def evaluate(settings):
         key = repr(sorted(settings.items()))
         if key not in cache:
-            score, rmse = _score(_build(estimator, settings), rule, cases, spec.expected_max, eval_from_s)
+            try:
+                candidate = _build(estimator, settings)
+            except ValueError:  # settings the estimator refuses (e.g. a configured start) are no candidate
+                candidate = None
+            score, rmse = (np.inf, {"error": np.inf}) if candidate is None else \
+                _score(candidate, rule, cases, spec.expected_max, eval_from_s)
             cache[key] = (score, rmse)
             trials.append((dict(settings), score))
             if progress is not None:
