@@ -490,3 +490,48 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
         assert res.exit_code == 0, res.output
     parts = pd.concat([pd.read_csv(tmp_path / f"part{k}.csv") for k in (1, 2)], ignore_index=True)
     assert parts["t_s"].equals(est["t_s"]) and parts["f_hat"].equals(est["f_hat"])
+
+
+def test_one_model_serves_a_unit_whose_export_names_its_points_differently(tmp_path):
+    """monitor start --points: a second unit's export (other point names) read by its own mapping file gives
+    the numbers the first unit gets from the original export; a mapping naming a point the file lacks is an
+    error naming it."""
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from incipient.cli import main
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "trendlog"
+    runner = CliRunner()
+    train, test = tmp_path / "train.csv", tmp_path / "test.csv"
+    for path, seed, days in ((train, 0, "3"), (test, 1, "1")):
+        res = runner.invoke(main, ["simulate", "--format", "trend-log", "--days", days, "--seed", str(seed),
+                                   "--fault", "none", "--out", str(path)])
+        assert res.exit_code == 0, res.output
+    model = tmp_path / "m.npz"
+    res = runner.invoke(main, ["fit", "--data", str(train), "--config", str(example / "coil_trendlog.toml"),
+                               "--points", str(example / "ahu1_points.toml"), "--out", str(model), "--no-refine"])
+    assert res.exit_code == 0, res.output
+    # unit 2 exports the same points as AHU-2:... with other spellings
+    renamed = tmp_path / "ahu2.csv"
+    renamed.write_text(test.read_text().replace("AHU-1:", "ahu2/").replace("ahu2/SA-T ", "ahu2/SAT"))
+    mapping = tmp_path / "ahu2_points.toml"
+    lines = [ln.replace("AHU-1:", "ahu2/").replace('"ahu2/SA-T"', '"ahu2/SAT"')
+             for ln in (example / "ahu1_points.toml").read_text().splitlines()]
+    mapping.write_text("\n".join(lines) + "\n")
+    one, two = tmp_path / "u1.state", tmp_path / "u2.state"
+    for unit, data, extra in ((one, test, []), (two, renamed, ["--points", str(mapping)])):
+        res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(unit), *extra])
+        assert res.exit_code == 0, res.output
+        res = runner.invoke(main, ["monitor", "update", str(unit), "--data", str(data), "--out",
+                                   str(unit.with_suffix(".csv"))])
+        assert res.exit_code == 0, res.output
+    a, b = (pd.read_csv(u.with_suffix(".csv"), comment="#") for u in (one, two))
+    assert len(a) > 1000 and a["f_hat"].equals(b["f_hat"])
+    # unit 1's file read by unit 2's mapping: the points it names are not there
+    bad = tmp_path / "u3.state"
+    res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(bad), "--points", str(mapping)])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(main, ["monitor", "update", str(bad), "--data", str(test)])
+    assert res.exit_code != 0 and "ahu2/" in res.output

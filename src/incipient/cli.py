@@ -507,6 +507,9 @@ def monitor():
                    "days).  Default: the model's [estimator] fef_tau_s.")
 @click.option("--injection-gain", type=float, default=None,
               help="Override G_n, the injection gain.  Default: the model's [fault] injection_gain.")
+@click.option("--points", "points_path", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="This unit's mapping file (.toml or .csv) for its trend logs: role or model column -> the export's "
+                   "point name; replaces the one kept with the model (docs/trend-logs.md).  Default: the model's.")
 @click.option("--fault-column", default=None,
               help="The fault channel (an input column or 'output'), for a model fitted without a [fault] table.  "
                    "Default: the model's [fault] column.")
@@ -527,9 +530,9 @@ def monitor():
 @click.option("--alarm-clear-h", type=click.FloatRange(min=0.0, max=1e6), default=None,
               help="Valid hours within the clear level to clear it.  Default: the persistence time.")
 @click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
-def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, fault_column,
-                  fault_gain, fault_kind, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h, alarm_clear_h,
-                  force):
+def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, points_path,
+                  fault_column, fault_gain, fault_kind, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h,
+                  alarm_clear_h, force):
     """Create a unit to monitor from a fitted model (with its alarm rule: docs/report.md).
 
     A model fitted without a [fault] table gets its fault channel here (--fault-column, --fault-gain,
@@ -542,7 +545,7 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        spec, path = _start(model_path, out_path, online, force, max_gap_s,
+        spec, path = _start(model_path, out_path, online, force, max_gap_s, points_path,
                             {"c1": c1, "c2": c2, "aaf_tau_s": aaf_tau_s, "fef_tau_s": fef_tau_s,
                              "injection_gain": injection_gain, "fault_column": fault_column, "fault_gain": fault_gain,
                              "fault_kind": fault_kind},
@@ -558,12 +561,12 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                               _alarm_rule_text(spec.alarm.to_dict())))
 
 
-def _start(model_path, out_path, online, force, max_gap_s, overrides, alarm):
+def _start(model_path, out_path, online, force, max_gap_s, points, overrides, alarm):
     from .monitor.unit import spec_from_model_file, start_unit
 
     try:
         spec = spec_from_model_file(model_path, _schedule_option(online), overrides, max_gap_s=max_gap_s,
-                                    alarm=alarm)
+                                    alarm=alarm, points=points)
         path = start_unit(spec, out_path, force=force)
     except (ValueError, OSError) as err:
         raise DataError(str(err)) from None

@@ -30,11 +30,13 @@ ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
 
 
 def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, alarm=None,
-                         **guards):
+                         points=None, **guards):
     """A :class:`MonitorSpec` from a model written by ``incipient fit`` (its configuration is stored in it),
     with ``schedule`` (None: FE only), estimator ``overrides`` (keys of :data:`ESTIMATOR_OVERRIDES`) and
     ``alarm`` settings (keywords of :func:`~incipient.monitor.alarms.alarm_spec`: threshold, clear,
-    persistence_s, clear_s, factor; None values take the defaults, which derive the threshold from the band)."""
+    persistence_s, clear_s, factor; None values take the defaults, which derive the threshold from the band)
+    and ``points``: this unit's mapping file for its trend logs (:mod:`incipient.io.points`), which replaces
+    the one kept with the model (one model, many units whose exports name their points differently)."""
     from ..io import ModelConfig
     from ..models import FuzzyRelationalModel
 
@@ -54,6 +56,12 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
             raise ValueError(f"unknown estimator setting {key!r}; known: {sorted(ESTIMATOR_OVERRIDES)}")
         section, name = ESTIMATOR_OVERRIDES[key]
         raw.setdefault(section, {})[name] = value
+    if points is not None:
+        from ..io.points import load_points, resolve_points
+
+        mapping = load_points(points)
+        resolve_points(raw.get("columns", {}), mapping, source=str(points))
+        raw["reading"] = {**(raw.get("reading") or {}), "points": mapping}
     cfg = ModelConfig.from_dict(raw)
     assert isinstance(model, FuzzyRelationalModel)
     from ..trust import EstimateTrust
