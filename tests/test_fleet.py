@@ -164,7 +164,7 @@ def test_fleet_end_to_end_daily_exact_and_idempotent(sim, client, tmp_path):
         np.testing.assert_array_equal(hist["f_hat"].to_numpy(), ref.f_hat)
     df = read_summary(out).to_dataframe()
     assert list(df["rank"]) == [1, 2, 3, 4, 5, 6] and df["f_hat"].is_monotonic_decreasing
-    assert df["alarm"].isna().all() and df["forecast_days"].isna().all()  # later work
+    assert df["alarm"].isna().all() and df["forecast_days"].isna().all()  # these models have no band: no alarm rule
     assert r2.run["n_workers"] == 2 and r2.run["workers"][0]["kernels_compiled"] == 0
     assert not (out / "runs").exists() and not _no_temporaries(out)
     seq = {o.unit: load_unit(out / "units" / f"{o.unit}.state").state.seq for o in r2.outcomes}

@@ -208,3 +208,31 @@ def test_a_named_gain_fault_is_shown_in_the_users_terms(unit):
     f = named.headline["f_hat"]
     html = render_html(named)
     assert f"valve capacity loss {100 * f:.1f} %" in html and "fraction" in html
+
+
+def test_the_fleet_summary_carries_the_alarm_and_the_forecast(unit, tmp_path):
+    """A fleet unit's outcome carries its alarm (active or not; null without a rule) and the forecast toward
+    the alarm's level, the same as the unit's report computes from its whole history; the summary table
+    has them."""
+    from incipient import HammersteinPlant, Ramp, actuator_fault
+    from incipient.fleet.summary import FleetResult
+    from incipient.fleet.tasks import UnitOutcome, _standing
+    from incipient.monitor.unit import spec_from_model_file, start_unit, update_unit
+    from incipient.report import build_unit_report
+
+    tmp, state = unit
+    active, days, sentence = _standing(state)
+    rep = build_unit_report(state)
+    assert active == bool(rep.alarm["active"]) and sentence == rep.forecast.sentence()
+    assert (days is None) == (rep.forecast.status != "crossing")
+    r = HammersteinPlant().simulate(12 * DAY, 0.5, dt_s=10.0, fault=actuator_fault(Ramp(-0.03 / (10 * DAY))))
+    pd.DataFrame({"t_s": r.t_s + 10.0, "u": r.u, "y": r.y, "fault": r.fault}).to_parquet(tmp_path / "d.parquet")
+    neg = start_unit(spec_from_model_file(tmp / "hamm.npz"), tmp_path / "neg.state")
+    update_unit(neg, tmp_path / "d.parquet")
+    active, days, sentence = _standing(neg)
+    assert active is True and sentence.startswith("limit -")
+    rows = [UnitOutcome("neg", "updated", f_hat=-0.03, alarm=active, forecast_days=days, forecast=sentence),
+            UnitOutcome("quiet", "updated", f_hat=0.0)]
+    df = FleetResult(rows, {}).to_dataframe()
+    assert df.set_index("unit").loc["neg", "alarm"] == True  # noqa: E712 (a pandas boolean)
+    assert df.set_index("unit")["alarm"].isna().loc["quiet"] and df.set_index("unit").loc["neg", "forecast"] == sentence

@@ -2,8 +2,10 @@
 
 ``FLEET_DIR/summary.parquet`` (written atomically at the end of every ``incipient fleet update``) holds the
 columns of :data:`SUMMARY_COLUMNS`, and the run's figures (workers, timings, counts) as JSON in the file's
-metadata.  ``alarm`` and ``forecast_days`` are reserved for alarm thresholds and a time-to-threshold
-forecast, which come with later work: they are null for now.
+metadata.  ``alarm`` is whether the unit's alarm is active (null for a unit without an alarm rule: a model
+with no band and no ``--alarm-threshold``); ``forecast_days`` the days until f̂ is expected to reach the
+alarm's level (null unless a crossing is forecast) and ``forecast`` the forecast's sentence
+(:mod:`incipient.monitor.forecast`).
 """
 
 import json
@@ -18,7 +20,8 @@ __all__ = ["FleetResult", "SUMMARY_COLUMNS", "SUMMARY_FILE", "read_summary"]
 
 SUMMARY_FILE = "summary.parquet"
 #: the summary's columns, in file order
-SUMMARY_COLUMNS = ("rank", "unit", "status", "f_hat", "stage", "alarm", "forecast_days", "samples", "days_seen",
+SUMMARY_COLUMNS = ("rank", "unit", "status", "f_hat", "stage", "alarm", "forecast_days", "forecast", "samples",
+                   "days_seen",
                    "last_t_s", "rows_added", "files_applied", "files_skipped", "mi_stages_added", "restarts_added",
                    "created", "attempts", "seconds", "worker", "warnings", "error_type", "error")
 _META_KEY = b"incipient.fleet"
@@ -68,8 +71,6 @@ class FleetResult:
         for i, o in enumerate(self.ranked()):
             d = o.to_dict()
             d["rank"] = i + 1 if _finite(o.f_hat) else None
-            d["alarm"] = None
-            d["forecast_days"] = None
             d["warnings"] = "\n".join(o.warnings)
             rows.append(d)
         df = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))

@@ -78,6 +78,9 @@ class UnitOutcome:
     warnings: tuple = ()
     error: str | None = None
     error_type: str | None = None
+    alarm: bool | None = None
+    forecast_days: float | None = None
+    forecast: str | None = None
 
     def to_dict(self):
         d = asdict(self)
@@ -336,6 +339,36 @@ def _pick(s):
             "restarts": s["restarts"]}
 
 
+def _standing(state_path):
+    """(alarm active or None without an alarm rule, forecast days or None, forecast sentence or None) of the
+    unit now: the forecast (:func:`~incipient.monitor.forecast.unit_forecast`, toward the alarm's level)
+    reads only the history's last window, column by column."""
+    import pyarrow.parquet as pq
+
+    from ..monitor.forecast import DEFAULT_WINDOW_DAYS, unit_forecast
+    from ..monitor.store import history_parts
+    from ..units import DAY_S
+
+    unit = _load(state_path)
+    if unit is None or unit.spec.alarm is None:
+        return None, None, None
+    spec = unit.spec
+    active = bool(unit.state.alarm.active) if getattr(unit.state, "alarm", None) is not None else False
+    files = history_parts(state_path, unit.parts)
+    last = unit.state.summary(spec.sample_time_s).get("last_t_s")
+    if not files or last is None:
+        return active, None, None
+    since = float(last) - DEFAULT_WINDOW_DAYS * DAY_S
+    parts = [pq.read_table(f, columns=["t_s", "f_hat", "valid"], filters=[("t_s", ">=", since)]) for f in files]
+    t = np.concatenate([p.column("t_s").to_numpy() for p in parts])
+    f_hat = np.concatenate([p.column("f_hat").to_numpy() for p in parts])
+    valid = np.concatenate([p.column("valid").to_numpy(zero_copy_only=False) for p in parts])
+    fc = unit_forecast(spec, t, f_hat, valid) if t.size else None
+    if fc is None:
+        return active, None, None
+    return active, (float(fc.days) if fc.status == "crossing" else None), fc.sentence()
+
+
 # ---------------------------------------------------------------------------------------------- the update
 def update_units(tasks, run_dir, wait_s=60.0):
     """Update each unit of ``tasks`` (a list of :class:`UnitTask`) in turn; each fails alone.  Returns a
@@ -459,5 +492,6 @@ def _update(task, unit, before, wait_s):
             raise
         applied += 1
     status = "updated" if now["samples"] != (before or {"samples": 0})["samples"] else "up-to-date"
+    alarm, days, sentence = _standing(state_path)
     return UnitOutcome(task.id, status, files_applied=applied, files_skipped=skipped, created=before is None,
-                       **_counted(before, now))
+                       alarm=alarm, forecast_days=days, forecast=sentence, **_counted(before, now))
