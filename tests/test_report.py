@@ -236,3 +236,46 @@ def test_the_fleet_summary_carries_the_alarm_and_the_forecast(unit, tmp_path):
     df = FleetResult(rows, {}).to_dataframe()
     assert df.set_index("unit").loc["neg", "alarm"] == True  # noqa: E712 (a pandas boolean)
     assert df.set_index("unit")["alarm"].isna().loc["quiet"] and df.set_index("unit").loc["neg", "forecast"] == sentence
+
+
+def test_the_band_is_dropped_when_the_estimator_or_its_channel_changes(unit):
+    """The band is the spurious f_hat of the fitted estimator: a unit started with other filters, another
+    fault kind or channel carries none (with a warning), and its alarm then needs a threshold; the fitted
+    settings restated keep it."""
+    import warnings
+
+    from incipient.monitor.unit import spec_from_model_file
+
+    tmp, _ = unit
+    model = tmp / "hamm.npz"
+    assert spec_from_model_file(model).trust.band is not None
+    fitted_fef = spec_from_model_file(model).estimator.to_dict()["fef"]
+    assert spec_from_model_file(model, overrides={"c1": spec_from_model_file(model).estimator.c1}).trust.band \
+        is not None
+    for change in ({"fef_tau_s": 7200.0}, {"fault_kind": "gain", "injection_gain": 0.1}):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            spec = spec_from_model_file(model, overrides=change)
+        assert spec.trust.band is None and spec.alarm is None, change
+        assert any("calibrated for other estimator settings" in str(w.message) for w in caught)
+    assert fitted_fef["den"] != [7200.0 ** 2, 2 * 7200.0, 1.0]  # the fitted FEF was another one
+
+
+def test_an_alarm_out_of_reach_is_said_at_start_and_in_the_forecast(unit):
+    """A threshold f_hat cannot reach with the estimator's settings: monitor start warns that the alarm can
+    never be raised, and the forecast says 'out of reach' instead of giving days."""
+    import warnings
+
+    from incipient.monitor.forecast import unit_forecast
+    from incipient.monitor.unit import spec_from_model_file
+    from incipient.trust.saturation import reachable_range
+
+    tmp, _ = unit
+    reach = reachable_range(spec_from_model_file(tmp / "hamm.npz").estimator)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        spec = spec_from_model_file(tmp / "hamm.npz", alarm={"threshold": 2 * reach[1]})
+    assert any("can never be raised" in str(w.message) for w in caught)
+    t = np.arange(20 * 8640) * 10.0
+    fc = unit_forecast(spec, t, 1e-3 * t / DAY, np.ones(t.size, bool))
+    assert fc.status == "out of reach" and "out of reach" in fc.sentence() and not fc.has_number

@@ -535,3 +535,13 @@ def test_one_model_serves_a_unit_whose_export_names_its_points_differently(tmp_p
     assert res.exit_code == 0, res.output
     res = runner.invoke(main, ["monitor", "update", str(bad), "--data", str(test)])
     assert res.exit_code != 0 and "ahu2/" in res.output
+
+
+def test_a_decimal_comma_is_refused_and_inf_is_no_reading():
+    from incipient.io.cells import parse_cells
+
+    with pytest.raises(ValueError, match=r"column 'T'.*decimal comma.*row 0: '1,5'"):
+        parse_cells(["1,5", "2,5"], "T")
+    values, counts = parse_cells(["inf", "1", "-Infinity", "2.5"], "T")
+    assert np.isnan(values[[0, 2]]).all() and list(values[[1, 3]]) == [1.0, 2.5] and counts.missing == 2
+    assert parse_cells(["1,234.5", "7"], "T")[0][0] == 1234.5  # a thousands separator is still one

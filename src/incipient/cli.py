@@ -316,9 +316,11 @@ def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, dai
 def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, tune, points_path):
     """Identify a fuzzy relational model from data files and check it on held-out data.
 
-    Batch least squares (Eq. 4), then free-run refinement, a linear ARX yardstick and, with a [fault] table,
-    the fault channel's sign check and a band calibrated on held-out fault-free data.  Nothing is written
-    unless the fit succeeds."""
+    Batch least squares (Eq. 4), a linear ARX yardstick, free-run refinement (from the least-squares
+    confidences, and from the ARX model written as an FRM where least squares does not beat it; the best on
+    held-out data is kept) and, with a [fault] table, the fault channel's sign check, the estimator's
+    settings chosen on a surrogate plant (--tune) and a band calibrated on held-out fault-free data.
+    Nothing is written unless the fit succeeds."""
     import warnings
 
     from .io.fit import fit_files, report_lines
@@ -519,7 +521,7 @@ def monitor():
               help="How the fault enters its channel.  Default: the model's [fault] kind (offset).")
 @click.option("--max-gap-s", type=float, default=60.0, show_default=True,
               help="Gaps up to this long are bridged by interpolation; longer ones restart the estimator with "
-                   "f_hat held.")
+                   "f_hat held.  A model that reads trend logs uses its [reading] max_gap_s instead.")
 @click.option("--alarm-threshold", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="Raise an alarm when the band's bound nearest zero stays beyond +-this (fault units).  Default: "
                    "the band's half-width (no alarm when the model has no band).")

@@ -22,13 +22,14 @@ __all__ = ["CellCounts", "parse_cells", "MISSING_TEXT", "STATE_WORDS"]
 
 MISSING_TEXT = frozenset(["", "#value!", "#n/a", "#div/0!", "#ref!", "#num!", "#name?", "n/a", "na", "nan", "null",
                           "none", "--", "-", "?", "***", "error", "err"])
+_INFINITE = frozenset(["inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"])
 _GOOD_FLAGS = frozenset(["ok", "overridden", "alarm", "unackedalarm"])
 _BAD_FLAGS = frozenset(["stale", "fault", "down", "disabled", "null", "unknown", "nan"])
 STATE_WORDS = {"on": 1.0, "off": 0.0, "true": 1.0, "false": 0.0, "yes": 1.0, "no": 0.0, "open": 1.0, "closed": 0.0,
                "occupied": 1.0, "unoccupied": 0.0, "active": 1.0, "inactive": 0.0, "enabled": 1.0, "disabled": 0.0,
                "run": 1.0, "stop": 0.0, "running": 1.0, "stopped": 0.0}
 _NUMBER = r"^(?P<num>[+-]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d*)?(?:[eE][+-]?\d+)?|[+-]?\.\d+(?:[eE][+-]?\d+)?)" \
-          r"\s*(?P<unit>[^\d\s].*)?$"
+          r"\s*(?P<unit>[^\d\s,.;:].*)?$"  # a unit starts with a letter or sign (°, %, µ), never a digit or ','"
 
 
 @dataclass
@@ -65,6 +66,7 @@ def parse_cells(values, name, first_row=0, rows=None):
     text = pd.Series(a, dtype=object).map(lambda c: "" if c is None or (isinstance(c, float) and np.isnan(c))
                                           else " ".join(str(c).split()))
     out = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float, copy=True)  # the common case: numbers
+    out[np.isinf(out)] = np.nan  # 'inf' is no reading: it goes the way of the other error texts below
     todo = np.isnan(out)
     if not todo.any():
         return out, counts
@@ -76,7 +78,7 @@ def parse_cells(values, name, first_row=0, rows=None):
         _refuse(name, text, todo, unknown_flag, first_row, rows, "an unknown quality flag")
     bad_flag = flag.isin(_BAD_FLAGS).to_numpy()
     folded = rest.str.casefold()
-    missing = folded.isin(MISSING_TEXT).to_numpy() & ~bad_flag
+    missing = (folded.isin(MISSING_TEXT) | folded.isin(_INFINITE)).to_numpy() & ~bad_flag
     words = folded.map(STATE_WORDS).to_numpy(dtype=float)
     parts = rest.str.extract(_NUMBER)
     number = pd.to_numeric(parts["num"].str.replace(",", "", regex=False), errors="coerce").to_numpy(dtype=float)
@@ -84,8 +86,10 @@ def parse_cells(values, name, first_row=0, rows=None):
     value[missing | bad_flag] = np.nan
     unreadable = ~(missing | bad_flag) & ~np.isfinite(value)
     if unreadable.any():
+        comma = rest[unreadable].str.fullmatch(r"[+-]?\d+,\d+(?:\s*\S+)?").any()
         _refuse(name, text, todo, pd.Series(unreadable, index=rest.index), first_row, rows, "a cell that is not a "
-                "number, a known status word or error text")
+                "number, a known status word or error text" + (" (a decimal comma? numbers must use a decimal point)"
+                                                                if comma else ""))
     units = parts["unit"].where(np.isfinite(number) & ~bad_flag & ~missing).dropna().map(canonical_unit).dropna()
     if len(units):
         distinct = list(dict.fromkeys(units))

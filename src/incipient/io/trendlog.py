@@ -122,7 +122,8 @@ class TrendLog:
 
     def table(self, optional=()):
         """The complete samples as columns (``t_s`` and the required columns, and ``optional`` ones, NaN
-        where missing): what a monitor update reads; it bridges the short gaps by the same rule."""
+        where missing): what a monitor update reads.  Incomplete samples are left out; the monitor then
+        bridges the short gaps this leaves by its own gap rule (the log's ``max_gap_s``)."""
         ok = self.complete
         out = {"t_s": self.t_s[ok]}
         for c in (*self.required, *(c for c in optional if c in self.values and c not in self.required)):

@@ -31,7 +31,7 @@ DEFAULT_MIN_DAY_FRACTION = 0.25
 MIN_DAYS = 5
 
 #: what a forecast can say: the limit will be reached (a number), or why there is no number
-STATUSES = ("crossing", "beyond", "no trend", "away", "too few days")
+STATUSES = ("crossing", "beyond", "no trend", "away", "too few days", "out of reach")
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,8 @@ class Forecast:
 
     ``status``: 'crossing' (``days`` with the interval ``days_lo``..``days_hi``, from ``as_of_t_s``),
     'beyond' (the last daily mean, or the trend line now, is past the limit already), 'no trend' (the slope is not significant at ``level``), 'away' (a significant trend
-    away from the limit) or 'too few days' (fewer than the days needed).  ``slope_per_day`` and its
+    away from the limit), 'too few days' (fewer than the days needed) or 'out of reach' (the limit lies
+    beyond the range f̂ can reach, ``reach``: no trend can get there).  ``slope_per_day`` and its
     standard error, ``p_value`` (two-sided, slope = 0), ``n_days`` used, ``last_mean`` (the last daily mean)
     and ``current`` (the line at ``as_of_t_s``) describe the fit (NaN where there was none)."""
 
@@ -58,6 +59,7 @@ class Forecast:
     as_of_t_s: float = math.nan
     last_mean: float = math.nan
     current: float = math.nan
+    reach: tuple | None = None
 
     @property
     def has_number(self):
@@ -76,6 +78,10 @@ class Forecast:
         if self.status == "no trend":
             return (f"{lim}: no trend — the slope over the last {self.n_days} days ({self.slope_per_day:+{fmt}} "
                     f"per day) is not significant at {pct}")
+        if self.status == "out of reach":
+            lo, hi = self.reach
+            return (f"{lim}: out of reach — f̂ cannot leave [{lo:{fmt}}, {hi:{fmt}}] with these estimator settings "
+                    "(raise the injection gain, or lower the alarm threshold)")
         if self.status == "away":
             return f"{lim}: not approaching — f̂ moves away from it ({self.slope_per_day:+{fmt}} per day)"
         return f"{lim}: too few days of valid data for a trend ({self.n_days}, need {MIN_DAYS})"
@@ -155,7 +161,8 @@ def unit_forecast(spec, t_s, f_hat, valid, limit=None, window_days=DEFAULT_WINDO
     """The :class:`Forecast` for a unit (``spec`` a :class:`~incipient.monitor.MonitorSpec`) over its
     history arrays toward ``limit``.  Without a limit: the f̂ at which the unit's alarm is raised (its
     threshold plus the band's half-width), on the side of the last valid daily means (negative when their
-    mean is below zero); ``None`` when there is neither a limit nor an alarm."""
+    mean is below zero); ``None`` when there is neither a limit nor an alarm; 'out of reach' when the limit
+    lies beyond the range f̂ can reach with the unit's estimator."""
     if limit is None:
         if spec.alarm is None:
             return None
@@ -164,4 +171,10 @@ def unit_forecast(spec, t_s, f_hat, valid, limit=None, window_days=DEFAULT_WINDO
         recent = np.asarray(valid, dtype=bool) & (t > t[-1] - window_days * DAY_S) if t.size else np.zeros(0, bool)
         side = -1.0 if recent.any() and float(np.mean(np.asarray(f_hat)[recent])) < 0 else 1.0
         limit = side * spec.alarm.f_hat_level(None if band is None else band.half_width)
+    from ..trust.saturation import reachable_range
+
+    reach = reachable_range(spec.estimator)
+    if not reach[0] <= limit <= reach[1]:
+        return Forecast("out of reach", float(limit), window_days=window_days, level=level,
+                        as_of_t_s=float(t_s[-1]) if len(t_s) else math.nan, reach=reach)
     return forecast_crossing(t_s, f_hat, valid, limit, spec.sample_time_s, window_days, level)

@@ -49,6 +49,7 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     if not fitted_with_fault and given & {"injection_gain", "fault_gain", "fault_kind"} and "fault_column" not in given:
         raise ValueError(f"{model_path} was fitted without a [fault] table: name the fault channel with "
                          "--fault-column (an input column or 'output')")
+    fitted = ModelConfig.from_dict(_deep_copy(raw)).estimator(model).to_dict() if fitted_with_fault else None
     for key, value in (overrides or {}).items():
         if value is None:
             continue
@@ -71,6 +72,9 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                          "with --fault-column (and --fault-gain, --injection-gain), or fit again with [fault]")
     est = cfg.estimator(model)
     trust = EstimateTrust.from_fit(model.saved_extra_.get("trust"), est)
+    if trust is not None and trust.band is not None and est.to_dict() != fitted:
+        # the band is the spurious f_hat of the fitted settings: other filters or surface give another one
+        trust = EstimateTrust.for_estimator(est, trust.rule, None)
     if not fitted_with_fault:
         # the channel came now: validity without the fit-time authority floor, no band
         from ..trust import ValidityRule
@@ -90,6 +94,15 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
 
     alarm_rule = alarm_spec(None if trust is None else trust.band,
                             **{k: v for k, v in (alarm or {}).items() if v is not None})
+    if alarm_rule is not None:
+        from ..trust.saturation import reachable_range
+
+        level = alarm_rule.f_hat_level(None if trust is None or trust.band is None else trust.band.half_width)
+        lo, hi = reachable_range(est)
+        if not (level <= hi or -level >= lo):
+            warnings.warn(f"this alarm can never be raised: it needs f_hat beyond +-{level:.4g} (the threshold plus "
+                          f"the band), but f_hat cannot leave [{lo:.4g}, {hi:.4g}] with these settings; give a lower "
+                          "--alarm-threshold or a larger --injection-gain", UserWarning, stacklevel=2)
     return MonitorSpec.with_schedule(est, schedule, truth_column=cfg.truth_column, max_gap_s=max_gap_s, config=raw,
                                      trust=trust, alarm=alarm_rule, **guards)
 

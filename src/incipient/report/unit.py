@@ -220,11 +220,16 @@ def _quality(trust, spec):
         return None
     errors = trust.get("errors") or {}
     rows = []
-    for key, label in (("model", "the model in use"), ("least_squares", "least squares alone"),
-                       ("refined", "after free-run refinement"), ("arx", "linear ARX yardstick")):
+    start = trust.get("start") or "least squares"
+    kept = (trust.get("refinement") or {}).get("kept")
+    in_use = f"the model in use ({start} start{', refined' if kept else ''})"
+    for key, label in (("model", in_use), ("least_squares", "least squares alone"),
+                       ("refined", "least squares, refined for free run"), ("arx_start", "ARX start"),
+                       ("arx_start_refined", "ARX start, refined for free run"), ("arx", "linear ARX yardstick")):
         if key in errors:
             rows.append({"label": label, "one_step": errors[key]["one_step"], "free_run": errors[key]["free_run"]})
-    return {"errors": rows, "band": trust.get("band"), "channel": trust.get("channel"),
+    tuning = trust.get("tuning")
+    return {"errors": rows, "band": trust.get("band"), "channel": trust.get("channel"), "tuning": tuning,
             "valid_fraction": trust.get("valid_fraction"), "rows": trust.get("rows"),
             "reachable": trust.get("reachable"), "refined_kept": (trust.get("refinement") or {}).get("kept"),
             "band_in_use": spec.trust is not None and spec.trust.band is not None, "n_rules": spec.model.n_rules,

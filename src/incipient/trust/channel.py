@@ -66,8 +66,9 @@ class ChannelCheck:
 def channel_sensitivity(model, data, channel, kind="offset"):
     """Per sample of ``data`` (rows max_lag..), the model output's steady-state sensitivity to a unit
     injection on ``channel``: for ``kind='offset'`` d y / d x (:meth:`FuzzyRelationalModel.local_gains`);
-    for ``kind='gain'`` (x (1 + v)) d y / d u * u on an input (u at lag 1, the value the injection
-    scales) and the output y itself on 'output' (y (1 + v)).  Multiplied by D it is d y / d f."""
+    for ``kind='gain'`` (x (1 + v)) d y / d u * u on an input (u at its nearest lag in the model, the value
+    the injection scales) and the output y itself on 'output' (y (1 + v)).  Multiplied by D it is
+    d y / d f."""
     gain = model.local_gains(data, channel)[0]
     if kind == "offset":
         return gain
@@ -76,7 +77,11 @@ def channel_sensitivity(model, data, channel, kind="offset"):
     L = model.max_lag
     if channel == "output":
         return np.asarray(data[model.output], dtype=float)[L:]
-    return gain * np.asarray(data[channel], dtype=float)[L - 1:-1]
+    # u at the channel's nearest lag in the model (lag 1 in the usual structure): the steady-state gain
+    # times the value the injection scales
+    lag = min(l for v, l in model.antecedents if v == channel)
+    u = np.asarray(data[channel], dtype=float)
+    return gain * u[L - lag:u.size - lag]
 
 
 def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1, min_agree=0.1,

@@ -37,12 +37,14 @@ class EstimateTrust:
         if not trust or trust.get("rule") is None:
             return None
         rule = ValidityRule.from_dict(trust["rule"])
-        if rule.channel != estimator.fault_channel or np.sign(rule.expected_sign) != np.sign(estimator.injection_gain) \
-                or rule.fault_kind != estimator.fault_kind:
+        other_channel = rule.channel != estimator.fault_channel or rule.fault_kind != estimator.fault_kind or \
+            np.sign(rule.expected_sign) != np.sign(estimator.injection_gain)
+        if other_channel:
             rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)), None,
                                 rule.min_coverage, rule.settle_start_multiple, rule.settle_restart_multiple,
                                 rule.conditions, estimator.fault_kind)
-        band = FaultBand.from_dict(trust["band"]) if trust.get("band") else None
+        # a band belongs to the fault channel and the reachable range it was calibrated with
+        band = FaultBand.from_dict(trust["band"]) if trust.get("band") and not other_channel else None
         stored = trust.get("reachable")
         if band is not None and (stored is None or not np.allclose(stored, reachable_range(estimator))):
             band = None
