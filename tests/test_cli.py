@@ -349,3 +349,15 @@ def test_estimate_outputs_checked_before_work_and_written_by_suffix(tmp_path):
     res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "h.npz"), "--data", str(tmp_path / "header.csv"),
                                "--out", str(tmp_path / "h.csv")])
     assert res.exit_code == 1 and "has no rows to estimate" in res.output and not (tmp_path / "h.csv").exists()
+
+
+def test_a_reader_that_goes_away_is_not_an_error():
+    """`incipient ... | head -1`: the closed pipe ends the command quietly, exit code 0, no `Error:` line."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-m", "incipient", "config", "--schema"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.close()  # the reader is gone before the command has written anything (it is still starting)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 0 and "Error" not in err.decode() and "BrokenPipe" not in err.decode(), err.decode()

@@ -56,6 +56,12 @@ class _Main(click.Group):
             return super().invoke(ctx)
         except (click.ClickException, click.exceptions.Exit, click.Abort):
             raise
+        except BrokenPipeError:  # the reader went away (`incipient monitor show X | head`): not an error
+            import os
+            import sys
+
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+            ctx.exit(0)
         except Exception as err:  # noqa: BLE001 - the boundary: every other failure is reported, not dumped
             if (ctx.obj or {}).get("debug"):
                 raise
