@@ -490,6 +490,20 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
         assert res.exit_code == 0, res.output
     parts = pd.concat([pd.read_csv(tmp_path / f"part{k}.csv") for k in (1, 2)], ignore_index=True)
     assert parts["t_s"].equals(est["t_s"]) and parts["f_hat"].equals(est["f_hat"])
+    # and without the restated status: the unit carries the fan's last reading (and its hold) from the first
+    # file into the second, as one file would hold it
+    raw_second = rows.iloc[cut:].copy()
+    assert raw_second[fan].iloc[0] == ""  # not restated: the hold must come from day 1
+    raw_second.to_csv(tmp_path / "day2-raw.csv", index=False)
+    unit = tmp_path / "ahu1-raw.state"
+    res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(unit)])
+    assert res.exit_code == 0, res.output
+    for k, f in ((1, "day1.csv"), (2, "day2-raw.csv")):
+        res = runner.invoke(main, ["monitor", "update", str(unit), "--data", str(tmp_path / f), "--out",
+                                   str(tmp_path / f"raw{k}.csv")])
+        assert res.exit_code == 0, res.output
+    raw = pd.concat([pd.read_csv(tmp_path / f"raw{k}.csv") for k in (1, 2)], ignore_index=True)
+    assert raw["t_s"].equals(est["t_s"]) and raw["f_hat"].equals(est["f_hat"])
 
 
 def test_one_model_serves_a_unit_whose_export_names_its_points_differently(tmp_path):

@@ -67,7 +67,8 @@ class TrendLog:
     ``t_s``: sample times, s since 1970-01-01 UTC, shape (n,); ``values``: column -> floats in the model's
     units, NaN where missing, shape (n,) each; ``required``: the columns a complete sample needs;
     ``points``: column -> the export's point; ``cells``: column -> :class:`~.cells.CellCounts`;
-    ``duplicates``: identical repeated readings dropped."""
+    ``duplicates``: identical repeated readings dropped; ``cov_last``: per change-of-value column its last
+    reading ``[t_s, value]`` (None after a missing one), the seed of the next file's hold."""
 
     t_s: np.ndarray
     values: dict
@@ -78,6 +79,7 @@ class TrendLog:
     cells: dict = field(default_factory=dict)
     duplicates: int = 0
     source: str = "trend log"
+    cov_last: dict = field(default_factory=dict)
 
     @property
     def complete(self):
@@ -236,9 +238,10 @@ def _resample_rule(col):
     return "last" if col.get("cov") or role.endswith(("_Command", "_Status")) else "mean"
 
 
-def _on_grid(bins, v, lo, n, rule, hold):
+def _on_grid(bins, v, lo, n, rule, hold, seed=None):
     """Per-sample values on the grid ``lo ... lo + n - 1`` (bin numbers); with ``hold`` (samples, or None)
-    a sample without a reading takes the last one, up to ``hold`` samples."""
+    a sample without a reading takes the last one, up to ``hold`` samples; ``seed`` (bin, value): the last
+    reading before the grid (an earlier file's), held into it by the same rule."""
     import pandas as pd
 
     grouped = pd.Series(v).groupby(bins)
@@ -251,17 +254,24 @@ def _on_grid(bins, v, lo, n, rule, hold):
     read[np.unique(bins) - lo] = True
     marked = np.where(read & np.isnan(out), np.inf, out)  # a reading that is missing: nothing to hold
     held = pd.Series(marked).ffill(limit=int(hold)).to_numpy(copy=True) if hold > 0 else marked
+    if seed is not None and seed[0] < lo:
+        first = int(np.argmax(read)) if read.any() else n
+        upto = min(first, int(seed[0]) + int(hold) - lo + 1)
+        if upto > 0:
+            held[:upto] = seed[1]
     held[np.isinf(held)] = np.nan
     return held
 
 
-def read_trend_log(path, raw, required, optional=(), points=None, fitting=False):
+def read_trend_log(path, raw, required, optional=(), points=None, fitting=False, cov_seed=None):
     """Read the trend log ``path`` for the configuration ``raw`` (a dict, as in the TOML): the columns
     ``required`` (a sample lacking one is missing) and ``optional`` ones if the file has them.
 
     ``points``: a mapping role-or-column -> point name (a unit's mapping file, :func:`~.points.load_points`),
     over the configuration's [reading] points.  ``fitting``: values far outside their range are an error
-    (else a warning).  Returns a :class:`TrendLog`; warns (:class:`TrendLogWarning`) with per-column counts."""
+    (else a warning).  ``cov_seed``: per change-of-value column the last reading ``[t_s, value]`` of the
+    file before (:attr:`TrendLog.cov_last`), held into this one, so daily files read as one file would.
+    Returns a :class:`TrendLog`; warns (:class:`TrendLogWarning`) with per-column counts."""
     source = Path(path).name
     reading = reading_settings(raw)
     dt = float(raw["sample_time_s"])
@@ -328,16 +338,23 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False)
     lo = min(int(b[0]) for b in req)
     n = max(int(b[-1]) for b in req) - lo + 1
     hold_samples = int(np.floor(reading["cov_hold_s"] / dt + 1e-9))
-    values = {}
+    values, cov_last = {}, {}
     for name, (t, v) in series.items():
         col = columns.get(name, {})
         b = bins_of[name]
         inside = (b >= lo) & (b < lo + n)
+        seed = None
+        if col.get("cov"):
+            last = (cov_seed or {}).get(name)
+            if last is not None:
+                seed = (int(np.floor_divide(int(round(float(last[0]) * 1e9)), dt_ns)), float(last[1]))
+            cov_last[name] = ([float(t[-1]) / 1e9, float(v[-1])] if np.isfinite(v[-1]) else None) if t.size else \
+                (None if last is None else [float(last[0]), float(last[1])])
         values[name] = _on_grid(b[inside], v[inside], lo, n, _resample_rule(col),
-                                hold_samples if col.get("cov") else None)
+                                hold_samples if col.get("cov") else None, seed)
     log = TrendLog(t_s=(lo + np.arange(n)) * dt_ns / 1e9, values=values, required=tuple(required), sample_time_s=dt,
                    max_gap_s=float(reading["max_gap_s"]), points=found, cells=cells, duplicates=dropped,
-                   source=source)
+                   source=source, cov_last=cov_last)
     _report(log, columns, fitting)
     return log
 

@@ -37,6 +37,9 @@ class MonitorState:
         Samples reported valid so far.
     alarm : AlarmState
         The alarm's phase: active or not, and the confirmation or clearing run in progress.
+    cov_last : dict or None
+        For a unit reading trend logs: per change-of-value column its last reading ``[t_s, value]`` (None
+        after a missing one), held into the next file as one file would hold it.
     """
 
     estimator: object
@@ -52,6 +55,7 @@ class MonitorState:
     settled_from_s: float | None = None
     n_valid: int = 0
     alarm: AlarmState = AlarmState()
+    cov_last: dict | None = None
 
     @property
     def stage(self):

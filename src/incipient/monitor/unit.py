@@ -160,9 +160,11 @@ def _estimate_batches(monitor, state, data_path, progress=None, points=None):
         from ..io.points import as_mapping
         from ..io.trendlog import read_trend_log
 
-        log = read_trend_log(data_path, spec.config, wanted, optional[1:], points=as_mapping(points))
+        log = read_trend_log(data_path, spec.config, wanted, optional[1:], points=as_mapping(points),
+                             cov_seed=state.cov_last)
         table = log.table(optional[1:])
         result, state = FaultMonitor(spec.replace(max_gap_s=log.max_gap_s)).update(table, state)
+        state = state.replace(cov_last=log.cov_last or None)  # the change-of-value holds go on in the next file
         if progress is not None:
             progress(len(table["t_s"]))
         yield result, state
