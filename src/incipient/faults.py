@@ -27,6 +27,7 @@ __all__ = [
     "Intermittent",
     "SumOfShapes",
     "Fault",
+    "enter_fault",
     "actuator_fault",
     "component_fault",
     "sensor_fault",
@@ -169,7 +170,7 @@ class Fault:
         return self.shape.value(t_s)
 
     def _apply(self, x, change):
-        return x * (1.0 + change) if self.kind == "gain" else x + change
+        return enter_fault(x, change, self.kind)
 
     def apply_to_input(self, name, t_s, x):
         """Input ``name`` as the plant sees it: x + sign * f (or x (1 + sign * f) for a gain fault) where
@@ -184,6 +185,16 @@ class Fault:
         """Measured output: y + f (or y (1 + f) for a gain fault) for a sensor fault, else y."""
         y = np.asarray(y, dtype=float)
         return self._apply(y, self.value(t_s)) if self.location == "sensor" else y
+
+
+def enter_fault(x, change, kind="offset"):
+    """The channel's values ``x`` with the fault's effect ``change`` (D f, Eq. 11) entered as an offset,
+    x + change, or as a gain, x (1 + change)."""
+    if kind == "gain":
+        return x * (1.0 + change)
+    if kind != "offset":
+        raise ValueError(f"fault kind must be 'offset' or 'gain', got {kind!r}")
+    return x + change
 
 
 def actuator_fault(shape, kind="offset"):

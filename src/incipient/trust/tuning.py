@@ -122,12 +122,9 @@ class TuneReport:
 def apply_fault(values, fault, gain, kind="offset"):
     """The channel's values with the fault ``fault`` entering as configured: x + D f ('offset') or
     x (1 + D f) ('gain'), D = ``gain`` (Eq. 11)."""
-    x = np.asarray(values, dtype=float)
-    if kind == "gain":
-        return x * (1.0 + gain * fault)
-    if kind != "offset":
-        raise ValueError(f"fault kind must be 'offset' or 'gain', got {kind!r}")
-    return x + gain * fault
+    from ..faults import enter_fault
+
+    return enter_fault(np.asarray(values, dtype=float), gain * np.asarray(fault, dtype=float), kind)
 
 
 def _surrogate(model, estimator, record, fault):
