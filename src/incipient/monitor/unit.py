@@ -191,8 +191,11 @@ class _Writers:
         if final not in self.items:
             tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
             if final.suffix.lower() == ".parquet":
+                # statistics of the time column only (its min/max give a part's time span unread; those of every
+                # estimate column cost about 15 % of the history's write)
                 w = pq.ParquetWriter(tmp, table.schema,
-                                     use_dictionary=[c for c in ("stage",) if c in table.schema.names])
+                                     use_dictionary=[c for c in ("stage",) if c in table.schema.names],
+                                     write_statistics=[c for c in ("t_s",) if c in table.schema.names])
             elif final.suffix.lower() == ".csv":
                 w = pcsv.CSVWriter(tmp, table.schema, write_options=pcsv.WriteOptions(quoting_style="needed"))
             else:
