@@ -159,6 +159,28 @@ def test_free_run_refinement_lowers_the_free_run_error_and_keeps_confidences_in_
     np.testing.assert_allclose(model.R_.sum(axis=1), 1.0)
 
 
+def test_refinement_of_a_locally_unstable_model_stops_cleanly_and_keeps_the_model():
+    # a tent map (slope +-2 everywhere): the free run's sensitivities double every sample; without the
+    # guard the solver was handed an overflowing Jacobian and ended in scipy's "array must not contain infs"
+    from incipient.models import FuzzyRelationalModel, FuzzyVariable
+
+    rng = np.random.default_rng(3)
+    n = 3000
+    u = rng.uniform(0, 1, n)
+    y = np.empty(n)
+    y[0] = 0.3141
+    for k in range(1, n):
+        x = y[k - 1]
+        y[k] = min(max((2 * x if x < 0.5 else 2 - 2 * x) + 1e-3 * rng.standard_normal(), 0.0), 1.0)
+    model = FuzzyRelationalModel(output="y", antecedents=(("u", 1), ("y", 1)),
+                                 variables={"u": FuzzyVariable(0, 1, (0.0, 1.0)), "y": FuzzyVariable(0, 1, (0.0, 0.5, 1.0))},
+                                 sample_time_s=1.0).fit({"u": u, "y": y})
+    R = model.R_.copy()
+    rep = refine_free_run(model, {"u": u, "y": y})
+    assert "diverge" in rep.message and rep.rmse_after == rep.rmse_before
+    np.testing.assert_array_equal(model.R_, R)
+
+
 def test_refinement_refuses_other_inference():
     model = C.coil_frm()
     model.composition = "max-min"

@@ -39,6 +39,15 @@ class FreeRunRefinement:
                 "n_evaluations": self.n_evaluations, "message": self.message}
 
 
+#: a free-run sensitivity beyond this many output spans per unit of a (normalised) consequent means the
+#: model's own-output feedback is locally unstable along the record: the linearisation is meaningless there
+_SENSITIVITY_LIMIT = 1e6
+
+
+class _Diverged(Exception):
+    pass
+
+
 def _segments(data):
     return list(data) if isinstance(data, (list, tuple)) else [data]
 
@@ -133,6 +142,8 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3
                 out = np.empty(exog.shape[0])
                 J = np.empty((rows.size, free.size))
                 K.frm_free_run_jacobian(exog, hist.copy(), *ante, *grid, g, y_lo, y_hi, param_of_rule, rows, out, J)
+                if not np.all(np.abs(J) <= _SENSITIVITY_LIMIT * (y_hi - y_lo)):  # NaN fails too
+                    raise _Diverged
                 res.append(out[rows] - y[rows])
                 jac.append(J)
             res.append(weight * (x - g0[free]))
@@ -141,8 +152,13 @@ def refine_free_run(model, data, max_evaluations=30, max_rows=10_000, ridge=1e-3
         return cache[key]
 
     before = free_run_rmse(model, segs, masks)
-    sol = least_squares(lambda x: evaluate(x)[0], g0[free], jac=lambda x: evaluate(x)[1], bounds=(0.0, 1.0),
-                        method="trf", tr_solver="lsmr", max_nfev=int(max_evaluations), x_scale="jac")
+    try:
+        sol = least_squares(lambda x: evaluate(x)[0], g0[free], jac=lambda x: evaluate(x)[1], bounds=(0.0, 1.0),
+                            method="trf", tr_solver="lsmr", max_nfev=int(max_evaluations), x_scale="jac")
+    except _Diverged:
+        return FreeRunRefinement(before, before, int(free.size), 0,
+                                 "not refined: the free run's sensitivities to the consequents diverge (the "
+                                 "model's own-output feedback is locally unstable along the record)")
     g = g0.copy()
     g[free] = sol.x
     theta_before = model.theta_.copy()
