@@ -167,6 +167,51 @@ def test_units_and_status_words_in_the_cells(tmp_path):
         _read(path, raw, ("y", "u", "fan"))
 
 
+def test_units_in_the_header_are_read_and_the_point_is_matched_by_its_name(tmp_path):
+    raw = _raw()
+    raw["columns"]["y"]["model_unit"] = "degC"
+    raw["columns"]["u"]["model_unit"] = "fraction"
+    raw["columns"]["z"] = {"range": [0.0, 1.0], "sets": 2}
+    f = [50.0, 55.0, 60.0]
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 3), "y (°F)": f, "U [%]": [10.0, 20.0, 30.0],
+                           "z (North)": [0.1, 0.2, 0.3]})
+    log, _ = _read(path, raw, ("y", "u"))
+    np.testing.assert_allclose(log.values["y"], (np.array(f) - 32.0) / 1.8, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.values["u"], [0.1, 0.2, 0.3], rtol=0, atol=1e-12)
+    assert log.points == {"y": "y (°F)", "u": "U [%]"}
+    with pytest.raises(PointError, match="no point for column 'z'"):  # '(North)' is no unit: not split off
+        _read(path, raw, ("y", "u", "z"))
+    raw["columns"]["y"]["unit"] = "degC"
+    with pytest.raises(ValueError, match=r"column 'y': the header says degF but \[columns.y\] unit is 'degC'"):
+        _read(path, raw, ("y", "u"))
+    del raw["columns"]["y"]["unit"], raw["columns"]["y"]["model_unit"]
+    with pytest.raises(ValueError, match=r"column 'y': the file carries a unit \(degF\) but \[columns.y\] has no "
+                                         "model_unit"):
+        _read(path, raw, ("y", "u"))
+
+
+def test_a_units_row_under_the_header_gives_the_units_and_is_not_a_reading(tmp_path):
+    raw = _raw()
+    raw["columns"]["y"]["model_unit"] = "degC"
+    raw["columns"]["u"]["model_unit"] = "fraction"
+    stamps = _minutes("2017-09-20 13:00", 3)
+    path = _csv(tmp_path, {"Time": ["", *stamps], "y": ["°F", "50", "55", "60"], "u": ["%", "10", "#VALUE!", "30"],
+                           "note": ["", "", "", ""]})
+    log, msgs = _read(path, raw, ("y", "u"))
+    assert log.t_s[0] == _utc("2017-09-20 17:00")  # the first reading, 13:00 EDT
+    np.testing.assert_allclose(log.values["y"], (np.array([50.0, 55.0, 60.0]) - 32.0) / 1.8, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.values["u"], [0.1, np.nan, 0.3], rtol=0, atol=1e-12)  # the error cell missing
+    bad = _csv(tmp_path, {"Time": ["", *stamps], "y": ["°F", "50", "55", "oops"], "u": ["%", "10", "20", "30"]},
+               "bad.csv")
+    with pytest.raises(ValueError, match=r"column 'y' has a cell that is not a number.* at row 3: 'oops'"):  # rows counted from the units row
+        _read(bad, raw, ("y", "u"))
+    # a first row of readings is not a units row, though its cells could be read as numbers
+    plain = _csv(tmp_path, {"Time": stamps, "y": ["50", "55", "60"], "u": ["0.1", "0.2", "0.3"]}, "plain.csv")
+    del raw["columns"]["y"]["model_unit"], raw["columns"]["u"]["model_unit"]
+    log, _ = _read(plain, raw, ("y", "u"))
+    assert log.values["y"].tolist() == [50.0, 55.0, 60.0]
+
+
 # ---------------------------------------------------------------- units
 def test_unit_conversion_degf_percent_and_cfm_with_a_density(tmp_path):
     raw = _raw()

@@ -13,6 +13,10 @@ What a configuration with a ``[reading]`` table (or a column with a ``role``, ``
   different values it is an error naming the point and the time, or with ``duplicates = "last"`` the
   later row of the file wins;
 - **units**: converted from the file's ``unit`` to the ``model_unit`` by pint, once, here (:mod:`.quantities`);
+  the file's unit is the column's ``unit``, or the one its cells carry (``55.2 °F``), its header carries
+  (``SA-T (°F)``, ``SA-T [%]``: the point is then matched by the name before the bracket too) or a units
+  row under the header gives (a first row whose time cell is not a time and whose other cells are units
+  or empty; it is not a reading); two of them that disagree are an error naming the column;
 - **grid**: readings binned onto ``sample_time_s`` from 1970-01-01 UTC (so that files of one unit share
   a grid), each sample labelled by its start: the ``mean`` of a sample's readings, or the ``last`` for a
   command or status (a ``cov`` column, or a ``*_Command``/``*_Status`` role); a ``cov`` column then holds
@@ -26,6 +30,7 @@ What a configuration with a ``[reading]`` table (or a column with a ``role``, ``
   column when estimating.
 """
 
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -165,16 +170,76 @@ def _read_frame(path):
     return pd.read_csv(path, skiprows=_csv_skip(path), dtype=str, keep_default_na=False, skipinitialspace=False)
 
 
+#: a header that ends in a unit in brackets: ``SA-T (°F)``, ``Valve [%]``
+_HEADER_UNIT = re.compile(r"^(?P<name>.*?\S)\s*[(\[](?P<unit>[^()\[\]]+)[)\]]\s*$")
+#: units a header or units row writes that pint reads otherwise (F is the farad to pint)
+_HEADER_ALIASES = {"F": "degF", "C": "degC", "deg. F": "degF", "deg. C": "degC"}
+
+
+def _bas_unit(text):
+    """``text`` as a unit a trend log's header or units row gives (pint's spelling), or None when it is not
+    one: an unknown unit, a bare number or a kind a building-automation point does not have."""
+    from .quantities import UnitError, canonical_unit, check_unit
+
+    t = " ".join(str(text).split())
+    if not t or re.fullmatch(r"[-+0-9.eE]+", t):
+        return None
+    t = _HEADER_ALIASES.get(t, t)
+    try:
+        u = check_unit(t, "header")
+    except UnitError:
+        return None
+    dims = dict(u.dimensionality)
+    kinds = ({}, {"[temperature]": 1}, {"[length]": 3, "[time]": -1}, {"[mass]": 1, "[time]": -1},
+             {"[mass]": 1, "[length]": -1, "[time]": -2}, {"[mass]": 1, "[length]": 2, "[time]": -3, "[current]": -1},
+             {"[mass]": 1, "[length]": 2, "[time]": -3}, {"[mass]": 1, "[length]": 2, "[time]": -2}, {"[length]": 1})
+    return canonical_unit(t) if dims in kinds else None
+
+
 def _header(df, source):
-    """Normalised name -> the file's column name; two columns equal after normalising are an error."""
-    out = {}
+    """(normalised name -> the file's column name, the file's column name -> the unit its header carries).
+
+    A header ending in a unit in brackets (``SA-T (°F)``) is also matched by the name before it, unless
+    another column has that name.  Two columns equal after normalising are an error."""
+    out, units, short = {}, {}, {}
     for c in df.columns:
         k = match_name(c)
         if k in out:
             raise PointError(f"{source}: the columns {out[k]!r} and {c!r} have the same name once trimmed "
                              "(names are matched without regard to case)")
         out[k] = c
-    return out
+        m = _HEADER_UNIT.match(str(c))
+        unit = None if m is None else _bas_unit(m["unit"])
+        if unit is not None:
+            units[c] = unit
+            short.setdefault(match_name(m["name"]), []).append(c)
+    for k, cols in short.items():
+        if k not in out and len(cols) == 1:
+            out[k] = cols[0]
+    return out, units
+
+
+def _units_row(df, time_col):
+    """The units a first row under the header gives (file column -> unit), or None when the first row is
+    a reading: its time cell is empty or not a time, every other cell is a unit or empty, one at least a unit."""
+    if len(df) < 2:
+        return None
+    first = df.iloc[0]
+    t = str(first[time_col]).strip()
+    if t and re.search(r"\d{1,4}[-/:]\d", t):  # it reads like a time stamp
+        return None
+    units = {}
+    for c in df.columns:
+        if c == time_col:
+            continue
+        cell = str(first[c]).strip()
+        if not cell:
+            continue
+        u = _bas_unit(cell)
+        if u is None:
+            return None
+        units[c] = u
+    return units or None
 
 
 def _point_for(name, col, resolved, available, source, required):
@@ -217,18 +282,24 @@ def _dedupe(t_ns, v, rows, name, point, rule, zone):
     return t_ns[~drop], v[~drop], rows[~drop], int(drop.sum())
 
 
-def _unit_of(name, col, counts, source):
+def _unit_of(name, col, counts, source, file_unit=None):
+    """The unit of column ``name``'s readings: [columns] ``unit``, the cells' unit or the header's (or units
+    row's) ``file_unit``; an error when two disagree, or when the file carries a unit and there is no
+    ``model_unit`` to convert it to."""
     from .quantities import check_unit
 
-    declared, carried = col.get("unit"), counts.unit
+    given = [(f"[columns.{name}] unit is", col.get("unit")), ("the cells say", counts.unit),
+             ("the header says", file_unit)]
+    given = [(where, u) for where, u in given if u is not None]
+    carried = next((u for where, u in given if not where.startswith("[")), None)
     if carried is not None and col.get("model_unit") is None:
-        raise ValueError(f"{source}: column {name!r}: the cells carry a unit ({carried}) but [columns.{name}] has "
+        raise ValueError(f"{source}: column {name!r}: the file carries a unit ({carried}) but [columns.{name}] has "
                          "no model_unit to convert it to")
-    if declared is not None and carried is not None and \
-            check_unit(declared, f"[columns.{name}] unit") != check_unit(carried, f"column {name!r} cells"):
-        raise ValueError(f"{source}: column {name!r}: the cells say {carried} but [columns.{name}] unit is "
-                         f"{declared!r}")
-    return declared or carried
+    for (wa, ua), (wb, ub) in zip(given, given[1:]):
+        if check_unit(ua, f"column {name!r}") != check_unit(ub, f"column {name!r}"):
+            shown = repr(ua) if wa.startswith("[") else ua
+            raise ValueError(f"{source}: column {name!r}: {wb} {ub} but {wa} {shown}")
+    return given[0][1] if given else None
 
 
 def _resample_rule(col):
@@ -279,12 +350,22 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     mapping = {**reading["points"], **(points or {})}
     resolved = resolve_points(columns, mapping)
     df = _read_frame(path)
-    header = _header(df, source)
+    header, header_units = _header(df, source)
     time_key = match_name(reading["time_column"])
     if time_key not in header:
         raise ValueError(f"{source}: no time column {reading['time_column']!r} (set [reading] time_column; columns: "
                          f"{', '.join(repr(c) for c in df.columns[:20])})")
     time_col = header[time_key]
+    row0 = 0  # rows are named counting from the first line under the header
+    if reading["format"] != "long":
+        units_row = _units_row(df, time_col)
+        if units_row is not None:
+            df, row0 = df.iloc[1:].reset_index(drop=True), 1
+            for c, u in units_row.items():
+                if header_units.get(c, u) != u:
+                    raise ValueError(f"{source}: column {c!r}: the header says {header_units[c]} but the units row "
+                                     f"says {u}")
+                header_units[c] = u
     zone = reading["time_zone"]
     from .clock import stamps_ns
 
@@ -302,7 +383,7 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     else:
         names = None
         available = {k: c for k, c in header.items() if k != time_key}
-        t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"])
+        t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"], first_row=row0)
     dt_ns = int(round(dt * 1e9))
     wanted = list(dict.fromkeys([*required, *optional]))
     series, cells, found, dropped = {}, {}, {}, 0
@@ -322,13 +403,13 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
             read = np.array([not (c is None or (isinstance(c, float) and np.isnan(c)) or not str(c).strip())
                              for c in raw_values], dtype=bool)
             rows, raw_values = rows[read], raw_values[read]
-        v, counts = parse_cells(raw_values, name, rows=rows)
-        unit = _unit_of(name, col, counts, source)
+        v, counts = parse_cells(raw_values, name, rows=rows + row0)
+        unit = _unit_of(name, col, counts, source, header_units.get(available[key]))
         if unit is not None and col.get("model_unit") is not None:
             from .quantities import convert
 
             v = convert(v, unit, col["model_unit"], name, col.get("density_kg_m3"))
-        t, v, rows, n_dup = _dedupe(t_all[rows], v, rows, name, available[key], reading["duplicates"], zone)
+        t, v, rows, n_dup = _dedupe(t_all[rows], v, rows + row0, name, available[key], reading["duplicates"], zone)
         dropped += n_dup
         series[name], cells[name] = (t, v), counts
     bins_of = {name: np.floor_divide(t, dt_ns) for name, (t, _) in series.items()}
