@@ -56,6 +56,8 @@ def _utc(text):
     ["2017-09-20 13:05:00", "2017-09-20T13:06"],
     ["2017-09-20T17:05:00Z", "2017-09-20T13:06:00-04:00"],  # offsets: exact, whatever the zone
     ["20-Sep-17 1:05 PM EDT", "20-Sep-17 1:06 PM EDT"],     # the zone's abbreviation
+    ["20/09/2017 13:05", "20/09/2017 13:06"],               # day first: a day above 12 says so
+    ["20.09.2017 13:05:00", "20.09.2017 13:06:00"],
 ])
 def test_datetimes_in_the_usual_export_formats_are_local_time_in_the_zone(tmp_path, stamps):
     path = _csv(tmp_path, {"Time": stamps, "y": [20.0, 21.0], "u": [0.5, 0.6]})
@@ -63,6 +65,26 @@ def test_datetimes_in_the_usual_export_formats_are_local_time_in_the_zone(tmp_pa
     # 13:05 EDT is 17:05 UTC (EDT = UTC-4 in September)
     assert log.t_s.tolist() == [_utc("2017-09-20 17:05"), _utc("2017-09-20 17:06")]
     assert log.values["y"].tolist() == [20.0, 21.0]
+
+
+def test_day_first_dates_of_early_month_days_are_read_day_first_from_the_span(tmp_path):
+    # 1-3 September hourly, day first: every stamp also reads month first (Jan 9 ... Mar 9), a record
+    # spanning two months instead of three days
+    hours = pd.date_range("2017-09-01", periods=72, freq="h")
+    n = len(hours)
+    raw = _raw()
+    del raw["reading"]["time_zone"]
+    for fmt in ("%d/%m/%Y %H:%M", "%m/%d/%Y %H:%M"):
+        path = _csv(tmp_path, {"Time": list(hours.strftime(fmt)), "y": np.full(n, 20.0), "u": np.full(n, 0.5)})
+        raw["sample_time_s"] = 3600.0
+        log, _ = _read(path, raw)
+        assert log.t_s[0] == _utc("2017-09-01 00:00") and log.t_s[-1] == _utc("2017-09-03 23:00"), fmt
+    # one date with days up to 12 cannot tell: month first, as documented (time_format decides)
+    path = _csv(tmp_path, {"Time": ["05/09/2017 13:05"], "y": [20.0], "u": [0.5]})
+    raw["sample_time_s"] = 60.0
+    assert _read(path, raw)[0].t_s.tolist() == [_utc("2017-05-09 13:05")]
+    raw["reading"]["time_format"] = "%d/%m/%Y %H:%M"
+    assert _read(path, raw)[0].t_s.tolist() == [_utc("2017-09-05 13:05")]
 
 
 def test_zone_free_stamps_default_to_utc_and_numbers_are_seconds(tmp_path):

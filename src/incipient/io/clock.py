@@ -2,7 +2,12 @@
 
 Numbers are seconds since 1970 UTC (as in incipient's own tables).  Text is parsed in the usual export
 formats: ISO 8601 (``2017-09-20 13:05:00``, ``2017-09-20T13:05:00-04:00``), US ``9/20/2017 13:05`` with or
-without seconds or an AM/PM, and ``20-Sep-17 1:05 PM``; or the ``time_format`` given.  A stamp with an
+without seconds or an AM/PM, ``20-Sep-17 1:05 PM``, and day first ``20/09/2017 13:05`` or
+``20.09.2017 13:05``; or the ``time_format`` given.  Slashed dates are month first unless a day above 12
+says otherwise, or unless reading them day first makes the record span less than half the time (the
+month-first reading of a day-first log of early-month days jumps a month at every midnight); a log that
+cannot tell (every stamp on one date, days up to 12) is read month first: set ``time_format`` for a
+day-first site.  A stamp with an
 offset (or ending in the zone's abbreviation, ``EDT``/``EST``) is exact.  A stamp without one is local
 wall-clock time in ``time_zone``:
 
@@ -22,7 +27,11 @@ __all__ = ["stamps_ns", "TimeStampError"]
 _FORMATS = ("ISO8601", "%m/%d/%Y %H:%M:%S", "%m/%d/%Y %H:%M", "%m/%d/%Y %I:%M:%S %p", "%m/%d/%Y %I:%M %p",
             "%m/%d/%y %H:%M:%S", "%m/%d/%y %H:%M", "%m/%d/%y %I:%M:%S %p", "%m/%d/%y %I:%M %p",
             "%d-%b-%y %I:%M:%S %p", "%d-%b-%y %I:%M %p", "%d-%b-%y %H:%M:%S", "%d-%b-%y %H:%M",
-            "%Y/%m/%d %H:%M:%S", "%Y/%m/%d %H:%M")
+            "%Y/%m/%d %H:%M:%S", "%Y/%m/%d %H:%M",
+            "%d/%m/%Y %H:%M:%S", "%d/%m/%Y %H:%M", "%d/%m/%y %H:%M:%S", "%d/%m/%y %H:%M",
+            "%d.%m.%Y %H:%M:%S", "%d.%m.%Y %H:%M")
+#: the day-first reading of each month-first format that can be mistaken for it
+_DAY_FIRST = {f: f.replace("%m/%d", "%d/%m") for f in _FORMATS if f.startswith("%m/%d") and "%p" not in f}
 _OFFSET = re.compile(r"(?:Z|[+-]\d\d:?\d\d)$")
 _ABBREVIATION = re.compile(r"\s+([A-Z]{2,5})$")
 
@@ -56,6 +65,10 @@ def _parse(text, name, first_row, time_format):
         got = pd.to_datetime(text, format=fmt, errors="coerce", utc=True)
         n = int(got.notna().sum())
         if n == len(text):
+            if not time_format and fmt in _DAY_FIRST:
+                other = pd.to_datetime(text, format=_DAY_FIRST[fmt], errors="coerce", utc=True)
+                if other.notna().all() and 2 * _span(other) < _span(got):
+                    return other
             return got
         if n > best_n:
             best, best_n = got, n
@@ -63,6 +76,10 @@ def _parse(text, name, first_row, time_format):
     tried = f"the format {time_format!r}" if time_format else "ISO 8601 and the usual m/d/Y H:M[:S] [AM/PM] forms"
     raise TimeStampError(f"column {name!r}: cannot read the time stamp {text.iloc[i]!r} at row {first_row + i} "
                          f"(tried {tried}; set [reading] time_format)")
+
+
+def _span(stamps):
+    return float((stamps.max() - stamps.min()).total_seconds())
 
 
 def _second_occurrence(local_ns, ambiguous, groups):
