@@ -187,6 +187,11 @@ def test_a_units_alarm_events_are_saved_with_its_state_and_shown(hammerstein_uni
     assert s["alarm"]["events"] == [whole.alarms[0]]
     text = _cli("monitor", "show", unit).stdout
     assert "ACTIVE (positive fault)" in text and "raised" in text
+    # the forecast toward the alarm's level, from the history's last 28 days: that of the whole run's estimates
+    from incipient.monitor.forecast import unit_forecast
+
+    fc = unit_forecast(spec, whole.t_s, whole.f_hat, whole.valid)
+    assert s["forecast"] == json.loads(json.dumps(fc.to_dict())) and fc.sentence() in text
     # rows a killed update left (a part above the state's count) are not the unit's, and the next update drops them
     write_events(unit, stored.parts, [{**whole.alarms[0], "kind": "cleared"}], stored.parts + 1)
     assert len(read_events(unit, stored.parts)) == 1 and len(read_events(unit)) == 2

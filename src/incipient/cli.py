@@ -640,8 +640,8 @@ def monitor_show(state_path, as_json):
     click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "
                "stages done)")
     click.echo(f"  samples seen      {s['samples']:,} ({s['days_seen']:.2f} days)")
-    last = "-" if s["last_t_s"] is None else f"{s['last_t_s']:.0f} s (day {s['last_t_s'] / 86_400.0:.2f})"
-    click.echo(f"  last sample at    {last}")
+    when = _clock(unit.spec)
+    click.echo(f"  last sample at    {'-' if s['last_t_s'] is None else when(s['last_t_s'])}")
     click.echo(f"  gaps              {s['filled_samples']} samples bridged, {s['restarts']} restarts; "
                f"{s['dropped_rows']} rows dropped")
     trust = s["spec"].get("trust")
@@ -651,20 +651,36 @@ def monitor_show(state_path, as_json):
         h = trust["band"]["half_width"]
         verdict = "a fault: outside the band" if abs(s["f_hat"]) > h else "inside the band: no fault detectable"
         click.echo(f"  band              +-{h:.4g} (calibrated on fault-free data): {verdict}")
-    _echo_alarm(s.get("alarm"))
+    _echo_alarm(s.get("alarm"), when)
+    if s.get("forecast") is not None:
+        click.echo(f"  forecast          {s['forecast']['sentence']} (trend of the daily means of the last "
+                   f"{s['forecast']['window_days']:g} days)")
     if "metrics" in s:
         m = s["metrics"]
         click.echo(f"  against the truth RMSE {m['rmse']:.4g}, mean absolute error {m['mean_abs_error']:.4g}, "
                    f"final error {m['final_error']:.4g}")
 
 
-def _echo_alarm(alarm):
+def _clock(spec):
+    """How a unit's times are shown: UTC date and time for a unit that reads trend logs (its times are seconds
+    since 1970 UTC), else the day counted from 0 (a simulated record's seconds from its start)."""
+    from .io.trendlog import uses_trend_log
+
+    if uses_trend_log(spec.config or {}):
+        import datetime as dt
+
+        return lambda t: dt.datetime.fromtimestamp(float(t), dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return lambda t: f"{float(t):.0f} s (day {float(t) / 86_400.0:.2f})"
+
+
+def _echo_alarm(alarm, when=None):
+    when = when or (lambda t: f"day {float(t) / 86_400.0:.2f}")
     if alarm is None:
         click.echo("  alarm             none configured")
         return
     if alarm["active"]:
         since = alarm["raised_at_t_s"]
-        now = f"ACTIVE ({'positive' if alarm['active'] > 0 else 'negative'} fault) since day {since / 86_400.0:.2f}"
+        now = f"ACTIVE ({'positive' if alarm['active'] > 0 else 'negative'} fault) since {when(since)}"
     elif alarm["pending_s"]:
         now = f"not active; beyond the threshold for {alarm['pending_s'] / 3600:.1f} valid h (confirming)"
     else:
@@ -673,7 +689,7 @@ def _echo_alarm(alarm):
     click.echo(f"    rule            {_alarm_rule_text(alarm['rule'])}")
     events = alarm.get("events", [])
     for e in events[-5:]:
-        click.echo(f"    {e['kind']:<8} day {e['t_s'] / 86_400.0:8.2f}  bound {e['bound']:.4g} (level {e['level']:.4g})")
+        click.echo(f"    {e['kind']:<8} {when(e['t_s'])}  bound {e['bound']:.4g} (level {e['level']:.4g})")
     if len(events) > 5:
         click.echo(f"    ... {len(events) - 5} earlier event(s) (--json lists all)")
 

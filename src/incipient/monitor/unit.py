@@ -14,8 +14,8 @@ import numpy as np
 from ..units import DAY_S
 from .core import FaultMonitor
 from .spec import DEFAULT_MAX_GAP_S, MonitorSpec
-from .store import Unit, events_path, history_dir, load_unit, read_events, read_history, save_unit, unit_lock, \
-    write_events
+from .store import Unit, events_path, history_dir, history_parts, load_unit, read_events, read_history, save_unit, \
+    unit_lock, write_events
 
 __all__ = ["spec_from_model_file", "start_unit", "update_unit", "estimate_file", "unit_summary", "alarm_status",
            "ESTIMATOR_OVERRIDES", "BATCH_ROWS"]
@@ -341,6 +341,8 @@ def unit_summary(unit, path, metrics=True):
     if out["alarm"] is not None:
         events = read_events(path, unit.parts).drop(columns="part").to_dict("records")
         out["alarm"]["events"] = [{k: v.item() if hasattr(v, "item") else v for k, v in e.items()} for e in events]
+    fc = standing_forecast(path, unit)
+    out["forecast"] = None if fc is None else fc.to_dict()
     hist = read_history(path, unit.parts, columns=["t_s", "f_hat", "fault"]) if unit.parts else None
     out["history_rows"] = 0 if hist is None else len(hist)
     if hist is not None and len(hist) and np.isfinite(hist["fault"].to_numpy()).any():
@@ -351,6 +353,31 @@ def unit_summary(unit, path, metrics=True):
     return out
 
 
+
+
+def standing_forecast(path, unit, limit=None, window_days=None):
+    """The unit's forecast now (:func:`~incipient.monitor.forecast.unit_forecast`: toward ``limit``, by
+    default the alarm's level), from the last ``window_days`` of its history, read column by column and
+    only as far back as that (the parts' time statistics skip older row groups).  ``None`` without a limit
+    or an alarm, or without history."""
+    import pyarrow.parquet as pq
+
+    from .forecast import DEFAULT_WINDOW_DAYS, unit_forecast
+
+    window_days = DEFAULT_WINDOW_DAYS if window_days is None else float(window_days)
+    spec = unit.spec
+    last = unit.state.summary(spec.sample_time_s).get("last_t_s")
+    files = history_parts(path, unit.parts)
+    if (limit is None and spec.alarm is None) or not files or last is None:
+        return None
+    since = float(last) - window_days * DAY_S
+    parts = [pq.read_table(f, columns=["t_s", "f_hat", "valid"], filters=[("t_s", ">=", since)]) for f in files]
+    t = np.concatenate([p.column("t_s").to_numpy() for p in parts])
+    if not t.size:
+        return None
+    f_hat = np.concatenate([p.column("f_hat").to_numpy() for p in parts])
+    valid = np.concatenate([p.column("valid").to_numpy(zero_copy_only=False) for p in parts])
+    return unit_forecast(spec, t, f_hat, valid, limit, window_days)
 
 
 def alarm_status(alarm, alarm_state, sample_time_s):
