@@ -238,8 +238,9 @@ def test_coil_building_twin_and_leak_direction(coil_runs):
 
 # ------------------------------------------------------------------------------------------ the registry
 def test_registry_configs_match_the_plants():
-    assert set(V.plant_names()) == {"heating-zone", "pumped-tank", "room-sensor", "coil-building",
-                                    "coil-building-leak", "heating-coil-capacity"}
+    assert set(V.plant_names()) == {"heating-zone", "heating-zone-command", "pumped-tank", "room-sensor",
+                                    "coil-building", "coil-building-leak", "coil-building-leak-command",
+                                    "heating-coil-capacity"}
     for name in V.plant_names():
         path = V.example_config(name)
         cfg = validate_config(tomllib.loads(path.read_text()), str(path))

@@ -292,6 +292,8 @@ class PlantRecord(SimulatedRecord):
 PLANTS = {
     "heating-zone": ("incipient.plants.heating_zone", "simulate_heating_zone", "heating-zone.toml",
                      "hot-water heating zone, PI thermostat, valve offset growing from day 5 (60 s)"),
+    "heating-zone-command": ("incipient.plants.heating_zone", "simulate_heating_zone", "heating-zone-command.toml",
+                             "the heating zone modelled from its thermostat's command (closed loop), valve offset"),
     "pumped-tank": ("incipient.plants.pumped_tank", "simulate_pumped_tank", "pumped-tank.toml",
                     "pumped tank, daily demand, open-loop pump speed, impeller wear (60 s)"),
     "room-sensor": ("incipient.plants.room_sensor", "simulate_room_sensor", "room-sensor.toml",
@@ -300,12 +302,15 @@ PLANTS = {
                       "AHU cooling coil in building operation, air-side fouling (60 s)"),
     "coil-building-leak": ("incipient.plants.coil.building", "simulate_coil_building", "coil-building-leak.toml",
                            "AHU cooling coil in building operation, valve offset (leak) growing (60 s)"),
+    "coil-building-leak-command": ("incipient.plants.coil.building", "simulate_coil_building",
+                                   "coil-building-leak-command.toml",
+                                   "the AHU cooling coil with the leak, modelled from its valve command (closed loop)"),
     "heating-coil-capacity": ("incipient.plants.heating_coil_capacity", "simulate_heating_coil_capacity",
                               "heating-coil-capacity.toml",
                               "AHU heating coil, the valve's flow capacity falling (a gain fault), daily load (60 s)"),
 }
 
-_FAULTS = {"coil-building": "fouling", "coil-building-leak": "valve-leak"}
+_FAULTS = {"coil-building": "fouling", "coil-building-leak": "valve-leak", "coil-building-leak-command": "valve-leak"}
 
 
 def plant_names():

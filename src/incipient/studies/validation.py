@@ -53,11 +53,13 @@ TARGETS = {"rmse_pct": 15.0, "twin_coverage": 0.95, "max_at_limit": 0.01, "twin_
            "last_week_detected": 0.95}
 
 #: plant -> (fault, kind); building plants are judged on the building-scenario targets as well
-FAULTS = {"heating-zone": ("valve offset", "actuator"), "pumped-tank": ("pump wear", "component"),
+FAULTS = {"heating-zone": ("valve offset", "actuator"), "heating-zone-command": ("valve offset", "actuator"),
+          "pumped-tank": ("pump wear", "component"),
           "room-sensor": ("sensor drift", "sensor"), "coil-building": ("air-side fouling", "component"),
           "coil-building-leak": ("valve leak (offset)", "actuator"),
+          "coil-building-leak-command": ("valve leak (offset)", "actuator"),
           "heating-coil-capacity": ("valve capacity loss (gain)", "actuator")}
-BUILDING = ("coil-building", "coil-building-leak")
+BUILDING = ("coil-building", "coil-building-leak", "coil-building-leak-command")
 
 
 @dataclass(frozen=True)

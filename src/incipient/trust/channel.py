@@ -124,7 +124,9 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
             f"training samples (median gain {check.median_gain:.3g} per unit; reversed on "
             f"{100 * check.fraction_reversed:.0f} %, near zero on {100 * check.fraction_weak:.0f} %). Check the sign "
             "of injection_gain, or the data: neither closed-loop data whose controller cancels the fault input's "
-            "effect nor data in which that input does not move identify it")
+            "effect nor data in which that input does not move identify it. In closed loop an actuator's offset "
+            "shows in the command: a model of the command (output = the command, the fault on the output with "
+            "gain -1) may see it (docs/trust.md, 'Closed loop')")
     bad = check.fraction_weak + check.fraction_reversed + check.fraction_unstable
     if bad > warn_fraction:
         warnings.warn(f"the fault channel {channel!r} has little or reversed authority on {100 * bad:.0f} % of the "
