@@ -220,3 +220,19 @@ def test_state_file_without_the_new_entries_resumes_with_the_policy_it_was_start
     np.savez(tmp_path / "bad.npz", **{**entries, "fe_recent": np.zeros(3)})
     with pytest.raises(StateFileError, match="'fe_recent' has shape"):
         load_unit(tmp_path / "bad.npz")
+
+
+def test_an_mi_stage_learns_the_output_without_a_held_sensor_fault(coil_case):
+    """A fault on the output (a sensor offset b, estimated exactly): the MI stage's data are the output
+    without it, so the update leaves the model's prediction where it was; before, the stage learned the
+    offset into the model (0.049 K of a 0.8 K offset in the first stage, the trust region's share)."""
+    model, (y, exog, _) = coil_case
+    est = C.coil_estimator(copy.deepcopy(model), fault_channel="output", fault_gain=1.0, injection_gain=1.0)
+    learning = OnlineLearning(est, Schedule(DAY, DAY, "test"), mi_accept="always")
+    n, b = 8640, 0.8
+    clean = {name: exog[:n, i] for i, name in enumerate(model.input_names)} | {model.output: y[:n]}
+    before = model.predict(clean, "one-step")
+    for first in (True, False):
+        updated, info = learning._identify(model, y[:n] + b, exog[:n], b, first=first, start_s=0.0)
+        assert info["accepted"] and (info["rules_updated"] > 0 or not first)  # later: only novel rules change
+        assert abs(float(np.mean(updated.predict(clean, "one-step") - before))) < 0.005, first

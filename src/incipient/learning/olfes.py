@@ -4,7 +4,9 @@ The scheme alternates two stages on the incoming record:
 
 - **MI** (model identification): GRLS (Eq. 4) updates the fuzzy relational model from the stage's data,
   with the fault input held at the fault estimate of the FE stage before it (ṁ_a = ṁ_aD - f̂; the
-  median of its last day, guard 8), and the update is kept only if it passes a free-run check (guard 7).
+  median of its last day, guard 8), entered as the estimator enters it (x + D f̂, or x (1 + D f̂) for a
+  gain fault); for a fault on the output the model learns the output without it (y - D f̂, or
+  y / (1 + D f̂)).  The update is kept only if it passes a free-run check (guard 7).
   The reported f̂ is held.
 - **FE** (fault estimation): the model is frozen and the FRSMO (Eq. 10) estimates the fault.
 
@@ -28,8 +30,8 @@ and two that address the trap itself:
 4. ``mi_fault_projection`` (stages after the first): before learning, the part of the stage's output error that an error of the
    held fault would explain is removed from the data: with s(n) = d y_model / d(fault input) (central
    difference of the one-step prediction) and r(n) the one-step residual, delta = sum(s r) / sum(s^2) and
-   the model learns from y - s delta.  MI then corrects what the fault cannot explain and leaves the fault
-   to FE.  (A modelling error that happens to look like s(n) times a constant is not corrected: from data
+   the model learns from y - s delta (for a fault on the output s is 1, or the predicted output for a
+   gain fault).  MI then corrects what the fault cannot explain and leaves the fault to FE.  (A modelling error that happens to look like s(n) times a constant is not corrected: from data
    with a constant fault input the two cannot be told apart.)
 5. ``mi_tie_fault_antecedent``: the update is made the same for rules that differ only in the fault
    antecedent's set (an excitation-weighted mean along that axis), so MI, whose data hold the fault input
@@ -68,6 +70,7 @@ import numpy as np
 
 from .._validate import finite_array, in_range, positive
 from ..results import TimeSeriesResult, mean_offset
+from ..faults import enter_fault
 from ..units import DAY_S
 
 __all__ = ["Schedule", "TABLE5_SCHEDULES", "OnlineLearning", "LearningState", "OlfesResult"]
@@ -371,8 +374,12 @@ class OnlineLearning:
         channel = model.channel_index(est.fault_channel)
         data = {name: exog[:, i].copy() for i, name in enumerate(names)}
         data[model.output] = y
-        if channel >= 0:
-            data[names[channel]] = data[names[channel]] + est.fault_gain * held
+        kind = getattr(est, "fault_kind", "offset")
+        change = est.fault_gain * held
+        if channel >= 0:  # the input as the plant had it: the fault entered (x + D f, or x (1 + D f))
+            data[names[channel]] = enter_fault(data[names[channel]], change, kind)
+        else:  # a fault on the output: the output without it, which the model is to predict
+            data[model.output] = y - change if kind == "offset" else y / (1.0 + change)
         info = {"start_s": float(start_s), "first": first, "f_hat_held": held}
         if self.mi_accept == "always":
             candidate, learned = self._learn(model, data, channel, first)
@@ -412,8 +419,9 @@ class OnlineLearning:
         before = model.R_.copy()  # the confidences in use (constrained, filled)
         known = model.excitation_.copy()  # accumulated before this stage
         delta_fault = 0.0
-        if self.mi_fault_projection and channel >= 0 and not first:
-            data, delta_fault = _project_out_fault(model, data, names[channel])
+        if self.mi_fault_projection and not first:
+            kind = getattr(self.estimator, "fault_kind", "offset")
+            data, delta_fault = _project_out_fault(model, data, names[channel] if channel >= 0 else None, kind)
         excitation = model.stage_excitation(data)
         model.P_ = self.mi_covariance * np.eye(model.n_rules)
         model.theta_ = before.copy()
@@ -432,16 +440,26 @@ class OnlineLearning:
                        "scale": scale}
 
 
-def _project_out_fault(model, data, column, rel_eps=0.01):
-    """Remove from the output the part a constant error of the fault input would explain (guard 4); the
-    sensitivity is a central difference over 1 % of the fault input's universe."""
-    v = model.variables[column]
-    eps = rel_eps * (v.hi - v.lo)
+def _project_out_fault(model, data, column, kind="offset", rel_eps=0.01):
+    """Remove from the output the part a constant error of the fault would explain (guard 4).  The
+    sensitivity to an error of the fault input ``column`` is a central difference over 1 % of its universe
+    (an offset) or of its value (a gain, x (1 + d)); to an error of a fault on the output (``column`` None)
+    it is 1 (an offset) or the predicted output (a gain)."""
     L = model.max_lag
     y_hat = model.predict(data, "one-step")
-    up = dict(data, **{column: data[column] + eps})
-    down = dict(data, **{column: data[column] - eps})
-    sens = (model.predict(up, "one-step") - model.predict(down, "one-step")) / (2.0 * eps)
+    if column is None:
+        sens = np.ones_like(y_hat) if kind == "offset" else y_hat.copy()
+    else:
+        if kind == "offset":
+            v = model.variables[column]
+            eps = rel_eps * (v.hi - v.lo)
+            up = dict(data, **{column: data[column] + eps})
+            down = dict(data, **{column: data[column] - eps})
+        else:
+            eps = rel_eps
+            up = dict(data, **{column: data[column] * (1.0 + eps)})
+            down = dict(data, **{column: data[column] * (1.0 - eps)})
+        sens = (model.predict(up, "one-step") - model.predict(down, "one-step")) / (2.0 * eps)
     resid = data[model.output][L:] - y_hat
     ss = float(sens @ sens)
     if ss <= 1e-12 * sens.size:
