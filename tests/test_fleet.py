@@ -86,6 +86,12 @@ def test_simulated_fleet_keeps_the_truth_apart(sim):
         assert len(t) == 3 * 8640 and "fault_air_flow_reduction_kg_s" in t
     info = json.loads((sim.out_dir / "simulation.json").read_text())
     assert info["seed"] == 3 and info["models"] == "per-design"
+    from incipient.models import FuzzyRelationalModel
+
+    for path in sim.models.values():  # fitted as `incipient fit` fits, without --tune: held-out days and a band
+        trust = FuzzyRelationalModel.load(path).saved_extra_["trust"]
+        assert abs(trust["rows"]["validation"] - 7 * 8640) <= 1 and trust["tuning"] is None
+        assert trust["band"]["half_width"] > 0 and trust["rule"]["channel"] == "m_air_desired_kg_s"
 
 
 def test_manifest_toml_csv_and_round_trip(sim, tmp_path):
@@ -111,6 +117,19 @@ def test_manifest_toml_csv_and_round_trip(sim, tmp_path):
     ({"colour": "red"}, "unknown key(s) ['colour']"),
     ({"units": [{"id": "a", "data": "x.parquet", "roles": {}}]}, "unit 'a': unknown key(s) ['roles']"),
     ({"units": [{"id": "a", "data": "x.parquet", "estimator": {"gain": 1.0}}]}, "estimator: unknown key(s) ['gain']"),
+    ({"units": [{"id": "a", "data": "x.parquet", "alarm": {"threshold_h": 1.0}}]},
+     "unit 'a' alarm: unknown key(s) ['threshold_h']"),
+    ({"units": [{"id": "a", "data": "x.parquet", "alarm": {"threshold": "high"}}]},
+     "unit 'a': alarm.threshold must be a finite number, got 'high'"),
+    ({"units": [{"id": "a", "data": "x.parquet", "alarm": {"persistence_h": -1}}]},
+     "unit 'a': alarm.persistence_h must be >= 0, got -1"),
+    ({"units": [{"id": "a", "data": "x.parquet", "alarm": {"threshold": 0.0}}]}, "alarm.threshold must be > 0"),
+    ({"defaults": {"alarm": {"threshold": 0.02}},
+      "units": [{"id": "a", "data": "x.parquet", "alarm": {"clear": 0.03}}]},
+     "unit 'a': alarm.clear (0.03) must be below alarm.threshold (0.02)"),
+    ({"units": [{"id": "a", "data": "x.parquet", "alarm": 0.02}]}, "alarm must be a table"),
+    ({"units": [{"id": "a", "data": "x.parquet", "points": "maps/none.toml"}]},
+     "unit 'a': points file"),
     ({"units": [{"id": "a", "data": "x.parquet"}, {"id": "a", "data": "y.parquet"}]}, "'a' appears more than once"),
     ({"units": [{"id": "../a", "data": "x.parquet"}]}, "id must be"),
     ({"units": [{"id": "a", "data": "x.parquet", "model": "nope.npz"}]}, "nope.npz' does not exist"),
@@ -120,7 +139,8 @@ def test_manifest_toml_csv_and_round_trip(sim, tmp_path):
     ({"version": 2}, "version 2"),
 ])
 def test_manifest_mistakes_are_named(sim, change, message):
-    raw = {"defaults": {"model": str(sim.models["D1"])}, "units": [{"id": "a", "data": "x.parquet"}], **change}
+    raw = {"units": [{"id": "a", "data": "x.parquet"}], **change}
+    raw["defaults"] = {"model": str(sim.models["D1"]), **raw.get("defaults", {})}
     with pytest.raises(ManifestError, match=None) as err:
         FleetManifest.from_dict(raw, base=sim.out_dir, where="fleet.toml")
     assert message in str(err.value)
@@ -133,6 +153,46 @@ def test_csv_manifest_mistakes_are_named(sim, tmp_path):
         FleetManifest.load(p)
     with pytest.raises(ManifestError, match="no such manifest file"):
         FleetManifest.load(tmp_path / "none.toml")
+
+
+def test_manifest_points_and_alarm_settings(sim, tmp_path):
+    """points (a path relative to the manifest, like model) and alarm (the --alarm-* options' names and units,
+    a unit's table merged over the defaults'), in TOML and CSV, and back through to_toml."""
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "a.toml").write_text('u_v = "AHU-A:VLV"\n')
+    (tmp_path / "maps" / "b.csv").write_text("column,point\nu_v,AHU-B:VLV\n")
+    model = str(sim.models["D1"])
+    m = FleetManifest.from_dict(
+        {"defaults": {"model": model, "alarm": {"threshold": 0.05, "persistence_h": 6}},
+         "units": [{"id": "a", "data": "a.parquet", "points": "maps/a.toml", "alarm": {"persistence_h": 24}},
+                   {"id": "b", "data": "b.parquet"}]}, base=tmp_path)
+    a, b = m.units
+    assert a.points == str(tmp_path / "maps" / "a.toml") and b.points is None
+    assert dict(a.alarm) == {"threshold": 0.05, "persistence_h": 24.0} and dict(b.alarm) == {"threshold": 0.05,
+                                                                                             "persistence_h": 6.0}
+    assert a.alarm_settings == {"threshold": 0.05, "persistence_s": 24 * 3600.0}  # as monitor start maps them
+    assert m.points_files() == [a.points]
+    assert FleetManifest.load(m.to_toml(tmp_path / "copy.toml")).units == m.units
+    (tmp_path / "fleet.csv").write_text(
+        "id,data,model,points,alarm_threshold,alarm_clear,alarm_persistence_h,alarm_clear_h\n"
+        f"a,a.parquet,{model},maps/b.csv,0.04,0.01,2,3\n"
+        f"b,b.parquet,{model},,,,,\n")
+    c = FleetManifest.load(tmp_path / "fleet.csv")
+    assert c.units[0].points == str(tmp_path / "maps" / "b.csv") and c.units[1].points is None
+    assert c.units[0].alarm_settings == {"threshold": 0.04, "clear": 0.01, "persistence_s": 7200.0,
+                                         "clear_s": 10800.0}
+    assert c.units[1].alarm == ()
+    bad = tmp_path / "bad.csv"
+    bad.write_text(f"id,data,model,alarm_threshold\na,a.parquet,{model},high\n")
+    with pytest.raises(ManifestError, match=r"unit 'a'\): alarm_threshold must be a number, got 'high'"):
+        FleetManifest.load(bad)
+    bad.write_text(f"id,data,model,points\na,a.parquet,{model},maps/missing.csv\n")
+    with pytest.raises(ManifestError, match=r"unit 'a'\): points file .*maps/missing.csv' does not exist"):
+        FleetManifest.load(bad)
+    (tmp_path / "maps" / "broken.toml").write_text("u_v = 3\n")
+    with pytest.raises(ManifestError, match=r"unit 'a': points: .*broken.toml.*'u_v' is not a string"):
+        FleetManifest.from_dict({"units": [{"id": "a", "data": "a.parquet", "model": model,
+                                            "points": "maps/broken.toml"}]}, base=tmp_path)
 
 
 def test_batches_hold_about_a_second_of_work():
@@ -164,7 +224,13 @@ def test_fleet_end_to_end_daily_exact_and_idempotent(sim, client, tmp_path):
         np.testing.assert_array_equal(hist["f_hat"].to_numpy(), ref.f_hat)
     df = read_summary(out).to_dataframe()
     assert list(df["rank"]) == [1, 2, 3, 4, 5, 6] and df["f_hat"].is_monotonic_decreasing
-    assert df["alarm"].isna().all() and df["forecast_days"].isna().all()  # these models have no band: no alarm rule
+    # the models carry a band (fitted as `incipient fit` does), so every unit has the default alarm rule; none is
+    # raised: in three days no fault has grown past 0.3/year x 1.5 days = 0.0012 of design flow, far inside the band
+    assert df["alarm"].notna().all() and not df["alarm"].astype(bool).any()
+    for o in r2.outcomes:
+        spec = load_unit(out / "units" / f"{o.unit}.state").spec
+        assert spec.trust.band is not None and spec.alarm.basis == "band x 1"
+        assert spec.alarm.threshold == spec.trust.band.half_width
     assert r2.run["n_workers"] == 2 and r2.run["workers"][0]["kernels_compiled"] == 0
     assert not (out / "runs").exists() and not _no_temporaries(out)
     seq = {o.unit: load_unit(out / "units" / f"{o.unit}.state").state.seq for o in r2.outcomes}
@@ -214,6 +280,80 @@ def test_a_bad_unit_fails_alone(sim, client, tmp_path):
     df = read_summary(out).to_dataframe()
     assert set(df.loc[df["status"] == "failed", "unit"]) == set(errors)
     assert df.loc[df["unit"] == "no-column", "error"].iloc[0].startswith("no_u.parquet lacks column(s)")
+
+
+def test_a_points_mapping_and_alarm_settings_reach_the_units(sim, client, tmp_path):
+    """A unit whose export names its points differently works with its mapping file (the numbers of the unit
+    with the plain data, bit for bit) and fails alone without it; a mapping naming no column or role fails
+    its unit, naming the manifest's file; the manifest's alarm settings are the unit's alarm rule; a later
+    manifest that asks for another threshold is warned of and not applied."""
+    from incipient.fleet.commands import show_command
+
+    uid = "ahu-0001"
+    renamed = {"t_ao_degc": "AHU 1 : Supply Temp", "u_v": "AHU 1 : CLG VLV", "m_air_desired_kg_s": "AHU 1 : SA FLOW"}
+    (tmp_path / "export").mkdir()
+    for f in sorted((sim.out_dir / "data" / uid).glob("day-*.parquet")):
+        pd.read_parquet(f).rename(columns=renamed).to_parquet(tmp_path / "export" / f.name)
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "ahu-1.toml").write_text("".join(f'{k} = "{v.lower()}"\n' for k, v in renamed.items()))
+    (tmp_path / "maps" / "wrong.csv").write_text("column,point\nSupply_Air_Temp,AHU 1 : Supply Temp\n")
+    model = FleetManifest.load(sim.manifest).unit(uid).model
+    plain = f"{sim.out_dir / 'data' / uid}/day-*.parquet"
+    manifest = tmp_path / "fleet.toml"
+
+    def write(threshold):
+        manifest.write_text(f"""
+[defaults]
+model = "{model}"
+alarm = {{ persistence_h = 6 }}
+[[units]]
+id = "plain"
+data = "{plain}"
+alarm = {{ threshold = {threshold}, clear = 0.01 }}
+[[units]]
+id = "mapped"
+data = "export/day-*.parquet"
+points = "maps/ahu-1.toml"
+[[units]]
+id = "unmapped"
+data = "export/day-*.parquet"
+[[units]]
+id = "wrong-map"
+data = "export/day-*.parquet"
+points = "maps/wrong.csv"
+""")
+        return manifest
+
+    out = tmp_path / "fleet"
+    r = update_fleet(write(0.02), out, client=client)
+    got = {o.unit: o for o in r.outcomes}
+    assert got["plain"].status == got["mapped"].status == "updated" and got["mapped"].rows_added == 3 * 8640
+    assert got["mapped"].f_hat == got["plain"].f_hat
+    hist = {u: read_history(out / "units" / f"{u}.state", 3)["f_hat"].to_numpy() for u in ("plain", "mapped")}
+    np.testing.assert_array_equal(hist["mapped"], hist["plain"])
+    assert got["unmapped"].status == "failed" and "lacks column(s) ['t_ao_degc', 'u_v'" in got["unmapped"].error
+    assert got["wrong-map"].status == "failed" and got["wrong-map"].error_type == "PointError"
+    error = got["wrong-map"].error
+    assert str(tmp_path / "maps" / "wrong.csv") in error and "'Supply_Air_Temp'" in error and "incipient-fleet" not in error
+    df = read_summary(out).to_dataframe()
+    assert df.loc[df["unit"] == "unmapped", "error"].iloc[0].startswith("day-0001.parquet lacks column(s)")
+    mapped = load_unit(out / "units" / "mapped.state").spec
+    assert mapped.config["reading"]["points"] == {k: v.lower() for k, v in renamed.items()}
+    lines = []
+    show_command(out, unit="plain", as_json=True, echo=lines.append)
+    rule = json.loads(lines[0])["state"]["alarm"]["rule"]
+    assert rule == {"threshold": 0.02, "clear": 0.01, "persistence_s": 6 * 3600.0, "clear_s": 6 * 3600.0,
+                    "basis": "given"}
+    assert load_unit(out / "units" / "mapped.state").spec.alarm.persistence_s == 6 * 3600.0  # the defaults' table
+    lines = []
+    show_command(out, unit="plain", echo=lines.append)
+    assert any("raised beyond +-0.02 for 6 valid h (threshold: given)" in ln for ln in lines), lines
+    # settings are those a unit was created with
+    r = update_fleet(write(0.03), out, client=client)
+    got = {o.unit: o for o in r.outcomes}
+    assert got["plain"].status == "up-to-date" and any("alarm.threshold 0.03" in w for w in got["plain"].warnings)
+    assert load_unit(out / "units" / "plain.state").spec.alarm.threshold == 0.02
+    assert not got["mapped"].warnings  # the same mapping: nothing to warn of
 
 
 @pytest.fixture(scope="module")

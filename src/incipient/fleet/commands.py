@@ -101,6 +101,15 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
     echo(f"  samples seen     {state['samples']:,} ({state['days_seen']:.2f} days), last at {last}")
     echo(f"  gaps             {state['filled_samples']} samples bridged, {state['restarts']} restarts, "
          f"{state['dropped_rows']} rows dropped")
+    alarm = state.get("alarm")
+    if alarm is None:
+        echo("  alarm            none (the model has no band and the manifest no alarm threshold)")
+    else:
+        rule = alarm["rule"]
+        now = "not active" if not alarm["active"] else \
+            f"ACTIVE ({'positive' if alarm['active'] > 0 else 'negative'} fault) since {alarm['raised_at_t_s']:g} s"
+        echo(f"  alarm            {now}; raised beyond +-{rule['threshold']:.4g} for "
+             f"{rule['persistence_s'] / 3600:g} valid h (threshold: {rule['basis']})")
     echo(f"  state            {path} ({state['history_parts']} history part(s))")
     return outcome
 
@@ -108,13 +117,24 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
 def simulate_command(units, days, out_dir, seed=0, daily=False, models="per-design", designs=None, echo=print,
                      progress=True):
     """``incipient fleet simulate``: a :class:`~incipient.fleet.simulate.SimulatedFleet`."""
+    from ..plants.coil import DESIGNS
     from .simulate import simulate_fleet
 
+    n_models = 1 if models == "shared" else min(int(units), len(set(designs or DESIGNS)))
     echo(f"simulating {units} units x {days:g} days ({models} model{'s' if models == 'per-design' else ''}) "
          f"-> {out_dir} ...")
+    if n_models >= 1:
+        echo(f"  fitting {n_models} model(s) as `incipient fit` does (held-out days, band): about a minute each")
     with _bar(units, "simulate", "unit", progress) as bar:
+        def fitting(design):
+            bar.set_description(f"fitting the {design} model")
+
+        def simulated(n):
+            bar.set_description("simulate")
+            bar.update(n)
+
         sim = simulate_fleet(out_dir, units, days, seed=seed, daily=daily, models=models, designs=designs,
-                             progress=bar.update)
+                             progress=simulated, fitting=fitting)
     kinds = {}
     for u in sim.units:
         kinds[u["fault"]] = kinds.get(u["fault"], 0) + 1

@@ -8,20 +8,25 @@ TOML (``fleet.toml``)::
     online = "none"                     # OLFES schedule: none, once-only, weekly, two-week or "MI_DAYS,FE_DAYS"
     max_gap_s = 60.0                    # the gap rule of the monitor
     estimator = { fef_tau_s = 14400.0 } # estimator overrides (keys of incipient.monitor.unit.ESTIMATOR_OVERRIDES)
+    alarm = { persistence_h = 24 }      # alarm settings (ALARM_KEYS: as `monitor start --alarm-*`)
 
     [[units]]
     id = "ahu-0001"                     # letters, digits, '.', '_' and '-'; unique
     data = "data/ahu-0001/*.parquet"    # a path or a glob, or a list of them
     model = "models/d3.npz"             # any key of [defaults] may be set per unit
     estimator = { injection_gain = 1.5 }
+    points = "maps/ahu-0001.toml"       # the unit's mapping file for its trend logs (as `monitor start --points`)
+    alarm = { threshold = 0.02 }        # merged over the defaults' alarm table
 
 CSV (``fleet.csv``): one row per unit, the columns ``id``, ``data`` (paths or globs separated by ``;``),
-``model``, and optionally ``online``, ``max_gap_s`` and one column per estimator override (``c1``, ``c2``,
-``aaf_tau_s``, ``fef_tau_s``, ``injection_gain``); an empty cell leaves the setting at its default.
+``model``, and optionally ``online``, ``max_gap_s``, one column per estimator override (``c1``, ``c2``,
+``aaf_tau_s``, ``fef_tau_s``, ``injection_gain``), ``points`` and one column per alarm setting
+(``alarm_threshold``, ``alarm_clear``, ``alarm_persistence_h``, ``alarm_clear_h``); an empty cell leaves the
+setting at its default.
 
-Unknown keys (or columns) are an error that names them, so the schema can grow (role mapping, alarm
-thresholds) without a misspelt key ever being silently ignored.  The settings (model, schedule, gap rule,
-overrides) are those a unit is *created* with, on its first update; a unit keeps them afterwards.
+Unknown keys (or columns) are an error that names them, so the schema can grow without a misspelt key
+ever being silently ignored.  The settings (model, schedule, gap rule, overrides, points mapping, alarm) are
+those a unit is *created* with, on its first update; a unit keeps them afterwards.
 """
 
 import csv
@@ -33,14 +38,26 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..units import HOUR_S
 from .errors import ManifestError
 
-__all__ = ["FleetManifest", "UnitEntry", "MANIFEST_VERSION", "UNIT_KEYS", "load_manifest"]
+__all__ = ["FleetManifest", "UnitEntry", "MANIFEST_VERSION", "UNIT_KEYS", "ALARM_KEYS", "alarm_keywords",
+           "load_manifest"]
 
 MANIFEST_VERSION = 1
 #: keys of a ``[[units]]`` table (``[defaults]`` takes all but ``id`` and ``data``)
-UNIT_KEYS = ("id", "data", "model", "online", "max_gap_s", "estimator")
-_DEFAULT_KEYS = ("model", "online", "max_gap_s", "estimator")
+UNIT_KEYS = ("id", "data", "model", "online", "max_gap_s", "estimator", "points", "alarm")
+_DEFAULT_KEYS = ("model", "online", "max_gap_s", "estimator", "points", "alarm")
+#: keys of an ``alarm`` table, named and in the units of ``incipient monitor start``'s ``--alarm-*`` options:
+#: threshold and clear level in fault units (those of f_hat), persistence and clear times in valid hours
+ALARM_KEYS = ("threshold", "clear", "persistence_h", "clear_h")
+#: each alarm key's field of :class:`~incipient.monitor.alarms.AlarmSpec` and the factor to its units
+ALARM_FIELDS = {"threshold": ("threshold", 1.0), "clear": ("clear", 1.0), "persistence_h": ("persistence_s", HOUR_S),
+                "clear_h": ("clear_s", HOUR_S)}
+#: the hours of an alarm table are at most this (as ``--alarm-persistence-h``)
+_MAX_ALARM_H = 1e6
+#: tables of a unit merged key by key over those of [defaults]
+_MERGED = ("estimator", "alarm")
 _TOP_KEYS = ("version", "defaults", "units")
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 _GLOB = re.compile(r"[*?\[]")
@@ -69,6 +86,11 @@ class UnitEntry:
     max_gap_s : float
     estimator : tuple of (key, value)
         Estimator overrides, sorted by key.
+    points : str or None
+        The unit's mapping file for its trend logs (role or model column -> the export's point name), or
+        None: the model's.
+    alarm : tuple of (key, value)
+        Alarm settings (:data:`ALARM_KEYS`), sorted by key; those not given take the monitor's defaults.
     """
 
     id: str
@@ -77,10 +99,17 @@ class UnitEntry:
     online: str | None = None
     max_gap_s: float = 60.0
     estimator: tuple = ()
+    points: str | None = None
+    alarm: tuple = ()
 
     @property
     def overrides(self):
         return dict(self.estimator)
+
+    @property
+    def alarm_settings(self):
+        """The alarm settings as keywords of :func:`~incipient.monitor.alarms.alarm_spec` (hours in seconds)."""
+        return alarm_keywords(self.alarm)
 
     def files(self):
         """The data files, as (paths found, patterns or paths that name nothing); globs are expanded and
@@ -101,7 +130,7 @@ class UnitEntry:
     def settings(self):
         """What the unit is created with (plain data, for comparison with an existing unit)."""
         return {"model": self.model, "online": self.online, "max_gap_s": self.max_gap_s,
-                "estimator": dict(self.estimator)}
+                "estimator": dict(self.estimator), "points": self.points, "alarm": dict(self.alarm)}
 
 
 @dataclass(frozen=True)
@@ -144,6 +173,10 @@ class FleetManifest:
     def models(self):
         """The distinct model files, in order of first use."""
         return list(dict.fromkeys(u.model for u in self.units))
+
+    def points_files(self):
+        """The distinct mapping files, in order of first use."""
+        return list(dict.fromkeys(u.points for u in self.units if u.points is not None))
 
     # ------------------------------------------------------------------ reading
     @classmethod
@@ -188,8 +221,9 @@ class FleetManifest:
             label = f"{where} unit {u.get('id', f'#{i + 1}')!r}"
             _unknown(u, UNIT_KEYS, label)
             merged = {**defaults, **u}
-            if isinstance(defaults.get("estimator"), dict) and isinstance(u.get("estimator"), dict):
-                merged["estimator"] = {**defaults["estimator"], **u["estimator"]}
+            for table in _MERGED:
+                if isinstance(defaults.get(table), dict) and isinstance(u.get(table), dict):
+                    merged[table] = {**defaults[table], **u[table]}
             entries.append(_entry(merged, Path(base), label))
         return cls(tuple(entries), where)
 
@@ -198,7 +232,8 @@ class FleetManifest:
         path = Path(path)
         where = str(path)
         est_keys = _estimator_keys()
-        known = ("id", "data", "model", "online", "max_gap_s", *est_keys)
+        alarm_columns = {f"alarm_{k}": k for k in ALARM_KEYS}
+        known = ("id", "data", "model", "online", "max_gap_s", *est_keys, "points", *alarm_columns)
         try:
             with path.open(newline="") as fh:
                 reader = csv.DictReader(fh)
@@ -231,6 +266,11 @@ class FleetManifest:
             est = {k: _number(row[k], k, label) for k in est_keys if row.get(k)}
             if est:
                 u["estimator"] = est
+            if row.get("points"):
+                u["points"] = row["points"]
+            alarm = {key: _number(row[col], col, label) for col, key in alarm_columns.items() if row.get(col)}
+            if alarm:
+                u["alarm"] = alarm
             entries.append(_entry(u, path.parent, label))
         return cls(tuple(entries), where)
 
@@ -268,6 +308,10 @@ class FleetManifest:
                 lines.append(f"max_gap_s = {u.max_gap_s!r}")
             if u.estimator:
                 lines.append("estimator = { " + ", ".join(f"{k} = {v!r}" for k, v in u.estimator) + " }")
+            if u.points is not None:
+                lines.append(f"points = {_q(rel(u.points))}")
+            if u.alarm:
+                lines.append("alarm = { " + ", ".join(f"{k} = {v!r}" for k, v in u.alarm) + " }")
             lines.append("")
         with atomic_path(path) as tmp:
             tmp.write_text("\n".join(lines))
@@ -277,6 +321,17 @@ class FleetManifest:
 def load_manifest(path):
     """:meth:`FleetManifest.load`."""
     return FleetManifest.load(path)
+
+
+def alarm_keywords(alarm):
+    """Alarm settings (a dict or (key, value) pairs of :data:`ALARM_KEYS`, in the ``--alarm-*`` options' units)
+    as the keywords :func:`incipient.monitor.unit.spec_from_model_file` takes (``threshold``, ``clear``,
+    ``persistence_s``, ``clear_s``); settings not given are left out (the monitor's defaults)."""
+    out = {}
+    for k, v in dict(alarm).items():
+        name, scale = ALARM_FIELDS[k]
+        out[name] = v * scale
+    return out
 
 
 def _q(s):
@@ -338,4 +393,44 @@ def _entry(u, base, where):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ManifestError(f"{where}: estimator.{k} must be a finite number, got {v!r}")
     return UnitEntry(uid, data, str(model_path), online, float(gap),
-                     tuple(sorted((k, float(v)) for k, v in est.items())))
+                     tuple(sorted((k, float(v)) for k, v in est.items())), _points(u.get("points"), base, where),
+                     _alarm(u.get("alarm", {}), where))
+
+
+def _points(points, base, where):
+    """The mapping file's path (resolved like the model's), checked to be a mapping file that can be read."""
+    if points is None:
+        return None
+    if not isinstance(points, str) or not points.strip():
+        raise ManifestError(f"{where}: points must be the path of a mapping file (.toml or .csv), got {points!r}")
+    path = Path(points) if Path(points).is_absolute() else base / points
+    if not path.is_file():
+        raise ManifestError(f"{where}: points file {str(path)!r} does not exist")
+    from ..io.points import load_points
+
+    try:
+        load_points(path)  # its form only: the model's columns are checked when the unit is created
+    except (ValueError, OSError, UnicodeDecodeError) as err:
+        raise ManifestError(f"{where}: points: {err}") from None
+    return str(path)
+
+
+def _alarm(alarm, where):
+    """The alarm table, checked: known keys, numbers >= 0 (the threshold > 0), the clear level below the
+    threshold; returned as sorted (key, float) pairs."""
+    if not isinstance(alarm, dict):
+        raise ManifestError(f"{where}: alarm must be a table of {list(ALARM_KEYS)}, got {alarm!r}")
+    _unknown(alarm, ALARM_KEYS, f"{where} alarm")
+    for k, v in alarm.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ManifestError(f"{where}: alarm.{k} must be a finite number, got {v!r}")
+        if k == "threshold" and not v > 0:
+            raise ManifestError(f"{where}: alarm.threshold must be > 0 (fault units), got {v!r}")
+        if v < 0:
+            raise ManifestError(f"{where}: alarm.{k} must be >= 0, got {v!r}")
+        if k.endswith("_h") and v > _MAX_ALARM_H:
+            raise ManifestError(f"{where}: alarm.{k} must be at most {_MAX_ALARM_H:g} hours, got {v!r}")
+    if "threshold" in alarm and "clear" in alarm and not alarm["clear"] < alarm["threshold"]:
+        raise ManifestError(f"{where}: alarm.clear ({alarm['clear']!r}) must be below alarm.threshold "
+                            f"({alarm['threshold']!r}): the hysteresis")
+    return tuple(sorted((k, float(v)) for k, v in alarm.items()))

@@ -70,18 +70,32 @@ def coil_model_config(m_air_nom_kg_s=_D1_AIR_KG_S):
 
 
 def fit_coil_model(path, design="D1", days=TRAIN_DAYS, seed=TRAIN_SEED, per_design=False):
-    """Fit the coil FRM on ``days`` of fault-free data of ``design`` with the air flow moving, and write it
-    (with its configuration, as ``incipient fit`` does) to ``path``."""
-    from ..io.config import ModelConfig
+    """Fit the coil FRM on ``days`` of fault-free data of ``design`` with the air flow moving and write it to
+    ``path`` as ``incipient fit`` does without ``--tune``: the last quarter of the record held out, the fit
+    refined for free run (:func:`~incipient.trust.fitting.fit_for_estimation`), the fault channel checked
+    and the band calibrated on the held-out fault-free days, with the configured estimator settings; the
+    model keeps its configuration and that trust record, so a unit started from it has a validity rule, a
+    band and the default alarm rule."""
+    import pandas as pd
+
+    from ..io.config import ModelConfig, check_training_data
     from ..plants.coil import AirFlowSchedule, CoolingCoilSubsystem
+    from ..trust.fitting import FitOptions, fit_for_estimation
     from ..units import DAY_S
 
     sub = CoolingCoilSubsystem(design)
     cfg = ModelConfig.from_dict(coil_model_config(sub.design.coil.m_air_nom_kg_s if per_design else _D1_AIR_KG_S))
     rec = sub.simulate(days * DAY_S, air_flow=AirFlowSchedule(*TRAIN_AIR_FLOW), seed=seed)
     model = cfg.model()
-    model.fit({c: np.asarray(rec[c]) for c in (model.output, *model.input_names)})
-    return model.save(path, extra={"config": cfg.raw})
+    table = pd.DataFrame({c: np.asarray(rec[c]) for c in ("t_s", model.output, *model.input_names)})
+    segments = cfg.segments(table, model)
+    check_training_data(cfg, model, {c: np.concatenate([s[c] for s in segments]) for c in segments[0]})
+    v = cfg.validity  # the options `incipient fit` takes from the configuration (io.fit.fit_files)
+    options = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"],
+                         settle_start_multiple=v["settle_start_multiple"],
+                         settle_restart_multiple=v["settle_restart_multiple"], conditions=cfg.validity_conditions())
+    report = fit_for_estimation(model, segments, cfg.estimator, None, options)
+    return report.model.save(path, extra={"config": cfg.raw, "trust": report.trust_dict()})
 
 
 @dataclass(frozen=True)
@@ -173,9 +187,10 @@ def _simulate_unit(sc, duration_s, data_columns, out_dir, daily):
 
 
 def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-design", healthy_fraction=0.3,
-                   designs=None, progress=None):
+                   designs=None, progress=None, fitting=None):
     """Simulate a fleet of ``n_units`` coil units for ``days`` each and write it to ``out_dir`` (module
-    docstring).  ``progress(n)`` is called after each unit.  Returns a :class:`SimulatedFleet`."""
+    docstring).  ``fitting(design)`` is called as each model's fit starts (``"shared"`` for the shared model;
+    a fit takes about a minute), ``progress(n)`` after each unit.  Returns a :class:`SimulatedFleet`."""
     from ..plants.coil import DESIGNS
     from ..units import DAY_S
     from .manifest import FleetManifest, UnitEntry
@@ -202,10 +217,13 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
 
     model_paths = {}
     (out_dir / "models").mkdir(exist_ok=True)
+    fitting = fitting or (lambda design: None)
     if models == "shared":
+        fitting("shared")
         model_paths["shared"] = fit_coil_model(out_dir / "models" / "coil.npz")
     else:
         for d in sorted({sc["design"] for sc in scenarios}):
+            fitting(d)
             model_paths[d] = fit_coil_model(out_dir / "models" / f"{d}.npz", design=d, per_design=True)
     config = coil_model_config()
     data_columns = list(dict.fromkeys([config["output"], *(a["column"] for a in config["antecedents"])]))

@@ -41,7 +41,9 @@ class FleetWarning(UserWarning):
 @dataclass(frozen=True)
 class UnitTask:
     """What a worker needs to update one unit: its id, state file, data files (resolved on the client),
-    the patterns that named nothing, and the settings to create it with (model by key)."""
+    the patterns that named nothing, and the settings to create it with (model by key; the points mapping
+    file's bytes, read on the client, with its path there for messages; alarm settings as in the manifest,
+    :data:`~incipient.fleet.manifest.ALARM_KEYS`)."""
 
     id: str
     state_path: str
@@ -53,6 +55,9 @@ class UnitTask:
     max_gap_s: float = 60.0
     estimator: tuple = ()
     rows: int = 0  # rows in its files (an estimate, for batching)
+    points_path: str | None = None
+    points_bytes: bytes | None = None
+    alarm: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -100,9 +105,11 @@ class UnitOutcome:
 
 # ---------------------------------------------------------------------------------------------- per worker
 #: model key -> model file bytes (installed by the run's worker plugin), model key -> model file on this
-#: worker, (key, settings) -> MonitorSpec.  A worker builds each spec once.
+#: worker, mapping file key -> mapping file on this worker, (key, settings) -> MonitorSpec.  A worker builds
+#: each spec once.
 _MODELS = {}
 _MODEL_FILES = {}
+_POINTS_FILES = {}
 _SPECS = {}
 _MODEL_DIR = []
 
@@ -135,31 +142,58 @@ def _model_bytes(task):
     return raw
 
 
-def _model_file(key, raw):
-    if key not in _MODEL_FILES:
+def _work_dir():
+    """This process's folder for the model and mapping files it writes (removed when it exits)."""
+    if not _MODEL_DIR:
+        import atexit
+        import shutil
         import tempfile
 
-        if not _MODEL_DIR:
-            import atexit
-            import shutil
+        _MODEL_DIR.append(tempfile.mkdtemp(prefix="incipient-fleet-models-"))
+        atexit.register(shutil.rmtree, _MODEL_DIR[0], True)
+    return Path(_MODEL_DIR[0])
 
-            _MODEL_DIR.append(tempfile.mkdtemp(prefix="incipient-fleet-models-"))
-            atexit.register(shutil.rmtree, _MODEL_DIR[0], True)
-        p = Path(_MODEL_DIR[0]) / f"{key}.npz"
+
+def _model_file(key, raw):
+    if key not in _MODEL_FILES:
+        p = _work_dir() / f"{key}.npz"
         p.write_bytes(raw)
         _MODEL_FILES[key] = p
     return _MODEL_FILES[key]
 
 
+def _points_file(task):
+    """The task's mapping file written from its bytes on this worker (under its own name, in a folder of its
+    hash), or None; ``spec_from_model_file`` reads a mapping from a path."""
+    if task.points_bytes is None:
+        return None
+    key = model_key(task.points_bytes)
+    if key not in _POINTS_FILES:
+        d = _work_dir() / f"points-{key}"
+        d.mkdir(exist_ok=True)
+        p = d / Path(task.points_path or "points.toml").name
+        p.write_bytes(task.points_bytes)
+        _POINTS_FILES[key] = p
+    return _POINTS_FILES[key]
+
+
 def _spec(task):
+    from ..io.points import PointError
     from ..monitor import schedule_from_text
     from ..monitor.unit import spec_from_model_file
+    from .manifest import alarm_keywords
 
-    key = (task.model_key, task.online, task.max_gap_s, task.estimator)
+    points_key = None if task.points_bytes is None else model_key(task.points_bytes)
+    key = (task.model_key, task.online, task.max_gap_s, task.estimator, points_key, task.alarm)
     if key not in _SPECS:
         path = _model_file(task.model_key, _model_bytes(task))
-        _SPECS[key] = spec_from_model_file(path, schedule_from_text(task.online), dict(task.estimator),
-                                           max_gap_s=task.max_gap_s)
+        points = _points_file(task)
+        try:
+            _SPECS[key] = spec_from_model_file(path, schedule_from_text(task.online), dict(task.estimator),
+                                               max_gap_s=task.max_gap_s, alarm=alarm_keywords(task.alarm),
+                                               points=points)
+        except PointError as err:  # name the mapping file as the manifest does, not this worker's copy
+            raise PointError(str(err).replace(str(points), str(task.points_path))) from None
     return _SPECS[key]
 
 
@@ -428,6 +462,7 @@ def _settings_notes(spec, task):
     """Warn of manifest settings an existing unit does not take (settings are fixed at its creation)."""
     from ..monitor import schedule_from_text
     from ..monitor.unit import ESTIMATOR_OVERRIDES
+    from .manifest import ALARM_FIELDS
 
     notes = []
     want = schedule_from_text(task.online)
@@ -441,6 +476,15 @@ def _settings_notes(spec, task):
         section, name = ESTIMATOR_OVERRIDES[k]
         if cfg.get(section, {}).get(name) != v:
             notes.append(f"estimator.{k} {v!r}")
+    if task.points_bytes is not None:
+        from ..io.points import load_points
+
+        if load_points(_points_file(task)) != (cfg.get("reading") or {}).get("points"):
+            notes.append(f"points {task.points_path!r}")
+    for k, v in task.alarm:
+        name, scale = ALARM_FIELDS[k]
+        if spec.alarm is None or getattr(spec.alarm, name) != v * scale:
+            notes.append(f"alarm.{k} {v!r}")
     if notes:
         warnings.warn(f"unit {task.id} keeps the settings it was created with; the manifest's "
                       f"{', '.join(notes)} not applied (start the unit anew to change them)", FleetWarning,

@@ -7,11 +7,12 @@ The fleet directory::
     FLEET_DIR/summary.parquet          the last run's summary, ranked by f̂ (incipient.fleet.summary)
     FLEET_DIR/runs/<run id>/           the run's journals while it runs (removed when it has finished)
 
-The client reads the manifest, finds the data files, sends each distinct model to every worker once
-(a worker plugin, :mod:`incipient.fleet.plugin`: restarted workers get it too), prepares the workers (kernels loaded from numba's cache), cuts the units into
-tasks (:mod:`incipient.fleet.plan`), submits them and collects the outcomes.  A task that fails as a whole
-(its worker died more often than the scheduler allows) is resubmitted unit by unit, so that only the unit
-that kills its worker fails.  A worker that dies mid-task costs nothing but time: the scheduler runs the task
+The client reads the manifest, finds the data files, reads each unit's points mapping file (its bytes go
+with the unit's task), sends each distinct model to every worker once (a worker plugin,
+:mod:`incipient.fleet.plugin`: restarted workers get it too), prepares the workers (kernels loaded from
+numba's cache), cuts the units into tasks (:mod:`incipient.fleet.plan`), submits them and collects the
+outcomes.  A task that fails as a whole (its worker died more often than the scheduler allows) is
+resubmitted unit by unit, so that only the unit that kills its worker fails.  A worker that dies mid-task costs nothing but time: the scheduler runs the task
 again elsewhere, and the units it had finished are not updated twice (:mod:`incipient.fleet.tasks`).
 """
 
@@ -79,13 +80,15 @@ def update_fleet(manifest, fleet_dir, scheduler=None, workers=None, client=None,
         raw = Path(m).read_bytes()
         keys[m] = model_key(raw)
         models[keys[m]] = raw
+    points = {p: Path(p).read_bytes() for p in manifest.points_files()}  # read once; they travel with the tasks
     tasks = []
     for u in manifest:
         files, missing = u.files()
         tasks.append(UnitTask(u.id, str(unit_state_path(fleet_dir, u.id).resolve()),
                               tuple(str(Path(f).resolve()) for f in files), tuple(missing), keys[u.model],
                               str(Path(u.model).resolve()), u.online, u.max_gap_s, u.estimator,
-                              estimate_rows(files)))
+                              estimate_rows(files), points_path=u.points, points_bytes=points.get(u.points),
+                              alarm=u.alarm))
     t_planned = time.perf_counter()
 
     outcomes = {}
