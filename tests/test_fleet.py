@@ -29,7 +29,8 @@ DATA_COLUMNS = ["t_s", "t_ao_degc", "u_v", "m_air_desired_kg_s"]
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
     """Six units of D1/D2 (per-design models), three days each, one data file a day."""
-    return simulate_fleet(tmp_path_factory.mktemp("sim"), 6, 3, seed=3, daily=True, designs=["D1", "D2"])
+    return simulate_fleet(tmp_path_factory.mktemp("sim"), 6, 3, seed=3, daily=True, designs=["D1", "D2"],
+                          train_days=7)
 
 
 @pytest.fixture(scope="module")
@@ -85,12 +86,12 @@ def test_simulated_fleet_keeps_the_truth_apart(sim):
         t = pd.read_parquet(sim.out_dir / "truth" / f"{uid}.parquet")
         assert len(t) == 3 * 8640 and "fault_air_flow_reduction_kg_s" in t
     info = json.loads((sim.out_dir / "simulation.json").read_text())
-    assert info["seed"] == 3 and info["models"] == "per-design"
+    assert info["seed"] == 3 and info["models"] == "per-design" and info["train"]["days"] == 7.0
     from incipient.models import FuzzyRelationalModel
 
     for path in sim.models.values():  # fitted as `incipient fit` fits, without --tune: held-out days and a band
         trust = FuzzyRelationalModel.load(path).saved_extra_["trust"]
-        assert abs(trust["rows"]["validation"] - 7 * 8640) <= 1 and trust["tuning"] is None
+        assert abs(trust["rows"]["validation"] - 0.25 * 7 * 8640) <= 1 and trust["tuning"] is None  # 7 days trained
         assert trust["band"]["half_width"] > 0 and trust["rule"]["channel"] == "m_air_desired_kg_s"
 
 
@@ -422,7 +423,8 @@ def _cli(*args):
 
 def test_fleet_command_line(tmp_path):
     sim_dir, out = tmp_path / "sim", tmp_path / "fleet"
-    r = _cli("fleet", "simulate", "--units", 3, "--days", 1, "--out", sim_dir, "--models", "shared", "--seed", 4)
+    r = _cli("fleet", "simulate", "--units", 3, "--days", 1, "--out", sim_dir, "--models", "shared", "--seed", 4,
+             "--train-days", 7)
     assert r.returncode == 0, r.stderr
     assert (sim_dir / "fleet.toml").exists() and (sim_dir / "models" / "coil.npz").exists()
     r = _cli("fleet", "update", sim_dir / "fleet.toml", "--out", out, "--workers", 1)

@@ -812,15 +812,17 @@ def fleet_show(fleet_dir, unit_id, top, show_all, as_json):
 @click.option("--models", type=click.Choice(["per-design", "shared"]), default="per-design", show_default=True,
               help="A model per design, or the README's D1 model for every unit.")
 @click.option("--designs", default=None, help="Designs to draw from, e.g. D1,D3 (default D1-D9).")
+@click.option("--train-days", type=float, default=None,
+              help="Days of fault-free data the models are fitted on (default 28; a fit takes about a minute then).")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, no_progress):
+def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, train_days, no_progress):
     """Simulate a fleet of coil units with random faults: data files, truth apart, a manifest and models."""
     from .fleet.commands import simulate_command
 
     try:
         simulate_command(n_units, days, out_dir, seed=seed, daily=daily, models=models,
                          designs=None if designs is None else [d.strip() for d in designs.split(",") if d.strip()],
-                         echo=click.echo, progress=not no_progress)
+                         train_days=train_days, echo=click.echo, progress=not no_progress)
     except (ValueError, OSError) as err:
         raise DataError(str(err)) from None
 

@@ -114,7 +114,8 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
     return outcome
 
 
-def simulate_command(units, days, out_dir, seed=0, daily=False, models="per-design", designs=None, echo=print,
+def simulate_command(units, days, out_dir, seed=0, daily=False, models="per-design", designs=None, train_days=None,
+                     echo=print,
                      progress=True):
     """``incipient fleet simulate``: a :class:`~incipient.fleet.simulate.SimulatedFleet`."""
     from ..plants.coil import DESIGNS
@@ -134,7 +135,8 @@ def simulate_command(units, days, out_dir, seed=0, daily=False, models="per-desi
             bar.update(n)
 
         sim = simulate_fleet(out_dir, units, days, seed=seed, daily=daily, models=models, designs=designs,
-                             progress=simulated, fitting=fitting)
+                             progress=simulated, fitting=fitting,
+                             **({} if train_days is None else {"train_days": train_days}))
     kinds = {}
     for u in sim.units:
         kinds[u["fault"]] = kinds.get(u["fault"], 0) + 1

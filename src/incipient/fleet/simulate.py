@@ -187,10 +187,12 @@ def _simulate_unit(sc, duration_s, data_columns, out_dir, daily):
 
 
 def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-design", healthy_fraction=0.3,
-                   designs=None, progress=None, fitting=None):
+                   designs=None, progress=None, fitting=None, train_days=TRAIN_DAYS):
     """Simulate a fleet of ``n_units`` coil units for ``days`` each and write it to ``out_dir`` (module
-    docstring).  ``fitting(design)`` is called as each model's fit starts (``"shared"`` for the shared model;
-    a fit takes about a minute), ``progress(n)`` after each unit.  Returns a :class:`SimulatedFleet`."""
+    docstring), its models fitted on ``train_days`` of fault-free data (default :data:`TRAIN_DAYS`; the fit,
+    about a minute at 28 days, takes time in proportion).  ``fitting(design)`` is called as each model's fit
+    starts (``"shared"`` for the shared model), ``progress(n)`` after each unit.  Returns a
+    :class:`SimulatedFleet`."""
     from ..plants.coil import DESIGNS
     from ..units import DAY_S
     from .manifest import FleetManifest, UnitEntry
@@ -202,6 +204,8 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
         raise ValueError(f"days must be positive, got {days!r}")
     if models not in MODEL_CHOICES:
         raise ValueError(f"models must be one of {MODEL_CHOICES}, got {models!r}")
+    if not train_days >= 2:
+        raise ValueError(f"train_days must be at least 2 (a quarter of them is held out), got {train_days!r}")
     if not 0.0 <= healthy_fraction <= 1.0:
         raise ValueError(f"healthy_fraction must be in [0, 1], got {healthy_fraction!r}")
     designs = list(designs or DESIGNS)
@@ -220,11 +224,12 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
     fitting = fitting or (lambda design: None)
     if models == "shared":
         fitting("shared")
-        model_paths["shared"] = fit_coil_model(out_dir / "models" / "coil.npz")
+        model_paths["shared"] = fit_coil_model(out_dir / "models" / "coil.npz", days=train_days)
     else:
         for d in sorted({sc["design"] for sc in scenarios}):
             fitting(d)
-            model_paths[d] = fit_coil_model(out_dir / "models" / f"{d}.npz", design=d, per_design=True)
+            model_paths[d] = fit_coil_model(out_dir / "models" / f"{d}.npz", design=d, per_design=True,
+                                            days=train_days)
     config = coil_model_config()
     data_columns = list(dict.fromkeys([config["output"], *(a["column"] for a in config["antecedents"])]))
     rows = []
@@ -244,7 +249,7 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
     manifest = FleetManifest(tuple(entries), str(out_dir / "fleet.toml"))
     info = {"seed": seed, "units": int(n_units), "days": duration / DAY_S, "daily": bool(daily), "models": models,
             "healthy_fraction": healthy_fraction, "designs": designs,
-            "train": {"design": "D1" if models == "shared" else "each", "days": TRAIN_DAYS, "seed": TRAIN_SEED,
+            "train": {"design": "D1" if models == "shared" else "each", "days": float(train_days), "seed": TRAIN_SEED,
                       "air_flow": list(TRAIN_AIR_FLOW)},
             "data_columns": ["t_s", *data_columns], "truth_columns": list(TRUTH_COLUMNS)}
     from ..io.tables import atomic_path
