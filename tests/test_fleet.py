@@ -446,3 +446,37 @@ def test_imports_stay_lazy():
             "print(any(m.split('.')[0] in ('dask', 'distributed') for m in sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV)
     assert r.stdout.strip() == "False", r.stderr
+
+
+def test_a_unit_that_reads_trend_logs_is_updated_from_its_daily_exports(client, tmp_path):
+    """Vendor exports (local text time stamps, degF, %, cfm): the fleet finds each file's span by the model's
+    [reading] rules and its point mapping, and two daily exports give the unit the numbers of one
+    `monitor update` over the same files; a second run skips them."""
+    examples = Path(__file__).resolve().parents[1] / "examples" / "trendlog"
+    train, test = tmp_path / "train.csv", tmp_path / "test.csv"
+    for args in (("--days", 5, "--fault", "none", "--out", train),
+                 ("--days", 4, "--fault", "valve-leak", "--seed", 3, "--start", "2017-07-06 00:00", "--out", test)):
+        assert _cli("simulate", "--format", "trend-log", *args).returncode == 0
+    model = tmp_path / "m.npz"
+    r = _cli("fit", "--data", train, "--config", examples / "coil_trendlog.toml", "--points",
+             examples / "ahu1_points.toml", "--out", model)
+    assert r.returncode == 0, r.stderr
+    rows = pd.read_csv(test, dtype=str, keep_default_na=False)
+    cut = len(rows) // 2
+    rows.iloc[:cut].to_csv(tmp_path / "day1.csv", index=False)
+    rows.iloc[cut:].to_csv(tmp_path / "day2.csv", index=False)
+    manifest = tmp_path / "fleet.toml"
+    manifest.write_text(f'[[units]]\nid = "ahu1"\nmodel = "{model}"\ndata = ["day1.csv", "day2.csv"]\n')
+    out = tmp_path / "fleet"
+    res = update_fleet(manifest, out, client=client)
+    assert res.counts() == {"updated": 1, "up-to-date": 0, "failed": 0}, [o.error for o in res.outcomes]
+    unit = tmp_path / "ahu1.state"
+    assert _cli("monitor", "start", "--model", model, "--out", unit).returncode == 0
+    for day in ("day1.csv", "day2.csv"):
+        assert _cli("monitor", "update", unit, "--data", tmp_path / day).returncode == 0
+    ref = read_history(unit, load_unit(unit).parts)
+    got = read_history(out / "units" / "ahu1.state", load_unit(out / "units" / "ahu1.state").parts)
+    assert len(got) == len(ref) > 4000 and got["t_s"].iloc[0] > 1.4e9  # UTC seconds of 2017
+    np.testing.assert_array_equal(got["f_hat"].to_numpy(), ref["f_hat"].to_numpy())
+    again = update_fleet(manifest, out, client=client)
+    assert again.counts()["up-to-date"] == 1 and again.outcomes[0].files_skipped == 2

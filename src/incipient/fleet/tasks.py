@@ -333,6 +333,33 @@ def data_time_range(path, column="t_s"):
     return float(t[ok][0]), float(t[ok][-1])
 
 
+def _time_range(path, spec):
+    """(first, last) sample time of one of a unit's files: :func:`data_time_range` of a plain table, or for a
+    unit that reads trend logs the first and last sample of the file on the model's grid, read by the
+    model's [reading] rules and point mapping (the file is read twice then: here and in the update)."""
+    from ..io.trendlog import uses_trend_log
+
+    if not uses_trend_log(spec.config or {}):
+        return data_time_range(path, spec.time_column)
+    import warnings
+
+    from ..io.trendlog import read_trend_log
+    from .errors import DataFileError, MissingDataError
+
+    if not Path(path).is_file():
+        raise MissingDataError(f"no such data file: {path}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the update reads the file again and warns then
+            log = read_trend_log(path, spec.config, [spec.output, *spec.inputs, *spec.extra_columns],
+                                 [spec.truth_column] if spec.truth_column else [])
+    except (ValueError, OSError) as err:
+        raise DataFileError(f"{Path(path).name}: {err}") from None
+    if not log.t_s.size:
+        raise DataFileError(f"{path} has no samples")
+    return float(log.t_s[0]), float(log.t_s[-1])
+
+
 # ---------------------------------------------------------------------------------------------- journal
 def _read_json(path):
     try:
@@ -511,7 +538,7 @@ def _update(task, unit, before, wait_s):
         raise MissingDataError(f"no data file for {', '.join(map(repr, task.missing))}")
     col = unit.spec.time_column
     dt = unit.spec.sample_time_s
-    ranges = sorted((data_time_range(f, col), f) for f in task.files)
+    ranges = sorted((_time_range(f, unit.spec), f) for f in task.files)
     now = _figures(unit, state_path)
     applied = skipped = 0
 
