@@ -402,29 +402,15 @@ def _pick(s):
 
 def _standing(state_path):
     """(alarm active or None without an alarm rule, forecast days or None, forecast sentence or None) of the
-    unit now: the forecast (:func:`~incipient.monitor.forecast.unit_forecast`, toward the alarm's level)
-    reads only the history's last window, column by column."""
-    import pyarrow.parquet as pq
-
-    from ..monitor.forecast import DEFAULT_WINDOW_DAYS, unit_forecast
-    from ..monitor.store import history_parts
-    from ..units import DAY_S
+    unit now: the forecast toward the alarm's level (:func:`~incipient.monitor.unit.standing_forecast`,
+    from the history's last window, read column by column)."""
+    from ..monitor.unit import standing_forecast
 
     unit = _load(state_path)
     if unit is None or unit.spec.alarm is None:
         return None, None, None
-    spec = unit.spec
     active = bool(unit.state.alarm.active) if getattr(unit.state, "alarm", None) is not None else False
-    files = history_parts(state_path, unit.parts)
-    last = unit.state.summary(spec.sample_time_s).get("last_t_s")
-    if not files or last is None:
-        return active, None, None
-    since = float(last) - DEFAULT_WINDOW_DAYS * DAY_S
-    parts = [pq.read_table(f, columns=["t_s", "f_hat", "valid"], filters=[("t_s", ">=", since)]) for f in files]
-    t = np.concatenate([p.column("t_s").to_numpy() for p in parts])
-    f_hat = np.concatenate([p.column("f_hat").to_numpy() for p in parts])
-    valid = np.concatenate([p.column("valid").to_numpy(zero_copy_only=False) for p in parts])
-    fc = unit_forecast(spec, t, f_hat, valid) if t.size else None
+    fc = standing_forecast(state_path, unit)
     if fc is None:
         return active, None, None
     return active, (float(fc.days) if fc.status == "crossing" else None), fc.sentence()
