@@ -6,7 +6,8 @@ How it measures (on this machine, LocalCluster worker processes of one thread ea
 
 - A compute-bound fleet of ``--units`` units x ``--days`` days, one data file each (default 8 x 182.5 days
   = 4 unit-years; 1,000 unit-years are not written to disk: the rate is per unit-year and is extrapolated),
-  simulated with ``incipient.fleet.simulate_fleet`` (shared D1 model).  It is updated into a fresh fleet
+  simulated with ``incipient.fleet.simulate_fleet`` (shared D1 model, fitted as ``incipient fit`` fits: its
+  units evaluate the validity rule per sample and carry the band).  It is updated into a fresh fleet
   directory with 2 workers and with 1 worker, ``--repeat`` times each; the best run of each is kept (the
   least disturbed by other load).
 - ``unit_years_per_minute``: unit-years of data / minutes of the run's task phase (first task submitted to
@@ -14,6 +15,9 @@ How it measures (on this machine, LocalCluster worker processes of one thread ea
   workers' preparation (once per run) and the summary.  ``minutes_for_1000_unit_years`` extrapolates the
   task-phase rate and adds one start-up.
 - ``scaling_1_to_2_workers``: task-phase time with 1 worker / with 2.
+- ``unit_years_per_minute_without_trust`` (and ``seconds_per_unit_year_in_update_without_trust``): the same
+  fleet with the model's confidences saved without its trust record (no validity rule, no band), 2 workers:
+  what the validity rule costs.
 - ``overhead_fraction``: 1 - (time spent inside unit updates, summed over the units) / (workers x task-phase
   time): scheduling, transfer and idle workers against compute.  Also for a fleet of ``--small-units``
   one-day units (batched into tasks of about a second): ``overhead_fraction_small_units``.
@@ -57,6 +61,27 @@ def _run(manifest, root, workers, repeat):
     return best
 
 
+def _without_trust(manifest, root):
+    """The manifest with its models saved again without their trust record (the same confidences)."""
+    from incipient.fleet import FleetManifest
+    from incipient.models import FuzzyRelationalModel
+
+    m = FleetManifest.load(manifest)
+    plain = {}
+    for u in m:
+        if u.model not in plain:
+            model = FuzzyRelationalModel.load(u.model)
+            plain[u.model] = str(model.save(root / f"plain-{len(plain)}.npz",
+                                            extra={"config": model.saved_extra_["config"]}))
+    lines = []
+    for u in m:
+        data = ", ".join(f'"{d}"' for d in u.data)
+        lines += ["[[units]]", f'id = "{u.id}"', f'data = [{data}]', f'model = "{plain[u.model]}"', ""]
+    path = root / "plain.toml"
+    path.write_text("\n".join(lines))
+    return path
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--units", type=int, default=8)
@@ -77,6 +102,7 @@ def main():
     r2 = _run(big.manifest, root, 2, args.repeat)
     r1 = _run(big.manifest, root, 1, args.repeat)
     rs = _run(small.manifest, root, 2, 1)
+    rp = _run(_without_trust(big.manifest, root), root, 2, args.repeat)
     rows = sum(o.rows_added for o in r2.outcomes)
     unit_years = rows * SAMPLE_S / YEAR_S
     t2, t1, ts = r2.run["timing"], r1.run["timing"], rs.run["timing"]
@@ -87,6 +113,8 @@ def main():
     out = {
         "unit_years_per_minute": rate,
         "unit_years_per_minute_end_to_end": rate_e2e,
+        "unit_years_per_minute_without_trust": unit_years / (rp.run["timing"]["run_s"] / 60.0),
+        "seconds_per_unit_year_in_update_without_trust": rp.run["timing"]["compute_s"] / unit_years,
         "minutes_for_1000_unit_years": 1000.0 / rate + startup / 60.0,
         "scaling_1_to_2_workers": t1["run_s"] / t2["run_s"],
         "overhead_fraction": t2["overhead_fraction"],
@@ -112,6 +140,9 @@ def main():
     print(f"{unit_years:.2f} unit-years: {t2['run_s']:.2f} s on 2 workers, {t1['run_s']:.2f} s on 1 "
           f"(scaling {out['scaling_1_to_2_workers']:.2f}); {rate:.1f} unit-years/min in the task phase, "
           f"{rate_e2e:.1f} end to end (start-up {startup:.1f} s)")
+    print(f"  without the trust record (no validity rule, no band): "
+          f"{out['unit_years_per_minute_without_trust']:.1f} unit-years/min, "
+          f"{out['seconds_per_unit_year_in_update_without_trust']:.2f} s per unit-year in the updates")
     print(f"  inside the unit updates: {out['seconds_per_unit_year_in_update']:.2f} s per unit-year; overhead "
           f"{100 * out['overhead_fraction']:.1f} % (compute-bound), {100 * out['overhead_fraction_small_units']:.1f} % "
           f"({args.small_units} one-day units in {rs.run['tasks']} tasks, "
