@@ -480,3 +480,39 @@ def test_a_unit_that_reads_trend_logs_is_updated_from_its_daily_exports(client, 
     np.testing.assert_array_equal(got["f_hat"].to_numpy(), ref["f_hat"].to_numpy())
     again = update_fleet(manifest, out, client=client)
     assert again.counts()["up-to-date"] == 1 and again.outcomes[0].files_skipped == 2
+
+
+def test_the_fleet_page_counts_ranks_links_and_renders(sim, client, tmp_path):
+    """`incipient fleet report`: one self-contained page from the last run's summary; a failed unit's error in
+    its row; every unit's own report linked with --unit-pages; the page renders in headless chromium without
+    a console message."""
+    from test_report import _chromium, _screenshot
+
+    from incipient.report import build_fleet_report
+
+    manifest = sim.out_dir / "fleet-page.toml"  # beside the fleet's own: its paths are relative to it
+    manifest.write_text(_manifest(sim, 1).read_text() + '\n[[units]]\nid = "gone"\ndata = "no-such.parquet"\n'
+                        f'model = "{sim.models["D1"]}"\n')
+    out = tmp_path / "fleet"
+    res = update_fleet(manifest, out, client=client)
+    assert res.counts() == {"updated": 6, "up-to-date": 0, "failed": 1}
+    page = tmp_path / "page.html"
+    r = _cli("fleet", "report", out, "--out", page, "--unit-pages")
+    assert r.returncode == 0, r.stderr
+    assert "7 units, 0 active alarm(s)" in r.stdout and "1 failed; 6 unit pages" in r.stdout
+    html = page.read_text()
+    rep = build_fleet_report(out)
+    assert [row["unit"] for row in rep.rows] == [o.unit for o in res.ranked() if o.unit != "gone"] + ["gone"]
+    assert rep.rows[-1]["f_hat"] is None and ">–<" in html  # never updated: no estimate, listed last
+    assert rep.counts == {"units": 7, "alarms": 0, "no_rule": 0, "soon": 0, "failed": 1}
+    for o in res.outcomes:
+        assert f">{o.unit}<" in html
+        if o.status == "updated":
+            assert f'href="page-units/{o.unit}.html"' in html and (tmp_path / "page-units" / f"{o.unit}.html").exists()
+    assert "MissingDataError" in html and "no-such.parquet" in html
+    assert "<script" not in html and "http://" not in html and "https://" not in html
+    exe = _chromium()
+    log = _screenshot(exe, page, tmp_path / "page.png", tmp_path / "profile")
+    assert [line for line in log.splitlines() if ":CONSOLE" in line or "Uncaught" in line] == []
+    r = _cli("fleet", "report", tmp_path / "nothing-here", "--out", tmp_path / "x.html")
+    assert r.returncode == 1 and "no fleet directory" in r.stderr and not (tmp_path / "x.html").exists()

@@ -803,6 +803,29 @@ def fleet_show(fleet_dir, unit_id, top, show_all, as_json):
         raise DataError(str(err)) from None
 
 
+@fleet.command("report")
+@click.argument("fleet_dir", type=click.Path(file_okay=False))
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), required=True, help="The page to write (.html).")
+@click.option("--unit-pages", is_flag=True,
+              help="Also write every unit's own report beside the page (OUT-units/ID.html), linked from its row.")
+def fleet_report(fleet_dir, out_path, unit_pages):
+    """One HTML page on the fleet's last run: alarms, forecasts and failures counted, the units' estimates
+    drawn, one row per unit by rank (docs/fleet.md)."""
+    from .report import write_fleet_report
+    from .report.fleet import SOON_DAYS
+
+    if not str(out_path).lower().endswith((".html", ".htm")):
+        raise click.BadParameter(f"must end in .html, got {Path(out_path).name!r}", param_hint="--out")
+    _check_out_dir(out_path)
+    try:
+        path, rep = write_fleet_report(fleet_dir, out_path, unit_pages=unit_pages)
+    except (ValueError, OSError) as err:
+        raise DataError(str(err)) from None
+    c = rep.counts
+    click.echo(f"{path}: {c['units']} units, {c['alarms']} active alarm(s), {c['soon']} forecast within {SOON_DAYS:g} days, "
+               f"{c['failed']} failed" + (f"; {sum(1 for r in rep.rows if r['page'])} unit pages" if unit_pages else ""))
+
+
 @fleet.command("simulate")
 @click.option("--units", "n_units", type=int, required=True, help="Units in the fleet.")
 @click.option("--days", type=float, required=True, help="Simulated days per unit.")

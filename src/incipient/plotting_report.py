@@ -1,6 +1,7 @@
-"""The figure of a unit's report (reads a :class:`~incipient.report.UnitReport`, nothing else): the fault
-estimate with its band, the alarm threshold and clear level, the alarm's active spans, the forecast's trend
-to its limit, and below it the valid share of each day."""
+"""The figures of the reports.  A unit's (reads a :class:`~incipient.report.UnitReport`, nothing else): the
+fault estimate with its band, the alarm threshold and clear level, the alarm's active spans, the forecast's
+trend to its limit, and below it the valid share of each day.  A fleet's (reads a
+:class:`~incipient.report.fleet.FleetReport`): the units' last fault estimates, largest first."""
 
 import io
 
@@ -8,10 +9,12 @@ import numpy as np
 
 from .units import DAY_S
 
-__all__ = ["plot_unit_report", "MAX_POINTS"]
+__all__ = ["plot_unit_report", "plot_fleet_report", "MAX_POINTS", "MAX_FLEET_BARS"]
 
 #: samples drawn at most per curve (a longer history is drawn every k-th sample; f̂ is smooth over hours)
 MAX_POINTS = 6000
+#: units drawn at most in the fleet's figure (the largest f̂ first)
+MAX_FLEET_BARS = 40
 
 
 def plot_unit_report(report, path=None, dpi=110):
@@ -49,16 +52,7 @@ def plot_unit_report(report, path=None, dpi=110):
     ax_v.set_ylabel("valid [% of day]")
     ax_v.set_xlabel(label)
     ax_v.grid(alpha=0.3)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    png = buf.getvalue()
-    if path is not None:
-        from .results import _atomic_path
-
-        with _atomic_path(path) as tmp:
-            tmp.write_bytes(png)
-    return png
+    return _png(fig, path, dpi)
 
 
 def _alarm_levels(ax, report):
@@ -102,3 +96,44 @@ def _forecast_line(ax, report, origin):
     if fc.has_number:
         ax.errorbar([now + fc.days], [fc.limit], xerr=[[fc.days - fc.days_lo], [fc.days_hi - fc.days]], fmt="o",
                     color="C1", capsize=4, label=f"expected crossing ({100 * fc.level:g} %)")
+
+
+def plot_fleet_report(report, path=None, dpi=110):
+    """The fleet page's figure: one bar per unit with an estimate (the largest |f̂| first, at most
+    :data:`MAX_FLEET_BARS`), red for an active alarm, blue for none, grey without an alarm rule.  Writes
+    ``path`` (PNG) when given; returns the PNG's bytes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in report.rows if r["f_hat"] is not None]
+    rows = sorted(rows, key=lambda r: -abs(r["f_hat"]))[:MAX_FLEET_BARS]
+    fig, ax = plt.subplots(figsize=(10, max(2.0, 0.8 + 0.28 * len(rows))), layout="constrained")
+    colours = ["#c62828" if r["alarm"] is True else ("#9e9e9e" if r["alarm"] is None else "#1565c0") for r in rows]
+    y = np.arange(len(rows))
+    ax.barh(y, [r["f_hat"] for r in rows], color=colours, height=0.7)
+    ax.set_yticks(y, [r["unit"] for r in rows], fontsize=8)
+    ax.invert_yaxis()
+    ax.axvline(0.0, color="black", lw=0.8)
+    ax.set_xlabel("last fault estimate f̂ (each unit's fault units)")
+    ax.grid(axis="x", alpha=0.3)
+    if not rows:
+        ax.text(0.5, 0.5, "no unit has an estimate yet", ha="center", va="center", transform=ax.transAxes)
+    return _png(fig, path, dpi)
+
+
+def _png(fig, path, dpi):
+    """The figure's PNG bytes (the figure closed), also written to ``path`` (atomically) when given."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    png = buf.getvalue()
+    if path is not None:
+        from .results import _atomic_path
+
+        with _atomic_path(path) as tmp:
+            tmp.write_bytes(png)
+    return png
