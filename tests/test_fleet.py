@@ -276,7 +276,10 @@ def test_a_bad_unit_fails_alone(sim, client, tmp_path):
     assert errors["missing-file"][0] == "MissingDataError" and "nothing-*.parquet" in errors["missing-file"][1]
     assert errors["backwards"][0] == "DataOrderError"
     assert errors["no-time"][0] == "DataFileError" and "no time column 't_s'" in errors["no-time"][1]
-    for uid in errors:  # created, then refused: the unit is there, unchanged
+    for uid in errors:  # created, then refused: the unit is there, unchanged; a unit without data is not made
+        if uid == "missing-file":
+            assert not (out / "units" / f"{uid}.state").exists()
+            continue
         assert load_unit(out / "units" / f"{uid}.state").state.n_samples == 0
     df = read_summary(out).to_dataframe()
     assert set(df.loc[df["status"] == "failed", "unit"]) == set(errors)
@@ -496,6 +499,7 @@ def test_the_fleet_page_counts_ranks_links_and_renders(sim, client, tmp_path):
     out = tmp_path / "fleet"
     res = update_fleet(manifest, out, client=client)
     assert res.counts() == {"updated": 6, "up-to-date": 0, "failed": 1}
+    assert not (out / "units" / "gone.state").exists()  # its data are not there: the unit is not created
     page = tmp_path / "page.html"
     r = _cli("fleet", "report", out, "--out", page, "--unit-pages")
     assert r.returncode == 0, r.stderr

@@ -557,6 +557,11 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
         assert res.exit_code == 0, res.output
     parts = pd.concat([pd.read_csv(tmp_path / f"part{k}.csv") for k in (1, 2)], ignore_index=True)
     assert parts["t_s"].equals(est["t_s"]) and parts["f_hat"].equals(est["f_hat"])
+    from incipient.io.trendlog import reading_settings
+    from incipient.monitor.store import load_unit
+
+    kept = load_unit(unit).spec  # the gap rule it states (monitor show, the report) is the one it applies
+    assert kept.max_gap_s == reading_settings(kept.config)["max_gap_s"] != 60.0
     res = runner.invoke(main, ["monitor", "show", str(unit)])  # a trend-log unit's times are dates (UTC)
     last = pd.Timestamp(float(parts["t_s"].iloc[-1]), unit="s").strftime("%Y-%m-%d %H:%M UTC")
     assert res.exit_code == 0 and f"last sample at    {last}" in res.output, res.output

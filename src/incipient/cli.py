@@ -836,7 +836,8 @@ def fleet_report(fleet_dir, out_path, unit_pages):
               help="A model per design, or the README's D1 model for every unit.")
 @click.option("--designs", default=None, help="Designs to draw from, e.g. D1,D3 (default D1-D9).")
 @click.option("--train-days", type=float, default=None,
-              help="Days of fault-free data the models are fitted on (default 28; a fit takes about a minute then).")
+              help="Days of fault-free data the models are fitted on (default 28; a fit takes about a minute then). "
+                   "A shorter record fits faster but calibrates a narrower band: expect false alarms.")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, train_days, no_progress):
     """Simulate a fleet of coil units with random faults: data files, truth apart, a manifest and models."""

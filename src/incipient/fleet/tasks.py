@@ -482,9 +482,12 @@ def _settings_notes(spec, task):
     have = spec.schedule
     if (want is None) != (have is None) or (want is not None and (want.mi_s, want.fe_s) != (have.mi_s, have.fe_s)):
         notes.append(f"online {task.online!r}")
-    if float(spec.max_gap_s) != float(task.max_gap_s):
-        notes.append(f"max_gap_s {task.max_gap_s!r}")
     cfg = spec.config or {}
+    from ..io.trendlog import uses_trend_log
+
+    # a unit reading trend logs takes its gap rule from the model's [reading] table, never from the manifest
+    if float(spec.max_gap_s) != float(task.max_gap_s) and not uses_trend_log(cfg):
+        notes.append(f"max_gap_s {task.max_gap_s!r}")
     for k, v in task.estimator:
         section, name = ESTIMATOR_OVERRIDES[k]
         if cfg.get(section, {}).get(name) != v:
@@ -511,6 +514,8 @@ def _update(task, unit, before, wait_s):
     from .errors import DataOverlapError, MissingDataError
 
     state_path = Path(task.state_path)
+    if task.missing:  # before the unit is created: a unit whose files are not there yet is not made
+        raise MissingDataError(f"no data file for {', '.join(map(repr, task.missing))}")
     if unit is None:
         spec = _spec(task)
         try:
@@ -520,8 +525,6 @@ def _update(task, unit, before, wait_s):
             unit = _load(state_path)
     else:
         _settings_notes(unit.spec, task)
-    if task.missing:
-        raise MissingDataError(f"no data file for {', '.join(map(repr, task.missing))}")
     col = unit.spec.time_column
     dt = unit.spec.sample_time_s
     ranges = sorted((_time_range(f, unit.spec), f) for f in task.files)

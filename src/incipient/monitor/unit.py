@@ -63,6 +63,10 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
         mapping = load_points(points)
         resolve_points(raw.get("columns", {}), mapping, source=str(points))
         raw["reading"] = {**(raw.get("reading") or {}), "points": mapping}
+    from ..io.trendlog import reading_settings, uses_trend_log
+
+    if uses_trend_log(raw):  # a trend log's gaps follow its [reading] max_gap_s (what every update applies)
+        max_gap_s = float(reading_settings(raw)["max_gap_s"])
     cfg = ModelConfig.from_dict(raw)
     assert isinstance(model, FuzzyRelationalModel)
     from ..trust import EstimateTrust

@@ -252,7 +252,7 @@ def _settings(spec, forecast):
                         f"reconstruction {est['rf']['label']}"),
             ("on-line learning", "none (fault estimation only)" if sched is None else
              f"OLFES {sched.name or ''} (MI {sched.mi_s / DAY_S:g} d, FE {sched.fe_s / DAY_S:g} d)"),
-            ("gap rule", f"gaps up to {spec.max_gap_s:g} s bridged, longer ones restart the estimator")]
+            ("gap rule", f"gaps up to {_gap_rule_s(spec):g} s bridged, longer ones restart the estimator")]
     if spec.trust is not None:
         cond = ", ".join(spec.trust.rule.to_dict().get("conditions") or []) or "none"
         rows.append(("validity", f"authority, coverage (min {spec.trust.rule.min_coverage:g}), settling; "
@@ -266,6 +266,15 @@ def _settings(spec, forecast):
                                  f"f̂ over the last {forecast.window_days:g} days; {100 * forecast.level:g} % "
                                  "prediction interval"))
     return [(k, str(v)) for k, v in rows]
+
+
+def _gap_rule_s(spec):
+    """The gap rule a unit's updates apply: its trend logs' [reading] max_gap_s, else the spec's (a unit
+    started before the spec kept the reading's own)."""
+    from ..io.trendlog import reading_settings, uses_trend_log
+
+    cfg = spec.config or {}
+    return float(reading_settings(cfg)["max_gap_s"]) if uses_trend_log(cfg) else float(spec.max_gap_s)
 
 
 def _num(value, fmt=".4g"):
