@@ -435,6 +435,8 @@ def test_fleet_command_line(tmp_path):
     assert "3 units: 3 updated, 0 up to date, 0 failed" in r.stdout
     r = _cli("fleet", "show", out)
     assert r.returncode == 0 and "ahu-0001" in r.stdout
+    row = next(line for line in r.stdout.splitlines() if "ahu-0001" in line)
+    assert " alarm " in r.stdout and " no " in row  # the alarm column: the unit has a rule (a band), not raised
     r = _cli("fleet", "show", out, "--unit", "ahu-0002", "--json")
     assert r.returncode == 0 and json.loads(r.stdout)["state"]["samples"] == 8640
     r = _cli("fleet", "show", out, "--unit", "ahu-9")

@@ -49,13 +49,16 @@ def format_summary(result, fleet_dir, top=20):
     ranked = result.ranked()
     shown = ranked if top is None else ranked[:top]
     if shown:
-        lines.append(f"  {'rank':>4}  {'unit':<16} {'status':<10} {'f_hat':>10}  {'stage':<5} {'days':>8}  note")
+        lines.append(f"  {'rank':>4}  {'unit':<16} {'status':<10} {'f_hat':>10}  {'stage':<5} {'alarm':<6} "
+                     f"{'days':>8}  note")
     for i, o in enumerate(shown):
         rank = f"{i + 1:>4}" if o.f_hat is not None and math.isfinite(o.f_hat) else f"{'-':>4}"
         f_hat = "-" if o.f_hat is None else f"{o.f_hat:.4g}"
+        alarm = "-" if o.alarm is None else ("ACTIVE" if o.alarm else "no")  # '-': no alarm rule
         note = (o.error_type or "") if o.status == "failed" else (
             f"+{o.rows_added:,} rows" + (f", {o.files_skipped} file(s) seen before" if o.files_skipped else ""))
-        lines.append(f"  {rank}  {o.unit:<16} {o.status:<10} {f_hat:>10}  {o.stage or '-':<5} {o.days_seen:>8.2f}  {note}")
+        lines.append(f"  {rank}  {o.unit:<16} {o.status:<10} {f_hat:>10}  {o.stage or '-':<5} {alarm:<6} "
+                     f"{o.days_seen:>8.2f}  {note}")
     if top is not None and len(ranked) > top:
         lines.append(f"  ... {len(ranked) - top} more (incipient fleet show {fleet_dir} --top N)")
     for o in result.failed:
