@@ -28,6 +28,7 @@ __all__ = [
     "SumOfShapes",
     "Fault",
     "enter_fault",
+    "remove_fault",
     "actuator_fault",
     "component_fault",
     "sensor_fault",
@@ -195,6 +196,16 @@ def enter_fault(x, change, kind="offset"):
     if kind != "offset":
         raise ValueError(f"fault kind must be 'offset' or 'gain', got {kind!r}")
     return x + change
+
+
+def remove_fault(x, change, kind="offset"):
+    """The inverse of :func:`enter_fault`: the channel's values without the fault's effect ``change``,
+    x - change, or x / (1 + change) for a gain."""
+    if kind == "gain":
+        return x / (1.0 + change)
+    if kind != "offset":
+        raise ValueError(f"fault kind must be 'offset' or 'gain', got {kind!r}")
+    return x - change
 
 
 def actuator_fault(shape, kind="offset"):

@@ -70,7 +70,7 @@ import numpy as np
 
 from .._validate import finite_array, in_range, positive
 from ..results import TimeSeriesResult, mean_offset
-from ..faults import enter_fault
+from ..faults import enter_fault, remove_fault
 from ..units import DAY_S
 
 __all__ = ["Schedule", "TABLE5_SCHEDULES", "OnlineLearning", "LearningState", "OlfesResult"]
@@ -379,7 +379,7 @@ class OnlineLearning:
         if channel >= 0:  # the input as the plant had it: the fault entered (x + D f, or x (1 + D f))
             data[names[channel]] = enter_fault(data[names[channel]], change, kind)
         else:  # a fault on the output: the output without it, which the model is to predict
-            data[model.output] = y - change if kind == "offset" else y / (1.0 + change)
+            data[model.output] = remove_fault(y, change, kind)
         info = {"start_s": float(start_s), "first": first, "f_hat_held": held}
         if self.mi_accept == "always":
             candidate, learned = self._learn(model, data, channel, first)

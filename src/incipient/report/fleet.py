@@ -7,12 +7,11 @@ f̂, alarm, forecast, days seen, the last sample, the error of a failed unit).  
 unit's own report (:mod:`.unit`) is written beside the page and linked from its row.
 """
 
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .unit import EPOCH_FROM_S, _num, _version, write_html, write_unit_report
+from .unit import EPOCH_FROM_S, _num, _version, format_time, write_html, write_unit_report
 
 __all__ = ["FleetReport", "build_fleet_report", "render_fleet_html", "write_fleet_report", "SOON_DAYS"]
 
@@ -52,12 +51,9 @@ class FleetReport:
 
     @staticmethod
     def when(t_s):
-        """A time as a person reads it: a UTC date for seconds since 1970, else the day of the record."""
-        if t_s is None or not math.isfinite(t_s):
-            return "–"
-        if t_s >= EPOCH_FROM_S:
-            return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(t_s))
-        return f"day {t_s / 86_400.0:.2f}"
+        """A time as a person reads it: a UTC date for seconds since 1970, else the day of the record (each
+        unit's own: a fleet may mix them)."""
+        return format_time(t_s, t_s is not None and t_s >= EPOCH_FROM_S)
 
     def to_dict(self):
         return {"fleet_dir": self.fleet_dir, "generated_at": self.generated_at, "counts": self.counts,

@@ -111,11 +111,7 @@ class UnitReport:
 
     def when(self, t_s):
         """A time as a person reads it: a UTC date and time for dated data, else 'day D.DD'."""
-        if t_s is None or not math.isfinite(t_s):
-            return "–"
-        if self.epoch_times:
-            return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(t_s))
-        return f"day {t_s / DAY_S:.2f}"
+        return format_time(t_s, self.epoch_times)
 
     @property
     def daily_valid(self):
@@ -266,6 +262,16 @@ def _settings(spec, forecast):
                                  f"f̂ over the last {forecast.window_days:g} days; {100 * forecast.level:g} % "
                                  "prediction interval"))
     return [(k, str(v)) for k, v in rows]
+
+
+def format_time(t_s, dated):
+    """``t_s`` as a person reads it: a UTC date and time when ``dated`` (seconds since 1970), else
+    'day D.DD' of the record; '–' for no time."""
+    if t_s is None or not math.isfinite(t_s):
+        return "–"
+    if dated:
+        return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(t_s))
+    return f"day {t_s / DAY_S:.2f}"
 
 
 def _gap_rule_s(spec):
