@@ -14,6 +14,8 @@ How it measures (on this machine, LocalCluster worker processes of one thread ea
   last outcome), 2 workers.  ``unit_years_per_minute_end_to_end`` also counts the cluster's start and the
   workers' preparation (once per run) and the summary.  ``minutes_for_1000_unit_years`` extrapolates the
   task-phase rate and adds one start-up.
+- ``samples_per_s``: the same rate in samples (10-s samples: a unit-year is 3.15 M of them; a 1-minute
+  trend log's unit-year has 0.53 M).
 - ``scaling_1_to_2_workers``: task-phase time with 1 worker / with 2.
 - ``unit_years_per_minute_without_trust`` (and ``seconds_per_unit_year_in_update_without_trust``): the same
   fleet with the model's confidences saved without its trust record (no validity rule, no band), 2 workers:
@@ -113,6 +115,7 @@ def main():
     out = {
         "unit_years_per_minute": rate,
         "unit_years_per_minute_end_to_end": rate_e2e,
+        "samples_per_s": rows / t2["run_s"],
         "unit_years_per_minute_without_trust": unit_years / (rp.run["timing"]["run_s"] / 60.0),
         "seconds_per_unit_year_in_update_without_trust": rp.run["timing"]["compute_s"] / unit_years,
         "minutes_for_1000_unit_years": 1000.0 / rate + startup / 60.0,

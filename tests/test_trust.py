@@ -74,6 +74,31 @@ def test_local_gains_have_the_coil_physics_signs(coil_model, coil_train):
     assert np.all(ones == 1.0)
 
 
+def test_exact_local_gains_match_small_central_differences_and_coverage(coil_model, coil_train):
+    """The sum-product gains are derivatives of the one-step prediction: central differences of a tiny
+    step (the finite-difference kernel the max compositions use) agree with them wherever the step
+    crosses no breakpoint, and local_terms' coverage is coverage()'s."""
+    from incipient.kernels import frm as K
+
+    m = coil_model
+    data = {k: v[:20_000] for k, v in coil_train.items()}
+    terms = m.local_terms(data, "u")
+    L = m.max_lag
+    exog = np.ascontiguousarray(np.column_stack([data[v] for v in m.input_names])[L:])
+    g_in, fb = np.empty(len(exog)), np.empty(len(exog))
+    yv, uv = m.variables[m.output], m.variables["u"]
+    h = 1e-7
+    K.frm_local_gains(exog, data[m.output][L:], m._history(data, L), m.channel_index("u"), h * (uv.hi - uv.lo),
+                      h * (yv.hi - yv.lo), *m._kernel_args(), g_in, fb)
+    fd = np.where(fb < 1.0, g_in / (1.0 - fb), np.nan)
+    ok = np.isfinite(fd) & np.isfinite(terms.gain)
+    close = np.isclose(terms.gain[ok], fd[ok], rtol=1e-4, atol=1e-6 * np.nanmax(np.abs(fd)))
+    assert ok.mean() > 0.9 and close.mean() > 0.99  # the rest: a step across a kink (or an edge)
+    assert np.allclose(terms.feedback[ok][close], fb[ok][close], rtol=1e-4, atol=1e-9)
+    coverage, inside = m.coverage(data)
+    assert np.array_equal(terms.coverage, coverage) and np.array_equal(terms.inside, inside)
+
+
 def test_channel_check_passes_the_right_sign_and_refuses_the_wrong_one(coil_model, coil_train):
     ok = check_fault_channel(coil_model, coil_train, "m_air", injection_gain=2.0)
     assert ok.fraction_agree > 0.9 and ok.typical_gain > 0

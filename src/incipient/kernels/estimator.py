@@ -13,11 +13,11 @@ import numpy as np
 from numba import njit
 
 from .hammerstein import log_static_gain
-from .lti import df2t_step
+from .lti import df2t_step, df2t_step_if
 from .switching import sliding_surface, switching_term
 
 __all__ = [
-    "observer_fine_step", "observer_held_step", "observer_period", "observer_held_period", "load_settings", "load_memory", "store_memory",
+    "observer_fine_step", "observer_period", "load_settings", "load_memory", "store_memory",
     "inject", "run_hammerstein_estimator", "N_PARAMS", "N_MEM",
 ]
 
@@ -33,7 +33,7 @@ OUTPUT_CHANNEL = -1
 
 @njit(cache=True, error_model="numpy", inline="always")
 def observer_fine_step(
-    y, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold, fhat_scale,
+    y, yhat_d, e_prev, started, nu_prev, act, c1, c2, inv_dt, relay, fhat_scale,
     rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
 ):
     """One fine step of Fig. 4: RF, output error, sliding surface (Eq. 29), switching (Eq. 14), AaF
@@ -47,8 +47,16 @@ def observer_fine_step(
         Discrete model output held (zero-order hold) over the model sample.
     e_prev, started, nu_prev : float, bool, float
         Previous output error, whether a previous step exists, previous switching term.
-    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale : float
-        Surface coefficients, 1/dt, switching settings (see :func:`switching_term`) and G_n / D.
+    act : float
+        1.0 where the estimate may integrate at this step, 0.0 where it is held (a sample not valid for
+        estimation): the RF, output error and sliding surface advance as usual, but the switching term
+        keeps its last value and the AaF and FEF do not advance, so neither the injection nor the fault
+        estimate moves (f_hat is the FEF's output for the held switching term).  A number, not a bool,
+        so that the hold is arithmetic (x_new act + x_old (1 - act), exact for act 0 or 1), not a
+        branch: see :func:`~incipient.kernels.lti.df2t_step_if`.
+    c1, c2, inv_dt, relay, fhat_scale : float, float, float, tuple, float
+        Surface coefficients, 1/dt, the switching settings (on, off, high, low, hold) of
+        :func:`switching_term` and G_n / D.
     rf_*, aaf_*, fef_* : ndarray
         Coefficients and states (updated in place) of the reconstruction, anti-aliasing and fault
         estimation filters.
@@ -57,51 +65,36 @@ def observer_fine_step(
     -------
     tuple of float
         (yhat, e, S, nu, fhat, aaf_out): reconstructed model output, output error e = y - yhat, sliding
-        surface, switching term, fault estimate fhat = FEF(nu) G_n / D (Eq. 12, 15) and AaF output.
+        surface, switching term, fault estimate fhat = FEF(nu) G_n / D (Eq. 12, 15) and AaF output (not
+        to be used where ``act`` is 0: the injection then keeps the last active step's).
     """
     yhat = df2t_step(rf_b, rf_a, rf_z, yhat_d)
     e = y - yhat
     de = (e - e_prev) * inv_dt if started else 0.0
     s = sliding_surface(e, de, c1, c2)
-    nu = switching_term(s, on, off, high, low, hold, nu_prev)
-    aaf_out = df2t_step(aaf_b, aaf_a, aaf_z, nu)
-    fhat = df2t_step(fef_b, fef_a, fef_z, nu) * fhat_scale
+    on, off, high, low, hold = relay
+    nu = switching_term(s, on, off, high, low, hold, nu_prev) * act + nu_prev * (1.0 - act)
+    aaf_out = df2t_step_if(aaf_b, aaf_a, aaf_z, nu, act)
+    fhat = df2t_step_if(fef_b, fef_a, fef_z, nu, act) * fhat_scale
     return yhat, e, s, nu, fhat, aaf_out
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def observer_held_step(y, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat_scale, rf_b, rf_a, rf_z,
-                       fef_b, fef_z):
-    """One fine step while the estimate is held (a sample not valid for estimation): the RF, output error
-    and sliding surface (Eq. 29) advance as in :func:`observer_fine_step`, but the switching term keeps its
-    last value and the AaF (Eq. 16) and FEF (Eq. 15) do not integrate, so neither the injection nor the
-    fault estimate moves.  Returns (yhat, e, S, nu, fhat)."""
-    yhat = df2t_step(rf_b, rf_a, rf_z, yhat_d)
-    e = y - yhat
-    de = (e - e_prev) * inv_dt if started else 0.0
-    s = sliding_surface(e, de, c1, c2)
-    held = fef_b[0] * nu_prev
-    if fef_z.shape[0] > 0:
-        held += fef_z[0]
-    fhat = held * fhat_scale
-    return yhat, e, s, nu_prev, fhat
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def observer_period(
-    y, i0, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold, fhat_scale,
+    y, i0, m, yhat_d, e_prev, started, nu_prev, aaf_out, act, c1, c2, inv_dt, relay, fhat_scale,
     rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
     out_yhat, out_e, out_s, out_nu, out_fhat,
 ):
-    """The ``m`` fine steps of one model sample (:func:`observer_fine_step` each), writing outputs from
-    index ``i0``; shared by every model's estimator loop.  Returns (e_prev, started, nu_prev, aaf_out)."""
-    aaf_out = 0.0
+    """The ``m`` fine steps of one model sample (:func:`observer_fine_step` each, ``act`` 1.0 or held),
+    writing outputs from index ``i0``; shared by every model's estimator loop.  Returns (e_prev, started,
+    nu_prev, aaf_out), the AaF output unchanged from ``aaf_out`` over a held sample."""
     for j in range(m):
         i = i0 + j
-        yh, e, s, nu, fh, aaf_out = observer_fine_step(
-            y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-            fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
+        yh, e, s, nu, fh, a_out = observer_fine_step(
+            y[i], yhat_d, e_prev, started, nu_prev, act, c1, c2, inv_dt, relay, fhat_scale,
+            rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
         )
+        aaf_out = a_out * act + aaf_out * (1.0 - act)
         e_prev, started, nu_prev = e, True, nu
         out_yhat[i] = yh
         out_e[i] = e
@@ -111,39 +104,22 @@ def observer_period(
     return e_prev, started, nu_prev, aaf_out
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def observer_held_period(
-    y, i0, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat_scale, rf_b, rf_a, rf_z, fef_b, fef_z,
-    out_yhat, out_e, out_s, out_nu, out_fhat,
-):
-    """The ``m`` fine steps of one model sample that is not valid for estimation
-    (:func:`observer_held_step` each; the AaF output, hence the injection, stays as it was).  Returns
-    (e_prev, started, nu_prev)."""
-    for j in range(m):
-        i = i0 + j
-        yh, e, s, nu, fh = observer_held_step(y[i], yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt,
-                                              fhat_scale, rf_b, rf_a, rf_z, fef_b, fef_z)
-        e_prev, started = e, True
-        out_yhat[i] = yh
-        out_e[i] = e
-        out_s[i] = s
-        out_nu[i] = nu
-        out_fhat[i] = fh
-    return e_prev, started, nu_prev
-
-
-# The held period is a separate function, not a flag inside observer_period: with the flag (and the
-# settings passed as an array, to stay within the 30 arguments numba's inliner accepts) the single-rate
-# loop measured 4.3 M samples/s against 32 M (benchmarks/bench_observer.py).  A gate of None prunes the
-# held branch at compile time; an array gate pays for the branch, paid only where validity is used
-# (single-rate Hammerstein through SlidingModeFaultEstimator.update, 2 M samples: 3.9 M samples/s with an
-# all-True gate against 7.1 M with None).
+# The hold is a number of the period, ``act`` (1.0 or 0.0), entering the switching term, the AaF output and
+# the AaF/FEF state updates arithmetically (df2t_step_if), and the relay's five settings travel as one
+# tuple, which keeps the period within the 30 arguments numba's inliner accepts.  A gate of None makes
+# ``act`` the constant 1.0 (the plain loop).  Measured on a half-year FRM coil unit (1.58 M samples): a
+# separate held period in a branch of its own, or a bool flag with branches inside the period, ran the
+# gated loop about 2x slower than the loop without a gate (numba's reference-count operations on the
+# filter arrays stayed in the loop); the arithmetic hold runs it at the plain loop's speed, the same
+# numbers.  (An earlier flag that took the settings as an array measured 4.3 M samples/s against 32 M on
+# the single-rate loop.)
 @njit(cache=True, error_model="numpy", inline="always")
 def load_settings(params):
     """The estimator settings from ``params`` (``P_*`` layout), in the order every estimator loop uses:
-    (c1, c2, 1/dt, on, off, high, low, hold, G_n / D, G_n, gain kind)."""
-    return (params[P_C1], params[P_C2], params[P_INV_DT], params[P_ON], params[P_OFF], params[P_HIGH],
-            params[P_LOW], params[P_HOLD], params[P_FHAT_SCALE], params[P_INJECTION_GAIN], params[P_GAIN_KIND])
+    (c1, c2, 1/dt, relay = (on, off, high, low, hold), G_n / D, G_n, gain kind)."""
+    return (params[P_C1], params[P_C2], params[P_INV_DT],
+            (params[P_ON], params[P_OFF], params[P_HIGH], params[P_LOW], params[P_HOLD]),
+            params[P_FHAT_SCALE], params[P_INJECTION_GAIN], params[P_GAIN_KIND])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -206,12 +182,12 @@ def run_hammerstein_estimator(
         Settings (``P_*`` layout) and memory (``M_*`` layout, updated in place).
     gate : ndarray of bool, shape (K,), or None
         Per model sample, whether the estimate may integrate (False: held, see
-        :func:`observer_held_period`); None means every sample, and numba then compiles the loop with the
-        held branch pruned (the same speed as a loop without it).
+        :func:`observer_fine_step`); None means every sample, and numba then compiles the loop with the
+        flag a constant (the same speed as a loop without it).
     out_* : ndarray, shape (K * m,)
         Written with yhat, e, S, nu, fhat per fine step.
     """
-    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n, kind = load_settings(params)
+    c1, c2, inv_dt, relay, fhat_scale, g_n, kind = load_settings(params)
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
     # A strictly proper G(z) (b[0] = 0, as the zero-order-hold Eq. 28 is) has y_d(k) = z[0] before the
     # update, whatever this sample's input: read it first.  The number is the one df2t_step returns
@@ -231,18 +207,11 @@ def run_hammerstein_estimator(
             yhat_d = df2t_step(model_b, model_a, model_z, q)
         if channel == OUTPUT_CHANNEL:
             yhat_d = inject(yhat_d, v, kind)
-        active = True
-        if gate is not None:  # None: compiled with this branch pruned (the plain loop)
-            active = gate[k]
-        if active:
-            e_prev, started, nu_prev, aaf_out = observer_period(
-                y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-                out_yhat, out_e, out_s, out_nu, out_fhat,
-            )
-        else:
-            e_prev, started, nu_prev = observer_held_period(
-                y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat_scale, rf_b, rf_a, rf_z,
-                fef_b, fef_z, out_yhat, out_e, out_s, out_nu, out_fhat,
-            )
+        act = 1.0
+        if gate is not None:  # None: compiled with act the constant 1.0 (the plain loop)
+            act = 1.0 if gate[k] else 0.0
+        e_prev, started, nu_prev, aaf_out = observer_period(
+            y, k * m, m, yhat_d, e_prev, started, nu_prev, aaf_out, act, c1, c2, inv_dt, relay, fhat_scale,
+            rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z, out_yhat, out_e, out_s, out_nu, out_fhat,
+        )
     store_memory(mem, e_prev, started, nu_prev, aaf_out)

@@ -10,12 +10,12 @@ output sets have centres ``centres`` and areas ``areas`` on the normalised outpu
 import numpy as np
 from numba import njit, prange
 
-from .estimator import inject, load_memory, load_settings, observer_held_period, observer_period, store_memory
+from .estimator import inject, load_memory, load_settings, observer_period, store_memory
 
 __all__ = [
     "fire", "fire_rows", "compose_defuzzify", "normalise_into", "memberships_into", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
     "unvisited_weight", "grls_run", "frm_simulate",
-    "run_frm_estimator", "frm_local_gains", "frm_free_run_jacobian", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
+    "run_frm_estimator", "frm_local_gains", "frm_local_terms", "frm_free_run_jacobian", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
 ]
 
 SUM_PRODUCT, MAX_MIN, MAX_PRODUCT = 0, 1, 2
@@ -354,7 +354,7 @@ def run_frm_estimator(
     ``gate``, the per-sample validity that holds the estimate) as in
     :func:`incipient.kernels.estimator.run_hammerstein_estimator`; ``hist`` is the model state.
     """
-    c1, c2, inv_dt, on, off, high, low, hold, fhat_scale, g_n, kind = load_settings(params)
+    c1, c2, inv_dt, relay, fhat_scale, g_n, kind = load_settings(params)
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
     n = ante_var.shape[0]
     xn = np.empty(n)
@@ -373,20 +373,13 @@ def run_frm_estimator(
         _push(hist, row, yhat_d)
         if channel < 0:
             yhat_d = inject(yhat_d, v, kind)
-        active = True
-        if gate is not None:  # None: compiled with this branch pruned (the plain loop)
-            active = gate[k]
-        if active:
-            e_prev, started, nu_prev, aaf_out = observer_period(
-                y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, on, off, high, low, hold,
-                fhat_scale, rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-                out_yhat, out_e, out_s, out_nu, out_fhat,
-            )
-        else:
-            e_prev, started, nu_prev = observer_held_period(
-                y, k * m, m, yhat_d, e_prev, started, nu_prev, c1, c2, inv_dt, fhat_scale, rf_b, rf_a, rf_z,
-                fef_b, fef_z, out_yhat, out_e, out_s, out_nu, out_fhat,
-            )
+        act = 1.0
+        if gate is not None:  # None: compiled with act the constant 1.0 (the plain loop)
+            act = 1.0 if gate[k] else 0.0
+        e_prev, started, nu_prev, aaf_out = observer_period(
+            y, k * m, m, yhat_d, e_prev, started, nu_prev, aaf_out, act, c1, c2, inv_dt, relay, fhat_scale,
+            rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z, out_yhat, out_e, out_s, out_nu, out_fhat,
+        )
     store_memory(mem, e_prev, started, nu_prev, aaf_out)
 
 
@@ -465,6 +458,97 @@ def frm_local_gains(exog, y_meas, hist, channel, d_in, d_out, ante_var, ante_lag
         down = _predict_shifted(hist, work, out_col, -d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
                                 strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
         out_feedback[k] = (up - down) / (2.0 * d_out)
+        _push(hist, exog[k], y_meas[k])
+
+
+@njit(cache=True, error_model="numpy")
+def frm_local_terms(exog, y_meas, hist, channel, unvisited, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                    strides, R, centres, areas, defuzz, y_lo, y_hi, out_input, out_feedback, out_unvisited,
+                    out_inside):
+    """What the validity of a sample needs from the one-step FRM prediction (Eq. 3-5), in one firing per
+    sample along a record (history of measured outputs and inputs, as :func:`frm_simulate` one step ahead):
+    the sensitivities of :func:`frm_local_gains`, exact, for the sum-product composition
+    (``out_input``, ``out_feedback``), the firing strength on rules flagged ``unvisited``
+    (``out_unvisited``, as :func:`unvisited_weight`) and whether every antecedent lies inside its universe
+    (``out_inside``).
+
+    With sum-product composition the normalised output is y = N / D, N = sum_c w_c a_r(c), D = sum_c w_c
+    b_r(c) (a_r = sum_j R_rj A_j c_j, b_r = sum_j R_rj A_j; A_j = 1 for height, the set's area for centre
+    of gravity), multilinear in the memberships.  The left membership mu_i of antecedent i enters corner c
+    as mu_i or 1 - mu_i (bit i of c), so d N / d mu_i = sum over the corner pairs (c, c + 2**i) of
+    (w_c + w_c') (a_r(c) - a_r(c')): w_c + w_c' is the product of the other antecedents' memberships.
+    d mu_i / d x_i = -1 / (segment width), and x_i = (value - lo) / (hi - lo); an antecedent outside its
+    universe is clipped and has slope 0 (at an edge or breakpoint, the slope of the segment the value is
+    assigned to).  No finite-difference step.
+    """
+    n = ante_var.shape[0]
+    nc = 1 << n
+    idx = np.empty(nc, dtype=np.int64)
+    w = np.empty(nc)
+    a = np.empty(nc)
+    b = np.empty(nc)
+    xn = np.empty(n)
+    slope = np.empty(n)
+    out_col = hist.shape[1] - 1
+    span = y_hi - y_lo
+    ar = np.zeros(R.shape[0])  # each rule's numerator and denominator weights, once
+    br = np.zeros(R.shape[0])
+    for r in range(R.shape[0]):
+        for j in range(R.shape[1]):
+            wt = R[r, j] * (1.0 if defuzz == HEIGHT else areas[j])
+            ar[r] += wt * centres[j]
+            br[r] += wt
+    for k in range(exog.shape[0]):
+        inside = True
+        for i in range(n):
+            raw = hist[ante_lag[i] - 1, ante_var[i]]
+            scale = ante_hi[i] - ante_lo[i]
+            xn[i] = min(max((raw - ante_lo[i]) / scale, 0.0), 1.0)
+            if raw < ante_lo[i] or raw > ante_hi[i]:
+                slope[i] = 0.0
+                inside = False
+            else:
+                s = bp_off[i]
+                while s < bp_off[i + 1] - 2 and xn[i] > bp[s + 1]:
+                    s += 1
+                slope[i] = -1.0 / ((bp[s + 1] - bp[s]) * scale)  # d mu_i / d value
+        fire(xn, bp, bp_off, strides, idx, w)
+        num = 0.0
+        den = 0.0
+        lost = 0.0
+        for c in range(nc):
+            r = idx[c]
+            a[c] = ar[r]
+            b[c] = br[r]
+            num += w[c] * ar[r]
+            den += w[c] * br[r]
+            if unvisited[r]:
+                lost += w[c]
+        g_in = 0.0
+        g_fb = 0.0
+        if den > 0.0:
+            for i in range(n):
+                v = ante_var[i]
+                if slope[i] == 0.0 or (v != channel and v != out_col):
+                    continue
+                bit = 1 << i
+                dn = 0.0
+                dd = 0.0
+                for c in range(nc):
+                    if c & bit:
+                        continue
+                    p = w[c] + w[c + bit]
+                    dn += p * (a[c] - a[c + bit])
+                    dd += p * (b[c] - b[c + bit])
+                d = span * (dn * den - num * dd) / (den * den) * slope[i]
+                if v == channel:
+                    g_in += d
+                else:
+                    g_fb += d
+        out_input[k] = g_in
+        out_feedback[k] = g_fb
+        out_unvisited[k] = lost
+        out_inside[k] = inside
         _push(hist, exog[k], y_meas[k])
 
 

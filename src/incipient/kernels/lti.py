@@ -7,7 +7,7 @@ filter's state can be checked against scipy directly.
 import numpy as np
 from numba import njit
 
-__all__ = ["df2t_step", "df2t_run"]
+__all__ = ["df2t_step", "df2t_step_if", "df2t_run"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -37,6 +37,26 @@ def df2t_step(b, a, z, u):
     for i in range(n - 1):
         z[i] = b[i + 1] * u + z[i + 1] - a[i + 1] * y
     z[n - 1] = b[n] * u - a[n] * y
+    return y
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def df2t_step_if(b, a, z, u, act):
+    """:func:`df2t_step` when ``act`` is 1.0; when it is 0.0 the output the filter would give for ``u``
+    now (b_0 u + z_0, the same arithmetic) with its state left as it is (a held filter).
+
+    Branch-free: each state element becomes new * act + old * (1 - act), which is new or old exactly for
+    finite states (up to the sign of a zero).  A branch here, inlined into a compiled loop that also
+    branches on the same flag, left numba's reference-count operations on the filter arrays in the loop
+    (they are pruned only in simple control flow) and ran the gated estimator loop 2x slower."""
+    n = z.shape[0]
+    if n == 0:
+        return b[0] * u
+    y = b[0] * u + z[0]
+    keep = 1.0 - act
+    for i in range(n - 1):
+        z[i] = (b[i + 1] * u + z[i + 1] - a[i + 1] * y) * act + z[i] * keep
+    z[n - 1] = (b[n] * u - a[n] * y) * act + z[n - 1] * keep
     return y
 
 

@@ -20,6 +20,7 @@ continues from it: batch on A followed by GRLS on B equals batch on A and B toge
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -29,7 +30,17 @@ from ..kernels import frm as K
 from .fuzzy_sets import FuzzyVariable, triangular_memberships
 from .slot import fault_channel_index
 
-__all__ = ["FuzzyRelationalModel"]
+__all__ = ["FuzzyRelationalModel", "LocalTerms"]
+
+
+class LocalTerms(NamedTuple):
+    """Per sample of a record (rows max_lag..), the model's local view of its operating point
+    (:meth:`FuzzyRelationalModel.local_terms`)."""
+
+    gain: np.ndarray  #: steady-state gain d y / d channel (NaN where the local dynamics are not stable)
+    feedback: np.ndarray  #: summed sensitivity to the output's own lags
+    coverage: np.ndarray  #: share of the firing strength on rules the training excited
+    inside: np.ndarray  #: every antecedent inside its universe (bool)
 
 #: the marker and version of a saved model file (``format`` entry of the ``.npz``)
 MODEL_FORMAT = {"format": "incipient-frm", "version": 1}
@@ -345,10 +356,21 @@ class FuzzyRelationalModel:
         Returns ``(gain, feedback)``, arrays of length N - max_lag: ``gain`` the steady-state gain
         d y / d channel that a sustained change of the input would have at each sample's operating point,
         (sum of d y(k)/d u(k-l) over the input's lags) / (1 - sum of d y(k)/d y(k-l) over the output's lags),
-        from central differences of the one-step prediction (Eq. 3-5) with steps of ``rel_step`` of each
-        variable's universe; ``feedback`` the summed output-lag sensitivity (>= 1 where the local dynamics
-        are not stable; ``gain`` is then NaN).  ``channel == 'output'`` (a sensor fault) has gain 1
-        everywhere.  An input outside its universe is clipped by the model and has gain 0 there."""
+        of the one-step prediction (Eq. 3-5); ``feedback`` the summed output-lag sensitivity (>= 1 where the
+        local dynamics are not stable; ``gain`` is then NaN).  ``channel == 'output'`` (a sensor fault) has
+        gain 1 everywhere.  An input outside its universe is clipped by the model and has gain 0 there.
+
+        With the sum-product composition (the default) the derivatives are exact
+        (:func:`~incipient.kernels.frm.frm_local_terms`; at a breakpoint or an edge of the universe, the
+        slope of the segment the value falls in) and ``rel_step`` is not used; with a max composition,
+        whose output is not smooth, they are central differences with steps of ``rel_step`` of each
+        variable's universe (default 0.01, :func:`~incipient.kernels.frm.frm_local_gains`)."""
+        terms = self.local_terms(data, channel, rel_step)
+        return terms.gain, terms.feedback
+
+    def local_terms(self, data, channel, rel_step=0.01):
+        """:meth:`local_gains` and :meth:`coverage` at once (with the sum-product composition, one pass of
+        one kernel): a :class:`LocalTerms` of arrays over rows max_lag.. of ``data``."""
         self._require_fitted()
         positive("rel_step", rel_step)
         cols = {v: self._series(data, v) for v in (*self.input_names, self.output)}
@@ -357,16 +379,25 @@ class FuzzyRelationalModel:
         if n <= L:
             raise ValueError(f"too few samples: need more than max_lag={L}, got {n}")
         index = self.channel_index(channel)
-        if index < 0:
-            return np.ones(n - L), np.zeros(n - L)
         exog = np.ascontiguousarray(np.column_stack([cols[v] for v in self.input_names])[L:])
-        yv, uv = self.variables[self.output], self.variables[self.input_names[index]]
         g_in, fb = np.empty(n - L), np.empty(n - L)
-        K.frm_local_gains(exog, cols[self.output][L:], self._history(cols, L), index, rel_step * (uv.hi - uv.lo),
-                          rel_step * (yv.hi - yv.lo), *self._kernel_args(), g_in, fb)
+        args = self._kernel_args()
+        if self.composition == "sum-product":
+            lost, inside = np.empty(n - L), np.empty(n - L, dtype=np.bool_)
+            K.frm_local_terms(exog, cols[self.output][L:], self._history(cols, L), index, self.unvisited_,
+                              *args[:10], *args[11:], g_in, fb, lost, inside)
+            coverage = 1.0 - lost
+        else:
+            coverage, inside = self.coverage(cols)
+            if index >= 0:
+                yv, uv = self.variables[self.output], self.variables[self.input_names[index]]
+                K.frm_local_gains(exog, cols[self.output][L:], self._history(cols, L), index,
+                                  rel_step * (uv.hi - uv.lo), rel_step * (yv.hi - yv.lo), *args, g_in, fb)
+        if index < 0:
+            return LocalTerms(np.ones(n - L), np.zeros(n - L), coverage, inside)
         with np.errstate(divide="ignore", invalid="ignore"):
             gain = np.where(fb < 1.0, g_in / (1.0 - fb), np.nan)
-        return gain, fb
+        return LocalTerms(gain, fb, coverage, inside)
 
     def set_confidences(self, theta, fill_unvisited=True):
         """Replace the estimated confidences (n_rules, n_output_sets) and rebuild R_ from them (clipped to

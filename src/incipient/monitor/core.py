@@ -80,11 +80,19 @@ class FaultMonitor:
         """Values outside a column's declared range: an error naming the first row when the configuration
         says ``out_of_range = "error"``; a warning with the count when they lie far outside (wrong units?).
         (Within the range's margin the model clips them, as it did in training.)"""
-        from ..io.config import far_outside
+        from ..io.config import FAR_OUTSIDE, far_outside
 
         for j, c in enumerate(names):
             var = self.spec.model.variables[c]
             v = data[:, j]
+            if v.size == 0:
+                continue
+            lo, hi = float(v.min()), float(v.max())  # most blocks lie inside: two reductions, no masks
+            if var.lo <= lo and hi <= var.hi:
+                continue
+            margin = FAR_OUTSIDE * (var.hi - var.lo)
+            if var.out_of_range != "error" and var.lo - margin <= lo and hi <= var.hi + margin:
+                continue
             if var.out_of_range == "error":
                 bad = (v < var.lo) | (v > var.hi)
                 if bad.any():

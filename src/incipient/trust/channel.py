@@ -35,7 +35,10 @@ class TrustWarning(UserWarning):
 class ChannelCheck:
     """Local steady-state gain of the model output to the fault channel over the visited samples.
 
-    ``typical_gain``: median |gain| (output units per channel unit); the fractions are of the samples:
+    ``typical_gain``: median |gain| (output units per channel unit) over the samples where the model gives
+    the input any effect (gain not exactly zero: with the fan off and the valve shut, or an input clipped,
+    the exact derivatives are zero, and where such samples are the majority the median of all would be zero
+    and call every sample weak); the fractions are of the samples:
     ``agree`` (sign of the injection gain and at least ``weak_fraction`` of typical), ``weak`` (below it),
     ``reversed`` (the other sign, not weak), ``unstable`` (locally non-stable model, gain undefined)."""
 
@@ -63,13 +66,15 @@ class ChannelCheck:
         return self.weak_fraction * self.typical_gain
 
 
-def channel_sensitivity(model, data, channel, kind="offset"):
+def channel_sensitivity(model, data, channel, kind="offset", gain=None):
     """Per sample of ``data`` (rows max_lag..), the model output's steady-state sensitivity to a unit
     injection on ``channel``: for ``kind='offset'`` d y / d x (:meth:`FuzzyRelationalModel.local_gains`);
     for ``kind='gain'`` (x (1 + v)) d y / d u * u on an input (u at its nearest lag in the model, the value
     the injection scales) and the output y itself on 'output' (y (1 + v)).  Multiplied by D it is
-    d y / d f."""
-    gain = model.local_gains(data, channel)[0]
+    d y / d f.  ``gain``: the model's local gains over ``data`` when already computed (e.g. by
+    :meth:`FuzzyRelationalModel.local_terms`)."""
+    if gain is None:
+        gain = model.local_gains(data, channel)[0]
     if kind == "offset":
         return gain
     if kind != "gain":
@@ -110,7 +115,8 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
         raise FaultChannelError(f"the model's gain to the fault channel {channel!r} is undefined everywhere "
                                 "(the identified model is not stable locally)")
     g = gains[finite]
-    typical = float(np.median(np.abs(g)))
+    moving = np.abs(g[g != 0.0])
+    typical = float(np.median(moving)) if moving.size else 0.0
     weak = np.abs(g) < weak_fraction * typical if typical > 0 else np.ones(g.size, dtype=bool)
     agree = (np.sign(g) == sign) & ~weak
     rev = (np.sign(g) == -sign) & ~weak

@@ -145,13 +145,13 @@ def sample_validity(model, rule, data, n_prefix, extra=None):
     if n_prefix < L:
         raise ValueError(f"sample_validity needs at least max_lag={L} rows of history, got {n_prefix}")
     cut = {k: np.asarray(v)[n_prefix - L:] for k, v in data.items()}
-    gain = channel_sensitivity(model, cut, rule.channel, rule.fault_kind)
+    terms = model.local_terms(cut, rule.channel)  # gains and coverage in one pass
+    gain = channel_sensitivity(model, cut, rule.channel, rule.fault_kind, gain=terms.gain)
     with np.errstate(invalid="ignore"):
         authority = np.isfinite(gain) & (np.sign(gain) == np.sign(rule.expected_sign))
         if rule.authority_floor is not None:
             authority &= np.abs(gain) >= rule.authority_floor
-    coverage, inside = model.coverage(cut)
-    covered = inside & (coverage >= rule.min_coverage)
+    covered = terms.inside & (terms.coverage >= rule.min_coverage)
     cond = np.ones(gain.size, dtype=bool)
     for c in rule.conditions:
         if extra is None or c.column not in extra:
