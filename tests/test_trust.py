@@ -74,27 +74,27 @@ def test_local_gains_have_the_coil_physics_signs(coil_model, coil_train):
     assert np.all(ones == 1.0)
 
 
-def test_exact_local_gains_match_small_central_differences_and_coverage(coil_model, coil_train):
-    """The sum-product gains are derivatives of the one-step prediction: central differences of a tiny
-    step (the finite-difference kernel the max compositions use) agree with them wherever the step
-    crosses no breakpoint, and local_terms' coverage is coverage()'s."""
-    from incipient.kernels import frm as K
-
+def test_local_gains_are_the_central_differences_of_the_prediction_and_coverage(coil_model, coil_train):
+    """local_gains is documented as central differences of 1 % of each universe, every lag moved together;
+    the kernel computes most samples exactly instead.  Against the central differences of model.predict
+    on shifted columns (an independent path), everywhere; and local_terms' coverage is coverage()'s."""
     m = coil_model
     data = {k: v[:20_000] for k, v in coil_train.items()}
     terms = m.local_terms(data, "u")
-    L = m.max_lag
-    exog = np.ascontiguousarray(np.column_stack([data[v] for v in m.input_names])[L:])
-    g_in, fb = np.empty(len(exog)), np.empty(len(exog))
-    yv, uv = m.variables[m.output], m.variables["u"]
-    h = 1e-7
-    K.frm_local_gains(exog, data[m.output][L:], m._history(data, L), m.channel_index("u"), h * (uv.hi - uv.lo),
-                      h * (yv.hi - yv.lo), *m._kernel_args(), g_in, fb)
+
+    def central(column):
+        d = 0.01 * (m.variables[column].hi - m.variables[column].lo)
+        up, down = dict(data), dict(data)
+        up[column], down[column] = data[column] + d, data[column] - d
+        return (m.predict(up, "one-step") - m.predict(down, "one-step")) / (2 * d)
+
+    g_in, fb = central("u"), central(m.output)
     fd = np.where(fb < 1.0, g_in / (1.0 - fb), np.nan)
-    ok = np.isfinite(fd) & np.isfinite(terms.gain)
-    close = np.isclose(terms.gain[ok], fd[ok], rtol=1e-4, atol=1e-6 * np.nanmax(np.abs(fd)))
-    assert ok.mean() > 0.9 and close.mean() > 0.99  # the rest: a step across a kink (or an edge)
-    assert np.allclose(terms.feedback[ok][close], fb[ok][close], rtol=1e-4, atol=1e-9)
+    assert np.array_equal(np.isfinite(fd), np.isfinite(terms.gain)) and np.isfinite(fd).mean() > 0.9
+    assert np.allclose(terms.feedback, fb, rtol=1e-7, atol=1e-10)
+    ok = np.isfinite(fd)
+    assert np.allclose(terms.gain[ok], fd[ok], rtol=1e-6, atol=1e-9 * np.abs(fd[ok]).max())
+    assert np.array_equal(m.local_gains(data, "u")[0], terms.gain, equal_nan=True)
     coverage, inside = m.coverage(data)
     assert np.array_equal(terms.coverage, coverage) and np.array_equal(terms.inside, inside)
 

@@ -15,7 +15,7 @@ from .estimator import inject, load_memory, load_settings, observer_period, stor
 __all__ = [
     "fire", "fire_rows", "compose_defuzzify", "normalise_into", "memberships_into", "grls_update", "accumulate_normal_equations", "accumulate_excitation",
     "unvisited_weight", "grls_run", "frm_simulate",
-    "run_frm_estimator", "frm_local_gains", "frm_local_terms", "frm_free_run_jacobian", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
+    "run_frm_estimator", "frm_local_terms", "frm_free_run_jacobian", "SUM_PRODUCT", "MAX_MIN", "MAX_PRODUCT", "HEIGHT", "CENTRE_OF_GRAVITY",
 ]
 
 SUM_PRODUCT, MAX_MIN, MAX_PRODUCT = 0, 1, 2
@@ -430,56 +430,30 @@ def _predict_shifted(hist, work, column, shift, ante_var, ante_lag, ante_lo, ant
 
 
 @njit(cache=True, error_model="numpy")
-def frm_local_gains(exog, y_meas, hist, channel, d_in, d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
-                    strides, R, centres, areas, composition, defuzz, y_lo, y_hi, out_input, out_feedback):
-    """Local sensitivities of the one-step FRM prediction (Eq. 3-5) along a record, by central differences.
+def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_var, ante_lag, ante_lo, ante_hi, bp,
+                    bp_off, strides, R, centres, areas, composition, defuzz, y_lo, y_hi, out_input, out_feedback,
+                    out_unvisited, out_inside):
+    """What the validity of a sample needs from the one-step FRM prediction (Eq. 3-5), along a record
+    (history of measured outputs and inputs, as :func:`frm_simulate` one step ahead), in one pass:
 
-    At each sample k (history of measured outputs and inputs, as :func:`frm_simulate` one step ahead):
-    ``out_input[k]`` = sum over the lags of input ``channel`` of d y(k) / d u(k - l) (every lag of the input
-    moved by +-``d_in``: a sustained step), and ``out_feedback[k]`` = sum over the output lags of
-    d y(k) / d y(k - l) (moved by +-``d_out``).  The local steady-state gain of the input on the output is
-    out_input / (1 - out_feedback) where the local dynamics are stable (out_feedback < 1).
-    """
-    n = ante_var.shape[0]
-    xn = np.empty(n)
-    idx = np.empty(1 << n, dtype=np.int64)
-    w = np.empty(1 << n)
-    fuzzy_out = np.empty(R.shape[1])
-    work = np.empty_like(hist)
-    out_col = hist.shape[1] - 1
-    for k in range(exog.shape[0]):
-        up = _predict_shifted(hist, work, channel, d_in, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides,
-                              R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
-        down = _predict_shifted(hist, work, channel, -d_in, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
-                                strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
-        out_input[k] = (up - down) / (2.0 * d_in)
-        up = _predict_shifted(hist, work, out_col, d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
-                              strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
-        down = _predict_shifted(hist, work, out_col, -d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
-                                strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
-        out_feedback[k] = (up - down) / (2.0 * d_out)
-        _push(hist, exog[k], y_meas[k])
+    - ``out_input[k]``: the central difference, over the lags of input ``channel``, of y(k) when every
+      lag of the input moves by +-``d_in`` (a sustained step): sum over its lags of d y(k) / d u(k - l);
+    - ``out_feedback[k]``: the same over the output's lags (steps +-``d_out``): sum of d y(k) / d y(k - l);
+      the local steady-state gain is out_input / (1 - out_feedback) where out_feedback < 1;
+    - ``out_unvisited[k]``: the firing strength on rules flagged ``unvisited`` (as :func:`unvisited_weight`);
+    - ``out_inside[k]``: whether every antecedent lies inside its universe.
 
-
-@njit(cache=True, error_model="numpy")
-def frm_local_terms(exog, y_meas, hist, channel, unvisited, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
-                    strides, R, centres, areas, defuzz, y_lo, y_hi, out_input, out_feedback, out_unvisited,
-                    out_inside):
-    """What the validity of a sample needs from the one-step FRM prediction (Eq. 3-5), in one firing per
-    sample along a record (history of measured outputs and inputs, as :func:`frm_simulate` one step ahead):
-    the sensitivities of :func:`frm_local_gains`, exact, for the sum-product composition
-    (``out_input``, ``out_feedback``), the firing strength on rules flagged ``unvisited``
-    (``out_unvisited``, as :func:`unvisited_weight`) and whether every antecedent lies inside its universe
-    (``out_inside``).
-
-    With sum-product composition the normalised output is y = N / D, N = sum_c w_c a_r(c), D = sum_c w_c
-    b_r(c) (a_r = sum_j R_rj A_j c_j, b_r = sum_j R_rj A_j; A_j = 1 for height, the set's area for centre
-    of gravity), multilinear in the memberships.  The left membership mu_i of antecedent i enters corner c
-    as mu_i or 1 - mu_i (bit i of c), so d N / d mu_i = sum over the corner pairs (c, c + 2**i) of
-    (w_c + w_c') (a_r(c) - a_r(c')): w_c + w_c' is the product of the other antecedents' memberships.
-    d mu_i / d x_i = -1 / (segment width), and x_i = (value - lo) / (hi - lo); an antecedent outside its
-    universe is clipped and has slope 0 (at an edge or breakpoint, the slope of the segment the value is
-    assigned to).  No finite-difference step.
+    The central differences are computed exactly, without the four shifted predictions, wherever they equal
+    the derivative: with the sum-product composition, when no moved antecedent's window (value +- step)
+    reaches a breakpoint or an edge of its universe.  There the output is y = N / D, N = sum_c w_c a_r(c),
+    D = sum_c w_c b_r(c) (a_r = sum_j R_rj A_j c_j, b_r = sum_j R_rj A_j; A_j = 1 for height, the set's
+    area for centre of gravity), multilinear in the memberships.  The left membership mu_i of antecedent i
+    enters corner c as mu_i or 1 - mu_i (bit i of c), so d N / d mu_i = sum over the corner pairs
+    (c, c + 2**i) of (w_c + w_c') (a_r(c) - a_r(c')), w_c + w_c' being the product of the other
+    antecedents' memberships, and d mu_i / d x_i = -1 / (segment width) / (hi - lo).  With the rows of R
+    summing to one (D = 1) the output is a polynomial of degree (lags of the variable) along the step and
+    its central difference is exactly this derivative (up to rounding); near a kink the central difference
+    averages the slopes on both sides and is computed as such, as it is everywhere for a max composition.
     """
     n = ante_var.shape[0]
     nc = 1 << n
@@ -489,6 +463,8 @@ def frm_local_terms(exog, y_meas, hist, channel, unvisited, ante_var, ante_lag, 
     b = np.empty(nc)
     xn = np.empty(n)
     slope = np.empty(n)
+    fuzzy_out = np.empty(R.shape[1])
+    work = np.empty_like(hist)
     out_col = hist.shape[1] - 1
     span = y_hi - y_lo
     ar = np.zeros(R.shape[0])  # each rule's numerator and denominator weights, once
@@ -498,20 +474,27 @@ def frm_local_terms(exog, y_meas, hist, channel, unvisited, ante_var, ante_lag, 
             wt = R[r, j] * (1.0 if defuzz == HEIGHT else areas[j])
             ar[r] += wt * centres[j]
             br[r] += wt
+    exact_ok = composition == SUM_PRODUCT
     for k in range(exog.shape[0]):
         inside = True
+        smooth = exact_ok
         for i in range(n):
-            raw = hist[ante_lag[i] - 1, ante_var[i]]
+            v = ante_var[i]
+            raw = hist[ante_lag[i] - 1, v]
             scale = ante_hi[i] - ante_lo[i]
-            xn[i] = min(max((raw - ante_lo[i]) / scale, 0.0), 1.0)
+            x = (raw - ante_lo[i]) / scale
+            xn[i] = min(max(x, 0.0), 1.0)
             if raw < ante_lo[i] or raw > ante_hi[i]:
-                slope[i] = 0.0
                 inside = False
-            else:
-                s = bp_off[i]
-                while s < bp_off[i + 1] - 2 and xn[i] > bp[s + 1]:
-                    s += 1
-                slope[i] = -1.0 / ((bp[s + 1] - bp[s]) * scale)  # d mu_i / d value
+            lo = bp_off[i]
+            s = lo
+            while s < bp_off[i + 1] - 2 and xn[i] > bp[s + 1]:
+                s += 1
+            slope[i] = -1.0 / ((bp[s + 1] - bp[s]) * scale)  # d mu_i / d value
+            if smooth and (v == channel or v == out_col):
+                h = (d_in if v == channel else d_out) / scale
+                if x - h <= bp[s] or x + h >= bp[s + 1]:  # the step reaches a kink (or the clip at an edge)
+                    smooth = False
         fire(xn, bp, bp_off, strides, idx, w)
         num = 0.0
         den = 0.0
@@ -526,10 +509,10 @@ def frm_local_terms(exog, y_meas, hist, channel, unvisited, ante_var, ante_lag, 
                 lost += w[c]
         g_in = 0.0
         g_fb = 0.0
-        if den > 0.0:
+        if smooth and den > 0.0:
             for i in range(n):
                 v = ante_var[i]
-                if slope[i] == 0.0 or (v != channel and v != out_col):
+                if v != channel and v != out_col:
                     continue
                 bit = 1 << i
                 dn = 0.0
@@ -545,6 +528,21 @@ def frm_local_terms(exog, y_meas, hist, channel, unvisited, ante_var, ante_lag, 
                     g_in += d
                 else:
                     g_fb += d
+        elif not smooth:
+            if channel >= 0:
+                up = _predict_shifted(hist, work, channel, d_in, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                                      strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w,
+                                      fuzzy_out)
+                down = _predict_shifted(hist, work, channel, -d_in, ante_var, ante_lag, ante_lo, ante_hi, bp,
+                                        bp_off, strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn,
+                                        idx, w, fuzzy_out)
+                g_in = (up - down) / (2.0 * d_in)
+            up = _predict_shifted(hist, work, out_col, d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                                  strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+            down = _predict_shifted(hist, work, out_col, -d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                                    strides, R, centres, areas, composition, defuzz, y_lo, y_hi, xn, idx, w,
+                                    fuzzy_out)
+            g_fb = (up - down) / (2.0 * d_out)
         out_input[k] = g_in
         out_feedback[k] = g_fb
         out_unvisited[k] = lost

@@ -360,17 +360,16 @@ class FuzzyRelationalModel:
         local dynamics are not stable; ``gain`` is then NaN).  ``channel == 'output'`` (a sensor fault) has
         gain 1 everywhere.  An input outside its universe is clipped by the model and has gain 0 there.
 
-        With the sum-product composition (the default) the derivatives are exact
-        (:func:`~incipient.kernels.frm.frm_local_terms`; at a breakpoint or an edge of the universe, the
-        slope of the segment the value falls in) and ``rel_step`` is not used; with a max composition,
-        whose output is not smooth, they are central differences with steps of ``rel_step`` of each
-        variable's universe (default 0.01, :func:`~incipient.kernels.frm.frm_local_gains`)."""
+        The derivatives are central differences with steps of ``rel_step`` of each variable's universe
+        (default 0.01), every lag of the variable moved together; with the sum-product composition (the
+        default) they are computed exactly wherever no step reaches a breakpoint or an edge of a universe,
+        which is most samples (:func:`~incipient.kernels.frm.frm_local_terms`)."""
         terms = self.local_terms(data, channel, rel_step)
         return terms.gain, terms.feedback
 
     def local_terms(self, data, channel, rel_step=0.01):
-        """:meth:`local_gains` and :meth:`coverage` at once (with the sum-product composition, one pass of
-        one kernel): a :class:`LocalTerms` of arrays over rows max_lag.. of ``data``."""
+        """:meth:`local_gains` and :meth:`coverage` at once (one pass of one kernel): a :class:`LocalTerms` of
+        arrays over rows max_lag.. of ``data``."""
         self._require_fitted()
         positive("rel_step", rel_step)
         cols = {v: self._series(data, v) for v in (*self.input_names, self.output)}
@@ -381,18 +380,12 @@ class FuzzyRelationalModel:
         index = self.channel_index(channel)
         exog = np.ascontiguousarray(np.column_stack([cols[v] for v in self.input_names])[L:])
         g_in, fb = np.empty(n - L), np.empty(n - L)
-        args = self._kernel_args()
-        if self.composition == "sum-product":
-            lost, inside = np.empty(n - L), np.empty(n - L, dtype=np.bool_)
-            K.frm_local_terms(exog, cols[self.output][L:], self._history(cols, L), index, self.unvisited_,
-                              *args[:10], *args[11:], g_in, fb, lost, inside)
-            coverage = 1.0 - lost
-        else:
-            coverage, inside = self.coverage(cols)
-            if index >= 0:
-                yv, uv = self.variables[self.output], self.variables[self.input_names[index]]
-                K.frm_local_gains(exog, cols[self.output][L:], self._history(cols, L), index,
-                                  rel_step * (uv.hi - uv.lo), rel_step * (yv.hi - yv.lo), *args, g_in, fb)
+        lost, inside = np.empty(n - L), np.empty(n - L, dtype=np.bool_)
+        yv = self.variables[self.output]
+        uv = self.variables[self.input_names[index]] if index >= 0 else yv
+        K.frm_local_terms(exog, cols[self.output][L:], self._history(cols, L), index, rel_step * (uv.hi - uv.lo),
+                          rel_step * (yv.hi - yv.lo), self.unvisited_, *self._kernel_args(), g_in, fb, lost, inside)
+        coverage = 1.0 - lost
         if index < 0:
             return LocalTerms(np.ones(n - L), np.zeros(n - L), coverage, inside)
         with np.errstate(divide="ignore", invalid="ignore"):
