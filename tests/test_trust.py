@@ -99,6 +99,24 @@ def test_local_gains_are_the_central_differences_of_the_prediction_and_coverage(
     assert np.array_equal(terms.coverage, coverage) and np.array_equal(terms.inside, inside)
 
 
+def test_channel_check_typical_gain_ignores_rounding_noise():
+    """Most of a record at night (fan off, valve shut): the gain there is rounding noise of either sign.
+    The typical gain, and the authority floor made from it, are those of the samples with an effect."""
+    rng = np.random.default_rng(0)
+    gains = np.where(rng.random(10_000) < 0.6, 3e-14 * rng.standard_normal(10_000), 2.0)
+
+    class Model:
+        max_lag = 1
+
+        def local_gains(self, data, channel):
+            return gains, np.zeros_like(gains)
+
+    with pytest.warns(Warning, match="little or reversed authority"):
+        check = check_fault_channel(Model(), {"u": gains}, "u", injection_gain=1.0)
+    assert check.typical_gain == 2.0 and check.authority_floor == pytest.approx(0.2)
+    assert check.fraction_agree == pytest.approx(np.mean(gains == 2.0)) and check.fraction_reversed == 0.0
+
+
 def test_channel_check_passes_the_right_sign_and_refuses_the_wrong_one(coil_model, coil_train):
     ok = check_fault_channel(coil_model, coil_train, "m_air", injection_gain=2.0)
     assert ok.fraction_agree > 0.9 and ok.typical_gain > 0

@@ -31,14 +31,18 @@ class TrustWarning(UserWarning):
     linear one); the estimate is still produced."""
 
 
+#: a gain below this fraction of the largest over the record is rounding noise, not an effect
+_ROUNDOFF = 1e-9
+
+
 @dataclass(frozen=True)
 class ChannelCheck:
     """Local steady-state gain of the model output to the fault channel over the visited samples.
 
     ``typical_gain``: median |gain| (output units per channel unit) over the samples where the model gives
-    the input any effect (gain not exactly zero: with the fan off and the valve shut, or an input clipped,
-    the exact derivatives are zero, and where such samples are the majority the median of all would be zero
-    and call every sample weak); the fractions are of the samples:
+    the input any effect (|gain| above :data:`_ROUNDOFF` of the largest: with the fan off and the valve
+    shut, or an input clipped, the gain is zero or rounding noise, and where such samples are the majority
+    the median of all would be that noise, a floor of nothing); the fractions are of the samples:
     ``agree`` (sign of the injection gain and at least ``weak_fraction`` of typical), ``weak`` (below it),
     ``reversed`` (the other sign, not weak), ``unstable`` (locally non-stable model, gain undefined)."""
 
@@ -115,7 +119,8 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
         raise FaultChannelError(f"the model's gain to the fault channel {channel!r} is undefined everywhere "
                                 "(the identified model is not stable locally)")
     g = gains[finite]
-    moving = np.abs(g[g != 0.0])
+    size = np.abs(g)
+    moving = size[size > _ROUNDOFF * size.max()] if size.size else size
     typical = float(np.median(moving)) if moving.size else 0.0
     weak = np.abs(g) < weak_fraction * typical if typical > 0 else np.ones(g.size, dtype=bool)
     agree = (np.sign(g) == sign) & ~weak
