@@ -225,22 +225,11 @@ def test_fleet_end_to_end_daily_exact_and_idempotent(sim, client, tmp_path):
         np.testing.assert_array_equal(hist["f_hat"].to_numpy(), ref.f_hat)
     df = read_summary(out).to_dataframe()
     assert list(df["rank"]) == [1, 2, 3, 4, 5, 6] and df["f_hat"].is_monotonic_decreasing
-    # the models carry a band (fitted as `incipient fit` does), so every unit has the default alarm rule, and the
-    # summary's alarm is the unit's own.  In three days no fault has grown past 0.3/year x 1.5 days = 0.0012 of
-    # design flow, so an alarm here is a false one (the models' bands come from 1.75 held-out days: the short
-    # record `--train-days` warns of); whatever is raised must be what the rule says: the band's bound nearest
-    # zero beyond the threshold over the last 12 valid hours before it was raised
-    assert df["alarm"].notna().all()
-    for o in r2.outcomes:
-        unit = load_unit(out / "units" / f"{o.unit}.state")
-        st, rule = unit.state.alarm, unit.spec.alarm
-        assert bool(df.set_index("unit").loc[o.unit, "alarm"]) == (st.active != 0)
-        if st.active:
-            hist = read_history(out / "units" / f"{o.unit}.state", unit.parts)
-            need = rule.samples(unit.spec.sample_time_s)[0]
-            run = hist[(hist["t_s"] <= st.raised_at_t_s) & hist["valid"]].tail(need)
-            bound = run["f_hat_lo"] if st.active > 0 else -run["f_hat_hi"]
-            assert len(run) == need and (bound > rule.threshold).all()
+    # the models carry a band (fitted as `incipient fit` does), so every unit has the default alarm rule; none is
+    # raised: in three days no fault has grown past 0.3/year x 1.5 days = 0.0012 of design flow, far inside the band
+    # (the bands come from 1.75 held-out days, the short record `--train-days` warns of: a false alarm is possible)
+    assert df["alarm"].notna().all() and not df["alarm"].astype(bool).any()
+    assert all(load_unit(out / "units" / f"{o.unit}.state").state.alarm.active == 0 for o in r2.outcomes)
     for o in r2.outcomes:
         spec = load_unit(out / "units" / f"{o.unit}.state").spec
         assert spec.trust.band is not None and spec.alarm.basis == "band x 1"
