@@ -486,10 +486,7 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
             xn[i] = min(max(x, 0.0), 1.0)
             if raw < ante_lo[i] or raw > ante_hi[i]:
                 inside = False
-            lo = bp_off[i]
-            s = lo
-            while s < bp_off[i + 1] - 2 and xn[i] > bp[s + 1]:
-                s += 1
+            s = bp_off[i] + _segment(xn[i], bp, bp_off[i], bp_off[i + 1])[0]  # the segment fire() uses
             slope[i] = -1.0 / ((bp[s + 1] - bp[s]) * scale)  # d mu_i / d value
             if smooth and (v == channel or v == out_col):
                 h = (d_in if v == channel else d_out) / scale
