@@ -43,8 +43,14 @@ def coil():
     return cfg, model, df
 
 
+# the one-fold MI check keeps updates on this short record (the default two-fold check rejects them all), so
+# the learned model is part of the state saved and resumed
+ONE_FOLD = {"mi_accept": "free-run"}
+
+
 def _spec(cfg, model, schedule):
-    return MonitorSpec(OnlineLearning(cfg.estimator(model), schedule=schedule), truth_column=cfg.truth_column)
+    return MonitorSpec(OnlineLearning(cfg.estimator(model), schedule=schedule, **ONE_FOLD),
+                       truth_column=cfg.truth_column)
 
 
 def _random_chunks(n, rng, most=20_000):
@@ -77,7 +83,7 @@ def test_chunked_with_save_and_load_equals_one_update(coil, schedule, tmp_path):
         assert not np.array_equal(final.learning.model.R_, model.R_)  # it learned
         # the same numbers as the OLFES run over the record
         y, exog = cfg.arrays(df, model)
-        ref = OnlineLearning(cfg.estimator(model), schedule=schedule).run(y, exog)
+        ref = OnlineLearning(cfg.estimator(model), schedule=schedule, **ONE_FOLD).run(y, exog)
         assert np.array_equal(ref.f_hat, whole.f_hat)
     m = whole.metrics()
     assert m is not None and m["rmse"] < 0.05 * 4.0  # kg/s; the fault reaches 0.4 kg/s (10 % of 4 kg/s)

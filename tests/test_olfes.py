@@ -60,20 +60,64 @@ def test_smoke_olfes_tracks_fouling_and_guards_against_the_trap(coil_case):
         assert np.all(guarded.f_hat[s:end] == guarded.f_hat[s - 1])
 
 
-def test_default_olfes_checks_every_update_and_does_better_than_the_paper_scheme(coil_case):
-    """Measured (the record above, defaults: free-run check on the last quarter of each MI day, the median
+def test_forward_check_judges_every_update_and_does_better_than_the_paper_scheme(coil_case):
+    """Measured (the record above, the one-fold check on the last quarter of each MI day, the median
     f̂ of the FE stage's last day held): RMSE 0.0070 (0.0104 with the paper's MI); the first stage is kept
     (held-out free-run RMSE 0.0648 -> 0.0606 K), the other seven change it by less than the 1 % margin and
     are rejected.  On this record that is still worse than the same schedule without learning (0.0056) and
     than fault estimation alone (0.0045)."""
     model, (y, exog, truth) = coil_case
-    r = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), Schedule(DAY, 3 * DAY, "smoke")).run(y, exog, truth)
+    r = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), Schedule(DAY, 3 * DAY, "smoke"),
+                       mi_accept="free-run").run(y, exog, truth)
     assert r.rmse() < 0.009
     assert len(r.updates) == 8 and r.updates[0]["accepted"]
     for u in r.updates:
         assert u["accept"] == "free-run" and u["holdout_samples"] == 2160
         assert u["accepted"] == (u["free_run_rmse_new"] < 0.99 * u["free_run_rmse_old"])
     assert not all(u["accepted"] for u in r.updates)
+
+
+def test_default_two_fold_check_keeps_only_updates_both_halves_agree_on(coil_case):
+    """The default check (``'two-fold'``) keeps an update only if the one learned from the first 3/4 of the
+    MI day lowers the free-run error on the last quarter and the one learned from the last 3/4 lowers it
+    on the first quarter.  Measured on the record above: the first stage, which the one-fold check keeps
+    (last quarter 0.0648 -> 0.0606 K), makes the first quarter worse (0.0567 -> 0.0639 K) and is rejected,
+    as are the other seven; RMSE 0.0056, the same as the schedule without learning, against 0.0070 with the
+    one-fold check."""
+    model, (y, exog, truth) = coil_case
+    r = OnlineLearning(C.coil_estimator(copy.deepcopy(model)), Schedule(DAY, 3 * DAY, "smoke")).run(y, exog, truth)
+    assert len(r.updates) == 8
+    for u in r.updates:
+        assert u["accept"] == "two-fold"
+        forward = u["free_run_rmse_new"] < 0.99 * u["free_run_rmse_old"]
+        if "free_run_rmse_new_first" in u:  # judged on the first quarter only after passing on the last
+            assert forward
+            assert u["accepted"] == (u["free_run_rmse_new_first"] < 0.99 * u["free_run_rmse_old_first"])
+        else:
+            assert not forward and not u["accepted"]
+    assert r.rmse() < 0.0065
+
+
+def test_two_fold_check_rejects_a_bias_that_the_last_quarter_confirms(coil_case):
+    """The output reads 1.5 K high from the MI day's 6th hour on (a sensor fault starting within the
+    day).  Learned from the first 18 h, the update takes up part of the bias, and the last 6 h, biased as
+    well, confirm it: the one-fold check keeps it.  Learned from the last 18 h and judged on the clean
+    first 6 h it is worse (measured: last quarter 1.46 -> 1.00 K, first quarter 0.073 -> 1.45 K), so the
+    two-fold check rejects it and the model stays the one given."""
+    model, (y, exog, truth) = coil_case
+    n, day = 2 * 8640, 8640
+    y = y[:n].copy()
+    y[day // 4 : day] += 1.5
+    R0 = model.R_.copy()
+    sched = Schedule(DAY, DAY, "1,1")
+    one = OnlineLearning(C.coil_estimator(model), sched, mi_accept="free-run").run(y, exog[:n], truth[:n])
+    assert one.updates[0]["accepted"] and not np.array_equal(one.model.R_, R0)
+    two = OnlineLearning(C.coil_estimator(model), sched).run(y, exog[:n], truth[:n])
+    (u,) = two.updates
+    assert u["free_run_rmse_new"] < 0.99 * u["free_run_rmse_old"]  # the last quarter alone would keep it
+    assert u["accepted"] is False and "first part" in u["reason"]
+    assert u["free_run_rmse_new_first"] > u["free_run_rmse_old_first"]
+    assert two.model is model and np.array_equal(model.R_, R0)
 
 
 def test_mi_update_that_would_worsen_the_model_is_rejected(coil_case):
@@ -156,11 +200,11 @@ def test_bad_olfes_settings(coil_case):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured with the MI check (defaults): Model A's OLFES RMSE is 0.0062 / "
-                   "0.0061 / 0.0062 (once-only / weekly / two-week) against 0.0062 / 0.0063 / 0.0062 off-line: once-only "
-                   "and two-week equal the off-line model to the last digit (every MI update of Model A rejected), they "
-                   "do not beat it; weekly is lower by 2.5 %.  The paper's MI (every update kept) gave 0.0120 / 0.0122 / "
-                   "0.0120 (REPRODUCTION.md, Table 6)")
+@pytest.mark.xfail(strict=True, reason="measured with the two-fold MI check (defaults): Model A's OLFES RMSE is "
+                   "0.0062 / 0.0063 / 0.0062 (once-only / weekly / two-week), the off-line model's to the last digit on "
+                   "every schedule (every MI update of Model A rejected): it does not beat it.  The one-fold check made "
+                   "weekly 2.5 % lower; the paper's MI (every update kept) gave 0.0120 / 0.0122 / 0.0120 "
+                   "(REPRODUCTION.md, Table 6)")
 def test_table6_full_olfes_beats_offline():
     from incipient.experiments.coil import table6
 
@@ -173,8 +217,8 @@ def test_table6_full_olfes_beats_offline():
 
 @pytest.mark.slow
 def test_table6_full_olfes_does_no_harm():
-    """Measured (defaults): Model A OLFES 0.0062 / 0.0061 / 0.0062 against off-line 0.0062 / 0.0063 / 0.0062;
-    Model B 0.0460 / 0.0456 / 0.0456 against 0.0520 / 0.0516 / 0.0516; unguarded weekly, Model A 0.074."""
+    """Measured (defaults): Model A OLFES 0.0062 / 0.0063 / 0.0062 against off-line 0.0062 / 0.0063 / 0.0062;
+    Model B 0.0460 / 0.0456 / 0.0456 against 0.0520 / 0.0516 / 0.0516; unguarded weekly, Model A 0.061."""
     from incipient.experiments.coil import table6
 
     runs = table6(smoke=False).metrics["runs"]

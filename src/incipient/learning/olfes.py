@@ -47,7 +47,7 @@ and two that address the trap itself:
 
 and two that make sure an MI stage does no harm:
 
-7. ``mi_accept``: with ``'free-run'`` (default) the stage learns from its first part only and the update
+7. ``mi_accept``: with ``'free-run'`` the stage learns from its first part only and the update
    is kept only if it lowers the model's free-run RMSE (``model.score(data, 'free-run')``) on the held-out
    last ``mi_holdout_fraction`` (default 0.25) of the stage's data, fault input held at f̂ as in MI,
    each free run starting from the measured lag history before the held-out part; a candidate must be
@@ -55,7 +55,13 @@ and two that make sure an MI stage does no harm:
    error by less changes rules the held-out part cannot check, and is not kept).  Otherwise the old model is kept and the
    rejection is recorded in the stage's update info (``accepted``, both RMSEs) and logged.  A stage too
    short to split (fewer than ``max_lag + 10`` held-out rows, or a learning part the model cannot fit
-   from) is rejected likewise.  ``'always'`` keeps every update, learned from the whole stage (the paper).
+   from) is rejected likewise.  ``'two-fold'`` (default) asks the same of the mirror image as well: the
+   update learned from the stage's last part (all but its first ``mi_holdout_fraction``) must lower the
+   free-run RMSE on that first part by the same margin (``free_run_rmse_old_first``/``_new_first`` in the
+   update info).  The update kept is still the one learned from the first part.  A few held-out hours of
+   one day are little evidence: an update that helps one part of a day by chance rarely helps the other,
+   whereas a correction the model needs (a design mismatch) helps both.  ``'always'`` keeps every update,
+   learned from the whole stage (the paper).
 8. ``mi_hold_s``: the f̂ reported through an MI stage (and used as the fault input of its data) is the
    median of f̂ over the last ``mi_hold_s`` (default one day, or the whole FE stage if shorter) of the
    previous FE stage, not its last sample, so a transient at the end of an FE stage is not carried
@@ -218,7 +224,7 @@ class OnlineLearning:
     mi_tie_fault_antecedent: bool = True
     later_stages: str = "novel-rules"
     mi_novel_excitation: float = 100.0
-    mi_accept: str = "free-run"
+    mi_accept: str = "two-fold"
     mi_holdout_fraction: float = 0.25
     mi_accept_margin: float = 0.01
     mi_hold_s: float = DAY_S
@@ -231,8 +237,8 @@ class OnlineLearning:
         if self.later_stages not in ("novel-rules", "all"):
             raise ValueError(f"later_stages must be 'novel-rules' or 'all', got {self.later_stages!r}")
         in_range("mi_novel_excitation", self.mi_novel_excitation, 0.0, 1e12)
-        if self.mi_accept not in ("free-run", "always"):
-            raise ValueError(f"mi_accept must be 'free-run' or 'always', got {self.mi_accept!r}")
+        if self.mi_accept not in ("two-fold", "free-run", "always"):
+            raise ValueError(f"mi_accept must be 'two-fold', 'free-run' or 'always', got {self.mi_accept!r}")
         in_range("mi_holdout_fraction", self.mi_holdout_fraction, 0.01, 0.9)
         in_range("mi_accept_margin", self.mi_accept_margin, 0.0, 0.99)
         in_range("mi_hold_s", self.mi_hold_s, 0.0, 1e12)
@@ -392,7 +398,7 @@ class OnlineLearning:
         split = n - n_hold
         learn_part = {k: v[:split] for k, v in data.items()}
         held_out = {k: v[split - L:] for k, v in data.items()}  # its first L rows: measured lag history
-        info.update(accept="free-run", holdout_samples=n_hold)
+        info.update(accept=self.mi_accept, holdout_samples=n_hold)
         try:
             if n_hold < L + 10:
                 raise ValueError(f"{n_hold} held-out samples")
@@ -405,11 +411,25 @@ class OnlineLearning:
         new = candidate.score(held_out, "free-run")
         accepted = bool(new < (1.0 - self.mi_accept_margin) * old)
         info.update(learned, accepted=accepted, free_run_rmse_old=old, free_run_rmse_new=new)
+        if not accepted:
+            info["reason"] = "the update does not lower the free-run error on the held-out data"
+        elif self.mi_accept == "two-fold":  # the mirror image: learned from the last part, judged on the first
+            try:
+                mirror, _ = self._learn(model, {k: v[n_hold:] for k, v in data.items()}, channel, first)
+            except ValueError:  # nothing to learn from the last part: no evidence for the update
+                mirror = model
+            first_part = {k: v[:n_hold + L] for k, v in data.items()}
+            old_b, new_b = model.score(first_part, "free-run"), mirror.score(first_part, "free-run")
+            accepted = bool(new_b < (1.0 - self.mi_accept_margin) * old_b)
+            info.update(accepted=accepted, free_run_rmse_old_first=old_b, free_run_rmse_new_first=new_b)
+            if not accepted:
+                info["reason"] = ("the update learned from the stage's last part does not lower the free-run "
+                                  "error on its first part")
         if accepted:
             log.info("MI stage at %.0f s kept: %s", info["start_s"], info)
             return candidate, info
-        info["reason"] = "the update does not lower the free-run error on the held-out data"
-        log.info("MI stage at %.0f s rejected (free-run RMSE %.4g -> %.4g): %s", info["start_s"], old, new, info)
+        log.info("MI stage at %.0f s rejected (%s; free-run RMSE %.4g -> %.4g): %s", info["start_s"], info["reason"],
+                 old, new, info)
         return model, info
 
     def _learn(self, model, data, channel, first):
