@@ -2,6 +2,7 @@
 resampling, gaps, long form, change-of-value points, units (pint), point roles and mapping files, and the
 coil's example export read back and used by `incipient fit` / `incipient estimate`."""
 
+import re
 import warnings
 
 import numpy as np
@@ -79,12 +80,17 @@ def test_day_first_dates_of_early_month_days_are_read_day_first_from_the_span(tm
         raw["sample_time_s"] = 3600.0
         log, _ = _read(path, raw)
         assert log.t_s[0] == _utc("2017-09-01 00:00") and log.t_s[-1] == _utc("2017-09-03 23:00"), fmt
-    # one date with days up to 12 cannot tell: month first, as documented (time_format decides)
+    # one date with days up to 12 cannot tell: month first, as documented, with a warning naming the row and
+    # both dates (time_format decides, and silences it)
     path = _csv(tmp_path, {"Time": ["05/09/2017 13:05"], "y": [20.0], "u": [0.5]})
     raw["sample_time_s"] = 60.0
-    assert _read(path, raw)[0].t_s.tolist() == [_utc("2017-05-09 13:05")]
-    raw["reading"]["time_format"] = "%d/%m/%Y %H:%M"
-    assert _read(path, raw)[0].t_s.tolist() == [_utc("2017-09-05 13:05")]
+    log, caught = _read(path, raw)
+    assert log.t_s.tolist() == [_utc("2017-05-09 13:05")]
+    assert any(re.search(r"row 0: '05/09/2017 13:05'.*2017-05-09, not 2017-09-05", m) for m in caught), caught
+    for fmt, day in (("%d/%m/%Y %H:%M", "2017-09-05 13:05"), ("%m/%d/%Y %H:%M", "2017-05-09 13:05")):
+        raw["reading"]["time_format"] = fmt
+        log, caught = _read(path, raw)
+        assert log.t_s.tolist() == [_utc(day)] and not any("day from month" in m for m in caught)
 
 
 def test_zone_free_stamps_default_to_utc_and_numbers_are_seconds(tmp_path):
@@ -117,7 +123,9 @@ def _autumn_rows():
 def test_the_repeated_autumn_hour_is_read_in_the_order_of_the_rows(tmp_path):
     stamps, order = _autumn_rows()
     path = _csv(tmp_path, {"Time": stamps, "y": 10.0 + order / 24.0, "u": order / 240.0})
-    log, messages = _read(path, _raw())
+    _, messages = _read(path, _raw())
+    assert any("cannot tell day from month" in m for m in messages)  # 11/05: 5 Nov or 11 May
+    log, messages = _read(path, _raw(time_format="%m/%d/%Y %H:%M"))
     # 4 hours of real time, 00:00 EDT = 04:00 UTC to 02:59 EST = 07:59 UTC, one sample a minute, none lost
     assert len(log.t_s) == 240 and log.t_s[0] == _utc("2017-11-05 04:00") and log.t_s[-1] == _utc("2017-11-05 07:59")
     assert np.all(np.diff(log.t_s) == 60.0) and log.complete.all() and log.duplicates == 0

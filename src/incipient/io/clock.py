@@ -6,8 +6,9 @@ without seconds or an AM/PM, ``20-Sep-17 1:05 PM``, and day first ``20/09/2017 1
 ``20.09.2017 13:05``; or the ``time_format`` given.  Slashed dates are month first unless a day above 12
 says otherwise, or unless reading them day first makes the record span less than half the time (the
 month-first reading of a day-first log of early-month days jumps a month at every midnight); a log that
-cannot tell (every stamp on one date, days up to 12) is read month first: set ``time_format`` for a
-day-first site.  A stamp with an
+cannot tell (every stamp on one date, days up to 12, or readings whose spans are within twice each
+other) is read month first with a ``TrendLogWarning`` naming a row and both dates: set ``time_format``
+for a day-first site (or to the month-first form, which silences it).  A stamp with an
 offset (or ending in the zone's abbreviation, ``EDT``/``EST``) is exact.  A stamp without one is local
 wall-clock time in ``time_zone``:
 
@@ -69,6 +70,8 @@ def _parse(text, name, first_row, time_format):
                 other = pd.to_datetime(text, format=_DAY_FIRST[fmt], errors="coerce", utc=True)
                 if other.notna().all() and 2 * _span(other) < _span(got):
                     return other
+                if other.notna().all() and 2 * _span(got) >= _span(other) and not (other == got).all():
+                    _warn_ambiguous(text, got, other, name, first_row, fmt)
             return got
         if n > best_n:
             best, best_n = got, n
@@ -76,6 +79,19 @@ def _parse(text, name, first_row, time_format):
     tried = f"the format {time_format!r}" if time_format else "ISO 8601 and the usual m/d/Y H:M[:S] [AM/PM] forms"
     raise TimeStampError(f"column {name!r}: cannot read the time stamp {text.iloc[i]!r} at row {first_row + i} "
                          f"(tried {tried}; set [reading] time_format)")
+
+
+def _warn_ambiguous(text, got, other, name, first_row, fmt):
+    """Both readings of slashed dates are valid and neither spans less than half the other's time."""
+    import warnings
+
+    from .trendlog import TrendLogWarning
+
+    i = int(np.argmax((other != got).to_numpy()))
+    warnings.warn(f"column {name!r}: the dates cannot tell day from month (row {first_row + i}: "
+                  f"{text.iloc[i]!r}); read month first as {got[i]:%Y-%m-%d}, not {other[i]:%Y-%m-%d}. Set "
+                  f"[reading] time_format = {_DAY_FIRST[fmt]!r} if the site writes the day first, or {fmt!r} "
+                  f"to confirm month first", TrendLogWarning, stacklevel=4)
 
 
 def _span(stamps):
