@@ -120,7 +120,8 @@ def test_channel_check_typical_gain_ignores_rounding_noise():
 def test_channel_check_passes_the_right_sign_and_refuses_the_wrong_one(coil_model, coil_train):
     ok = check_fault_channel(coil_model, coil_train, "m_air", injection_gain=2.0)
     assert ok.fraction_agree > 0.9 and ok.typical_gain > 0
-    with pytest.raises(FaultChannelError, match="injection_gain -2"):
+    with pytest.raises(FaultChannelError, match=r"injection's sign \(-1: \[fault\] injection_sign, or the sign of "
+                       r"injection_gain\) needs the model output to fall"):
         check_fault_channel(coil_model, coil_train, "m_air", injection_gain=-2.0)
 
 

@@ -130,11 +130,12 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
                          float(weak_fraction), int(n))
     if check.fraction_reversed >= check.fraction_agree or check.fraction_agree < min_agree:
         raise FaultChannelError(
-            f"the fault channel {channel!r}: a positive injection (injection_gain {injection_gain:g}) must raise the "
-            f"model output, but the identified gain has that sign on only {100 * check.fraction_agree:.0f} % of the "
+            f"the fault channel {channel!r}: the injection's sign ({sign:+.0f}: [fault] injection_sign, or the sign "
+            f"of injection_gain) needs the model output to {'rise' if sign > 0 else 'fall'} as that input rises, but "
+            f"the identified gain has that sign on only {100 * check.fraction_agree:.0f} % of the "
             f"training samples (median gain {check.median_gain:.3g} per unit; reversed on "
-            f"{100 * check.fraction_reversed:.0f} %, near zero on {100 * check.fraction_weak:.0f} %). Check the sign "
-            "of injection_gain, or the data: neither closed-loop data whose controller cancels the fault input's "
+            f"{100 * check.fraction_reversed:.0f} %, near zero on {100 * check.fraction_weak:.0f} %). Check that sign, "
+            "or the data: neither closed-loop data whose controller cancels the fault input's "
             "effect nor data in which that input does not move identify it. In closed loop an actuator's offset "
             "shows in the command: a model of the command (output = the command, the fault on the output with "
             "gain -1) may see it (docs/trust.md, 'Closed loop')")
