@@ -94,18 +94,23 @@ def _random_chunks(df, seed):
     return out
 
 
-def test_sixty_daily_updates_in_separate_processes_equal_one_update(units, tmp_path):
-    """A 60-day record in one update, in random chunks, and in 60 daily `incipient monitor update`
+#: days of the daily-process test: a process start costs about 1.5-3 s, and 4 units run a process a day each
+DAYS = 30
+
+
+def test_thirty_daily_updates_in_separate_processes_equal_one_update(units, tmp_path):
+    """A 30-day record in one update, in random chunks, and in 30 daily `incipient monitor update`
     processes (state saved and loaded between them) gives bit-identical f_hat, stage and residual: FE only and
-    OLFES two-week, for the coil and for the Hammerstein plant with an identified FRM.  The units' daily
-    processes run two at a time."""
+    OLFES two-week (MI stages at days 0 and 15), for the coil and for the Hammerstein plant with an identified
+    FRM.  The units' daily processes run two at a time."""
+    units = {name: (model, df.iloc[: DAYS * DAY_ROWS], online) for name, (model, df, online) in units.items()}
     files, states = {}, {}
     for name, (model, df, online) in units.items():
         files[name] = _daily_files(df, tmp_path / name)
         states[name] = tmp_path / f"{name}.state"
         _cli("monitor", "start", "--model", model, "--out", states[name], *(["--online", online] if online else []))
     names = list(units)
-    for k in range(60):
+    for k in range(DAYS):
         for pair in (names[:2], names[2:]):
             procs = [subprocess.Popen([sys.executable, "-m", "incipient", "monitor", "update", str(states[n]),
                                        "--data", str(files[n][k])], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -126,15 +131,15 @@ def test_sixty_daily_updates_in_separate_processes_equal_one_update(units, tmp_p
             assert np.array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col)), (name, col)
         unit = load_unit(states[name])
         hist = read_history(states[name], unit.parts)
-        assert unit.parts == 60 and len(hist) == len(df) == 60 * DAY_ROWS
+        assert unit.parts == DAYS and len(hist) == len(df) == DAYS * DAY_ROWS
         for col in ("f_hat", "stage", "residual"):
             assert np.array_equal(hist[col].to_numpy(), getattr(whole, col)), (name, col)
         assert np.array_equal(hist["t_s"].to_numpy(), df["t_s"].to_numpy())
         s = json.loads(_cli("monitor", "show", states[name], "--json").stdout)
-        assert s["samples"] == 60 * DAY_ROWS and s["f_hat"] == whole.f_hat[-1]
+        assert s["samples"] == DAYS * DAY_ROWS and s["f_hat"] == whole.f_hat[-1]
         assert s["metrics"]["rmse"] == pytest.approx(whole.metrics()["rmse"], rel=1e-12)
         if online:
-            assert s["mi_stages_done"] == 4 and set(hist["stage"]) == {"MI", "FE"}
+            assert s["mi_stages_done"] == 2 and set(hist["stage"]) == {"MI", "FE"}
         _cli("monitor", "plot", states[name], "--out", tmp_path / f"{name}.png")
         assert (tmp_path / f"{name}.png").stat().st_size > 10_000
 
