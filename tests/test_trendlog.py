@@ -334,6 +334,39 @@ def test_long_form_reads_as_the_wide_form(tmp_path):
     assert all(np.array_equal(long.values[c], wide.values[c]) for c in ("y", "u"))
 
 
+def test_a_long_exports_unit_column_gives_each_points_unit(tmp_path):
+    """A long export whose rows name their unit (a 'Units' column, found by its name, or [reading]
+    unit_column) is converted as a wide export's header units are; a point whose rows disagree, or a unit
+    with no model_unit to convert it to, is an error naming the column and the rows."""
+    stamps = _minutes("2017-09-20 13:00", 3)
+    f = np.array([50.0, 55.0, 60.0])
+    rows = pd.DataFrame({"ts": stamps * 2, "name": ["AHU:SAT"] * 3 + ["AHU:VLV"] * 3, "val": np.r_[f, 10.0, 20.0, 30.0],
+                         "Units": ["°F"] * 3 + ["%"] * 3})
+    rows.to_csv(tmp_path / "long.csv", index=False)
+    raw = _raw(format="long", time_column="ts", point_column="name", value_column="val",
+               points={"y": "AHU:SAT", "u": "AHU:VLV"})
+    raw["columns"]["y"]["model_unit"] = "degC"
+    raw["columns"]["u"]["model_unit"] = "fraction"
+    log, _ = _read(tmp_path / "long.csv", raw)
+    np.testing.assert_allclose(log.values["y"], (f - 32.0) / 1.8, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.values["u"], [0.1, 0.2, 0.3], rtol=0, atol=1e-12)
+    rows.rename(columns={"Units": "EngUnit"}).to_csv(tmp_path / "named.csv", index=False)
+    log2, _ = _read(tmp_path / "named.csv", {**raw, "reading": {**raw["reading"], "unit_column": "EngUnit"}})
+    assert all(np.array_equal(log2.values[c], log.values[c]) for c in ("y", "u"))
+    with pytest.raises(ValueError, match=r"no unit column 'Unit' \(set \[reading\] unit_column"):
+        _read(tmp_path / "named.csv", {**raw, "reading": {**raw["reading"], "unit_column": "Unit"}})
+    mixed = rows.copy()
+    mixed.loc[2, "Units"] = "°C"
+    mixed.to_csv(tmp_path / "mixed.csv", index=False)
+    with pytest.raises(ValueError, match=r"column 'y' \(point 'AHU:SAT'\): the unit column says °F at row 0 but °C "
+                                         r"at row 2"):
+        _read(tmp_path / "mixed.csv", raw)
+    del raw["columns"]["y"]["model_unit"]
+    with pytest.raises(ValueError, match=r"column 'y': the file carries a unit \(°F\) but \[columns.y\] has no "
+                                         "model_unit"):
+        _read(tmp_path / "long.csv", raw)
+
+
 def test_identical_duplicates_are_dropped_and_conflicting_ones_refused_or_the_last_kept(tmp_path):
     stamps = _minutes("2017-09-20 13:00", 3)
     path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y": [20.0, 21.0, 22.0, 21.0], "u": [0.1, 0.2, 0.3, 0.2]})

@@ -118,6 +118,10 @@ class Reading(_Strict):
                                                                         "of time, point name and value")
     point_column: str = Field(default="point", min_length=1, description="long format: the point-name column")
     value_column: str = Field(default="value", min_length=1, description="long format: the value column")
+    unit_column: str | None = Field(default=None, min_length=1,
+                                    description="long format: the column naming each reading's unit (found by "
+                                                "itself when a column is called 'unit' or 'units'); a point's rows "
+                                                "must all carry the same unit")
     max_gap_s: float = Field(default=300.0, ge=0.0,
                              description="missing samples up to this long are interpolated (counted); a longer gap "
                                          "splits the record, never bridged, s")

@@ -282,14 +282,43 @@ def _dedupe(t_ns, v, rows, name, point, rule, zone):
     return t_ns[~drop], v[~drop], rows[~drop], int(drop.sum())
 
 
-def _unit_of(name, col, counts, source, file_unit=None):
-    """The unit of column ``name``'s readings: [columns] ``unit``, the cells' unit or the header's (or units
-    row's) ``file_unit``; an error when two disagree, or when the file carries a unit and there is no
-    ``model_unit`` to convert it to."""
+def _long_unit_column(df, header, reading, source):
+    """A long export's unit per row (``[reading] unit_column``, or a column named 'unit' or 'units'), or None."""
+    if reading.get("unit_column"):
+        key = match_name(reading["unit_column"])
+        if key not in header:
+            raise ValueError(f"{source}: no unit column {reading['unit_column']!r} (set [reading] unit_column; "
+                             f"columns: {list(df.columns)})")
+    else:
+        key = next((k for k in (match_name("unit"), match_name("units")) if k in header), None)
+        if key is None:
+            return None
+    return df[header[key]].to_numpy()
+
+
+def _point_unit(units, rows, name, point, source):
+    """The one unit a long export's unit column gives the readings of ``point`` (None if its cells are empty)."""
+    text = np.array(["" if u is None or (isinstance(u, float) and np.isnan(u)) else str(u).strip() for u in units],
+                    dtype=object)
+    given = np.flatnonzero(text != "")
+    if not given.size:
+        return None
+    first = text[given[0]]
+    other = given[text[given] != first]
+    if other.size:
+        raise ValueError(f"{source}: column {name!r} (point {point!r}): the unit column says {first} at row "
+                         f"{rows[given[0]]} but {text[other[0]]} at row {rows[other[0]]}")
+    return first
+
+
+def _unit_of(name, col, counts, source, file_unit=None, file_where="the header says"):
+    """The unit of column ``name``'s readings: [columns] ``unit``, the cells' unit or the file's ``file_unit``
+    (its header or units row, or a long export's unit column: ``file_where``); an error when two disagree, or
+    when the file carries a unit and there is no ``model_unit`` to convert it to."""
     from .quantities import check_unit
 
     given = [(f"[columns.{name}] unit is", col.get("unit")), ("the cells say", counts.unit),
-             ("the header says", file_unit)]
+             (file_where, file_unit)]
     given = [(where, u) for where, u in given if u is not None]
     carried = next((u for where, u in given if not where.startswith("[")), None)
     if carried is not None and col.get("model_unit") is None:
@@ -380,8 +409,9 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
             available.setdefault(match_name(p), p)
         t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"], groups=names)
         value_col = df[header[match_name(reading["value_column"])]].to_numpy()
+        unit_col = _long_unit_column(df, header, reading, source)
     else:
-        names = None
+        names, unit_col = None, None
         available = {k: c for k, c in header.items() if k != time_key}
         t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"], first_row=row0)
     dt_ns = int(round(dt * 1e9))
@@ -404,7 +434,11 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
                              for c in raw_values], dtype=bool)
             rows, raw_values = rows[read], raw_values[read]
         v, counts = parse_cells(raw_values, name, rows=rows + row0)
-        unit = _unit_of(name, col, counts, source, header_units.get(available[key]))
+        if unit_col is None:
+            unit = _unit_of(name, col, counts, source, header_units.get(available[key]))
+        else:
+            unit = _unit_of(name, col, counts, source, _point_unit(unit_col[rows], rows + row0, name, available[key],
+                                                                   source), "the unit column says")
         if unit is not None and col.get("model_unit") is not None:
             from .quantities import convert
 
