@@ -197,6 +197,24 @@ def test_units_and_status_words_in_the_cells(tmp_path):
         _read(path, raw, ("y", "u", "fan"))
 
 
+def test_a_points_own_status_words_are_read_with_their_configured_values(tmp_path):
+    """A multi-state point ('Auto', 'Hand', 'Off'): without a mapping its first unknown word is an error naming
+    the row and pointing to [columns.NAME] states; with one, the words read as given (any case), over the
+    built-in words ('Off' 0 unless the point says otherwise)."""
+    raw = _raw()
+    raw["columns"]["mode"] = {"role": "Supply_Fan_Status"}
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 4), "y": [20.0] * 4, "u": [0.5] * 4,
+                           "mode": ["Off", "Auto", "HAND", "auto"]})
+    with pytest.raises(ValueError, match=r"column 'mode' has a cell that is not a number.*\[columns.mode\] states\) "
+                                         r"at row 1: 'Auto'"):
+        _read(path, raw, ("y", "u", "mode"))
+    raw["columns"]["mode"]["states"] = {"Auto": 1.0, "Hand": 2.0}
+    log, _ = _read(path, raw, ("y", "u", "mode"))
+    assert log.values["mode"].tolist() == [0.0, 1.0, 2.0, 1.0]
+    raw["columns"]["mode"]["states"] = {"Auto": 1.0, "Hand": 2.0, "off": -1.0}
+    assert _read(path, raw, ("y", "u", "mode"))[0].values["mode"].tolist() == [-1.0, 1.0, 2.0, 1.0]
+
+
 def test_units_in_the_header_are_read_and_the_point_is_matched_by_its_name(tmp_path):
     raw = _raw()
     raw["columns"]["y"]["model_unit"] = "degC"

@@ -7,7 +7,8 @@
   ``{stale}``, ``{fault}``, ``{down}``, ``{disabled}``, ``{null}``, ``{unknown}`` make it missing;
 - words: ``On``/``Off``, ``True``/``False``, ``Yes``/``No``, ``Open``/``Closed``, ``Occupied``/
   ``Unoccupied``, ``Active``/``Inactive``, ``Enabled``/``Disabled``, ``Run``/``Stop``,
-  ``Running``/``Stopped`` are 1/0;
+  ``Running``/``Stopped`` are 1/0, and a column's own words (``states``: ``Auto``, ``Hand``, ``Standby``)
+  their given values;
 - a number followed by a unit (``55.2 °F``, ``55.2 degF``, ``40 %``, ``1,250 cfm``): the number, and the
   unit returned for the caller to convert (every cell of a column must carry the same one).
 
@@ -47,10 +48,11 @@ class CellCounts:
         return self.missing + self.flagged
 
 
-def parse_cells(values, name, first_row=0, rows=None):
+def parse_cells(values, name, first_row=0, rows=None, states=None):
     """(float array, :class:`CellCounts`) of the cells ``values`` of column ``name``; NaN where missing.
 
-    ``rows``: the file row of each cell (for the error message), default ``first_row + index``."""
+    ``rows``: the file row of each cell (for the error message), default ``first_row + index``.  ``states``:
+    the column's own status words -> value (any case), over :data:`STATE_WORDS`."""
     import pandas as pd
 
     from .quantities import canonical_unit
@@ -79,7 +81,8 @@ def parse_cells(values, name, first_row=0, rows=None):
     bad_flag = flag.isin(_BAD_FLAGS).to_numpy()
     folded = rest.str.casefold()
     missing = (folded.isin(MISSING_TEXT) | folded.isin(_INFINITE)).to_numpy() & ~bad_flag
-    words = folded.map(STATE_WORDS).to_numpy(dtype=float)
+    vocabulary = {**STATE_WORDS, **{" ".join(str(k).split()).casefold(): float(v) for k, v in (states or {}).items()}}
+    words = folded.map(vocabulary).to_numpy(dtype=float)
     parts = rest.str.extract(_NUMBER)
     number = pd.to_numeric(parts["num"].str.replace(",", "", regex=False), errors="coerce").to_numpy(dtype=float)
     value = np.where(np.isfinite(words), words, number)
@@ -87,9 +90,10 @@ def parse_cells(values, name, first_row=0, rows=None):
     unreadable = ~(missing | bad_flag) & ~np.isfinite(value)
     if unreadable.any():
         comma = rest[unreadable].str.fullmatch(r"[+-]?\d+,\d+(?:\s*\S+)?").any()
+        hint = (" (a decimal comma? numbers must use a decimal point)" if comma else
+                f" (a status word of this point? give its value in [columns.{name}] states)")
         _refuse(name, text, todo, pd.Series(unreadable, index=rest.index), first_row, rows, "a cell that is not a "
-                "number, a known status word or error text" + (" (a decimal comma? numbers must use a decimal point)"
-                                                                if comma else ""))
+                "number, a known status word or error text" + hint)
     units = parts["unit"].where(np.isfinite(number) & ~bad_flag & ~missing).dropna().map(canonical_unit).dropna()
     if len(units):
         distinct = list(dict.fromkeys(units))

@@ -61,6 +61,9 @@ class Column(_Strict):
                                                                  "*_Command / *_Status role, else 'mean'")
     cov: bool = Field(default=False, description="logged on change of value: the last reading holds until the "
                                                  "next (up to [reading] cov_hold_s)")
+    states: dict[str, float] = Field(default={}, description="the point's own status words and their values, e.g. "
+                                                             "{Auto = 1, Hand = 2, Standby = 0.5} (any case; they "
+                                                             "win over the built-in On/Off words)")
 
     @field_validator("range")
     @classmethod
