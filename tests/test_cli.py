@@ -78,6 +78,8 @@ def test_fit_estimate_round_trip_coil(tmp_path):
     res = runner.invoke(main, ["fit", "--data", str(tmp_path / "train.parquet"), "--config",
                                str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "m.npz")])
     assert res.exit_code == 0, res.output
+    # 14 days, the last quarter held out: the band stands on 3.5 days, and the fit says it is fragile
+    assert "the band was calibrated on only 3.5 day(s) of held-out fault-free data" in res.output, res.output
     res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "m.npz"), "--data", str(tmp_path / "test.csv"),
                                "--out", str(tmp_path / "est.csv")])
     assert res.exit_code == 0, res.output

@@ -11,6 +11,9 @@ from tqdm import tqdm
 
 from .paper import SEC41_DURATION_S
 
+#: ``incipient fit`` warns when the band was calibrated on fewer held-out days (a week of operation)
+MIN_BAND_DAYS = 7.0
+
 __all__ = ["main"]
 
 #: a positive, finite number of days or seconds (``--days 0``, ``-1`` or ``inf`` are usage errors)
@@ -332,6 +335,7 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
     from .io.fit import fit_files, report_lines
     from .trust import TrustWarning
     from .trust.fitting import FIT_PHASES
+    from .units import DAY_S
 
     out = Path(out_path)
     _check_out_dir(out)
@@ -366,6 +370,13 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
             warnings.warn(f"even the tuned estimator errs by {100 * report.tuning.error:.0f} % of expected_max "
                           f"({report.tuning.expected_max:g}) on the surrogate plant: this model cannot size faults "
                           "of that size; improve the model (partitions, lags, data) before trusting its estimates",
+                          TrustWarning)
+        held_days = report.n_validation_rows * report.model.sample_time_s / DAY_S
+        if report.band is not None and held_days < MIN_BAND_DAYS:
+            warnings.warn(f"the band was calibrated on only {held_days:.3g} day(s) of held-out fault-free data, less "
+                          f"than a week of operation (weekdays and a weekend): it is fragile, and on days unlike "
+                          f"those (weather, loads, schedules) fault-free estimates can leave it, i.e. false alarms; "
+                          f"hold out a week or more (a longer record, --validation-fraction or --validate FILE)",
                           TrustWarning)
         if report.saturation is not None and report.saturation.saturated:
             warnings.warn(f"on the held-out fault-free data f_hat sat at the edge of its reachable range "
