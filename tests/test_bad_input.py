@@ -118,19 +118,20 @@ def test_fit_out_without_suffix_writes_exactly_that_name(fitted):
     assert re.search(rf"fitted \d+ rules on .* -> {re.escape(str(model))}\n", printed), printed
 
 
-@pytest.mark.parametrize("kind", ["empty", "junk", "truncated", "foreign"])
+@pytest.mark.parametrize("kind", ["empty", "junk", "truncated", "foreign", "csv"])
 def test_estimate_refuses_a_file_that_is_not_a_model(fitted, tmp_path, kind):
     """BadZipFile, 'Bad CRC-32', KeyError 'meta is not a file in the archive', or only 'Aborted!' for an
     empty file: now 'not an incipient model file', naming it, and no estimates written."""
     raw = fitted["model"].read_bytes()
     np.savez(tmp_path / "other.npz", a=np.zeros(3))
     content = {"empty": b"", "junk": b"PK\x03\x04 not a zip", "truncated": raw[: len(raw) // 2],
-               "foreign": (tmp_path / "other.npz").read_bytes()}[kind]
+               "foreign": (tmp_path / "other.npz").read_bytes(), "csv": b"t_s,u,y\n0,0.5,20\n"}[kind]
     bad = tmp_path / f"{kind}.npz"
     bad.write_bytes(content)
     res, out = _estimate(fitted, tmp_path, fitted["data"], model=bad)
     line = _one_error_line(res)
     assert res.exit_code == 1 and "not an incipient model file" in line and f"{kind}.npz" in line, res.output
+    assert "pickle" not in res.output  # numpy's advice to load a text file unsafely is not passed on
     assert not out.exists()
 
 

@@ -122,8 +122,11 @@ def test_overlapping_or_earlier_data_are_refused(coil):
     cfg, model, df = coil
     mon = FaultMonitor(_spec(cfg, model, None))
     _, s = mon.update(df.iloc[:100], mon.start())
-    with pytest.raises(DataOrderError, match="already seen samples up to 1000 s"):
+    with pytest.raises(DataOrderError, match=r"already seen samples up to 1970-01-01 00:16:40 UTC \(1000 s\): "
+                                             r"overlapping .* its first 50 row\(s\) lie at or before that"):
         mon.update(df.iloc[50:200], s)
+    with pytest.raises(DataOrderError, match=r"every row lies at or before that"):
+        mon.update(df.iloc[:100], s)
     shuffled = df.iloc[100:200].sample(frac=1.0, random_state=1)
     with pytest.raises(DataOrderError, match="must increase"):
         mon.update(shuffled, s)
@@ -194,6 +197,10 @@ def test_state_file_checks_format_version_and_shapes(coil, tmp_path):
         load_unit(tmp_path / "junk.state")
     with pytest.raises(FileNotFoundError, match="monitor start"):
         load_unit(tmp_path / "none.state")
+    model.save(tmp_path / "model.npz")  # a model given where a unit's state belongs: said so, not "damaged"
+    with pytest.raises(StateFileError, match=r"a model written by `incipient fit`, not a unit's state; make a unit of "
+                                             r"it with `incipient monitor start --model"):
+        load_unit(tmp_path / "model.npz")
 
 
 def test_hammerstein_frm_monitor_is_exact_in_chunks():

@@ -276,6 +276,10 @@ def test_an_alarm_out_of_reach_is_said_at_start_and_in_the_forecast(unit):
         warnings.simplefilter("always")
         spec = spec_from_model_file(tmp / "hamm.npz", alarm={"threshold": 2 * reach[1]})
     assert any("can never be raised" in str(w.message) for w in caught)
+    with warnings.catch_warnings(record=True) as caught:  # where no alarm is watched (estimate): no such word
+        warnings.simplefilter("always")
+        spec_from_model_file(tmp / "hamm.npz", alarm={"threshold": 2 * reach[1]}, warn_alarm=False)
+    assert not any("can never be raised" in str(w.message) for w in caught)
     t = np.arange(20 * 8640) * 10.0
     fc = unit_forecast(spec, t, 1e-3 * t / DAY, np.ones(t.size, bool))
     assert fc.status == "out of reach" and "out of reach" in fc.sentence() and not fc.has_number

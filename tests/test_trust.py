@@ -223,6 +223,14 @@ def test_refinement_of_a_locally_unstable_model_stops_cleanly_and_keeps_the_mode
     rep = refine_free_run(model, {"u": u, "y": y})
     assert "diverge" in rep.message and rep.rmse_after == rep.rmse_before
     np.testing.assert_array_equal(model.R_, R)
+    # the fit's report says so, and does not claim a refinement that never ran (it used to win the tie
+    # with its own start and be reported as "refined for free run")
+    unfitted = FuzzyRelationalModel(output="y", antecedents=(("u", 1), ("y", 1)),
+                                    variables={"u": FuzzyVariable(0, 1, (0.0, 1.0)),
+                                               "y": FuzzyVariable(0, 1, (0.0, 0.5, 1.0))}, sample_time_s=1.0)
+    fit = fit_for_estimation(unfitted, [{"u": u, "y": y}], options=FitOptions(arx_start=False))
+    assert not fit.refined_kept and "refined" not in fit.errors and fit.start == "least squares"
+    assert any("not refined" in n or "diverge" in n for n in fit.notes), fit.notes
 
 
 def test_refinement_refuses_other_inference():

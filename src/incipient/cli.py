@@ -436,7 +436,7 @@ def estimate(model_path, data_path, out_path, online, points_path):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            spec = spec_from_model_file(model_path, _schedule_option(online))
+            spec = spec_from_model_file(model_path, _schedule_option(online), warn_alarm=False)
             # a bar on stderr, only when it is a terminal (none in logs or pipes)
             with tqdm(total=count_rows(data_path), unit="row", desc="estimate", leave=False, unit_scale=True,
                       disable=None) as bar:

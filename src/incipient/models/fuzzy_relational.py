@@ -521,6 +521,11 @@ class FuzzyRelationalModel:
     def _load_from(cls, fh, path):
         import zipfile
 
+        start = fh.tell()
+        if fh.read(4) != b"PK\x03\x04":  # an .npz is a zip archive; np.load would call a text file pickled data
+            raise ValueError(f"{path}: not an incipient model file (not an .npz archive: a data file? give the "
+                             "model that `incipient fit --out` wrote)")
+        fh.seek(start)
         try:
             f = np.load(fh, allow_pickle=False)
         except zipfile.BadZipFile as err:

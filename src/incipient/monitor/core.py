@@ -121,9 +121,14 @@ class FaultMonitor:
             raise DataOrderError(f"column {col!r} must increase: row {i + 1} ({t[i + 1]:g} s) does not come after "
                                  f"row {i} ({t[i]:g} s)")
         if state.t_next_s is not None and t[0] < state.t_next_s - _GRID_TOL * dt:
+            seen = state.t_next_s - dt
+            k = int(np.searchsorted(t, state.t_next_s - _GRID_TOL * dt))
+            tail = (f"; its first {k} row(s) lie at or before that, the rest after: drop those rows (an export "
+                    f"that repeats the previous file's last reading, for one)" if k < len(t) else
+                    "; every row lies at or before that (this file, or a later one, was given already?)")
             raise DataOrderError(
-                f"the data start at {t[0]:g} s, but this unit has already seen samples up to "
-                f"{state.t_next_s - dt:g} s: overlapping or earlier data are refused (nothing was changed)")
+                f"the data start at {_when(t[0])}, but this unit has already seen samples up to {_when(seen)}: "
+                f"overlapping or earlier data are refused (nothing was changed){tail}")
         return t
 
     # ------------------------------------------------------------------ update
@@ -280,3 +285,14 @@ def _restart_learning(ls):
     recent f̂, from which the next MI stage's held value is taken, is kept)."""
     return replace(ls, pos=0 if ls.stage == "MI" else ls.pos, tail_y=ls.tail_y[:0], tail_exog=ls.tail_exog[:0],
                    buf_y=(), buf_exog=())
+
+
+def _when(t_s):
+    """A time in seconds since 1970 UTC as a person reads it: '2017-08-03 04:00:00 UTC (1.501733e+09 s)'."""
+    import datetime as _dt
+
+    try:
+        stamp = _dt.datetime.fromtimestamp(float(t_s), _dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    except (OverflowError, OSError, ValueError):
+        return f"{t_s:.10g} s"
+    return f"{stamp} ({t_s:.10g} s)"

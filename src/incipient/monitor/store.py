@@ -179,6 +179,12 @@ def load_unit(path):
             raise StateFileError(f"{where}: not a monitor state file (no 'format' entry)")
         try:
             fmt = json.loads(str(f["format"]))
+        except ValueError as err:
+            raise StateFileError(f"{where}: damaged monitor state file ({err})") from None
+        if isinstance(fmt, dict) and fmt.get("format") == "incipient-frm":
+            raise StateFileError(f"{where}: a model written by `incipient fit`, not a unit's state; make a unit "
+                                 f"of it with `incipient monitor start --model {path} --out UNIT.state`")
+        try:
             spec_d = json.loads(str(f["spec"]))
             meta = json.loads(str(f["state"]))
         except (KeyError, ValueError) as err:

@@ -30,13 +30,15 @@ ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
 
 
 def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, alarm=None,
-                         points=None, **guards):
+                         points=None, warn_alarm=True, **guards):
     """A :class:`MonitorSpec` from a model written by ``incipient fit`` (its configuration is stored in it),
     with ``schedule`` (None: FE only), estimator ``overrides`` (keys of :data:`ESTIMATOR_OVERRIDES`) and
     ``alarm`` settings (keywords of :func:`~incipient.monitor.alarms.alarm_spec`: threshold, clear,
     persistence_s, clear_s, factor; None values take the defaults, which derive the threshold from the band)
     and ``points``: this unit's mapping file for its trend logs (:mod:`incipient.io.points`), which replaces
-    the one kept with the model (one model, many units whose exports name their points differently)."""
+    the one kept with the model (one model, many units whose exports name their points differently).
+    ``warn_alarm``: warn when the alarm can never be raised with these settings (False where no alarm is
+    watched, as in ``incipient estimate``)."""
     from ..io import ModelConfig
     from ..models import FuzzyRelationalModel
 
@@ -98,7 +100,7 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
 
     alarm_rule = alarm_spec(None if trust is None else trust.band,
                             **{k: v for k, v in (alarm or {}).items() if v is not None})
-    if alarm_rule is not None:
+    if alarm_rule is not None and warn_alarm:
         from ..trust.saturation import reachable_range
 
         level = alarm_rule.f_hat_level(None if trust is None or trust.band is None else trust.band.half_width)

@@ -213,8 +213,9 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
         refined = copy.deepcopy(start_model)
         rep = refine_free_run(refined, train, max_evaluations=opt.refine_evaluations,
                               masks=train_masks if opt.conditions else None, fill_unvisited=fill)
-        if rep.n_evaluations == 0 and rep.rmse_after == rep.rmse_before:  # the refinement stopped at once
-            notes.append(f"the {name} start: {rep.message}")
+        if rep.n_evaluations == 0 and rep.rmse_after == rep.rmse_before:  # the refinement stopped at once:
+            notes.append(f"the {name} start: {rep.message}")  # no refined candidate (it would tie its start)
+            return
         rkey = "refined" if key == "least_squares" else f"{key}_refined"
         errors[rkey] = _errors(refined, check_on, check_masks)
         candidates.append((name, refined, rep, rkey))
