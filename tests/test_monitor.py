@@ -230,7 +230,9 @@ def test_values_far_outside_the_range_warn_and_out_of_range_error_refuses(coil):
     cfg, model, df = coil
     mon = FaultMonitor(_spec(cfg, model, None))
     kelvin = df.iloc[:500].assign(t_ao_degc=df["t_ao_degc"].iloc[:500] + 273.15)
-    with pytest.warns(MonitorWarning, match=r"column 't_ao_degc': 500 value\(s\) far outside its range"):
+    first = pd.Timestamp(df["t_s"].iloc[0], unit="s").strftime("%Y-%m-%d %H:%M:%S")
+    with pytest.warns(MonitorWarning, match=rf"column 't_ao_degc': 500 value\(s\) far outside its range .*first at "
+                                            rf"row 0 \({first} UTC"):
         mon.update(kelvin, mon.start())
     import copy
 
@@ -242,7 +244,8 @@ def test_values_far_outside_the_range_warn_and_out_of_range_error_refuses(coil):
     mon2 = FaultMonitor(_spec(cfg, strict, None))
     bad = df.iloc[:500].copy()
     bad.loc[bad.index[7], "u_v"] = 10.5
-    with pytest.raises(ValueError, match=r"column 'u_v' has 10.5 at row 7, outside its range \[0, 10\]"):
+    with pytest.raises(ValueError, match=r"column 'u_v' has 10.5 at row 7 \(1970-01-01 00:01:20 UTC \(80 s\)\), "
+                                         r"outside its range \[0, 10\]"):
         mon2.update(bad, mon2.start())
 
 

@@ -216,6 +216,16 @@ def test_monitor_cli_errors(units, tmp_path):
     r = _cli("monitor", "start", "--model", model, "--out", tmp_path / "v.state", "--online", "fortnightly",
              check=False)
     assert r.returncode == 2 and "schedule must be" in r.stderr
+    # a skipped day: taken (a restart after the gap), and said with its length; the skipped day is refused
+    df.iloc[:DAY_ROWS].to_parquet(tmp_path / "d0.parquet")
+    df.iloc[2 * DAY_ROWS : 3 * DAY_ROWS].to_parquet(tmp_path / "d2.parquet")
+    df.iloc[DAY_ROWS : 2 * DAY_ROWS].to_parquet(tmp_path / "d1.parquet")
+    _cli("monitor", "update", unit, "--data", tmp_path / "d0.parquet")
+    r = _cli("monitor", "update", unit, "--data", tmp_path / "d2.parquet")
+    assert "1 restart(s) after gaps" in r.stdout and "the longest gap: 24 h without data" in r.stdout, r.stdout
+    assert "a file skipped?" in r.stdout
+    r = _cli("monitor", "update", unit, "--data", tmp_path / "d1.parquet", check=False)
+    assert r.returncode == 1 and "every row lies at or before that" in r.stderr, r.stderr
 
 
 def test_a_model_fitted_without_a_fault_channel_gets_one_at_monitor_start(tmp_path):

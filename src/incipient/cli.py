@@ -617,7 +617,8 @@ def monitor_update(state_path, data_path, out_path, wait_s):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            with tqdm(unit="row", desc="update", leave=False, unit_scale=True) as bar:
+            # a bar on stderr, only when it is a terminal (none in a cron job's log)
+            with tqdm(unit="row", desc="update", leave=False, unit_scale=True, disable=None) as bar:
                 s = update_unit(state_path, data_path, out_path, wait_s=wait_s, progress=bar.update)
         except (ValueError, OSError, RuntimeError) as err:
             raise DataError(str(err)) from None
@@ -626,6 +627,14 @@ def monitor_update(state_path, data_path, out_path, wait_s):
     click.echo(f"{state_path}: +{u['rows']:,} samples ({s['days_seen']:.2f} days seen), f_hat {s['f_hat']:.4g}, "
                f"stage {s['stage']}" + (f", {u['mi_stages']} MI stage(s) learned" if u["mi_stages"] else "")
                + (f", {len(u['restarts'])} restart(s) after gaps" if u["restarts"] else ""))
+    if u["restarts"]:
+        from .units import utc_text
+
+        longest = max(u["restarts"], key=lambda e: e["gap_s"])
+        click.echo(f"  the longest gap: {longest['gap_s'] / 3600:.3g} h without data, before "
+                   f"{utc_text(longest['t_s'])}; the estimator restarted after it, f_hat held"
+                   + (" (a day or more: a file skipped? data of that time can no longer be added, the unit "
+                      "refuses data earlier than what it has seen)" if longest["gap_s"] >= 86400.0 else ""))
 
 
 @monitor.command("show")

@@ -1,6 +1,7 @@
-"""Time constants used across the package (seconds), so that "a day" is written once."""
+"""Time constants used across the package (seconds), so that "a day" is written once, and a time in
+seconds since 1970 UTC as a person reads it."""
 
-__all__ = ["MINUTE_S", "HOUR_S", "DAY_S", "WEEK_S", "YEAR_S"]
+__all__ = ["MINUTE_S", "HOUR_S", "DAY_S", "WEEK_S", "YEAR_S", "utc_text"]
 
 MINUTE_S = 60.0
 HOUR_S = 3_600.0
@@ -8,3 +9,15 @@ DAY_S = 86_400.0
 WEEK_S = 7 * DAY_S
 #: a year of 365 days (the fault rates "per year" of the coil studies)
 YEAR_S = 365.0 * DAY_S
+
+
+def utc_text(t_s):
+    """'2017-08-03 04:00:00 UTC (1501732800 s)' for ``t_s`` seconds since 1970-01-01 UTC (messages name
+    times this way: the date for a person, the number as it is in the data)."""
+    import datetime as _dt
+
+    try:
+        stamp = _dt.datetime.fromtimestamp(float(t_s), _dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    except (OverflowError, OSError, ValueError):
+        return f"{t_s:.10g} s"
+    return f"{stamp} ({t_s:.10g} s)"

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..io.tables import time_seconds
+from ..units import utc_text
 from .alarms import scan_alarms
 from .result import MonitorResult
 from .spec import MonitorSpec
@@ -63,10 +64,10 @@ class FaultMonitor:
                 data[:, j] = np.asarray(table[c], dtype=float)
             except (TypeError, ValueError) as err:
                 raise ValueError(f"column {c!r} is not numeric ({err})") from None
-        self._check_ranges(names[:1 + len(spec.inputs)], data)
         t = None
         if spec.time_column in cols:
             t = time_seconds(table[spec.time_column], spec.time_column)
+        self._check_ranges(names[:1 + len(spec.inputs)], data, t)
         truth = None
         if spec.truth_column is not None:
             if spec.truth_column in cols:
@@ -76,10 +77,14 @@ class FaultMonitor:
                               MonitorWarning, stacklevel=3)
         return names, data, t, truth
 
-    def _check_ranges(self, names, data):
-        """Values outside a column's declared range: an error naming the first row when the configuration
-        says ``out_of_range = "error"``; a warning with the count when they lie far outside (wrong units?).
-        (Within the range's margin the model clips them, as it did in training.)"""
+    def _check_ranges(self, names, data, t=None):
+        """Values outside a column's declared range: an error naming the first row (and its time ``t``) when
+        the configuration says ``out_of_range = "error"``; a warning with the count when they lie far outside
+        (wrong units?).  (Within the range's margin the model clips them, as it did in training.)"""
+
+        def at(i):
+            return f"row {i}" if t is None or not np.isfinite(t[i]) else f"row {i} ({utc_text(t[i])})"
+
         from ..io.config import FAR_OUTSIDE, far_outside
 
         for j, c in enumerate(names):
@@ -97,13 +102,14 @@ class FaultMonitor:
                 bad = (v < var.lo) | (v > var.hi)
                 if bad.any():
                     i = int(np.argmax(bad))
-                    raise ValueError(f"column {c!r} has {v[i]:g} at row {i}, outside its range [{var.lo:g}, "
+                    raise ValueError(f"column {c!r} has {v[i]:g} at {at(i)}, outside its range [{var.lo:g}, "
                                      f"{var.hi:g}] (out_of_range = 'error')")
             far = far_outside(var, v)
             if far.any():
                 k = int(far.sum())
                 warnings.warn(f"column {c!r}: {k} value(s) far outside its range [{var.lo:g}, {var.hi:g}] (first "
-                              f"at row {int(np.argmax(far))}: {v[far][0]:g}); they are clipped - wrong units?",
+                              f"at {at(int(np.argmax(far)))}: {v[far][0]:g} in the model's unit); they are "
+                              "clipped - wrong units?",
                               MonitorWarning, stacklevel=4)
 
     def _times(self, t, n, state):
@@ -127,7 +133,8 @@ class FaultMonitor:
                     f"that repeats the previous file's last reading, for one)" if k < len(t) else
                     "; every row lies at or before that (this file, or a later one, was given already?)")
             raise DataOrderError(
-                f"the data start at {_when(t[0])}, but this unit has already seen samples up to {_when(seen)}: "
+                f"the data start at {utc_text(t[0])}, but this unit has already seen samples up to "
+                f"{utc_text(seen)}: "
                 f"overlapping or earlier data are refused (nothing was changed){tail}")
         return t
 
@@ -285,14 +292,3 @@ def _restart_learning(ls):
     recent f̂, from which the next MI stage's held value is taken, is kept)."""
     return replace(ls, pos=0 if ls.stage == "MI" else ls.pos, tail_y=ls.tail_y[:0], tail_exog=ls.tail_exog[:0],
                    buf_y=(), buf_exog=())
-
-
-def _when(t_s):
-    """A time in seconds since 1970 UTC as a person reads it: '2017-08-03 04:00:00 UTC (1.501733e+09 s)'."""
-    import datetime as _dt
-
-    try:
-        stamp = _dt.datetime.fromtimestamp(float(t_s), _dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    except (OverflowError, OSError, ValueError):
-        return f"{t_s:.10g} s"
-    return f"{stamp} ({t_s:.10g} s)"
