@@ -177,7 +177,8 @@ def test_error_cells_become_missing_and_are_counted_per_column(tmp_path):
 def test_a_cell_that_cannot_be_read_is_an_error_naming_column_and_row(tmp_path):
     path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 5), "y": [20.0] * 5,
                            "u": ["0.1", "0.2", "0.3", "high", "0.5"]})
-    with pytest.raises(ValueError, match=r"column 'u' has a cell that is not a number.* at row 3: 'high'"):
+    with pytest.raises(ValueError, match=r"^log.csv: column 'u' has a cell that is not a number.* at row 3: 'high' "
+                                         r"\(point 'u'\)$"):
         _read(path, _raw())
 
 

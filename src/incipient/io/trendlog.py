@@ -433,7 +433,10 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
             read = np.array([not (c is None or (isinstance(c, float) and np.isnan(c)) or not str(c).strip())
                              for c in raw_values], dtype=bool)
             rows, raw_values = rows[read], raw_values[read]
-        v, counts = parse_cells(raw_values, name, rows=rows + row0, states=col.get("states"))
+        try:
+            v, counts = parse_cells(raw_values, name, rows=rows + row0, states=col.get("states"))
+        except ValueError as err:  # name the file and the point as the other messages do
+            raise ValueError(f"{source}: {err} (point {available[key]!r})") from None
         if unit_col is None:
             unit = _unit_of(name, col, counts, source, header_units.get(available[key]))
         else:
