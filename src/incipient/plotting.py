@@ -55,7 +55,13 @@ def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault est
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.2 * rows + 1.4), sharex=True,
                              height_ratios=[3, 1, 1][:rows])
     ax = axes[0]
-    t = t_s / scale
+    origin, since = 0.0, ""
+    if t_s[0] > 10 * 365 * DAY_S:  # a date (after 1980): time since the first sample's midnight, UTC
+        import datetime as _dt
+
+        origin = float(np.floor(t_s[0] / DAY_S) * DAY_S)
+        since = f" since {_dt.datetime.fromtimestamp(origin, _dt.timezone.utc):%Y-%m-%d} 00:00 UTC"
+    t = (t_s - origin) / scale
     mi = np.asarray(stage) == "MI"
     if mi.any():
         edges = np.flatnonzero(np.diff(np.r_[0, mi.astype(int), 0]))
@@ -82,7 +88,7 @@ def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault est
         axes[1].grid(alpha=0.3)
     axes[-1].plot(t, residual, "C2-", lw=0.5)
     axes[-1].set_ylabel("residual y − ŷ")
-    axes[-1].set_xlabel(f"time [{time_unit}]")
+    axes[-1].set_xlabel(f"time [{time_unit}]{since}")
     axes[-1].grid(alpha=0.3)
     return _save(fig, path)
 
