@@ -180,7 +180,7 @@ def _demo_hammerstein(out, duration_s):
 @click.option("--design", default="D1", show_default=True, help="Coil subsystem design, D1..D9.")
 @click.option("--fault", "fault_name", default="fouling", show_default=True,
               help="Fault scenario: none, fouling, fouling-ua, actuator-drift, actuator-stuck, actuator-slowed, "
-                   "sensor-bias, sensor-drift.")
+                   "sensor-bias, sensor-drift; with --format trend-log: none, fouling, valve-leak, valve-stuck.")
 @click.option("--days", type=_POSITIVE, default=730.0, show_default=True, help="Simulated days.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seeds the set-point schedule and noise.")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default="coil.parquet", show_default=True,

@@ -76,7 +76,7 @@ class Forecast:
             line = "" if math.isnan(self.current) else f", the trend line {self.current:{fmt}}"
             return f"{lim} already reached: the last daily mean of f̂ is {self.last_mean:{fmt}}{line}"
         if self.status == "no trend":
-            return (f"{lim}: no trend — the slope over the last {self.n_days} days ({self.slope_per_day:+{fmt}} "
+            return (f"{lim}: no trend — the slope over {self.n_days} daily means of f̂ ({self.slope_per_day:+{fmt}} "
                     f"per day) is not significant at {pct}")
         if self.status == "out of reach":
             lo, hi = self.reach
