@@ -337,6 +337,14 @@ def test_a_long_gap_splits_the_record_and_a_short_one_is_interpolated_and_counte
     assert len(table["t_s"]) == 28 and np.isfinite(table["y"]).all()
     log, _ = _read(path, _raw(max_gap_s=60.0))  # now the 2-minute gap is long too
     assert len(log.segments()) == 3
+    assert s["edge_samples"] == 0
+    # the output unknown over the first 3 and last 2 minutes: counted and said, not dropped in silence
+    y_edges = y.copy()
+    y_edges[:3], y_edges[-2:] = np.nan, np.nan
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 40), "y": y_edges, "u": t / 40.0}, "edges.csv")
+    log, messages = _read(path, _raw(max_gap_s=300.0))
+    assert log.summary()["edge_samples"] == 5 and len(log.table()["t_s"]) == 35
+    assert any("5 incomplete sample(s) at the start or end of the file left out" in m for m in messages), messages
 
 
 def test_long_form_reads_as_the_wide_form(tmp_path):

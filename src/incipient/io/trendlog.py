@@ -147,7 +147,13 @@ class TrendLog:
                                   if c in self.required and not np.isfinite(v).all()},
                 "bridged_gaps": int(bridged.sum()), "bridged_samples": int(lengths[bridged].sum()),
                 "long_gaps": int((~bridged).sum()), "long_gap_samples": int(lengths[~bridged].sum()),
-                "duplicates_dropped": self.duplicates}
+                "edge_samples": self._edge_samples(), "duplicates_dropped": self.duplicates}
+
+    def _edge_samples(self):
+        """Incomplete samples before the first complete one and after the last (a change-of-value point not
+        yet logged at the start of a file, say): left out, like a long gap's."""
+        idx = np.flatnonzero(self.complete)
+        return int(len(self.t_s)) if idx.size == 0 else int(idx[0] + len(self.t_s) - 1 - idx[-1])
 
     def to_dataframe(self):
         """The grid as a DataFrame: ``t_s``, the columns and ``complete``."""
@@ -487,11 +493,13 @@ def _report(log, columns, fitting):
             warnings.warn(f"{log.source}: column {name!r} (point {log.points[name]!r}): {c.total} cell(s) missing "
                           f"({what})", TrendLogWarning, stacklevel=3)
     s = log.summary()
-    if s["bridged_gaps"] or s["long_gaps"]:
+    if s["bridged_gaps"] or s["long_gaps"] or s["edge_samples"]:
+        edge = (f"; {s['edge_samples']} incomplete sample(s) at the start or end of the file left out"
+                if s["edge_samples"] else "")
         warnings.warn(f"{log.source}: {s['bridged_samples']} missing sample(s) in {s['bridged_gaps']} short gap(s) "
                       f"(<= {log.max_gap_s:g} s) interpolated; {s['long_gap_samples']} in {s['long_gaps']} long "
-                      f"gap(s) left out, the record split there (samples missing per column: {s['empty_samples']})",
-                      TrendLogWarning, stacklevel=3)
+                      f"gap(s) left out, the record split there{edge} (samples missing per column: "
+                      f"{s['empty_samples']})", TrendLogWarning, stacklevel=3)
     ok = log.complete
     for name in log.required:
         rng = columns.get(name, {}).get("range")
