@@ -361,6 +361,20 @@ def test_long_form_reads_as_the_wide_form(tmp_path):
     assert all(np.array_equal(long.values[c], wide.values[c]) for c in ("y", "u"))
 
 
+def test_a_column_no_entry_declares_is_named_with_the_closest_declared_one(tmp_path):
+    """A [validity] condition's misspelt column ('fan_onn'): the missing point's error says that no [columns]
+    entry declares it and names the closest one that does."""
+    raw = _raw()
+    raw["columns"]["fan_on"] = {"role": "Supply_Fan_Status"}
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 3), "y": [20.0] * 3, "u": [0.5] * 3,
+                           "Supply_Fan_Status": ["On"] * 3})
+    assert _read(path, raw, ("y", "u", "fan_on"))[0].values["fan_on"].tolist() == [1.0] * 3
+    with pytest.raises(PointError, match=r"no point for column 'fan_onn'.*no \[columns.fan_onn\] entry declares it "
+                                         r"either \(a column named in \[validity\] conditions\? did you mean "
+                                         r"'fan_on'\?\)"):
+        _read(path, raw, ("y", "u", "fan_onn"))
+
+
 def test_a_long_exports_unit_column_gives_each_points_unit(tmp_path):
     """A long export whose rows name their unit (a 'Units' column, found by its name, or [reading]
     unit_column) is converted as a wide export's header units are; a point whose rows disagree, or a unit

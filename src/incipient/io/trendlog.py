@@ -248,7 +248,7 @@ def _units_row(df, time_col):
     return units or None
 
 
-def _point_for(name, col, resolved, available, source, required):
+def _point_for(name, col, resolved, available, source, required, declared=None):
     """The export's point (its normalised name) for column ``name``, or None for an absent optional one."""
     if name in resolved:
         want = resolved[name]
@@ -262,8 +262,16 @@ def _point_for(name, col, resolved, available, source, required):
     if not required:
         return None
     role = f" (role {col['role']!r})" if col.get("role") else ""
+    hint = ""
+    if not col and declared is not None:  # not a [columns] entry: named elsewhere ([validity] conditions), misspelt?
+        import difflib
+
+        close = difflib.get_close_matches(name, list(declared), n=1)
+        hint = (f"; no [columns.{name}] entry declares it either (a column named in [validity] conditions?"
+                + (f" did you mean {close[0]!r}?)" if close else ")"))
     raise PointError(f"{source}: no point for column {name!r}{role}: the mapping names none and the file has no "
-                     f"point of that name (points: {', '.join(repr(available[k]) for k in list(available)[:20])})")
+                     f"point of that name (points: {', '.join(repr(available[k]) for k in list(available)[:20])})"
+                     f"{hint}")
 
 
 def _dedupe(t_ns, v, rows, name, point, rule, zone):
@@ -425,7 +433,7 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     series, cells, found, dropped = {}, {}, {}, 0
     for name in wanted:
         col = columns.get(name, {})
-        key = _point_for(name, col, resolved, available, source, name in required)
+        key = _point_for(name, col, resolved, available, source, name in required, columns)
         if key is None:
             continue
         found[name] = available[key]
