@@ -420,6 +420,13 @@ def test_identical_duplicates_are_dropped_and_conflicting_ones_refused_or_the_la
         _read(path, _raw())
     log, _ = _read(path, _raw(duplicates="last"))
     assert log.values["y"].tolist() == [20.0, 25.0, 22.0]
+    raw = _raw()  # a converted column: the readings as the file has them, beside the model's values
+    raw["columns"]["y"]["model_unit"] = "degC"
+    path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y (°F)": [68.0, 69.8, 71.6, 77.0], "u": [0.1, 0.2, 0.3, 0.2]},
+                "f.csv")
+    with pytest.raises(ValueError, match=r"\(rows 1 and 3: 21 and 25 in the model's unit; '69.8' and '77.0' in the "
+                                         r"file\)"):
+        _read(path, raw)
 
 
 def test_a_cov_point_holds_its_last_reading_up_to_the_hold_limit(tmp_path):

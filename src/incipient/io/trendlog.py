@@ -274,8 +274,9 @@ def _point_for(name, col, resolved, available, source, required, declared=None):
                      f"{hint}")
 
 
-def _dedupe(t_ns, v, rows, name, point, rule, zone):
-    """Sort one point's readings by time; drop identical repeats; conflicting ones by ``rule``."""
+def _dedupe(t_ns, v, rows, name, point, rule, zone, cells=None):
+    """Sort one point's readings by time; drop identical repeats; conflicting ones by ``rule`` (an error
+    quoting the ``cells`` as the file has them, when given, beside the values in the model's unit)."""
     order = np.argsort(t_ns, kind="stable")
     t_ns, v, rows = t_ns[order], v[order], rows[order]
     same = np.flatnonzero(t_ns[1:] == t_ns[:-1])
@@ -288,9 +289,13 @@ def _dedupe(t_ns, v, rows, name, point, rule, zone):
 
         i = same[int(np.argmax(conflict))]
         when = pd.Timestamp(int(t_ns[i]), tz="UTC").tz_convert(zone)
+        written = ""
+        if cells is not None:
+            c = np.asarray(cells, dtype=object)[order]
+            written = f" in the model's unit; {str(c[i]).strip()!r} and {str(c[i + 1]).strip()!r} in the file"
         raise ValueError(f"point {point!r} (column {name!r}) has two different readings at {when} (rows {rows[i]} "
-                         f"and {rows[i + 1]}: {v[i]:g} and {v[i + 1]:g}); set [reading] duplicates = \"last\" to "
-                         "keep the later row")
+                         f"and {rows[i + 1]}: {v[i]:g} and {v[i + 1]:g}{written}); set [reading] duplicates = "
+                         "\"last\" to keep the later row")
     drop = np.zeros(len(t_ns), dtype=bool)
     drop[same] = True  # of equal times, the later row of the file stays (sorting was stable)
     return t_ns[~drop], v[~drop], rows[~drop], int(drop.sum())
@@ -460,7 +465,9 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
             from .quantities import convert
 
             v = convert(v, unit, col["model_unit"], name, col.get("density_kg_m3"))
-        t, v, rows, n_dup = _dedupe(t_all[rows], v, rows + row0, name, available[key], reading["duplicates"], zone)
+        converted = unit is not None and col.get("model_unit") is not None
+        t, v, rows, n_dup = _dedupe(t_all[rows], v, rows + row0, name, available[key], reading["duplicates"], zone,
+                                    raw_values if converted else None)
         dropped += n_dup
         series[name], cells[name] = (t, v), counts
     bins_of = {name: np.floor_divide(t, dt_ns) for name, (t, _) in series.items()}
