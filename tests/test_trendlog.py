@@ -713,6 +713,19 @@ def test_one_model_serves_a_unit_whose_export_names_its_points_differently(tmp_p
     assert res.exit_code == 0, res.output
     res = runner.invoke(main, ["monitor", "update", str(bad), "--data", str(test)])
     assert res.exit_code != 0 and "ahu2/" in res.output
+    # unit 4 is a site an hour west (the same wall-clock export, America/Chicago): --time-zone over the
+    # model's; every sample an hour later in UTC, the same estimates
+    west = tmp_path / "u4.state"
+    res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(west), "--time-zone",
+                               "America/Chicago"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(main, ["monitor", "update", str(west), "--data", str(test), "--out", str(tmp_path / "u4.csv")])
+    assert res.exit_code == 0, res.output
+    c = pd.read_csv(tmp_path / "u4.csv", comment="#")
+    assert np.array_equal(c["t_s"].to_numpy(), a["t_s"].to_numpy() + 3600.0) and c["f_hat"].equals(a["f_hat"])
+    res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(tmp_path / "u5.state"),
+                               "--time-zone", "America/Chicgo"])
+    assert res.exit_code != 0 and "America/Chicgo" in res.output and not (tmp_path / "u5.state").exists()
 
 
 def test_a_decimal_comma_is_refused_and_inf_is_no_reading():

@@ -548,10 +548,16 @@ def monitor():
               help="Valid hours the threshold must be exceeded without a break to raise the alarm.")
 @click.option("--alarm-clear-h", type=click.FloatRange(min=0.0, max=1e6), default=None,
               help="Valid hours within the clear level to clear it.  Default: the persistence time.")
+@click.option("--time-zone", default=None,
+              help="This unit's exports' time zone (IANA, e.g. America/Chicago) over the model's [reading] "
+                   "time_zone: one model for units in several zones.  Default: the model's.")
+@click.option("--time-format", default=None,
+              help="This unit's exports' strftime format of the stamps (e.g. '%d/%m/%Y %H:%M' for day first) over "
+                   "the model's [reading] time_format.  Default: the model's.")
 @click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
 def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, points_path,
                   fault_column, fault_gain, fault_kind, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h,
-                  alarm_clear_h, force):
+                  alarm_clear_h, time_zone, time_format, force):
     """Create a unit to monitor from a fitted model (with its alarm rule: docs/report.md).
 
     A model fitted without a [fault] table gets its fault channel here (--fault-column, --fault-gain,
@@ -570,7 +576,8 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                              "fault_kind": fault_kind},
                             {"threshold": alarm_threshold, "clear": alarm_clear,
                              "persistence_s": alarm_persistence_h * 3600.0,
-                             "clear_s": None if alarm_clear_h is None else alarm_clear_h * 3600.0})
+                             "clear_s": None if alarm_clear_h is None else alarm_clear_h * 3600.0},
+                            {"time_zone": time_zone, "time_format": time_format})
     _echo_warnings(caught)
     sched = spec.schedule
     click.echo(f"started {path}: {spec.output} from {', '.join(spec.inputs)}, fault on "
@@ -580,12 +587,12 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                               _alarm_rule_text(spec.alarm.to_dict())))
 
 
-def _start(model_path, out_path, online, force, max_gap_s, points, overrides, alarm):
+def _start(model_path, out_path, online, force, max_gap_s, points, overrides, alarm, reading):
     from .monitor.unit import spec_from_model_file, start_unit
 
     try:
         spec = spec_from_model_file(model_path, _schedule_option(online), overrides, max_gap_s=max_gap_s,
-                                    alarm=alarm, points=points)
+                                    alarm=alarm, points=points, reading=reading)
         path = start_unit(spec, out_path, force=force)
     except (ValueError, OSError) as err:
         raise DataError(str(err)) from None

@@ -29,8 +29,13 @@ ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
                        "fault_gain": ("fault", "gain"), "fault_kind": ("fault", "kind")}
 
 
+#: the [reading] keys a unit may set over its model's: how the unit's exports are written (not the model)
+UNIT_READING_KEYS = ("time_column", "time_zone", "time_format", "format", "point_column", "value_column",
+                     "unit_column", "duplicates")
+
+
 def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, alarm=None,
-                         points=None, warn_alarm=True, **guards):
+                         points=None, warn_alarm=True, reading=None, **guards):
     """A :class:`MonitorSpec` from a model written by ``incipient fit`` (its configuration is stored in it),
     with ``schedule`` (None: FE only), estimator ``overrides`` (keys of :data:`ESTIMATOR_OVERRIDES`) and
     ``alarm`` settings (keywords of :func:`~incipient.monitor.alarms.alarm_spec`: threshold, clear,
@@ -38,7 +43,8 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     and ``points``: this unit's mapping file for its trend logs (:mod:`incipient.io.points`), which replaces
     the one kept with the model (one model, many units whose exports name their points differently).
     ``warn_alarm``: warn when the alarm can never be raised with these settings (False where no alarm is
-    watched, as in ``incipient estimate``)."""
+    watched, as in ``incipient estimate``).  ``reading``: this unit's [reading] keys over the model's
+    (:data:`UNIT_READING_KEYS`: how its exports are written, e.g. its ``time_zone``)."""
     from ..io import ModelConfig
     from ..models import FuzzyRelationalModel
 
@@ -59,6 +65,12 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
             raise ValueError(f"unknown estimator setting {key!r}; known: {sorted(ESTIMATOR_OVERRIDES)}")
         section, name = ESTIMATOR_OVERRIDES[key]
         raw.setdefault(section, {})[name] = value
+    given_reading = {k: v for k, v in (reading or {}).items() if v is not None}
+    if given_reading:
+        unknown = sorted(set(given_reading) - set(UNIT_READING_KEYS))
+        if unknown:
+            raise ValueError(f"unknown [reading] setting(s) {unknown} for a unit; known: {list(UNIT_READING_KEYS)}")
+        raw["reading"] = {**(raw.get("reading") or {}), **given_reading}
     if points is not None:
         from ..io.points import load_points, resolve_points
 
