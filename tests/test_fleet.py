@@ -102,16 +102,20 @@ def test_manifest_toml_csv_and_round_trip(sim, tmp_path):
     assert len(files) == 3 and not missing
     again = FleetManifest.load(m.to_toml(sim.out_dir / "copy.toml"))
     assert again.units == m.units
-    rows = ["id,data,model,online,fef_tau_s"]
+    rows = ["id,data,model,online,fef_tau_s,time_zone"]
     for u in m:
-        rows.append(f"{u.id},{u.data[0]},{u.model},weekly,43200")
+        rows.append(f"{u.id},{u.data[0]},{u.model},weekly,43200,America/Denver")
     (tmp_path / "fleet.csv").write_text("\n".join(rows) + "\n")
     c = FleetManifest.load(tmp_path / "fleet.csv")
     assert c.ids == m.ids and c.units[0].online == "weekly" and c.units[0].overrides == {"fef_tau_s": 43200.0}
+    assert c.units[0].reading == (("time_zone", "America/Denver"),)
+    assert FleetManifest.load(c.to_toml(tmp_path / "c.toml")).units == c.units
     defaults = FleetManifest.from_dict(
-        {"defaults": {"model": m.units[0].model, "estimator": {"c1": 4.0}},
-         "units": [{"id": "a", "data": "x.parquet", "estimator": {"c2": 2.0}}]}, base=tmp_path)
+        {"defaults": {"model": m.units[0].model, "estimator": {"c1": 4.0}, "reading": {"time_zone": "Europe/Paris"}},
+         "units": [{"id": "a", "data": "x.parquet", "estimator": {"c2": 2.0},
+                    "reading": {"time_format": "%d/%m/%Y %H:%M"}}]}, base=tmp_path)
     assert defaults.units[0].overrides == {"c1": 4.0, "c2": 2.0}
+    assert dict(defaults.units[0].reading) == {"time_zone": "Europe/Paris", "time_format": "%d/%m/%Y %H:%M"}
 
 
 @pytest.mark.parametrize("change, message", [
@@ -125,6 +129,8 @@ def test_manifest_toml_csv_and_round_trip(sim, tmp_path):
     ({"units": [{"id": "a", "data": "x.parquet", "alarm": {"persistence_h": -1}}]},
      "unit 'a': alarm.persistence_h must be >= 0, got -1"),
     ({"units": [{"id": "a", "data": "x.parquet", "alarm": {"threshold": 0.0}}]}, "alarm.threshold must be > 0"),
+    ({"units": [{"id": "a", "data": "x.parquet", "reading": {"time_column": "T"}}]},
+     "unit 'a' reading: unknown key(s) ['time_column']"),
     ({"defaults": {"alarm": {"threshold": 0.02}},
       "units": [{"id": "a", "data": "x.parquet", "alarm": {"clear": 0.03}}]},
      "unit 'a': alarm.clear (0.03) must be below alarm.threshold (0.02)"),
@@ -487,6 +493,18 @@ def test_a_unit_that_reads_trend_logs_is_updated_from_its_daily_exports(client, 
     np.testing.assert_array_equal(got["f_hat"].to_numpy(), ref["f_hat"].to_numpy())
     again = update_fleet(manifest, out, client=client)
     assert again.counts()["up-to-date"] == 1 and again.outcomes[0].files_skipped == 2
+    # the same exports from a site an hour west: reading.time_zone in the manifest; an hour later in UTC
+    manifest.write_text(f'[[units]]\nid = "west"\nmodel = "{model}"\ndata = ["day1.csv", "day2.csv"]\n'
+                        'reading = { time_zone = "America/Chicago" }\n')
+    res = update_fleet(manifest, out, client=client)
+    assert res.counts()["updated"] == 1, [o.error for o in res.outcomes]
+    west = read_history(out / "units" / "west.state", load_unit(out / "units" / "west.state").parts)
+    np.testing.assert_array_equal(west["t_s"].to_numpy(), got["t_s"].to_numpy() + 3600.0)
+    np.testing.assert_array_equal(west["f_hat"].to_numpy(), ref["f_hat"].to_numpy())
+    manifest.write_text(f'[[units]]\nid = "west"\nmodel = "{model}"\ndata = "day1.csv"\n'
+                        'reading = { time_zone = "America/Chicgo" }\n')
+    with pytest.raises(ManifestError, match=r"unit 'west'.*reading.time_zone"):
+        FleetManifest.load(manifest)
 
 
 def test_the_fleet_page_counts_ranks_links_and_renders(sim, client, tmp_path):

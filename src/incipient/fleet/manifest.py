@@ -17,12 +17,14 @@ TOML (``fleet.toml``)::
     estimator = { injection_gain = 1.5 }
     points = "maps/ahu-0001.toml"       # the unit's mapping file for its trend logs (as `monitor start --points`)
     alarm = { threshold = 0.02 }        # merged over the defaults' alarm table
+    reading = { time_zone = "America/Chicago" }  # READING_KEYS over the model's [reading] (as `monitor start
+                                        # --time-zone/--time-format`), merged over the defaults' reading table
 
 CSV (``fleet.csv``): one row per unit, the columns ``id``, ``data`` (paths or globs separated by ``;``),
 ``model``, and optionally ``online``, ``max_gap_s``, one column per estimator override (``c1``, ``c2``,
-``aaf_tau_s``, ``fef_tau_s``, ``injection_gain``), ``points`` and one column per alarm setting
-(``alarm_threshold``, ``alarm_clear``, ``alarm_persistence_h``, ``alarm_clear_h``); an empty cell leaves the
-setting at its default.
+``aaf_tau_s``, ``fef_tau_s``, ``injection_gain``), ``points``, one column per alarm setting
+(``alarm_threshold``, ``alarm_clear``, ``alarm_persistence_h``, ``alarm_clear_h``) and ``time_zone``,
+``time_format``; an empty cell leaves the setting at its default.
 
 Unknown keys (or columns) are an error that names them, so the schema can grow without a misspelt key
 ever being silently ignored.  The settings (model, schedule, gap rule, overrides, points mapping, alarm) are
@@ -41,13 +43,15 @@ from pathlib import Path
 from ..units import HOUR_S
 from .errors import ManifestError
 
-__all__ = ["FleetManifest", "UnitEntry", "MANIFEST_VERSION", "UNIT_KEYS", "ALARM_KEYS", "alarm_keywords",
-           "load_manifest"]
+__all__ = ["FleetManifest", "UnitEntry", "MANIFEST_VERSION", "UNIT_KEYS", "ALARM_KEYS", "READING_KEYS",
+           "alarm_keywords", "load_manifest"]
 
 MANIFEST_VERSION = 1
 #: keys of a ``[[units]]`` table (``[defaults]`` takes all but ``id`` and ``data``)
-UNIT_KEYS = ("id", "data", "model", "online", "max_gap_s", "estimator", "points", "alarm")
-_DEFAULT_KEYS = ("model", "online", "max_gap_s", "estimator", "points", "alarm")
+UNIT_KEYS = ("id", "data", "model", "online", "max_gap_s", "estimator", "points", "alarm", "reading")
+_DEFAULT_KEYS = ("model", "online", "max_gap_s", "estimator", "points", "alarm", "reading")
+#: keys of a ``reading`` table: how the unit's exports write their time stamps, over the model's [reading]
+READING_KEYS = ("time_zone", "time_format")
 #: keys of an ``alarm`` table, named and in the units of ``incipient monitor start``'s ``--alarm-*`` options:
 #: threshold and clear level in fault units (those of f_hat), persistence and clear times in valid hours
 ALARM_KEYS = ("threshold", "clear", "persistence_h", "clear_h")
@@ -57,7 +61,7 @@ ALARM_FIELDS = {"threshold": ("threshold", 1.0), "clear": ("clear", 1.0), "persi
 #: the hours of an alarm table are at most this (as ``--alarm-persistence-h``)
 _MAX_ALARM_H = 1e6
 #: tables of a unit merged key by key over those of [defaults]
-_MERGED = ("estimator", "alarm")
+_MERGED = ("estimator", "alarm", "reading")
 _TOP_KEYS = ("version", "defaults", "units")
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 _GLOB = re.compile(r"[*?\[]")
@@ -91,6 +95,8 @@ class UnitEntry:
         None: the model's.
     alarm : tuple of (key, value)
         Alarm settings (:data:`ALARM_KEYS`), sorted by key; those not given take the monitor's defaults.
+    reading : tuple of (key, value)
+        :data:`READING_KEYS` over the model's [reading] table, sorted by key.
     """
 
     id: str
@@ -101,6 +107,7 @@ class UnitEntry:
     estimator: tuple = ()
     points: str | None = None
     alarm: tuple = ()
+    reading: tuple = ()
 
     @property
     def overrides(self):
@@ -130,7 +137,8 @@ class UnitEntry:
     def settings(self):
         """What the unit is created with (plain data, for comparison with an existing unit)."""
         return {"model": self.model, "online": self.online, "max_gap_s": self.max_gap_s,
-                "estimator": dict(self.estimator), "points": self.points, "alarm": dict(self.alarm)}
+                "estimator": dict(self.estimator), "points": self.points, "alarm": dict(self.alarm),
+                "reading": dict(self.reading)}
 
 
 @dataclass(frozen=True)
@@ -233,7 +241,7 @@ class FleetManifest:
         where = str(path)
         est_keys = _estimator_keys()
         alarm_columns = {f"alarm_{k}": k for k in ALARM_KEYS}
-        known = ("id", "data", "model", "online", "max_gap_s", *est_keys, "points", *alarm_columns)
+        known = ("id", "data", "model", "online", "max_gap_s", *est_keys, "points", *alarm_columns, *READING_KEYS)
         try:
             with path.open(newline="") as fh:
                 reader = csv.DictReader(fh)
@@ -271,6 +279,9 @@ class FleetManifest:
             alarm = {key: _number(row[col], col, label) for col, key in alarm_columns.items() if row.get(col)}
             if alarm:
                 u["alarm"] = alarm
+            reading = {k: row[k] for k in READING_KEYS if row.get(k)}
+            if reading:
+                u["reading"] = reading
             entries.append(_entry(u, path.parent, label))
         return cls(tuple(entries), where)
 
@@ -312,6 +323,8 @@ class FleetManifest:
                 lines.append(f"points = {_q(rel(u.points))}")
             if u.alarm:
                 lines.append("alarm = { " + ", ".join(f"{k} = {v!r}" for k, v in u.alarm) + " }")
+            if u.reading:
+                lines.append("reading = { " + ", ".join(f"{k} = {_q(v)}" for k, v in u.reading) + " }")
             lines.append("")
         with atomic_path(path) as tmp:
             tmp.write_text("\n".join(lines))
@@ -394,7 +407,25 @@ def _entry(u, base, where):
             raise ManifestError(f"{where}: estimator.{k} must be a finite number, got {v!r}")
     return UnitEntry(uid, data, str(model_path), online, float(gap),
                      tuple(sorted((k, float(v)) for k, v in est.items())), _points(u.get("points"), base, where),
-                     _alarm(u.get("alarm", {}), where))
+                     _alarm(u.get("alarm", {}), where), _reading(u.get("reading", {}), where))
+
+
+def _reading(reading, where):
+    """The reading table, checked (known keys; a zone and format the [reading] schema accepts); returned as
+    sorted (key, str) pairs."""
+    if not isinstance(reading, dict):
+        raise ManifestError(f"{where}: reading must be a table of {list(READING_KEYS)}, got {reading!r}")
+    _unknown(reading, READING_KEYS, f"{where} reading")
+    from pydantic import ValidationError
+
+    from ..io.schema import Reading
+
+    try:
+        Reading(**reading)
+    except ValidationError as err:
+        first = err.errors()[0]
+        raise ManifestError(f"{where}: reading.{first['loc'][0]}: {first['msg']}") from None
+    return tuple(sorted((k, str(v)) for k, v in reading.items()))
 
 
 def _points(points, base, where):

@@ -58,6 +58,7 @@ class UnitTask:
     points_path: str | None = None
     points_bytes: bytes | None = None
     alarm: tuple = ()
+    reading: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -184,14 +185,14 @@ def _spec(task):
     from .manifest import alarm_keywords
 
     points_key = None if task.points_bytes is None else model_key(task.points_bytes)
-    key = (task.model_key, task.online, task.max_gap_s, task.estimator, points_key, task.alarm)
+    key = (task.model_key, task.online, task.max_gap_s, task.estimator, points_key, task.alarm, task.reading)
     if key not in _SPECS:
         path = _model_file(task.model_key, _model_bytes(task))
         points = _points_file(task)
         try:
             _SPECS[key] = spec_from_model_file(path, schedule_from_text(task.online), dict(task.estimator),
                                                max_gap_s=task.max_gap_s, alarm=alarm_keywords(task.alarm),
-                                               points=points)
+                                               points=points, reading=dict(task.reading))
         except PointError as err:  # name the mapping file as the manifest does, not this worker's copy
             raise PointError(str(err).replace(str(points), str(task.points_path))) from None
     return _SPECS[key]
@@ -497,6 +498,9 @@ def _settings_notes(spec, task):
 
         if load_points(_points_file(task)) != (cfg.get("reading") or {}).get("points"):
             notes.append(f"points {task.points_path!r}")
+    for k, v in task.reading:
+        if (cfg.get("reading") or {}).get(k) != v:
+            notes.append(f"reading.{k} {v!r}")
     for k, v in task.alarm:
         name, scale = ALARM_FIELDS[k]
         if spec.alarm is None or getattr(spec.alarm, name) != v * scale:

@@ -88,7 +88,7 @@ def update_fleet(manifest, fleet_dir, scheduler=None, workers=None, client=None,
                               tuple(str(Path(f).resolve()) for f in files), tuple(missing), keys[u.model],
                               str(Path(u.model).resolve()), u.online, u.max_gap_s, u.estimator,
                               estimate_rows(files), points_path=u.points, points_bytes=points.get(u.points),
-                              alarm=u.alarm))
+                              alarm=u.alarm, reading=u.reading))
     t_planned = time.perf_counter()
 
     outcomes = {}
