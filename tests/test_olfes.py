@@ -95,6 +95,10 @@ def test_default_two_fold_check_keeps_only_updates_both_halves_agree_on(coil_cas
             assert u["accepted"] == (u["free_run_rmse_new_first"] < 0.99 * u["free_run_rmse_old_first"])
         else:
             assert not forward and not u["accepted"]
+    first = r.updates[0]  # the case the two-fold check exists for: the last quarter alone would keep it
+    assert first["free_run_rmse_new"] < 0.99 * first["free_run_rmse_old"] and not first["accepted"]
+    assert first["free_run_rmse_new_first"] > first["free_run_rmse_old_first"]
+    assert not any(u["accepted"] for u in r.updates)
     assert r.rmse() < 0.0065
 
 

@@ -261,6 +261,17 @@ def test_the_band_is_dropped_when_the_estimator_or_its_channel_changes(unit):
     assert fitted_fef["den"] != [7200.0 ** 2, 2 * 7200.0, 1.0]  # the fitted FEF was another one
 
 
+def test_a_time_zone_for_a_unit_of_plain_tables_is_refused(unit):
+    """A unit's --time-zone / manifest reading table over a model that reads plain tables (t_s seconds): an
+    error saying so, not a silent switch to the trend-log reader and its gap rule."""
+    from incipient.monitor.unit import spec_from_model_file
+
+    tmp, _ = unit
+    with pytest.raises(ValueError, match=r"reads plain tables .* \(time_zone\) has nothing to apply to"):
+        spec_from_model_file(tmp / "hamm.npz", reading={"time_zone": "America/Chicago"})
+    assert spec_from_model_file(tmp / "hamm.npz", reading={"time_zone": None}).config.get("reading") is None
+
+
 def test_an_alarm_out_of_reach_is_said_at_start_and_in_the_forecast(unit):
     """A threshold f_hat cannot reach with the estimator's settings: monitor start warns that the alarm can
     never be raised, and the forecast says 'out of reach' instead of giving days."""

@@ -391,6 +391,17 @@ def test_a_long_exports_unit_column_gives_each_points_unit(tmp_path):
     log, _ = _read(tmp_path / "long.csv", raw)
     np.testing.assert_allclose(log.values["y"], (f - 32.0) / 1.8, rtol=0, atol=1e-12)
     np.testing.assert_allclose(log.values["u"], [0.1, 0.2, 0.3], rtol=0, atol=1e-12)
+    # units as BAS exports spell them ('F' for degF) and a status point whose unit cell is no unit ('On/Off')
+    bas = rows.copy()
+    bas["Units"] = ["F"] * 3 + ["%"] * 3
+    bas = pd.concat([bas, pd.DataFrame({"ts": stamps, "name": ["AHU:FAN"] * 3, "val": ["On", "Off", "On"],
+                                        "Units": ["On/Off"] * 3})], ignore_index=True)
+    bas.to_csv(tmp_path / "bas.csv", index=False)
+    raw_fan = {**raw, "columns": {**raw["columns"], "fan": {"role": "Supply_Fan_Status"}},
+               "reading": {**raw["reading"], "points": {**raw["reading"]["points"], "fan": "AHU:FAN"}}}
+    log3, _ = _read(tmp_path / "bas.csv", raw_fan, ("y", "u", "fan"))
+    assert all(np.array_equal(log3.values[c], log.values[c]) for c in ("y", "u"))
+    assert log3.values["fan"].tolist() == [1.0, 0.0, 1.0]
     rows.rename(columns={"Units": "EngUnit"}).to_csv(tmp_path / "named.csv", index=False)
     log2, _ = _read(tmp_path / "named.csv", {**raw, "reading": {**raw["reading"], "unit_column": "EngUnit"}})
     assert all(np.array_equal(log2.values[c], log.values[c]) for c in ("y", "u"))
@@ -399,11 +410,11 @@ def test_a_long_exports_unit_column_gives_each_points_unit(tmp_path):
     mixed = rows.copy()
     mixed.loc[2, "Units"] = "°C"
     mixed.to_csv(tmp_path / "mixed.csv", index=False)
-    with pytest.raises(ValueError, match=r"column 'y' \(point 'AHU:SAT'\): the unit column says °F at row 0 but °C "
-                                         r"at row 2"):
+    with pytest.raises(ValueError, match=r"column 'y' \(point 'AHU:SAT'\): the unit column says degF at row 0 but "
+                                         r"degC at row 2"):
         _read(tmp_path / "mixed.csv", raw)
     del raw["columns"]["y"]["model_unit"]
-    with pytest.raises(ValueError, match=r"column 'y': the file carries a unit \(°F\) but \[columns.y\] has no "
+    with pytest.raises(ValueError, match=r"column 'y': the file carries a unit \(degF\) but \[columns.y\] has no "
                                          "model_unit"):
         _read(tmp_path / "long.csv", raw)
 

@@ -27,7 +27,8 @@ CSV (``fleet.csv``): one row per unit, the columns ``id``, ``data`` (paths or gl
 ``time_format``; an empty cell leaves the setting at its default.
 
 Unknown keys (or columns) are an error that names them, so the schema can grow without a misspelt key
-ever being silently ignored.  The settings (model, schedule, gap rule, overrides, points mapping, alarm) are
+ever being silently ignored.  The settings (model, schedule, gap rule, overrides, points mapping, alarm,
+reading) are
 those a unit is *created* with, on its first update; a unit keeps them afterwards.
 """
 

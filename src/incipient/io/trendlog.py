@@ -138,7 +138,8 @@ class TrendLog:
         return out
 
     def summary(self):
-        """Plain data: samples, complete samples, per-column missing cells and empty samples, gaps."""
+        """Plain data: samples, complete samples, per-column missing cells and empty samples, gaps, and the
+        incomplete samples before the first complete one and after the last (``edge_samples``)."""
         first, lengths, bridged = self.gaps()
         return {"source": self.source, "samples": int(len(self.t_s)), "complete": int(self.complete.sum()),
                 "sample_time_s": self.sample_time_s, "points": dict(self.points),
@@ -263,7 +264,7 @@ def _point_for(name, col, resolved, available, source, required, declared=None):
         return None
     role = f" (role {col['role']!r})" if col.get("role") else ""
     hint = ""
-    if not col and declared is not None:  # not a [columns] entry: named elsewhere ([validity] conditions), misspelt?
+    if declared is not None and name not in declared:  # named elsewhere ([validity] conditions), misspelt?
         import difflib
 
         close = difflib.get_close_matches(name, list(declared), n=1)
@@ -317,8 +318,9 @@ def _long_unit_column(df, header, reading, source):
 
 def _point_unit(units, rows, name, point, source):
     """The one unit a long export's unit column gives the readings of ``point`` (None if its cells are empty)."""
-    text = np.array(["" if u is None or (isinstance(u, float) and np.isnan(u)) else str(u).strip() for u in units],
-                    dtype=object)
+    # each cell as a header's unit is read (F -> degF; 'On/Off', 'no-units' or an unknown word: no unit)
+    text = np.array(["" if u is None or (isinstance(u, float) and np.isnan(u)) else (_bas_unit(u) or "")
+                     for u in units], dtype=object)
     given = np.flatnonzero(text != "")
     if not given.size:
         return None

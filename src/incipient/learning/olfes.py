@@ -414,17 +414,19 @@ class OnlineLearning:
         if not accepted:
             info["reason"] = "the update does not lower the free-run error on the held-out data"
         elif self.mi_accept == "two-fold":  # the mirror image: learned from the last part, judged on the first
+            first_part = {k: v[:n_hold + L] for k, v in data.items()}
             try:
                 mirror, _ = self._learn(model, {k: v[n_hold:] for k, v in data.items()}, channel, first)
-            except ValueError:  # nothing to learn from the last part: no evidence for the update
-                mirror = model
-            first_part = {k: v[:n_hold + L] for k, v in data.items()}
-            old_b, new_b = model.score(first_part, "free-run"), mirror.score(first_part, "free-run")
-            accepted = bool(new_b < (1.0 - self.mi_accept_margin) * old_b)
-            info.update(accepted=accepted, free_run_rmse_old_first=old_b, free_run_rmse_new_first=new_b)
-            if not accepted:
-                info["reason"] = ("the update learned from the stage's last part does not lower the free-run "
-                                  "error on its first part")
+            except ValueError as err:  # nothing to learn from the last part: no evidence for the update
+                accepted = False
+                info.update(accepted=False, reason=f"the stage's last part cannot be learned from ({err})")
+            else:
+                old, new = model.score(first_part, "free-run"), mirror.score(first_part, "free-run")
+                accepted = bool(new < (1.0 - self.mi_accept_margin) * old)
+                info.update(accepted=accepted, free_run_rmse_old_first=old, free_run_rmse_new_first=new)
+                if not accepted:
+                    info["reason"] = ("the update learned from the stage's last part does not lower the free-run "
+                                      "error on its first part")
         if accepted:
             log.info("MI stage at %.0f s kept: %s", info["start_s"], info)
             return candidate, info

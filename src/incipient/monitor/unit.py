@@ -67,9 +67,15 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
         raw.setdefault(section, {})[name] = value
     given_reading = {k: v for k, v in (reading or {}).items() if v is not None}
     if given_reading:
+        from ..io.trendlog import uses_trend_log as _reads_logs
+
         unknown = sorted(set(given_reading) - set(UNIT_READING_KEYS))
         if unknown:
             raise ValueError(f"unknown [reading] setting(s) {unknown} for a unit; known: {list(UNIT_READING_KEYS)}")
+        if not _reads_logs(raw, points):
+            raise ValueError(f"{model_path} reads plain tables (t_s in seconds since 1970 UTC), not trend logs: a "
+                             f"time zone or stamp format ({', '.join(sorted(given_reading))}) has nothing to apply "
+                             "to; fit with a [reading] table for a unit that reads trend logs")
         raw["reading"] = {**(raw.get("reading") or {}), **given_reading}
     if points is not None:
         from ..io.points import load_points, resolve_points
