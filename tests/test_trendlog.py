@@ -407,6 +407,10 @@ def test_a_long_exports_unit_column_gives_each_points_unit(tmp_path):
     assert all(np.array_equal(log2.values[c], log.values[c]) for c in ("y", "u"))
     with pytest.raises(ValueError, match=r"no unit column 'Unit' \(set \[reading\] unit_column"):
         _read(tmp_path / "named.csv", {**raw, "reading": {**raw["reading"], "unit_column": "Unit"}})
+    from incipient.io.schema import ConfigError, validate_config
+
+    with pytest.raises(ConfigError, match="unit_column .* needs format = 'long'"):  # not ignored on a wide one
+        validate_config({**raw, "reading": {**raw["reading"], "format": "wide", "unit_column": "EngUnit"}}, "c.toml")
     mixed = rows.copy()
     mixed.loc[2, "Units"] = "°C"
     mixed.to_csv(tmp_path / "mixed.csv", index=False)

@@ -149,6 +149,13 @@ class Reading(_Strict):
                              "'UTC')") from None
         return v
 
+    @model_validator(mode="after")
+    def _unit_column_is_long(self):
+        if self.unit_column is not None and self.format != "long":
+            raise ValueError("unit_column names a long export's unit column: it needs format = 'long' (a wide "
+                             "export gives units in its header or a units row)")
+        return self
+
 
 class Fault(_Strict):
     """Where the fault enters and how the injection is scaled (Eq. 10-15)."""
