@@ -5,7 +5,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from .units import DAY_S, HOUR_S
+from .units import DAY_S, HOUR_S, time_origin
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -55,11 +55,10 @@ def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault est
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.2 * rows + 1.4), sharex=True,
                              height_ratios=[3, 1, 1][:rows])
     ax = axes[0]
-    origin, since = 0.0, ""
-    if t_s[0] > 10 * 365 * DAY_S:  # a date (after 1980): time since the first sample's midnight, UTC
+    origin, since = time_origin(t_s[0]), ""  # dated data: from the first sample's midnight, UTC (as the report)
+    if origin:
         import datetime as _dt
 
-        origin = float(np.floor(t_s[0] / DAY_S) * DAY_S)
         since = f" since {_dt.datetime.fromtimestamp(origin, _dt.timezone.utc):%Y-%m-%d} 00:00 UTC"
     t = (t_s - origin) / scale
     mi = np.asarray(stage) == "MI"

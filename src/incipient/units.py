@@ -1,7 +1,9 @@
 """Time constants used across the package (seconds), so that "a day" is written once, and a time in
 seconds since 1970 UTC as a person reads it."""
 
-__all__ = ["MINUTE_S", "HOUR_S", "DAY_S", "WEEK_S", "YEAR_S", "utc_text"]
+import math
+
+__all__ = ["MINUTE_S", "HOUR_S", "DAY_S", "WEEK_S", "YEAR_S", "EPOCH_FROM_S", "time_origin", "utc_text"]
 
 MINUTE_S = 60.0
 HOUR_S = 3_600.0
@@ -9,6 +11,15 @@ DAY_S = 86_400.0
 WEEK_S = 7 * DAY_S
 #: a year of 365 days (the fault rates "per year" of the coil studies)
 YEAR_S = 365.0 * DAY_S
+#: times from this many seconds on are dates (seconds since 1970 UTC, from September 2001); smaller ones are
+#: a record's own seconds from its start (a simulation's)
+EPOCH_FROM_S = 1e9
+
+
+def time_origin(t0_s):
+    """A figure's time zero for a record whose first sample is at ``t0_s``: the midnight (UTC) before it for
+    dated data (:data:`EPOCH_FROM_S`), else 0."""
+    return float(math.floor(t0_s / DAY_S) * DAY_S) if t0_s >= EPOCH_FROM_S else 0.0
 
 
 def utc_text(t_s):

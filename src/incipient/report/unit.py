@@ -14,13 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from ..monitor.forecast import DEFAULT_LEVEL, DEFAULT_WINDOW_DAYS
-from ..units import DAY_S
+from ..units import DAY_S, EPOCH_FROM_S, time_origin
 
 __all__ = ["UnitReport", "build_unit_report", "render_html", "write_unit_report", "EPOCH_FROM_S"]
 
 #: times at or after this many seconds are read as seconds since 1970-01-01 UTC (data whose time column
 #: held datetimes) and shown as dates; smaller ones as days from t = 0 (simulations)
-EPOCH_FROM_S = 1e9
 #: history columns the report reads, with what a part written before a column existed reads as
 _COLUMNS = {"t_s": None, "f_hat": None, "valid": True, "f_hat_lo": np.nan, "f_hat_hi": np.nan, "at_limit": False,
             "fault": np.nan}
@@ -101,7 +100,7 @@ class UnitReport:
     @property
     def time_origin_s(self):
         """The figure's time zero: t = 0, or the first day's midnight (UTC) for dated data."""
-        return math.floor(self.t_s[0] / DAY_S) * DAY_S if self.epoch_times else 0.0
+        return time_origin(self.t_s[0]) if self.t_s.size else 0.0
 
     @property
     def time_label(self):
