@@ -41,6 +41,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..io.trendlog import UNIT_READING_KEYS
 from ..units import HOUR_S
 from .errors import ManifestError
 
@@ -52,7 +53,7 @@ MANIFEST_VERSION = 1
 UNIT_KEYS = ("id", "data", "model", "online", "max_gap_s", "estimator", "points", "alarm", "reading")
 _DEFAULT_KEYS = ("model", "online", "max_gap_s", "estimator", "points", "alarm", "reading")
 #: keys of a ``reading`` table: how the unit's exports write their time stamps, over the model's [reading]
-READING_KEYS = ("time_zone", "time_format")
+READING_KEYS = UNIT_READING_KEYS
 #: keys of an ``alarm`` table, named and in the units of ``incipient monitor start``'s ``--alarm-*`` options:
 #: threshold and clear level in fault units (those of f_hat), persistence and clear times in valid hours
 ALARM_KEYS = ("threshold", "clear", "persistence_h", "clear_h")

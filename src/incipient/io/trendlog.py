@@ -40,7 +40,7 @@ import numpy as np
 from .cells import parse_cells
 from .points import PointError, match_name, resolve_points
 
-__all__ = ["TrendLog", "TrendLogWarning", "read_trend_log", "uses_trend_log", "reading_settings",
+__all__ = ["TrendLog", "TrendLogWarning", "read_trend_log", "uses_trend_log", "reading_settings", "UNIT_READING_KEYS",
            "TRENDLOG_COLUMN_KEYS"]
 
 #: keys of [columns.NAME] that only a trend log reads
@@ -56,6 +56,11 @@ def uses_trend_log(raw, points=None):
     column with a trend-log key (:data:`TRENDLOG_COLUMN_KEYS`), or a points mapping is given."""
     return bool(points) or raw.get("reading") is not None or \
         any(k in c for c in raw.get("columns", {}).values() for k in TRENDLOG_COLUMN_KEYS)
+
+
+#: the [reading] keys a unit may set over its model's: how the unit's exports write their time stamps
+#: (``monitor start --time-zone/--time-format``, a fleet manifest's ``reading`` table)
+UNIT_READING_KEYS = ("time_zone", "time_format")
 
 
 def reading_settings(raw):

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.trendlog import UNIT_READING_KEYS
 from ..units import DAY_S
 from .core import FaultMonitor
 from .spec import DEFAULT_MAX_GAP_S, MonitorSpec
@@ -29,11 +30,6 @@ ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
                        "fault_gain": ("fault", "gain"), "fault_kind": ("fault", "kind")}
 
 
-#: the [reading] keys a unit may set over its model's: how the unit's exports are written (not the model)
-UNIT_READING_KEYS = ("time_column", "time_zone", "time_format", "format", "point_column", "value_column",
-                     "unit_column", "duplicates")
-
-
 def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, alarm=None,
                          points=None, warn_alarm=True, reading=None, **guards):
     """A :class:`MonitorSpec` from a model written by ``incipient fit`` (its configuration is stored in it),
@@ -44,7 +40,7 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     the one kept with the model (one model, many units whose exports name their points differently).
     ``warn_alarm``: warn when the alarm can never be raised with these settings (False where no alarm is
     watched, as in ``incipient estimate``).  ``reading``: this unit's [reading] keys over the model's
-    (:data:`UNIT_READING_KEYS`: how its exports are written, e.g. its ``time_zone``)."""
+    (:data:`~incipient.io.trendlog.UNIT_READING_KEYS`: how its exports write their time stamps)."""
     from ..io import ModelConfig
     from ..models import FuzzyRelationalModel
 
