@@ -181,7 +181,9 @@ def load_unit(path):
             fmt = json.loads(str(f["format"]))
         except ValueError as err:
             raise StateFileError(f"{where}: damaged monitor state file ({err})") from None
-        if isinstance(fmt, dict) and fmt.get("format") == "incipient-frm":
+        from ..models.fuzzy_relational import MODEL_FORMAT
+
+        if isinstance(fmt, dict) and fmt.get("format") == MODEL_FORMAT["format"]:
             raise StateFileError(f"{where}: a model written by `incipient fit`, not a unit's state; make a unit "
                                  f"of it with `incipient monitor start --model {path} --out UNIT.state`")
         try:
