@@ -16,6 +16,12 @@ How it measures (on this machine, LocalCluster worker processes of one thread ea
   task-phase rate and adds one start-up.
 - ``samples_per_s``: the same rate in samples (10-s samples: a unit-year is 3.15 M of them; a 1-minute
   trend log's unit-year has 0.53 M).
+- ``unit_years_per_minute_1_minute_data`` (and ``samples_per_s_1_minute_data``,
+  ``minutes_for_1000_unit_years_1_minute_data``, ``seconds_per_unit_year_in_update_1_minute_data``): the same
+  measurement, 2 workers, on a second compute-bound fleet sampled as a building trend log is, every minute
+  (``--trend-units`` x ``--trend-days``, default 8 x 365 = 8 unit-years; ``fleet simulate --sample-time 60``:
+  the plant simulated at 10 s, every sixth row kept, the shared model fitted on data sampled the same way).
+  A unit-year is then 0.53 M samples.  ``unit_years_per_minute`` stays the figure at the paper's 10 s.
 - ``scaling_1_to_2_workers``: task-phase time with 1 worker / with 2.
 - ``unit_years_per_minute_without_trust`` (and ``seconds_per_unit_year_in_update_without_trust``): the same
   fleet with the model's confidences saved without its trust record (no validity rule, no band), 2 workers:
@@ -32,6 +38,7 @@ How it measures (on this machine, LocalCluster worker processes of one thread ea
 The last stdout line is a JSON object with these keys.
 
     python benchmarks/bench_fleet.py [--units 8] [--days 182.5] [--small-units 120] [--repeat 2]
+                                     [--trend-units 8] [--trend-days 365]
 """
 
 import argparse
@@ -46,6 +53,7 @@ from incipient.fleet import simulate_fleet, update_fleet
 
 YEAR_S = 365 * 86_400.0
 SAMPLE_S = 10.0
+TREND_SAMPLE_S = 60.0
 TARGET_UNIT_YEARS_PER_MINUTE = 200.0
 TARGET_SCALING = 1.8
 
@@ -84,12 +92,31 @@ def _without_trust(manifest, root):
     return path
 
 
+def _trend_figures(run, startup):
+    """The 1-minute fleet's figures (2 workers): unit-years per minute of the task phase, and the rest."""
+    rows = sum(o.rows_added for o in run.outcomes)
+    unit_years = rows * TREND_SAMPLE_S / YEAR_S
+    t = run.run["timing"]
+    rate = unit_years / (t["run_s"] / 60.0)
+    return {"unit_years_per_minute_1_minute_data": rate,
+            "samples_per_s_1_minute_data": rows / t["run_s"],
+            "seconds_per_unit_year_in_update_1_minute_data": t["compute_s"] / unit_years,
+            "minutes_for_1000_unit_years_1_minute_data": 1000.0 / rate + startup / 60.0,
+            "unit_years_measured_1_minute_data": unit_years,
+            "run_s_2_workers_1_minute_data": t["run_s"],
+            "overhead_fraction_1_minute_data": t["overhead_fraction"],
+            "worker_peak_mb_1_minute_data": run.run["worker_peak_mb"],
+            "target_met_1_minute_data": rate >= TARGET_UNIT_YEARS_PER_MINUTE}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--units", type=int, default=8)
     ap.add_argument("--days", type=float, default=182.5)
     ap.add_argument("--small-units", type=int, default=120)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--trend-units", type=int, default=8, help="units of the 1-minute fleet (0: none)")
+    ap.add_argument("--trend-days", type=float, default=365.0)
     ap.add_argument("--keep", action="store_true", help="keep the temporary directory")
     args = ap.parse_args()
     root = Path(tempfile.mkdtemp(prefix="bench_fleet_"))
@@ -99,12 +126,15 @@ def main():
     t0 = time.perf_counter()
     big = simulate_fleet(root / "big", args.units, args.days, seed=1, models="shared")
     small = simulate_fleet(root / "small", args.small_units, 1, seed=2, models="shared")
+    trend = (simulate_fleet(root / "trend", args.trend_units, args.trend_days, seed=3, models="shared",
+                            sample_time_s=TREND_SAMPLE_S) if args.trend_units > 0 else None)
     print(f"  simulated in {time.perf_counter() - t0:.0f} s", flush=True)
 
     r2 = _run(big.manifest, root, 2, args.repeat)
     r1 = _run(big.manifest, root, 1, args.repeat)
     rs = _run(small.manifest, root, 2, 1)
     rp = _run(_without_trust(big.manifest, root), root, 2, args.repeat)
+    rt = _run(trend.manifest, root, 2, args.repeat) if trend is not None else None
     rows = sum(o.rows_added for o in r2.outcomes)
     unit_years = rows * SAMPLE_S / YEAR_S
     t2, t1, ts = r2.run["timing"], r1.run["timing"], rs.run["timing"]
@@ -137,6 +167,7 @@ def main():
         "small_seconds_per_unit_day": ts["compute_s"] / args.small_units,
         "targets_met": {"unit_years_per_minute": rate >= TARGET_UNIT_YEARS_PER_MINUTE,
                         "scaling_1_to_2_workers": t1["run_s"] / t2["run_s"] >= TARGET_SCALING},
+        **(_trend_figures(rt, startup) if rt is not None else {}),
         "load_average_before": load0[0], "load_average_after": os.getloadavg()[0],
         "cpu_count": os.cpu_count(),
     }
@@ -153,7 +184,13 @@ def main():
     print(f"  workers: start-up {out['worker_startup_s']:.2f} s (process {out['worker_process_start_s']:.2f} s old), "
           f"kernels compiled {out['kernels_compiled']}, loaded {out['kernels_loaded']}; peak {out['worker_peak_mb']:.0f} MB "
           f"({out['worker_peak_mb_small_units']:.0f} MB with one-day units)")
-    print(f"  1,000 unit-years would take {out['minutes_for_1000_unit_years']:.1f} min "
+    if rt is not None:
+        print(f"  1-minute data ({args.trend_units} units x {args.trend_days:g} days): "
+              f"{out['unit_years_per_minute_1_minute_data']:.1f} unit-years/min on 2 workers "
+              f"({out['samples_per_s_1_minute_data'] / 1e6:.2f} M samples/s, "
+              f"{out['seconds_per_unit_year_in_update_1_minute_data']:.2f} s per unit-year in the updates); "
+              f"1,000 unit-years would take {out['minutes_for_1000_unit_years_1_minute_data']:.1f} min")
+    print(f"  1,000 unit-years (10-s data) would take {out['minutes_for_1000_unit_years']:.1f} min "
           f"(target <= 5 min, i.e. >= {TARGET_UNIT_YEARS_PER_MINUTE:g} unit-years/min); load average "
           f"{load0[0]:.2f} before, {out['load_average_after']:.2f} after")
     if not args.keep:

@@ -319,7 +319,8 @@ def test_every_option_has_help_text_that_states_its_default():
     assert not silent, silent
     assert all(cmd.help for _, cmd in _commands(main))
     res = CliRunner().invoke(main, ["estimate", "--help"])
-    assert "[default: estimates.csv]" in res.output and "Default: none (fault estimation only" in res.output
+    shown = " ".join(res.output.split())  # as a reader reads it, whatever the terminal's wrapping
+    assert "[default: estimates.csv]" in shown and "Default: none (fault estimation only" in shown
     res = CliRunner().invoke(main, ["--help"])
     text = " ".join(res.output.split())
     assert res.exit_code == 0 and "incipient (slowly growing) faults" in text

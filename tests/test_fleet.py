@@ -202,6 +202,35 @@ def test_manifest_points_and_alarm_settings(sim, tmp_path):
                                             "points": "maps/broken.toml"}]}, base=tmp_path)
 
 
+def test_a_fleet_sampled_every_minute_keeps_every_sixth_row_and_its_model_runs_at_that_rate(tmp_path):
+    from incipient.models import FuzzyRelationalModel
+
+    from incipient.fleet.simulate import _faults
+    from incipient.plants.coil import CoolingCoilSubsystem
+
+    minute = simulate_fleet(tmp_path / "s60", 2, 1, seed=5, models="shared", train_days=2, sample_time_s=60)
+    for sc in minute.units:  # the unit simulated again at the simulator's 10 s, from its recorded scenario
+        uid = sc["unit"]
+        rec = CoolingCoilSubsystem(sc["design"]).simulate(86_400.0, faults=_faults(sc), seed=sc["seed"])
+        b = pd.read_parquet(minute.out_dir / "data" / f"{uid}.parquet")
+        assert len(b) == 1440 and b["t_s"].iloc[0] == 60.0 and np.all(np.diff(b["t_s"]) == 60.0)
+        for c in DATA_COLUMNS:  # instantaneous samples: every sixth 10-s row
+            assert np.array_equal(b[c].to_numpy(), np.asarray(rec[c])[5::6]), c
+        t = pd.read_parquet(minute.out_dir / "truth" / f"{uid}.parquet")
+        assert np.array_equal(t["t_s"], b["t_s"])
+    model = FuzzyRelationalModel.load(minute.models["shared"])
+    assert model.sample_time_s == 60.0 and model.saved_extra_["config"]["sample_time_s"] == 60.0
+    assert json.loads((minute.out_dir / "simulation.json").read_text())["sample_time_s"] == 60.0
+    entry = FleetManifest.load(minute.manifest).unit("ahu-0001")
+    df = pd.read_parquet(entry.data[0])
+    monitor = FaultMonitor(spec_from_model_file(entry.model))
+    result, _ = monitor.update({c: df[c].to_numpy() for c in df.columns}, monitor.start())
+    assert len(result.f_hat) == 1440 and result.valid.any() and np.all(np.isfinite(result.f_hat))
+    with pytest.raises(ValueError, match=r"sample_time_s must be a whole multiple of the simulator's 10 s step, got 15"):
+        simulate_fleet(tmp_path / "bad", 1, 1, sample_time_s=15)
+    assert not (tmp_path / "bad").exists()
+
+
 def test_batches_hold_about_a_second_of_work():
     small = [UnitTask(f"s{i}", "", (), rows=8640) for i in range(100)]  # a unit-day each
     big = [UnitTask(f"b{i}", "", (), rows=3_153_600) for i in range(3)]  # a unit-year each

@@ -127,6 +127,15 @@ def test_overlapping_or_earlier_data_are_refused(coil):
         mon.update(df.iloc[50:200], s)
     with pytest.raises(DataOrderError, match=r"every row lies at or before that"):
         mon.update(df.iloc[:100], s)
+    # a file that starts with the last sample seen, unchanged (daily exports with both midnights): skipped
+    r_again, s_again = mon.update(df.iloc[99:200], s)
+    r_next, s_next = mon.update(df.iloc[100:200], s)
+    assert len(r_again.f_hat) == 100 and np.array_equal(r_again.t_s, r_next.t_s)
+    assert np.array_equal(r_again.f_hat, r_next.f_hat) and s_again.n_samples == s_next.n_samples == 200
+    changed = df.iloc[99:200].copy()  # the same time with another reading is an overlap, refused
+    changed.loc[changed.index[0], "t_ao_degc"] += 0.1
+    with pytest.raises(DataOrderError, match=r"its first 1 row\(s\) lie at or before that"):
+        mon.update(changed, s)
     shuffled = df.iloc[100:200].sample(frac=1.0, random_state=1)
     with pytest.raises(DataOrderError, match="must increase"):
         mon.update(shuffled, s)
@@ -201,6 +210,11 @@ def test_state_file_checks_format_version_and_shapes(coil, tmp_path):
     with pytest.raises(StateFileError, match=r"a model written by `incipient fit`, not a unit's state; make a unit of "
                                              r"it with `incipient monitor start --model"):
         load_unit(tmp_path / "model.npz")
+    from incipient.monitor.unit import update_unit
+
+    with pytest.raises(StateFileError, match="not a unit's state"):  # and no lock file is left beside the model
+        update_unit(tmp_path / "model.npz", tmp_path / "data.csv")
+    assert sorted(p.name for p in tmp_path.glob("model*")) == ["model.npz"]
 
 
 def test_hammerstein_frm_monitor_is_exact_in_chunks():

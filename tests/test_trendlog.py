@@ -627,6 +627,16 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
     assert res.exit_code == 0 and model.exists(), res.output
     assert "(3 segment(s))" in res.output  # the two outages split the record
     assert "WARNING: train.csv: column 'valve_frac' (point 'AHU-1:CLG-VLV '): 4 cell(s) missing" in res.output
+    # two training files that share hours would use them twice: refused, naming both files and the hours
+    trows = pd.read_csv(train, dtype=str, keep_default_na=False)
+    trows.iloc[: int(0.6 * len(trows))].to_csv(tmp_path / "a.csv", index=False)
+    trows.iloc[int(0.4 * len(trows)):].to_csv(tmp_path / "b.csv", index=False)
+    res = runner.invoke(main, ["fit", "--data", str(tmp_path / "a.csv"), "--data", str(tmp_path / "b.csv"),
+                               "--config", str(example / "coil_trendlog.toml"), "--points",
+                               str(example / "ahu1_points.toml"), "--out", str(tmp_path / "twice.npz"), "--no-refine"])
+    assert res.exit_code != 0 and not (tmp_path / "twice.npz").exists()
+    assert re.search(r"the data files '.*a\.csv' and '.*b\.csv' cover the same time \(2017-07-04 10:00:00 UTC "
+                     r".* to 2017-07-05 00:02:00 UTC .*\): those rows would be used twice", res.output), res.output
     out = tmp_path / "est.csv"
     res = runner.invoke(main, ["estimate", "--model", str(model), "--data", str(test), "--out", str(out),
                                "--points", str(example / "ahu1_points.csv")])
@@ -751,3 +761,81 @@ def test_a_decimal_comma_is_refused_and_inf_is_no_reading():
     values, counts = parse_cells(["inf", "1", "-Infinity", "2.5"], "T")
     assert np.isnan(values[[0, 2]]).all() and list(values[[1, 3]]) == [1.0, 2.5] and counts.missing == 2
     assert parse_cells(["1,234.5", "7"], "T")[0][0] == 1234.5  # a thousands separator is still one
+
+
+# ---------------------------------------------------------------- logs the model cannot sample
+def test_a_log_sparser_than_the_model_samples_is_refused_not_interpolated(tmp_path):
+    n = 60
+    stamps = list(pd.date_range("2017-09-20 13:00", periods=n, freq="300s").strftime("%m/%d/%Y %H:%M"))
+    path = _csv(tmp_path, {"Time": stamps, "y": 20.0 + np.arange(n) * 0.01, "u": np.linspace(0, 1, n)})
+    with pytest.raises(ValueError, match=r"log.csv: point 'y' \(column 'y'\) is logged every 300 s \(the median "
+                                         r"spacing of its 60 readings\) but the model samples every 60 s: about 4 of "
+                                         r"every 5 samples would be interpolated .*sample_time_s = 300"):
+        _read(path, _raw())
+    raw = _raw()
+    raw["sample_time_s"] = 300.0  # a model at the log's interval reads it
+    log, _ = _read(path, raw)
+    assert len(log.table()["t_s"]) == n
+    raw = _raw()  # a change-of-value point may be sparse: it is held, not interpolated
+    raw["columns"]["u"]["cov"] = True
+    dense = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", n), "y": 20.0 + np.arange(n) * 0.01,
+                            "u": [0.5 if k % 5 == 0 else "" for k in range(n)]}, "cov.csv")
+    log, _ = _read(dense, raw)
+    assert len(log.table()["t_s"]) == n
+
+
+@pytest.mark.parametrize("fmt, cell", [("excel", lambda ts: f"{(ts - pd.Timestamp('1899-12-30')) / pd.Timedelta(days=1):.8f}"),
+                                       ("unix-ms", None)])
+def test_spreadsheet_serial_days_and_milliseconds_are_named_and_read_with_their_format(tmp_path, fmt, cell):
+    local = pd.date_range("2017-09-20 13:00", periods=5, freq="60s")
+    if fmt == "excel":
+        stamps = [cell(ts) for ts in local]  # a spreadsheet's serial days, local wall-clock time
+        hint = r"holds numbers from 42998.5416667 to 42998.5444444, a median 0.000694 apart: as seconds since " \
+               r"1970 5 rows would fall within 0.00278 s of 1 January 1970; .*time_format = \"excel\""
+    else:
+        stamps = [str(int(ts.tz_localize(ZONE).timestamp() * 1000)) for ts in local]
+        hint = r"holds numbers up to 1505927040000, which as seconds since 1970 lie thousands of years ahead; .*" \
+               r"time_format = \"unix-ms\""
+    path = _csv(tmp_path, {"Time": stamps, "y": [20.0] * 5, "u": [0.5] * 5})
+    with pytest.raises(TimeStampError, match=hint):
+        _read(path, _raw())
+    log, _ = _read(path, _raw(time_format=fmt))
+    expected = [ts.tz_localize(ZONE).timestamp() for ts in local]
+    np.testing.assert_allclose(log.t_s, expected, rtol=0, atol=1e-3)  # 13:00 EDT is 17:00 UTC
+    assert log.t_s[0] == _utc("2017-09-20 17:00")
+    with pytest.raises(TimeStampError, match=rf"'9/20/2017 13:00' at row 0 is not a number, but \[reading\] "
+                                             rf"time_format = '{fmt}' reads numbers"):
+        _read(_csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 3, "%-m/%d/%Y %H:%M"), "y": [20.0] * 3,
+                              "u": [0.5] * 3}, "text.csv"), _raw(time_format=fmt))
+
+
+def test_a_windows_export_with_semicolons_and_decimal_commas_reads_with_its_reading_keys(tmp_path):
+    stamps = _minutes("2017-09-20 13:00", 4)
+    path = tmp_path / "win.csv"
+    text = "Time;y (°F);u\n" + "".join(f"{s};{68 + k},5;0,{k + 1}\n" for k, s in enumerate(stamps))
+    path.write_bytes(text.encode("cp1252"))
+    raw = _raw()
+    raw["columns"]["y"].update(model_unit="degC")
+    with pytest.raises(ValueError, match=r"win.csv: not utf-8 text \(byte 0xb0 at position 8, '°' in Windows-1252\); "
+                                         r"give its encoding, e.g. \"cp1252\""):
+        _read(path, raw)
+    raw["reading"]["encoding"] = "cp1252"
+    with pytest.raises(ValueError, match=r"the header reads as one column 'Time;y \(°F\);u': cells separated by ';'\? "
+                                         r"set \[reading\] delimiter = \";\""):
+        _read(path, raw)
+    raw["reading"]["delimiter"] = ";"
+    with pytest.raises(ValueError, match=r"a decimal comma\? set \[reading\] decimal = \",\""):
+        _read(path, raw)
+    raw["reading"]["decimal"] = ","
+    log, _ = _read(path, raw)
+    np.testing.assert_allclose(log.values["y"], (68.5 + np.arange(4) - 32.0) * 5.0 / 9.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.values["u"], [0.1, 0.2, 0.3, 0.4], rtol=0, atol=1e-15)
+
+
+def test_a_comma_before_three_digits_after_a_zero_is_no_thousands_separator():
+    from incipient.io.cells import parse_cells
+
+    assert parse_cells(np.array(["1,250", "12,500.5"]), "x")[0].tolist() == [1250.0, 12500.5]
+    with pytest.raises(ValueError, match=r"a decimal comma\?.*'0,125'"):
+        parse_cells(np.array(["0,125"]), "x")
+    assert parse_cells(np.array(["0,125", "-1,5"]), "x", decimal=",")[0].tolist() == [0.125, -1.5]

@@ -94,6 +94,24 @@ def main(ctx, verbose, debug):
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
 
 
+def _export_text_options(whose):
+    """The options that read ``whose`` text over the model's [reading] table: encoding, delimiter, decimal."""
+    def add(cmd):
+        for opt in reversed((
+            click.option("--encoding", default=None,
+                         help=f"The text encoding of {whose} CSV files (e.g. cp1252) over the model's [reading] "
+                              "encoding.  Default: the model's (utf-8 unless it says otherwise)."),
+            click.option("--delimiter", default=None,
+                         help=f"The character between {whose} cells (e.g. ';') over the model's [reading] "
+                              "delimiter.  Default: the model's (a comma unless it says otherwise)."),
+            click.option("--decimal", type=click.Choice([".", ","]), default=None,
+                         help=f"The decimal mark of {whose} numbers over the model's [reading] decimal.  Default: "
+                              "the model's (a point unless it says otherwise)."))):
+            cmd = opt(cmd)
+        return cmd
+    return add
+
+
 @main.command()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="out", show_default=True,
               help="Directory for demo.png, demo.csv and demo.json.")
@@ -419,7 +437,8 @@ def _echo_warnings(caught):
 @click.option("--points", "points_path", type=click.Path(exists=True, dir_okay=False), default=None,
               help="This unit's mapping file (.toml or .csv) for a trend log.  Default: the one kept with the "
                    "model, if any.")
-def estimate(model_path, data_path, out_path, online, points_path):
+@_export_text_options("the export's")
+def estimate(model_path, data_path, out_path, online, points_path, encoding, delimiter, decimal):
     """Estimate the fault size per sample with the FRSMO (optionally with on-line learning), from rest; for a
     unit watched day after day use `incipient monitor`."""
     import warnings
@@ -436,7 +455,8 @@ def estimate(model_path, data_path, out_path, online, points_path):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            spec = spec_from_model_file(model_path, _schedule_option(online), warn_alarm=False)
+            spec = spec_from_model_file(model_path, _schedule_option(online), warn_alarm=False,
+                                        reading={"encoding": encoding, "delimiter": delimiter, "decimal": decimal})
             # a bar on stderr, only when it is a terminal (none in logs or pipes)
             with tqdm(total=count_rows(data_path), unit="row", desc="estimate", leave=False, unit_scale=True,
                       disable=None) as bar:
@@ -554,10 +574,11 @@ def monitor():
 @click.option("--time-format", default=None,
               help="This unit's exports' strftime format of the stamps (e.g. '%d/%m/%Y %H:%M' for day first) over "
                    "the model's [reading] time_format.  Default: the model's.")
+@_export_text_options("this unit's exports'")
 @click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
 def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, points_path,
                   fault_column, fault_gain, fault_kind, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h,
-                  alarm_clear_h, time_zone, time_format, force):
+                  alarm_clear_h, time_zone, time_format, encoding, delimiter, decimal, force):
     """Create a unit to monitor from a fitted model (with its alarm rule: docs/report.md).
 
     A model fitted without a [fault] table gets its fault channel here (--fault-column, --fault-gain,
@@ -577,7 +598,8 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                             {"threshold": alarm_threshold, "clear": alarm_clear,
                              "persistence_s": alarm_persistence_h * 3600.0,
                              "clear_s": None if alarm_clear_h is None else alarm_clear_h * 3600.0},
-                            {"time_zone": time_zone, "time_format": time_format})
+                            {"time_zone": time_zone, "time_format": time_format, "encoding": encoding,
+                             "delimiter": delimiter, "decimal": decimal})
     _echo_warnings(caught)
     sched = spec.schedule
     click.echo(f"started {path}: {spec.output} from {', '.join(spec.inputs)}, fault on "
@@ -865,15 +887,19 @@ def fleet_report(fleet_dir, out_path, unit_pages):
 @click.option("--train-days", type=float, default=None,
               help="Days of fault-free data the models are fitted on (default 28; a fit takes about a minute then). "
                    "A shorter record fits faster but calibrates a narrower band: expect false alarms.")
+@click.option("--sample-time", "sample_time_s", type=float, default=None,
+              help="Seconds between samples, a whole multiple of 10 (default 10, the paper's; 60 is a building "
+                   "trend log's minute).  The models are fitted at the same rate.")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, train_days, no_progress):
+def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, train_days, sample_time_s, no_progress):
     """Simulate a fleet of coil units with random faults: data files, truth apart, a manifest and models."""
     from .fleet.commands import simulate_command
 
     try:
         simulate_command(n_units, days, out_dir, seed=seed, daily=daily, models=models,
                          designs=None if designs is None else [d.strip() for d in designs.split(",") if d.strip()],
-                         train_days=train_days, echo=click.echo, progress=not no_progress)
+                         train_days=train_days, sample_time_s=sample_time_s, echo=click.echo,
+                         progress=not no_progress)
     except (ValueError, OSError) as err:
         raise DataError(str(err)) from None
 

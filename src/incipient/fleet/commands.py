@@ -118,14 +118,14 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
 
 
 def simulate_command(units, days, out_dir, seed=0, daily=False, models="per-design", designs=None, train_days=None,
-                     echo=print,
-                     progress=True):
+                     sample_time_s=None, echo=print, progress=True):
     """``incipient fleet simulate``: a :class:`~incipient.fleet.simulate.SimulatedFleet`."""
     from ..plants.coil import DESIGNS
     from .simulate import simulate_fleet
 
     n_models = 1 if models == "shared" else min(int(units), len(set(designs or DESIGNS)))
-    echo(f"simulating {units} units x {days:g} days ({models} model{'s' if models == 'per-design' else ''}) "
+    every = "" if sample_time_s is None else f", a sample every {sample_time_s:g} s"
+    echo(f"simulating {units} units x {days:g} days ({models} model{'s' if models == 'per-design' else ''}{every}) "
          f"-> {out_dir} ...")
     if n_models >= 1:
         echo(f"  fitting {n_models} model(s) as `incipient fit` does (held-out days, band): about a minute each")
@@ -139,7 +139,8 @@ def simulate_command(units, days, out_dir, seed=0, daily=False, models="per-desi
 
         sim = simulate_fleet(out_dir, units, days, seed=seed, daily=daily, models=models, designs=designs,
                              progress=simulated, fitting=fitting,
-                             **({} if train_days is None else {"train_days": train_days}))
+                             **({} if train_days is None else {"train_days": train_days}),
+                             **({} if sample_time_s is None else {"sample_time_s": sample_time_s}))
     kinds = {}
     for u in sim.units:
         kinds[u["fault"]] = kinds.get(u["fault"], 0) + 1

@@ -18,13 +18,14 @@ TOML (``fleet.toml``)::
     points = "maps/ahu-0001.toml"       # the unit's mapping file for its trend logs (as `monitor start --points`)
     alarm = { threshold = 0.02 }        # merged over the defaults' alarm table
     reading = { time_zone = "America/Chicago" }  # READING_KEYS over the model's [reading] (as `monitor start
-                                        # --time-zone/--time-format`), merged over the defaults' reading table
+                                        # --time-zone/--time-format/--encoding/--delimiter/--decimal`), merged over the
+                                        # defaults' reading table
 
 CSV (``fleet.csv``): one row per unit, the columns ``id``, ``data`` (paths or globs separated by ``;``),
 ``model``, and optionally ``online``, ``max_gap_s``, one column per estimator override (``c1``, ``c2``,
 ``aaf_tau_s``, ``fef_tau_s``, ``injection_gain``), ``points``, one column per alarm setting
 (``alarm_threshold``, ``alarm_clear``, ``alarm_persistence_h``, ``alarm_clear_h``) and ``time_zone``,
-``time_format``; an empty cell leaves the setting at its default.
+``time_format``, ``encoding``, ``delimiter``, ``decimal``; an empty cell leaves the setting at its default.
 
 Unknown keys (or columns) are an error that names them, so the schema can grow without a misspelt key
 ever being silently ignored.  The settings (model, schedule, gap rule, overrides, points mapping, alarm,

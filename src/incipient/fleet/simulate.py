@@ -15,6 +15,10 @@ Layout of ``OUT``::
     OUT/truth/<id>.parquet        t_s and the true fault per sample (fault_air_flow_reduction_kg_s, ...)
     OUT/simulation.json           the fleet seed and the settings
 
+The data are sampled every ``sample_time_s`` (default 10 s, the paper's FRM sample time; 60 s is a
+building trend log's minute): the plant is simulated at 10 s and every k-th row is kept, an instantaneous
+sample as a trend log records it, and the models are fitted on data sampled the same way.
+
 Scenarios (drawn from the fleet seed, each unit's simulator seed recorded): designs in a shuffled cycle over
 D1-D9 (every design appears once there are nine units); a unit is healthy with probability
 ``healthy_fraction``, otherwise it gets air-side fouling (an air-flow reduction growing at 5-30 % of design
@@ -36,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["simulate_fleet", "SimulatedFleet", "coil_model_config", "fit_coil_model", "FAULT_KINDS",
-           "RATE_PER_YEAR", "TRAIN_DAYS", "TRAIN_SEED", "TRAIN_AIR_FLOW", "MODEL_CHOICES"]
+           "RATE_PER_YEAR", "TRAIN_DAYS", "TRAIN_SEED", "TRAIN_AIR_FLOW", "MODEL_CHOICES", "SIM_STEP_S"]
 
 FAULT_KINDS = ("none", "fouling", "actuator-drift")
 #: range of the random fault rates, per year (fouling: fraction of design air flow; actuator: of travel)
@@ -46,17 +50,19 @@ TRAIN_DAYS = 28
 TRAIN_SEED = 11
 TRAIN_AIR_FLOW = (0.6, 1.05)
 MODEL_CHOICES = ("shared", "per-design")
+#: the simulator's recorded step, s: a fleet's sample time is a whole multiple of it
+SIM_STEP_S = 10.0
 #: D1's nominal air flow, kg/s: the shared model's air-flow range and injection gain are for it
 _D1_AIR_KG_S = 4.0
 
 
-def coil_model_config(m_air_nom_kg_s=_D1_AIR_KG_S):
+def coil_model_config(m_air_nom_kg_s=_D1_AIR_KG_S, sample_time_s=SIM_STEP_S):
     """The coil FRM's configuration (``examples/coil_model.toml`` without its ``[truth]`` table: the data of a
     fleet carry no truth), with the air-flow range (0.55-1.05 of nominal) and the injection gain (half the
-    nominal flow per unit) for a coil of ``m_air_nom_kg_s``."""
+    nominal flow per unit) for a coil of ``m_air_nom_kg_s``, sampled every ``sample_time_s``."""
     scale = float(m_air_nom_kg_s) / _D1_AIR_KG_S
     return {
-        "sample_time_s": 10.0,
+        "sample_time_s": float(sample_time_s),
         "output": "t_ao_degc",
         "antecedents": [{"column": "u_v", "lag": 1}, {"column": "m_air_desired_kg_s", "lag": 1},
                         {"column": "t_ao_degc", "lag": 1}, {"column": "t_ao_degc", "lag": 2}],
@@ -69,8 +75,24 @@ def coil_model_config(m_air_nom_kg_s=_D1_AIR_KG_S):
     }
 
 
-def fit_coil_model(path, design="D1", days=TRAIN_DAYS, seed=TRAIN_SEED, per_design=False):
-    """Fit the coil FRM on ``days`` of fault-free data of ``design`` with the air flow moving and write it to
+def _decimation(sample_time_s):
+    """Rows of the 10-s simulation per sample (``sample_time_s`` a whole multiple of :data:`SIM_STEP_S`)."""
+    k = float(sample_time_s) / SIM_STEP_S
+    if not (np.isfinite(k) and k >= 1.0 and abs(k - round(k)) < 1e-9):
+        raise ValueError(f"sample_time_s must be a whole multiple of the simulator's {SIM_STEP_S:g} s step, "
+                         f"got {sample_time_s!r}")
+    return int(round(k))
+
+
+def _sampled(rec, columns, sample_time_s):
+    """The columns of a 10-s simulation record kept every ``sample_time_s`` (the rows at t = T, 2T, ...)."""
+    k = _decimation(sample_time_s)
+    return {c: np.asarray(rec[c])[k - 1::k] for c in columns}
+
+
+def fit_coil_model(path, design="D1", days=TRAIN_DAYS, seed=TRAIN_SEED, per_design=False, sample_time_s=SIM_STEP_S):
+    """Fit the coil FRM on ``days`` of fault-free data of ``design`` with the air flow moving (sampled every
+    ``sample_time_s``) and write it to
     ``path`` as ``incipient fit`` does without ``--tune``: the last quarter of the record held out, the fit
     refined for free run (:func:`~incipient.trust.fitting.fit_for_estimation`), the fault channel checked
     and the band calibrated on the held-out fault-free days, with the configured estimator settings; the
@@ -84,10 +106,12 @@ def fit_coil_model(path, design="D1", days=TRAIN_DAYS, seed=TRAIN_SEED, per_desi
     from ..units import DAY_S
 
     sub = CoolingCoilSubsystem(design)
-    cfg = ModelConfig.from_dict(coil_model_config(sub.design.coil.m_air_nom_kg_s if per_design else _D1_AIR_KG_S))
-    rec = sub.simulate(days * DAY_S, air_flow=AirFlowSchedule(*TRAIN_AIR_FLOW), seed=seed)
+    cfg = ModelConfig.from_dict(coil_model_config(sub.design.coil.m_air_nom_kg_s if per_design else _D1_AIR_KG_S,
+                                                  sample_time_s))
+    duration = round(days * DAY_S / sample_time_s) * sample_time_s
+    rec = sub.simulate(duration, air_flow=AirFlowSchedule(*TRAIN_AIR_FLOW), seed=seed)
     model = cfg.model()
-    table = pd.DataFrame({c: np.asarray(rec[c]) for c in ("t_s", model.output, *model.input_names)})
+    table = pd.DataFrame(_sampled(rec, ("t_s", model.output, *model.input_names), sample_time_s))
     segments = cfg.segments(table, model)
     check_training_data(cfg, model, {c: np.concatenate([s[c] for s in segments]) for c in segments[0]})
     v = cfg.validity  # the options `incipient fit` takes from the configuration (io.fit.fit_files)
@@ -161,7 +185,7 @@ def _write_parquet(columns, path):
     return path
 
 
-def _simulate_unit(sc, duration_s, data_columns, out_dir, daily):
+def _simulate_unit(sc, duration_s, data_columns, out_dir, daily, sample_time_s):
     """Simulate one unit, write its data (and daily pieces) and its truth; return the scenario with the
     final fault sizes."""
     from ..plants.coil import CoolingCoilSubsystem
@@ -169,7 +193,7 @@ def _simulate_unit(sc, duration_s, data_columns, out_dir, daily):
 
     sub = CoolingCoilSubsystem(sc["design"])
     rec = sub.simulate(duration_s, faults=_faults(sc), seed=sc["seed"])
-    cols = {c: np.asarray(rec[c]) for c in ("t_s", *data_columns)}
+    cols = _sampled(rec, ("t_s", *data_columns), sample_time_s)
     uid = sc["unit"]
     if daily:
         day = np.ceil(cols["t_s"] / DAY_S - 1e-9).astype(int)
@@ -178,7 +202,7 @@ def _simulate_unit(sc, duration_s, data_columns, out_dir, daily):
             _write_parquet({c: v[k] for c, v in cols.items()}, out_dir / "data" / uid / f"day-{int(d):04d}.parquet")
     else:
         _write_parquet(cols, out_dir / "data" / f"{uid}.parquet")
-    truth = {"t_s": cols["t_s"], **{c: np.asarray(rec[c]) for c in TRUTH_COLUMNS}}
+    truth = {"t_s": cols["t_s"], **_sampled(rec, TRUTH_COLUMNS, sample_time_s)}
     _write_parquet(truth, out_dir / "truth" / f"{uid}.parquet")
     return {**sc, "m_air_nom_kg_s": sub.design.coil.m_air_nom_kg_s, "days": duration_s / DAY_S,
             "final_air_flow_reduction": float(truth["fault_air_flow_reduction"][-1]),
@@ -187,10 +211,11 @@ def _simulate_unit(sc, duration_s, data_columns, out_dir, daily):
 
 
 def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-design", healthy_fraction=0.3,
-                   designs=None, progress=None, fitting=None, train_days=TRAIN_DAYS):
+                   designs=None, progress=None, fitting=None, train_days=TRAIN_DAYS, sample_time_s=SIM_STEP_S):
     """Simulate a fleet of ``n_units`` coil units for ``days`` each and write it to ``out_dir`` (module
     docstring), its models fitted on ``train_days`` of fault-free data (default :data:`TRAIN_DAYS`; the fit,
-    about a minute at 28 days, takes time in proportion).  ``fitting(design)`` is called as each model's fit
+    about a minute at 28 days, takes time in proportion), the data and the models sampled every
+    ``sample_time_s`` (default 10 s; a whole multiple of it).  ``fitting(design)`` is called as each model's fit
     starts (``"shared"`` for the shared model), ``progress(n)`` after each unit.  Returns a
     :class:`SimulatedFleet`."""
     from ..plants.coil import DESIGNS
@@ -208,6 +233,7 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
         raise ValueError(f"train_days must be at least 2 (a quarter of them is held out), got {train_days!r}")
     if not 0.0 <= healthy_fraction <= 1.0:
         raise ValueError(f"healthy_fraction must be in [0, 1], got {healthy_fraction!r}")
+    _decimation(sample_time_s)
     designs = list(designs or DESIGNS)
     unknown = [d for d in designs if d not in DESIGNS]
     if unknown:
@@ -216,7 +242,9 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
     if (out_dir / "fleet.toml").exists():
         raise FileExistsError(f"{out_dir} already holds a fleet (fleet.toml): choose another directory")
     out_dir.mkdir(parents=True, exist_ok=True)
-    duration = round(days * DAY_S / 10.0) * 10.0
+    duration = round(days * DAY_S / sample_time_s) * sample_time_s
+    if duration < sample_time_s:
+        raise ValueError(f"days={days!r} is shorter than one sample ({sample_time_s:g} s)")
     scenarios = _scenarios(int(n_units), duration, seed, healthy_fraction, designs)
 
     model_paths = {}
@@ -224,17 +252,18 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
     fitting = fitting or (lambda design: None)
     if models == "shared":
         fitting("shared")
-        model_paths["shared"] = fit_coil_model(out_dir / "models" / "coil.npz", days=train_days)
+        model_paths["shared"] = fit_coil_model(out_dir / "models" / "coil.npz", days=train_days,
+                                               sample_time_s=sample_time_s)
     else:
         for d in sorted({sc["design"] for sc in scenarios}):
             fitting(d)
             model_paths[d] = fit_coil_model(out_dir / "models" / f"{d}.npz", design=d, per_design=True,
-                                            days=train_days)
+                                            days=train_days, sample_time_s=sample_time_s)
     config = coil_model_config()
     data_columns = list(dict.fromkeys([config["output"], *(a["column"] for a in config["antecedents"])]))
     rows = []
     for sc in scenarios:
-        rows.append(_simulate_unit(sc, duration, data_columns, out_dir, daily))
+        rows.append(_simulate_unit(sc, duration, data_columns, out_dir, daily, sample_time_s))
         if progress is not None:
             progress(1)
     import pandas as pd
@@ -247,7 +276,8 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
         model = model_paths["shared"] if models == "shared" else model_paths[sc["design"]]
         entries.append(UnitEntry(sc["unit"], (str(data.resolve()),), str(Path(model).resolve())))
     manifest = FleetManifest(tuple(entries), str(out_dir / "fleet.toml"))
-    info = {"seed": seed, "units": int(n_units), "days": duration / DAY_S, "daily": bool(daily), "models": models,
+    info = {"seed": seed, "units": int(n_units), "days": duration / DAY_S, "sample_time_s": float(sample_time_s),
+            "daily": bool(daily), "models": models,
             "healthy_fraction": healthy_fraction, "designs": designs,
             "train": {"design": "D1" if models == "shared" else "each", "days": float(train_days), "seed": TRAIN_SEED,
                       "air_flow": list(TRAIN_AIR_FLOW)},

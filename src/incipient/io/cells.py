@@ -29,7 +29,8 @@ _BAD_FLAGS = frozenset(["stale", "fault", "down", "disabled", "null", "unknown",
 STATE_WORDS = {"on": 1.0, "off": 0.0, "true": 1.0, "false": 0.0, "yes": 1.0, "no": 0.0, "open": 1.0, "closed": 0.0,
                "occupied": 1.0, "unoccupied": 0.0, "active": 1.0, "inactive": 0.0, "enabled": 1.0, "disabled": 0.0,
                "run": 1.0, "stop": 0.0, "running": 1.0, "stopped": 0.0}
-_NUMBER = r"^(?P<num>[+-]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d*)?(?:[eE][+-]?\d+)?|[+-]?\.\d+(?:[eE][+-]?\d+)?)" \
+# thousands groups start with 1-9 ('1,250'): '0,125' is a decimal comma, refused, not the number 125
+_NUMBER = r"^(?P<num>[+-]?(?:[1-9]\d{0,2}(?:,\d{3})+|\d+)(?:\.\d*)?(?:[eE][+-]?\d+)?|[+-]?\.\d+(?:[eE][+-]?\d+)?)" \
           r"\s*(?P<unit>[^\d\s,.;:].*)?$"  # a unit starts with a letter or sign (°, %, µ), never a digit or ','"
 
 
@@ -48,11 +49,12 @@ class CellCounts:
         return self.missing + self.flagged
 
 
-def parse_cells(values, name, first_row=0, rows=None, states=None):
+def parse_cells(values, name, first_row=0, rows=None, states=None, decimal="."):
     """(float array, :class:`CellCounts`) of the cells ``values`` of column ``name``; NaN where missing.
 
     ``rows``: the file row of each cell (for the error message), default ``first_row + index``.  ``states``:
-    the column's own status words -> value (any case), over :data:`STATE_WORDS`."""
+    the column's own status words -> value (any case), over :data:`STATE_WORDS`.  ``decimal``: ``","`` for
+    an export that writes decimal commas (``73,9``; there are then no thousands separators)."""
     import pandas as pd
 
     from .quantities import canonical_unit
@@ -67,6 +69,8 @@ def parse_cells(values, name, first_row=0, rows=None, states=None):
         return np.where(np.isfinite(v), v, np.nan), counts
     text = pd.Series(a, dtype=object).map(lambda c: "" if c is None or (isinstance(c, float) and np.isnan(c))
                                           else " ".join(str(c).split()))
+    if decimal == ",":
+        text = text.str.replace(r"^([+-]?\d*),(\d)", r"\1.\2", regex=True)
     out = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float, copy=True)  # the common case: numbers
     out[np.isinf(out)] = np.nan  # 'inf' is no reading: it goes the way of the other error texts below
     todo = np.isnan(out)
@@ -90,7 +94,7 @@ def parse_cells(values, name, first_row=0, rows=None, states=None):
     unreadable = ~(missing | bad_flag) & ~np.isfinite(value)
     if unreadable.any():
         comma = rest[unreadable].str.fullmatch(r"[+-]?\d+,\d+(?:\s*\S+)?").any()
-        hint = (" (a decimal comma? numbers must use a decimal point)" if comma else
+        hint = (" (a decimal comma? set [reading] decimal = \",\")" if comma else
                 f" (a status word of this point? give its value in [columns.{name}] states)")
         _refuse(name, text, todo, pd.Series(unreadable, index=rest.index), first_row, rows, "a cell that is not a "
                 "number, a known status word or error text" + hint)

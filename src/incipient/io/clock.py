@@ -1,6 +1,10 @@
 """Time stamps of a trend log as nanoseconds since 1970-01-01 UTC.
 
-Numbers are seconds since 1970 UTC (as in incipient's own tables).  Text is parsed in the usual export
+Numbers are seconds since 1970 UTC (as in incipient's own tables); with ``time_format = "unix-ms"``
+milliseconds since 1970 UTC, with ``time_format = "excel"`` a spreadsheet's serial days (days since
+1899-12-30, the fraction the time of day) in local wall-clock time.  Numbers that read as seconds would put
+the log thousands of years ahead (milliseconds) or pack days of readings into a few seconds (serial days)
+are an error that says which format they look like.  Text is parsed in the usual export
 formats: ISO 8601 (``2017-09-20 13:05:00``, ``2017-09-20T13:05:00-04:00``), US ``9/20/2017 13:05`` with or
 without seconds or an AM/PM, ``20-Sep-17 1:05 PM``, and day first ``20/09/2017 13:05`` or
 ``20.09.2017 13:05``; or the ``time_format`` given.  Slashed dates are month first unless a day above 12
@@ -23,7 +27,7 @@ import re
 
 import numpy as np
 
-__all__ = ["stamps_ns", "TimeStampError"]
+__all__ = ["stamps_ns", "TimeStampError", "NUMERIC_FORMATS"]
 
 _FORMATS = ("ISO8601", "%m/%d/%Y %H:%M:%S", "%m/%d/%Y %H:%M", "%m/%d/%Y %I:%M:%S %p", "%m/%d/%Y %I:%M %p",
             "%m/%d/%y %H:%M:%S", "%m/%d/%y %H:%M", "%m/%d/%y %I:%M:%S %p", "%m/%d/%y %I:%M %p",
@@ -127,7 +131,7 @@ def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, firs
         t = a.astype(float)
         if not np.all(np.isfinite(t)):
             raise TimeStampError(f"column {name!r} has a missing time at row {first_row + int(np.argmax(~np.isfinite(t)))}")
-        return np.rint(t * 1e9).astype(np.int64)
+        return _numeric_ns(t, name, time_zone, time_format, groups, first_row)
     if a.dtype.kind == "M" or isinstance(getattr(values, "dtype", None), pd.DatetimeTZDtype):
         stamps = pd.DatetimeIndex(values)
         if stamps.isna().any():
@@ -141,8 +145,12 @@ def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, firs
     if empty.any():
         raise TimeStampError(f"column {name!r} has an empty time stamp at row {first_row + int(np.argmax(empty))}")
     seconds = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
-    if np.isfinite(seconds).all():  # numbers written as text (a CSV): seconds since 1970 UTC
-        return np.rint(seconds * 1e9).astype(np.int64)
+    if np.isfinite(seconds).all():  # numbers written as text (a CSV): seconds since 1970 UTC (or time_format's)
+        return _numeric_ns(seconds, name, time_zone, time_format, groups, first_row)
+    if time_format in NUMERIC_FORMATS:
+        i = int(np.argmax(~np.isfinite(seconds)))
+        raise TimeStampError(f"column {name!r}: {text.iloc[i]!r} at row {first_row + i} is not a number, but "
+                             f"[reading] time_format = {time_format!r} reads numbers")
     abbr = text.str.extract(_ABBREVIATION, expand=False)
     if abbr.notna().any() and not abbr.isin(["AM", "PM"]).all():
         years = sorted({int(y) for y in text.str.extract(r"((?:19|20)\d\d)", expand=False).dropna().unique()}) or \
@@ -171,6 +179,35 @@ def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, firs
         sub_groups = None if groups is None else np.asarray(groups)[~aware]
         ns[~aware] = _localize(local, name, time_zone, sub_groups, first_row, rows=np.flatnonzero(~aware))
     return ns
+
+
+#: the time formats of numeric stamps (besides the default, seconds since 1970 UTC)
+NUMERIC_FORMATS = ("unix-ms", "excel")
+_EXCEL_EPOCH = "1899-12-30"
+
+
+def _numeric_ns(t, name, time_zone, time_format, groups, first_row):
+    """Numeric stamps ``t`` as UTC nanoseconds: seconds since 1970 UTC, or ``time_format``'s numbers."""
+    import pandas as pd
+
+    if time_format == "unix-ms":
+        return np.rint(t * 1e6).astype(np.int64)
+    if time_format == "excel":
+        local = pd.DatetimeIndex(pd.Timestamp(_EXCEL_EPOCH) + pd.to_timedelta(np.rint(t * 86_400e3), unit="ms"))
+        return _localize(local, name, time_zone, groups, first_row)
+    # numbers are seconds since 1970 UTC (a strftime time_format is for text stamps), if they can be
+    lo, hi = float(np.min(t)), float(np.max(t))
+    if hi > 1e11:  # seconds past the year 5138
+        raise TimeStampError(f"column {name!r} holds numbers up to {hi:.0f}, which as seconds since 1970 lie "
+                             f"thousands of years ahead; milliseconds since 1970? set [reading] time_format = "
+                             f"\"unix-ms\"")
+    steps = np.diff(np.unique(t))
+    if 1e4 <= lo and hi <= 1e6 and steps.size and float(np.median(steps)) < 1.0:
+        raise TimeStampError(f"column {name!r} holds numbers from {lo:.12g} to {hi:.12g}, a median {np.median(steps):.3g} "
+                             f"apart: as seconds since 1970 {len(t):,} rows would fall within {hi - lo:.3g} s of "
+                             f"1 January 1970; a spreadsheet's serial days (days since 1899-12-30)? set [reading] "
+                             f"time_format = \"excel\"")
+    return np.rint(t * 1e9).astype(np.int64)
 
 
 def _ns(stamps):

@@ -15,22 +15,51 @@ from .tables import read_table
 __all__ = ["fit_files", "tuned_config", "report_lines"]
 
 
-def _segments(cfg, model, paths, extra):
+def _segments(cfg, model, paths, extra, spans=None):
     """Training segments of the data files: a trend log's stretches between long gaps (its reader names
-    the file), or a plain table split where its ``t_s`` jumps."""
+    the file), or a plain table split where its ``t_s`` jumps.  ``spans`` (a list) gets (path, first,
+    last time in s) of each file whose rows carry clock times (a trend log's; a plain table's from
+    :data:`ABSOLUTE_FROM_S` on)."""
     segs = []
     for path in paths:
         if cfg.reads_trend_log:
-            segs += cfg.trend_log(path, model, extra, fitting=True).segments()
-            continue
-        df = read_table(path)
-        try:
-            segs += cfg.segments(df, model, extra)
-        except ValueError as err:
-            raise ValueError(f"{path}: {err}") from None
+            log = cfg.trend_log(path, model, extra, fitting=True)
+            segs += log.segments()
+            t = log.t_s[log.complete]
+        else:
+            df = read_table(path)
+            try:
+                segs += cfg.segments(df, model, extra)
+            except ValueError as err:
+                raise ValueError(f"{path}: {err}") from None
+            t = np.asarray(df["t_s"], dtype=float) if "t_s" in df.columns and len(df) else np.empty(0)
+            if t.size and not np.nanmin(t) >= ABSOLUTE_FROM_S:  # times from a record's start (a simulation's)
+                t = np.empty(0)
+        if spans is not None and t.size:
+            spans.append((path, float(np.min(t)), float(np.max(t))))
     if not segs:
         raise ValueError(f"no complete samples to train on in {', '.join(str(p) for p in paths)}")
     return segs
+
+
+#: a plain table's ``t_s`` from this on (1973) is read as a clock (seconds since 1970), smaller ones as
+#: seconds from a record's start, which two records may share without overlapping
+ABSOLUTE_FROM_S = 1e8
+
+
+def _check_overlaps(spans, trend_log):
+    """An error when two data files (training or held-out) cover the same time: their rows would be trained
+    on twice, or held out in one file and trained on in the other."""
+    from ..units import utc_text
+
+    spans = sorted(spans, key=lambda s: s[1])
+    for (pa, a0, a1), (pb, b0, b1) in zip(spans, spans[1:]):
+        if b0 < a1:  # files that share only their boundary stamp (daily exports with both midnights) do not
+            when = (f"{utc_text(b0)} to {utc_text(min(a1, b1))}" if trend_log else
+                    f"t_s = {b0:g} to {min(a1, b1):g} s")
+            raise ValueError(f"the data files {str(pa)!r} and {str(pb)!r} cover the same time ({when}): those rows "
+                             "would be used twice (or held out in one file and trained on in the other); give each "
+                             "period once")
 
 
 def _tune_spec(cfg):
@@ -83,10 +112,12 @@ def fit_files(config_path, data_paths, validate_paths=(), options=None, progress
     opt = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"],
                      settle_start_multiple=v["settle_start_multiple"],
                      settle_restart_multiple=v["settle_restart_multiple"], conditions=conditions, tune=tune, **opts)
-    segs = _segments(cfg, model, data_paths, extra)
+    spans = []
+    segs = _segments(cfg, model, data_paths, extra, spans)
     whole = {c: np.concatenate([s[c] for s in segs]) for c in segs[0]}
     check_training_data(cfg, model, whole)
-    validation = _segments(cfg, model, validate_paths, extra) if validate_paths else None
+    validation = _segments(cfg, model, validate_paths, extra, spans) if validate_paths else None
+    _check_overlaps(spans, cfg.reads_trend_log)
     estimator_for = cfg.estimator if cfg.has_fault else None
     report = fit_for_estimation(model, segs, estimator_for, validation, opt, progress)
     if report.tuning is not None:

@@ -116,7 +116,9 @@ class Reading(_Strict):
                            description="IANA zone of stamps without an offset (local wall-clock time there), e.g. "
                                        "'America/New_York'")
     time_format: str | None = Field(default=None, min_length=1,
-                                    description="strftime format of the stamps, when the usual ones do not fit")
+                                    description="strftime format of the stamps, when the usual ones do not fit; "
+                                                "for numeric stamps 'unix-ms' (milliseconds since 1970 UTC) or "
+                                                "'excel' (a spreadsheet's serial days, local wall-clock time)")
     format: Literal["wide", "long"] = Field(default="wide", description="'wide': a column per point; 'long': rows "
                                                                         "of time, point name and value")
     point_column: str = Field(default="point", min_length=1, description="long format: the point-name column")
@@ -130,6 +132,13 @@ class Reading(_Strict):
                                          "splits the record, never bridged, s")
     cov_hold_s: float = Field(default=21600.0, ge=0.0,
                               description="a cov column holds its last reading at most this long, s")
+    encoding: str = Field(default="utf-8", min_length=1,
+                          description="the text encoding of a CSV export, e.g. 'cp1252' for a Windows export "
+                                      "(a UTF-8 byte-order mark is always fine)")
+    delimiter: str = Field(default=",", min_length=1, max_length=1,
+                           description="the character between a CSV export's cells, e.g. ';'")
+    decimal: Literal[".", ","] = Field(default=".", description="the decimal mark of a CSV export's numbers: ',' "
+                                                                 "for '73,9' (then no thousands separators)")
     duplicates: Literal["error", "last"] = Field(default="error",
                                                  description="two different readings of a point at one time: an "
                                                              "error naming it, or the last row wins (identical "

@@ -54,8 +54,8 @@ def time_seconds(values, name):
 
 
 def _csv_skip(path):
-    with Path(path).open() as fh:
-        return 1 if fh.readline().startswith("#") else 0
+    with Path(path).open("rb") as fh:  # bytes: any encoding's '#' (an export's encoding is the reader's business)
+        return 1 if fh.readline().lstrip(b"\xef\xbb\xbf").startswith(b"#") else 0
 
 
 def read_table(path):

@@ -58,9 +58,10 @@ def uses_trend_log(raw, points=None):
         any(k in c for c in raw.get("columns", {}).values() for k in TRENDLOG_COLUMN_KEYS)
 
 
-#: the [reading] keys a unit may set over its model's: how the unit's exports write their time stamps
-#: (``monitor start --time-zone/--time-format``, a fleet manifest's ``reading`` table)
-UNIT_READING_KEYS = ("time_zone", "time_format")
+#: the [reading] keys a unit may set over its model's: how the unit's exports write their time stamps and
+#: their text (``monitor start --time-zone/--time-format/--encoding/--delimiter/--decimal``, a fleet manifest's
+#: ``reading`` table)
+UNIT_READING_KEYS = ("time_zone", "time_format", "encoding", "delimiter", "decimal")
 
 
 def reading_settings(raw):
@@ -168,10 +169,11 @@ class TrendLog:
         return pd.DataFrame({"t_s": self.t_s, **self.values, "complete": self.complete})
 
 
-def _read_frame(path):
+def _read_frame(path, reading):
+    import codecs
+
     import pandas as pd
 
-    from .tables import _csv_skip
     from ..results import _suffix
 
     path = Path(path)
@@ -179,7 +181,31 @@ def _read_frame(path):
         raise FileNotFoundError(f"no such data file: {path}")
     if _suffix(path) == ".parquet":
         return pd.read_parquet(path)
-    return pd.read_csv(path, skiprows=_csv_skip(path), dtype=str, keep_default_na=False, skipinitialspace=False)
+    enc, sep = reading["encoding"], reading["delimiter"]
+    try:
+        codecs.lookup(enc)
+    except LookupError:
+        raise ValueError(f"[reading] encoding = {enc!r} is not a text encoding Python knows") from None
+    enc = "utf-8-sig" if codecs.lookup(enc).name == "utf-8" else enc  # a byte-order mark is not the first name
+    try:
+        with path.open(encoding=enc) as fh:
+            skip = 1 if fh.readline().startswith("#") else 0
+        df = pd.read_csv(path, skiprows=skip, dtype=str, keep_default_na=False, skipinitialspace=False,
+                         encoding=enc, sep=sep)
+    except UnicodeDecodeError as err:
+        byte = err.object[err.start:err.start + 1]
+        guess = byte.decode("cp1252", errors="replace")
+        raise ValueError(f"{path.name}: not {reading['encoding']} text (byte 0x{byte.hex()} at position {err.start}, "
+                         f"{guess!r} in Windows-1252); give its encoding, e.g. \"cp1252\" for a Windows export: "
+                         "[reading] encoding, or --encoding") from None
+    if df.shape[1] == 1:  # one column: the cells are probably separated by something else
+        head = str(df.columns[0])
+        other = next((c for c in ";\t|" if c != sep and c in head), None)
+        if other is not None:
+            shown = "\\t" if other == "\t" else other
+            raise ValueError(f"{path.name}: the header reads as one column {head[:60]!r}: cells separated by "
+                             f"{shown!r}? set [reading] delimiter = \"{shown}\" (or --delimiter)")
+    return df
 
 
 #: a header that ends in a unit in brackets: ``SA-T (°F)``, ``Valve [%]``
@@ -404,7 +430,7 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     columns = raw.get("columns", {})
     mapping = {**reading["points"], **(points or {})}
     resolved = resolve_points(columns, mapping)
-    df = _read_frame(path)
+    df = _read_frame(path, reading)
     header, header_units = _header(df, source)
     time_key = match_name(reading["time_column"])
     if time_key not in header:
@@ -460,7 +486,8 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
                              for c in raw_values], dtype=bool)
             rows, raw_values = rows[read], raw_values[read]
         try:
-            v, counts = parse_cells(raw_values, name, rows=rows + row0, states=col.get("states"))
+            v, counts = parse_cells(raw_values, name, rows=rows + row0, states=col.get("states"),
+                                    decimal=reading["decimal"])
         except ValueError as err:  # name the file and the point as the other messages do
             raise ValueError(f"{source}: {err} (point {available[key]!r})") from None
         if unit_col is None:
@@ -477,6 +504,7 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
                                     raw_values if converted else None)
         dropped += n_dup
         series[name], cells[name] = (t, v), counts
+    _check_interval(series, required, columns, found, dt, source)
     bins_of = {name: np.floor_divide(t, dt_ns) for name, (t, _) in series.items()}
     req = [bins_of[c] for c in required if bins_of[c].size]
     if not req:
@@ -503,6 +531,30 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
                    source=source, cov_last=cov_last)
     _report(log, columns, fitting)
     return log
+
+
+#: a point logged more than this many sample times apart (median) would be mostly interpolation
+MAX_INTERVAL_SAMPLES = 1.5
+
+
+def _check_interval(series, required, columns, found, dt, source):
+    """An error when a needed point (not a change-of-value one) is logged more sparsely than the model
+    samples: its median spacing above :data:`MAX_INTERVAL_SAMPLES` sample times would make most samples
+    interpolated (gaps up to ``max_gap_s`` are bridged) or missing, not read."""
+    for name in required:
+        if name not in series or columns.get(name, {}).get("cov"):
+            continue
+        t = series[name][0]
+        if t.size < 3:
+            continue
+        step = float(np.median(np.diff(t))) / 1e9
+        if step > MAX_INTERVAL_SAMPLES * dt:
+            k = step / dt
+            raise ValueError(f"{source}: point {found[name]!r} (column {name!r}) is logged every {step:g} s (the "
+                             f"median spacing of its {t.size:,} readings) but the model samples every {dt:g} s: "
+                             f"about {k - 1:.0f} of every {k:.0f} samples would be interpolated or missing, not read. "
+                             f"Fit a model with sample_time_s = {step:g} for this log; if the point is logged on "
+                             f"change of value, set [columns.{name}] cov = true")
 
 
 def _report(log, columns, fitting):

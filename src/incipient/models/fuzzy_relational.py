@@ -306,8 +306,10 @@ class FuzzyRelationalModel:
         hi = np.array([self.variables[v].hi for v, _ in self.antecedents], dtype=float)
         centres, areas = self._output_sets()
         yv = self.consequent
-        return (ante_var, ante_lag, lo, hi, bp, bp_off, strides, self.R_, centres, areas,
-                _COMPOSITIONS[self.composition], _DEFUZZ[self.defuzzification], float(yv.lo), float(yv.hi))
+        defuzz = _DEFUZZ[self.defuzzification]
+        rw = K.rule_weights(self.R_, centres, areas, defuzz)  # the rules' sum-product weights, once per R
+        return (ante_var, ante_lag, lo, hi, bp, bp_off, strides, self.R_, centres, areas, rw,
+                _COMPOSITIONS[self.composition], defuzz, float(yv.lo), float(yv.hi))
 
     def _history(self, cols, n0):
         """History rows for the first prediction at index n0 (rows: lag 1..max_lag)."""

@@ -129,8 +129,8 @@ class FaultMonitor:
         if state.t_next_s is not None and t[0] < state.t_next_s - _GRID_TOL * dt:
             seen = state.t_next_s - dt
             k = int(np.searchsorted(t, state.t_next_s - _GRID_TOL * dt))
-            tail = (f"; its first {k} row(s) lie at or before that, the rest after: drop those rows (an export "
-                    f"that repeats the previous file's last reading, for one)" if k < len(t) else
+            tail = (f"; its first {k} row(s) lie at or before that, the rest after: drop those rows (a first row "
+                    f"that repeats the last sample seen with the same values is skipped by itself)" if k < len(t) else
                     "; every row lies at or before that (this file, or a later one, was given already?)")
             raise DataOrderError(
                 f"the data start at {utc_text(t[0])}, but this unit has already seen samples up to "
@@ -150,6 +150,11 @@ class FaultMonitor:
         n = data.shape[0]
         if n == 0:
             return MonitorResult.empty(truth is not None, self._describe), state
+        if self._repeats_last(data, t, state):  # a daily export that starts with the previous one's last reading
+            data, t, n = data[1:], t[1:], n - 1
+            truth = None if truth is None else truth[1:]
+            if n == 0:
+                return MonitorResult.empty(truth is not None, self._describe), state
         t = self._times(t, n, state)
         ok = np.isfinite(data).all(axis=1)
         dropped = {}
@@ -168,6 +173,16 @@ class FaultMonitor:
                     state.replace(n_dropped=state.n_dropped + n)
         steps = self._grid_steps(t, state, dt)
         return self._run(data, t, truth, steps, state, n - data.shape[0], dropped)
+
+    def _repeats_last(self, data, t, state):
+        """Whether the first row is the last sample already seen, again: at its time, with the same output and
+        inputs (skipped, not refused: exports that include both midnights repeat it).  A different value there
+        is refused as any overlap is."""
+        if t is None or state.t_next_s is None or state.last_row is None:
+            return False
+        dt = self.spec.sample_time_s
+        k = state.last_row.shape[0]
+        return bool(abs(t[0] - (state.t_next_s - dt)) <= _GRID_TOL * dt and np.array_equal(data[0, :k], state.last_row))
 
     def _grid_steps(self, t, state, dt):
         """Samples from the previous row (or the last one seen) to each row; 0 for the very first row."""

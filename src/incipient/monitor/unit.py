@@ -40,7 +40,7 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     the one kept with the model (one model, many units whose exports name their points differently).
     ``warn_alarm``: warn when the alarm can never be raised with these settings (False where no alarm is
     watched, as in ``incipient estimate``).  ``reading``: this unit's [reading] keys over the model's
-    (:data:`~incipient.io.trendlog.UNIT_READING_KEYS`: how its exports write their time stamps)."""
+    (:data:`~incipient.io.trendlog.UNIT_READING_KEYS`: how its exports write their time stamps and text)."""
     from ..io import ModelConfig
     from ..models import FuzzyRelationalModel
 
@@ -70,7 +70,7 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
             raise ValueError(f"unknown [reading] setting(s) {unknown} for a unit; known: {list(UNIT_READING_KEYS)}")
         if not _reads_logs(raw, points):
             raise ValueError(f"{model_path} reads plain tables (t_s in seconds since 1970 UTC), not trend logs: a "
-                             f"time zone or stamp format ({', '.join(sorted(given_reading))}) has nothing to apply "
+                             f"trend log's reading setting ({', '.join(sorted(given_reading))}) has nothing to apply "
                              "to; fit with a [reading] table for a unit that reads trend logs")
         raw["reading"] = {**(raw.get("reading") or {}), **given_reading}
     if points is not None:
@@ -285,6 +285,9 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
         raise ValueError(f"--out must end in .csv or .parquet, got {Path(out_path).name!r}")
     if not path.exists():
         raise FileNotFoundError(f"no such unit state file: {path} (create one with `incipient monitor start`)")
+    if path.suffix != ".state":  # every unit's file does (start_unit); say what this one is, without a lock file
+        load_unit(path)
+        raise ValueError(f"a unit state file must end in .state, got {path.name!r}")
     with unit_lock(path, wait_s):
         unit = load_unit(path)
         monitor = FaultMonitor(unit.spec)
