@@ -839,3 +839,50 @@ def test_a_comma_before_three_digits_after_a_zero_is_no_thousands_separator():
     with pytest.raises(ValueError, match=r"a decimal comma\?.*'0,125'"):
         parse_cells(np.array(["0,125"]), "x")
     assert parse_cells(np.array(["0,125", "-1,5"]), "x", decimal=",")[0].tolist() == [0.125, -1.5]
+
+
+def test_units_rows_and_cells_as_exports_write_them(tmp_path):
+    raw = _raw()
+    raw["columns"]["y"]["model_unit"] = "degC"
+    stamps = _minutes("2017-09-20 13:00", 3)
+    # F in a cell or a units row is degrees Fahrenheit (never the farad); ON/OFF over a status is no unit
+    for k, (y_cells, row) in enumerate(((["50 F", "55 F", "60 F"], None), (["50 ° F", "55 ° F", "60 ° F"], None),
+                                        (["50", "55", "60"], ["F", "ON/OFF", "psig"]))):
+        cols = {"Time": stamps, "y": y_cells, "u": ["0.1", "0.2", "0.3"], "fan": ["On", "On", "Off"],
+                "p": ["1", "2", "3"]}
+        if row is not None:
+            cols = {"Time": ["", *stamps], "y": [row[0], *y_cells], "u": ["", "0.1", "0.2", "0.3"],
+                    "fan": [row[1], "On", "On", "Off"], "p": [row[2], "1", "2", "3"]}
+        log, _ = _read(_csv(tmp_path, cols, f"f{k}.csv"), raw)
+        np.testing.assert_allclose(log.values["y"], (np.array([50.0, 55.0, 60.0]) - 32.0) / 1.8, rtol=0, atol=1e-12)
+    cols = {"Time": ["", *stamps], "y": ["°F", "50", "55", "60"], "u": ["percent", "10", "20", "30"],
+            "q": ["kPaX", "1", "2", "3"]}
+    with pytest.raises(ValueError, match=r"the first row under the header reads as a units row \(2 of its cells are "
+                                         r"units\), but 'kPaX' \(column 'q'\) is not a unit incipient reads"):
+        _read(_csv(tmp_path, cols, "unknown.csv"), raw)
+
+
+def test_lines_after_the_readings_are_left_out_and_a_second_block_is_named(tmp_path):
+    stamps = _minutes("2017-09-20 13:00", 4)
+    body = "Time,y,u\n" + "".join(f"{s},{20 + k},0.{k + 1}\n" for k, s in enumerate(stamps))
+    path = tmp_path / "summary.csv"
+    path.write_text(body + "Total records: 4,,\n,,\n")
+    log, messages = _read(path, _raw())
+    assert len(log.t_s) == 4 and log.values["y"].tolist() == [20.0, 21.0, 22.0, 23.0]
+    assert any("2 line(s) after the last reading hold no reading and were left out (the first: 'Total records: 4')"
+               in m for m in messages), messages
+    second = tmp_path / "two-blocks.csv"
+    second.write_text(body + "Report: AHU-1,,\nTime,y,u\n" + "".join(f"{s},30,0.5\n" for s in _minutes("2017-09-20 14:00", 2)))
+    with pytest.raises(ValueError, match=r"two-blocks.csv: row 4 holds no reading and no time \('Report: AHU-1'\), "
+                                         r"with readings after it: a second export block"):
+        _read(second, _raw())
+
+
+def test_the_repeated_autumn_hour_sorted_by_its_stamps_is_named_as_such(tmp_path):
+    stamps, order = _autumn_rows()
+    by_stamp = np.argsort(np.array([pd.Timestamp(s) for s in stamps], dtype="datetime64[ns]"), kind="stable")
+    path = _csv(tmp_path, {"Time": np.array(stamps)[by_stamp], "y": (10.0 + order / 24.0)[by_stamp],
+                           "u": (order / 240.0)[by_stamp]})
+    with pytest.raises(ValueError, match=r"this is the hour the clocks go back, which comes twice: .* in the order "
+                                         r"they were logged, oldest first"):
+        _read(path, _raw(time_format="%m/%d/%Y %H:%M"))

@@ -13,7 +13,11 @@ __all__ = ["unit_registry", "canonical_unit", "check_unit", "convert", "UnitErro
 _ALIASES = {"°F": "degF", "ºF": "degF", "deg F": "degF", "DEG F": "degF", "degF": "degF", "°C": "degC",
             "ºC": "degC", "deg C": "degC", "DEG C": "degC", "degC": "degC", "%": "percent", "% RH": "percent",
             "%RH": "percent", "pct": "percent", "m3/s": "m3/s", "m³/s": "m3/s", "m3/h": "m3/h", "m³/h": "m3/h",
-            "CFM": "cfm", "GPM": "gpm", "in. W.C.": "inH2O", "in WC": "inH2O", "inWC": "inH2O", "\"WC": "inH2O"}
+            "CFM": "cfm", "GPM": "gpm", "in. W.C.": "inH2O", "in WC": "inH2O", "inWC": "inH2O", "\"WC": "inH2O",
+            # a building-automation point's F and C are degrees (never the farad or the coulomb); gauge pressures
+            # convert as pressure differences
+            "F": "degF", "C": "degC", "° F": "degF", "° C": "degC", "deg. F": "degF", "deg. C": "degC",
+            "psig": "psi", "PSIG": "psi"}
 
 _DEFINITIONS = ("cfm = foot ** 3 / minute", "gpm = gallon / minute", "fraction = [] = frac",
                 "m3 = meter ** 3", "inWC = inch_H2O")

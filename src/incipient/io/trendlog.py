@@ -6,7 +6,7 @@ What a configuration with a ``[reading]`` table (or a column with a ``role``, ``
 - **points**: each column the model needs is the export's point named by the mapping (for the column or
   its role), else the point named like the column, else like its role; names are matched after trimming
   white space and without regard to case (:mod:`.points`);
-- **time**: :mod:`.clock` (formats, zones, the repeated autumn hour); rows need not be sorted;
+- **time**: :mod:`.clock` (formats, zones, the repeated autumn hour); rows need not be sorted, except across the autumn change (read in the order of the rows);
 - **cells**: :mod:`.cells` (error text and stale or fault flags missing and counted, status words 1/0,
   units in cells);
 - **duplicates**: a point read twice at one time with the same value keeps one row (counted); with two
@@ -210,8 +210,6 @@ def _read_frame(path, reading):
 
 #: a header that ends in a unit in brackets: ``SA-T (°F)``, ``Valve [%]``
 _HEADER_UNIT = re.compile(r"^(?P<name>.*?\S)\s*[(\[](?P<unit>[^()\[\]]+)[)\]]\s*$")
-#: units a header or units row writes that pint reads otherwise (F is the farad to pint)
-_HEADER_ALIASES = {"F": "degF", "C": "degC", "deg. F": "degF", "deg. C": "degC"}
 
 
 def _bas_unit(text):
@@ -222,7 +220,6 @@ def _bas_unit(text):
     t = " ".join(str(text).split())
     if not t or re.fullmatch(r"[-+0-9.eE]+", t):
         return None
-    t = _HEADER_ALIASES.get(t, t)
     try:
         u = check_unit(t, "header")
     except UnitError:
@@ -257,27 +254,85 @@ def _header(df, source):
     return out, units
 
 
-def _units_row(df, time_col):
+#: what a units row writes over a point without a unit (a status, a count): no unit, not a reading
+_NO_UNIT_CELLS = frozenset(["on/off", "off/on", "no-units", "no units", "nounits", "none", "binary", "bool",
+                            "boolean", "state", "states", "-", "--", "n/a", "na", "count"])
+
+
+def _units_row(df, time_col, source):
     """The units a first row under the header gives (file column -> unit), or None when the first row is
-    a reading: its time cell is empty or not a time, every other cell is a unit or empty, one at least a unit."""
+    a reading: its time cell is empty or not a time, every other cell is a unit, a no-unit label
+    (``ON/OFF``, ``no-units``) or empty, one at least a unit.  A row that is mostly units but holds a cell
+    that is neither is an error naming it (a reading would not be mostly units)."""
     if len(df) < 2:
         return None
     first = df.iloc[0]
     t = str(first[time_col]).strip()
     if t and re.search(r"\d{1,4}[-/:]\d", t):  # it reads like a time stamp
         return None
-    units = {}
+    units, other = {}, []
     for c in df.columns:
         if c == time_col:
             continue
         cell = str(first[c]).strip()
-        if not cell:
+        if not cell or " ".join(cell.split()).casefold() in _NO_UNIT_CELLS:
             continue
         u = _bas_unit(cell)
         if u is None:
-            return None
-        units[c] = u
-    return units or None
+            other.append((c, cell))
+        else:
+            units[c] = u
+    if not units:
+        return None
+    if other:
+        if len(units) >= len(other):
+            c, cell = other[0]
+            raise ValueError(f"{source}: the first row under the header reads as a units row ({len(units)} of its "
+                             f"cells are units), but {cell!r} (column {c!r}) is not a unit incipient reads: pint "
+                             "spellings (degF, percent, cfm, inH2O, psi), or a label of no unit (ON/OFF, "
+                             "no-units); correct or empty that cell")
+        return None
+    return units
+
+
+_TIME_LIKE = re.compile(r"\d{1,4}[-/:.]\d")
+
+
+def _trailing_lines(df, time_col, row0, source):
+    """``df`` without the lines an export writes after its readings (a 'Total records' summary, lines of
+    bare separators): lines at the end whose cells are all empty but for a time cell that is no time.  Such a
+    line, or a repeat of the header, in the middle of the file (a second export block) is an error naming
+    it.  Dropped lines are said in a :class:`TrendLogWarning`."""
+    if df.empty or df[time_col].dtype.kind in "fiuM":
+        return df
+    time_text = df[time_col].astype(str).str.strip().to_numpy(dtype=object)
+    cand = np.flatnonzero(~df[time_col].astype(str).str.contains(_TIME_LIKE).to_numpy())  # one column: cheap
+    if not cand.size:
+        return df
+    cells = df.iloc[cand].astype(str).apply(lambda col: col.str.strip())  # only the lines without a time
+    others = cells.drop(columns=[time_col])
+    header = np.array([str(c).strip() for c in df.columns], dtype=object)
+    n = len(df)
+    no_reading = np.zeros(n, dtype=bool)
+    repeated = np.zeros(n, dtype=bool)
+    no_reading[cand] = (others == "").all(axis=1).to_numpy() if others.shape[1] else True
+    repeated[cand] = (cells.to_numpy(dtype=object) == header).all(axis=1)
+    junk = no_reading | repeated
+    if not junk.any():
+        return df
+    tail = n
+    while tail > 0 and junk[tail - 1]:
+        tail -= 1
+    inner = np.flatnonzero(junk[:tail])
+    if inner.size:
+        i = int(inner[0])
+        what = "repeats the header" if repeated[i] else f"holds no reading and no time ({time_text[i]!r})"
+        raise ValueError(f"{source}: row {row0 + i} {what}, with readings after it: a second export block in one "
+                         "file? cut the file there (or split it in two)")
+    first = next((t for t in time_text[tail:] if t), "")
+    warnings.warn(f"{source}: {n - tail} line(s) after the last reading hold no reading and were left out"
+                  + (f" (the first: {first!r})" if first else " (empty)"), TrendLogWarning, stacklevel=4)
+    return df.iloc[:tail]
 
 
 def _point_for(name, col, resolved, available, source, required, declared=None):
@@ -325,9 +380,16 @@ def _dedupe(t_ns, v, rows, name, point, rule, zone, cells=None):
         if cells is not None:
             c = np.asarray(cells, dtype=object)[order]
             written = f" in the model's unit; {str(c[i]).strip()!r} and {str(c[i + 1]).strip()!r} in the file"
+        try:  # in the hour the clocks go back, the order of the rows tells its two passes apart
+            when.tz_localize(None).tz_localize(zone, ambiguous="raise")
+            advice = "set [reading] duplicates = \"last\" to keep the later row"
+        except Exception:  # noqa: BLE001 - pandas' AmbiguousTimeError (its module varies with the version)
+            advice = ("this is the hour the clocks go back, which comes twice: its stamps are told apart by the "
+                      "order of the rows, so the file's rows must be in the order they were logged, oldest first "
+                      "(not sorted by the wall-clock stamp, nor newest first); duplicates = \"last\" would lose "
+                      "one pass")
         raise ValueError(f"point {point!r} (column {name!r}) has two different readings at {when} (rows {rows[i]} "
-                         f"and {rows[i + 1]}: {v[i]:g} and {v[i + 1]:g}{written}); set [reading] duplicates = "
-                         "\"last\" to keep the later row")
+                         f"and {rows[i + 1]}: {v[i]:g} and {v[i + 1]:g}{written}); {advice}")
     drop = np.zeros(len(t_ns), dtype=bool)
     drop[same] = True  # of equal times, the later row of the file stays (sorting was stable)
     return t_ns[~drop], v[~drop], rows[~drop], int(drop.sum())
@@ -439,7 +501,7 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     time_col = header[time_key]
     row0 = 0  # rows are named counting from the first line under the header
     if reading["format"] != "long":
-        units_row = _units_row(df, time_col)
+        units_row = _units_row(df, time_col, source)
         if units_row is not None:
             df, row0 = df.iloc[1:].reset_index(drop=True), 1
             for c, u in units_row.items():
@@ -447,6 +509,7 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
                     raise ValueError(f"{source}: column {c!r}: the header says {header_units[c]} but the units row "
                                      f"says {u}")
                 header_units[c] = u
+    df = _trailing_lines(df, time_col, row0, source)
     zone = reading["time_zone"]
     from .clock import stamps_ns
 
