@@ -243,6 +243,16 @@ def test_hammerstein_frm_monitor_is_exact_in_chunks():
 def test_values_far_outside_the_range_warn_and_out_of_range_error_refuses(coil):
     cfg, model, df = coil
     mon = FaultMonitor(_spec(cfg, model, None))
+    chunk = df.iloc[:2000]
+    assert chunk["u_v"].max() > 1.0  # the valve moves over several volts here
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mon.update(chunk, mon.start())  # the record as logged: nothing said
+    squeezed = chunk.assign(u_v=chunk["u_v"] / 1000.0)  # the valve in kV, say: within 2 % of its range
+    with pytest.warns(MonitorWarning, match=r"column 'u_v': its 2,000 values move only between 0.00\d+ and 0.00\d+, within "
+                                            r"2 % of its range \[0, 10\] above its low end: a point logged in another "
+                                            r"unit"):
+        mon.update(squeezed, mon.start())
     kelvin = df.iloc[:500].assign(t_ao_degc=df["t_ao_degc"].iloc[:500] + 273.15)
     first = pd.Timestamp(df["t_s"].iloc[0], unit="s").strftime("%Y-%m-%d %H:%M:%S")
     with pytest.warns(MonitorWarning, match=rf"column 't_ao_degc': 500 value\(s\) far outside its range .*first at "

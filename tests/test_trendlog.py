@@ -426,8 +426,9 @@ def test_a_long_exports_unit_column_gives_each_points_unit(tmp_path):
 def test_identical_duplicates_are_dropped_and_conflicting_ones_refused_or_the_last_kept(tmp_path):
     stamps = _minutes("2017-09-20 13:00", 3)
     path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y": [20.0, 21.0, 22.0, 21.0], "u": [0.1, 0.2, 0.3, 0.2]})
-    log, _ = _read(path, _raw())
+    log, messages = _read(path, _raw())
     assert log.values["y"].tolist() == [20.0, 21.0, 22.0] and log.duplicates == 2  # one repeat in each column
+    assert "log.csv: 2 repeated reading(s) (a point at one time with the same value again) counted once" in messages
     path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y": [20.0, 21.0, 22.0, 25.0], "u": [0.1, 0.2, 0.3, 0.2]},
                 "c.csv")
     with pytest.raises(ValueError, match=r"point 'y' \(column 'y'\) has two different readings at "

@@ -629,6 +629,9 @@ def _report(log, columns, fitting):
             what = ", ".join(f"{k} x{n}" for k, n in c.examples.items())
             warnings.warn(f"{log.source}: column {name!r} (point {log.points[name]!r}): {c.total} cell(s) missing "
                           f"({what})", TrendLogWarning, stacklevel=3)
+    if log.duplicates:
+        warnings.warn(f"{log.source}: {log.duplicates:,} repeated reading(s) (a point at one time with the same "
+                      "value again) counted once", TrendLogWarning, stacklevel=3)
     s = log.summary()
     if s["bridged_gaps"] or s["long_gaps"] or s["edge_samples"]:
         edge = (f"; {s['edge_samples']} incomplete sample(s) at the start or end of the file left out"

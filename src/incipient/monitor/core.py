@@ -23,6 +23,12 @@ class DataOrderError(ValueError):
     """The data overlap or precede what the unit has already seen, or their times go backwards."""
 
 
+#: a column that moves but stays within this fraction of its range above the low end, over at least
+#: SQUEEZED_MIN_ROWS rows, is said (a valve logged 0-1 read by a model of 0-100 %: silently 1 % open)
+SQUEEZED_FRACTION = 0.02
+SQUEEZED_MIN_ROWS = 100
+
+
 class MonitorWarning(UserWarning):
     """Something in the data the monitor handled by its stated rule (dropped rows, a missing truth column)."""
 
@@ -93,6 +99,12 @@ class FaultMonitor:
             if v.size == 0:
                 continue
             lo, hi = float(v.min()), float(v.max())  # most blocks lie inside: two reductions, no masks
+            span = var.hi - var.lo
+            if v.size >= SQUEEZED_MIN_ROWS and var.lo <= lo < hi <= var.lo + SQUEEZED_FRACTION * span:
+                warnings.warn(f"column {c!r}: its {v.size:,} values move only between {lo:g} and {hi:g}, within "
+                              f"{100 * SQUEEZED_FRACTION:g} % of its range [{var.lo:g}, {var.hi:g}] above its low "
+                              "end: a point logged in another unit (0-1 where the model expects %, say)? If not, "
+                              "ignore this", MonitorWarning, stacklevel=4)
             if var.lo <= lo and hi <= var.hi:
                 continue
             margin = FAR_OUTSIDE * (var.hi - var.lo)
