@@ -340,3 +340,24 @@ def test_data_that_excite_nothing_in_range_are_an_error():
                              variables={"u": FuzzyVariable(0.0, 1.0, out_of_range="error"), "y": FuzzyVariable(0.0, 1.0)})
     with pytest.raises(ValueError, match="outside"):
         m.fit({"u": np.full(100, 2.0), "y": np.full(100, 0.5)})
+
+
+def test_rule_weights_give_the_composition_and_defuzzification_output():
+    import incipient.kernels.frm as K
+
+    rng = np.random.default_rng(3)
+    for defuzz in (K.HEIGHT, K.CENTRE_OF_GRAVITY):
+        R = rng.random((16, 3))
+        R[5] = 0.0  # a rule of no output: 0.5 when every fired rule is such
+        centres, areas = np.array([0.0, 0.5, 1.0]), np.array([0.25, 0.5, 0.25])
+        rw = K.rule_weights(R, centres, areas, defuzz)
+        out = np.empty(3)
+        for _ in range(200):
+            idx = rng.choice(16, 4, replace=False).astype(np.int64)
+            w = rng.random(4)
+            w /= w.sum()
+            ref = K.compose_defuzzify(idx, w, R, centres, areas, K.SUM_PRODUCT, defuzz, out)
+            num, den = float(np.dot(w, rw[idx, 0])), float(np.dot(w, rw[idx, 1]))
+            assert abs(num / den - ref) <= 1e-14
+        idx = np.array([5, 5, 5, 5], dtype=np.int64)
+        assert K.compose_defuzzify(idx, np.full(4, 0.25), R, centres, areas, K.SUM_PRODUCT, defuzz, out) == 0.5

@@ -249,9 +249,8 @@ def test_values_far_outside_the_range_warn_and_out_of_range_error_refuses(coil):
         warnings.simplefilter("error")
         mon.update(chunk, mon.start())  # the record as logged: nothing said
     squeezed = chunk.assign(u_v=chunk["u_v"] / 1000.0)  # the valve in kV, say: within 2 % of its range
-    with pytest.warns(MonitorWarning, match=r"column 'u_v': its 2,000 values move only between 0.00\d+ and 0.00\d+, within "
-                                            r"2 % of its range \[0, 10\] above its low end: a point logged in another "
-                                            r"unit"):
+    with pytest.warns(MonitorWarning, match=r"column 'u_v': its values move, but only within 2 % of its range "
+                                            r"\[0, 10\] above its low end: a point logged in another unit"):
         mon.update(squeezed, mon.start())
     kelvin = df.iloc[:500].assign(t_ao_degc=df["t_ao_degc"].iloc[:500] + 273.15)
     first = pd.Timestamp(df["t_s"].iloc[0], unit="s").strftime("%Y-%m-%d %H:%M:%S")

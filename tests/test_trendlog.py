@@ -636,8 +636,14 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
                                "--config", str(example / "coil_trendlog.toml"), "--points",
                                str(example / "ahu1_points.toml"), "--out", str(tmp_path / "twice.npz"), "--no-refine"])
     assert res.exit_code != 0 and not (tmp_path / "twice.npz").exists()
-    assert re.search(r"the data files '.*a\.csv' and '.*b\.csv' cover the same time \(2017-07-04 10:00:00 UTC "
-                     r".* to 2017-07-05 00:02:00 UTC .*\): those rows would be used twice", res.output), res.output
+    assert re.search(r"the data files '.*a\.csv' and '.*b\.csv' hold the same readings at [\d,]+ sample times "
+                     r"\(2017-07-04 10:00:00 UTC .* to 2017-07-05 00:02:00 UTC .*\): those rows would be used twice",
+                     res.output), res.output
+    # another record of the same hours (another unit, another seed) holds other readings: a valid held-out part
+    res = runner.invoke(main, ["fit", "--data", str(train), "--validate", str(test), "--config",
+                               str(example / "coil_trendlog.toml"), "--points", str(example / "ahu1_points.toml"),
+                               "--out", str(tmp_path / "other.npz"), "--no-refine"])
+    assert res.exit_code == 0 and (tmp_path / "other.npz").exists(), res.output
     out = tmp_path / "est.csv"
     res = runner.invoke(main, ["estimate", "--model", str(model), "--data", str(test), "--out", str(out),
                                "--points", str(example / "ahu1_points.csv")])
@@ -817,7 +823,8 @@ def test_a_windows_export_with_semicolons_and_decimal_commas_reads_with_its_read
     path.write_bytes(text.encode("cp1252"))
     raw = _raw()
     raw["columns"]["y"].update(model_unit="degC")
-    with pytest.raises(ValueError, match=r"win.csv: not utf-8 text \(byte 0xb0 at position 8, '°' in Windows-1252\); "
+    with pytest.raises(ValueError, match=r"win.csv: not utf-8 text \(byte 0xb0 at byte 8 of the file, '°' in "
+                                         r"Windows-1252\); "
                                          r"give its encoding, e.g. \"cp1252\""):
         _read(path, raw)
     raw["reading"]["encoding"] = "cp1252"
@@ -856,10 +863,15 @@ def test_units_rows_and_cells_as_exports_write_them(tmp_path):
                     "fan": [row[1], "On", "On", "Off"], "p": [row[2], "1", "2", "3"]}
         log, _ = _read(_csv(tmp_path, cols, f"f{k}.csv"), raw)
         np.testing.assert_allclose(log.values["y"], (np.array([50.0, 55.0, 60.0]) - 32.0) / 1.8, rtol=0, atol=1e-12)
-    cols = {"Time": ["", *stamps], "y": ["°F", "50", "55", "60"], "u": ["percent", "10", "20", "30"],
-            "q": ["kPaX", "1", "2", "3"]}
-    with pytest.raises(ValueError, match=r"the first row under the header reads as a units row \(2 of its cells are "
-                                         r"units\), but 'kPaX' \(column 'q'\) is not a unit incipient reads"):
+    # a unit incipient does not read over a column the model does not use: no matter; over one it uses: named
+    cols = {"Time": ["", *stamps], "y": ["°F", "50", "55", "60"], "u": ["", "0.1", "0.2", "0.3"],
+            "q": ["Hz", "1", "2", "3"]}
+    log, _ = _read(_csv(tmp_path, cols, "unused.csv"), raw)
+    np.testing.assert_allclose(log.values["y"], (np.array([50.0, 55.0, 60.0]) - 32.0) / 1.8, rtol=0, atol=1e-12)
+    cols = {"Time": ["", *stamps], "y": ["°F", "50", "55", "60"], "u": ["kPaX", "0.1", "0.2", "0.3"],
+            "q": ["percent", "1", "2", "3"]}
+    with pytest.raises(ValueError, match=r"unknown.csv: column 'u' \(point 'u'\): the units row under the header "
+                                         r"says 'kPaX', which is not a unit incipient reads"):
         _read(_csv(tmp_path, cols, "unknown.csv"), raw)
 
 
@@ -887,3 +899,47 @@ def test_the_repeated_autumn_hour_sorted_by_its_stamps_is_named_as_such(tmp_path
     with pytest.raises(ValueError, match=r"this is the hour the clocks go back, which comes twice: .* in the order "
                                          r"they were logged, oldest first"):
         _read(path, _raw(time_format="%m/%d/%Y %H:%M"))
+
+
+def test_numeric_stamps_edge_cases(tmp_path):
+    # an empty row in a log of epoch seconds is a missing sample, not export debris
+    t = 1505913000 + 60 * np.arange(8)
+    y = ["20", "21", "22", "", "24", "25", "26", "27"]
+    u = ["0.1", "0.2", "0.3", "", "0.5", "0.6", "0.7", "0.8"]
+    raw = _raw()
+    raw["reading"]["time_column"] = "t"
+    log, _ = _read(_csv(tmp_path, {"t": t, "y": y, "u": u}), raw)
+    assert len(log.table()["t_s"]) == 7 and log.summary()["bridged_samples"] == 1
+    # a header and no rows: said as such
+    (tmp_path / "empty.csv").write_text("t,y,u\n")
+    with pytest.raises(ValueError, match=r"empty.csv: no readings of the columns"):
+        _read(tmp_path / "empty.csv", raw)
+    # serial days with a spreadsheet's five decimals (0.86 s) keep each reading in its own minute
+    local = pd.date_range("2017-09-20 13:00", periods=8, freq="60s")
+    serial = [f"{(ts - pd.Timestamp('1899-12-30')) / pd.Timedelta(days=1):.5f}" for ts in local]
+    path = _csv(tmp_path, {"t": serial, "y": np.arange(8.0) + 20.0, "u": [0.5] * 8}, "excel5.csv")
+    log, _ = _read(path, _raw(time_column="t", time_format="excel"))
+    assert log.values["y"].tolist() == list(np.arange(8.0) + 20.0) and log.complete.all()
+    with pytest.raises(TimeStampError, match=r"which as milliseconds since 1970 fall in 1970-1973; seconds since "
+                                             r"1970\? remove \[reading\] time_format = \"unix-ms\""):
+        _read(_csv(tmp_path, {"t": t, "y": [20.0] * 8, "u": [0.5] * 8}, "s.csv"), _raw(time_column="t",
+                                                                                     time_format="unix-ms"))
+    with pytest.raises(TimeStampError, match=r"which are no spreadsheet serial days"):
+        _read(_csv(tmp_path, {"t": t, "y": [20.0] * 8, "u": [0.5] * 8}, "s2.csv"), _raw(time_column="t",
+                                                                                      time_format="excel"))
+
+
+def test_reading_keys_are_checked_when_the_configuration_is_read():
+    with pytest.raises(ConfigError, match=r"unknown text encoding 'cp1525'"):
+        ModelConfig.from_dict(_raw(encoding="cp1525"))
+    with pytest.raises(ConfigError, match=r"delimiter ',' cannot separate cells \(it is the decimal mark"):
+        ModelConfig.from_dict(_raw(decimal=","))
+    assert ModelConfig.from_dict(_raw(delimiter="\\t")).raw is not None
+
+
+def test_a_wide_export_that_writes_a_point_every_fifth_row_is_sparse(tmp_path):
+    n = 40
+    y = [f"{20 + k * 0.1:.1f}" if k % 5 == 0 else "" for k in range(n)]
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", n), "y": y, "u": np.linspace(0, 1, n)})
+    with pytest.raises(ValueError, match=r"point 'y' \(column 'y'\) is logged every 300 s"):
+        _read(path, _raw())

@@ -455,7 +455,7 @@ def estimate(model_path, data_path, out_path, online, points_path, encoding, del
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            spec = spec_from_model_file(model_path, _schedule_option(online), warn_alarm=False,
+            spec = spec_from_model_file(model_path, _schedule_option(online), warn_alarm=False, points=points_path,
                                         reading={"encoding": encoding, "delimiter": delimiter, "decimal": decimal})
             # a bar on stderr, only when it is a terminal (none in logs or pipes)
             with tqdm(total=count_rows(data_path), unit="row", desc="estimate", leave=False, unit_scale=True,

@@ -118,7 +118,7 @@ def _second_occurrence(local_ns, ambiguous, groups):
     return second
 
 
-def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, first_row=0):
+def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, first_row=0, decimal="."):
     """The time column ``values`` as int64 nanoseconds since 1970 UTC (see the module docstring).
 
     ``groups`` (one label per row, e.g. the point of a long export) orders the repeated autumn hour within
@@ -144,7 +144,8 @@ def stamps_ns(values, name, time_zone="UTC", time_format=None, groups=None, firs
     empty = (text == "").to_numpy()
     if empty.any():
         raise TimeStampError(f"column {name!r} has an empty time stamp at row {first_row + int(np.argmax(empty))}")
-    seconds = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
+    numbers = text.str.replace(",", ".", regex=False) if decimal == "," else text
+    seconds = pd.to_numeric(numbers, errors="coerce").to_numpy(dtype=float)
     if np.isfinite(seconds).all():  # numbers written as text (a CSV): seconds since 1970 UTC (or time_format's)
         return _numeric_ns(seconds, name, time_zone, time_format, groups, first_row)
     if time_format in NUMERIC_FORMATS:
@@ -190,13 +191,24 @@ def _numeric_ns(t, name, time_zone, time_format, groups, first_row):
     """Numeric stamps ``t`` as UTC nanoseconds: seconds since 1970 UTC, or ``time_format``'s numbers."""
     import pandas as pd
 
+    if t.size == 0:
+        return np.empty(0, dtype=np.int64)
+    lo, hi = float(np.min(t)), float(np.max(t))
     if time_format == "unix-ms":
+        if lo < 1e11:  # before 1973 in milliseconds: seconds, more likely
+            raise TimeStampError(f"column {name!r} holds numbers from {lo:.12g}, which as milliseconds since 1970 "
+                                 "fall in 1970-1973; seconds since 1970? remove [reading] time_format = \"unix-ms\"")
         return np.rint(t * 1e6).astype(np.int64)
     if time_format == "excel":
-        local = pd.DatetimeIndex(pd.Timestamp(_EXCEL_EPOCH) + pd.to_timedelta(np.rint(t * 86_400e3), unit="ms"))
+        if lo < 1.0 or hi > 2e6:
+            raise TimeStampError(f"column {name!r} holds numbers from {lo:.12g} to {hi:.12g}, which are no "
+                                 "spreadsheet serial days (1 is 31 December 1899, 2e6 the year 7375); remove "
+                                 "[reading] time_format = \"excel\" if they are seconds since 1970")
+        # to the whole second: a spreadsheet's General format keeps 5 decimals of a day (0.86 s), and a
+        # stamp at hh:mm:59.7 must not fall into the minute before
+        local = pd.DatetimeIndex(pd.Timestamp(_EXCEL_EPOCH) + pd.to_timedelta(np.rint(t * 86_400.0), unit="s"))
         return _localize(local, name, time_zone, groups, first_row)
     # numbers are seconds since 1970 UTC (a strftime time_format is for text stamps), if they can be
-    lo, hi = float(np.min(t)), float(np.max(t))
     if hi > 1e11:  # seconds past the year 5138
         raise TimeStampError(f"column {name!r} holds numbers up to {hi:.0f}, which as seconds since 1970 lie "
                              f"thousands of years ahead; milliseconds since 1970? set [reading] time_format = "

@@ -17,8 +17,8 @@ __all__ = ["fit_files", "tuned_config", "report_lines"]
 
 def _segments(cfg, model, paths, extra, spans=None):
     """Training segments of the data files: a trend log's stretches between long gaps (its reader names
-    the file), or a plain table split where its ``t_s`` jumps.  ``spans`` (a list) gets (path, first,
-    last time in s) of each file whose rows carry clock times (a trend log's; a plain table's from
+    the file), or a plain table split where its ``t_s`` jumps.  ``spans`` (a list) gets (path, times in s,
+    output values) of each file whose rows carry clock times (a trend log's; a plain table's from
     :data:`ABSOLUTE_FROM_S` on)."""
     segs = []
     for path in paths:
@@ -26,6 +26,7 @@ def _segments(cfg, model, paths, extra, spans=None):
             log = cfg.trend_log(path, model, extra, fitting=True)
             segs += log.segments()
             t = log.t_s[log.complete]
+            y = np.asarray(log.values[model.output])[log.complete]
         else:
             df = read_table(path)
             try:
@@ -35,8 +36,9 @@ def _segments(cfg, model, paths, extra, spans=None):
             t = np.asarray(df["t_s"], dtype=float) if "t_s" in df.columns and len(df) else np.empty(0)
             if t.size and not np.nanmin(t) >= ABSOLUTE_FROM_S:  # times from a record's start (a simulation's)
                 t = np.empty(0)
-        if spans is not None and t.size:
-            spans.append((path, float(np.min(t)), float(np.max(t))))
+            y = np.asarray(df[model.output], dtype=float) if t.size and model.output in df.columns else np.empty(0)
+        if spans is not None and t.size and y.size == t.size:
+            spans.append((path, t, y))
     if not segs:
         raise ValueError(f"no complete samples to train on in {', '.join(str(p) for p in paths)}")
     return segs
@@ -47,19 +49,31 @@ def _segments(cfg, model, paths, extra, spans=None):
 ABSOLUTE_FROM_S = 1e8
 
 
+#: two files whose common sample times carry the same output on more than this share of them (and on more
+#: than one sample) hold the same readings twice
+SAME_ROWS_FRACTION = 0.5
+
+
 def _check_overlaps(spans, trend_log):
-    """An error when two data files (training or held-out) cover the same time: their rows would be trained
-    on twice, or held out in one file and trained on in the other."""
+    """An error when two data files (training or held-out) hold the same readings: at the sample times they
+    share, the same output on most of them (the same export given twice, or two exports that overlap).  Their
+    rows would be trained on twice, or held out in one file and trained on in the other.  Files of two units,
+    or two simulations, over the same hours hold other readings and pass; so do files that share only their
+    boundary sample (daily exports with both midnights)."""
     from ..units import utc_text
 
-    spans = sorted(spans, key=lambda s: s[1])
-    for (pa, a0, a1), (pb, b0, b1) in zip(spans, spans[1:]):
-        if b0 < a1:  # files that share only their boundary stamp (daily exports with both midnights) do not
-            when = (f"{utc_text(b0)} to {utc_text(min(a1, b1))}" if trend_log else
-                    f"t_s = {b0:g} to {min(a1, b1):g} s")
-            raise ValueError(f"the data files {str(pa)!r} and {str(pb)!r} cover the same time ({when}): those rows "
-                             "would be used twice (or held out in one file and trained on in the other); give each "
-                             "period once")
+    for i, (pa, ta, ya) in enumerate(spans):
+        for pb, tb, yb in spans[i + 1:]:
+            common, ia, ib = np.intersect1d(ta, tb, assume_unique=False, return_indices=True)
+            if common.size < 2:
+                continue
+            same = ya[ia] == yb[ib]
+            if np.count_nonzero(same) > 1 and same.mean() > SAME_ROWS_FRACTION:
+                t0, t1 = float(common[same][0]), float(common[same][-1])
+                when = f"{utc_text(t0)} to {utc_text(t1)}" if trend_log else f"t_s = {t0:g} to {t1:g} s"
+                raise ValueError(f"the data files {str(pa)!r} and {str(pb)!r} hold the same readings at "
+                                 f"{int(same.sum()):,} sample times ({when}): those rows would be used twice (or held "
+                                 "out in one file and trained on in the other); give each period once")
 
 
 def _tune_spec(cfg):

@@ -136,7 +136,7 @@ class Reading(_Strict):
                           description="the text encoding of a CSV export, e.g. 'cp1252' for a Windows export "
                                       "(a UTF-8 byte-order mark is always fine)")
     delimiter: str = Field(default=",", min_length=1, max_length=1,
-                           description="the character between a CSV export's cells, e.g. ';'")
+                           description="the character between a CSV export's cells, e.g. ';' (a tab as '\\t')")
     decimal: Literal[".", ","] = Field(default=".", description="the decimal mark of a CSV export's numbers: ',' "
                                                                  "for '73,9' (then no thousands separators)")
     duplicates: Literal["error", "last"] = Field(default="error",
@@ -157,6 +157,29 @@ class Reading(_Strict):
             raise ValueError(f"unknown time zone {v!r} (an IANA name, e.g. 'America/New_York', 'Europe/Berlin', "
                              "'UTC')") from None
         return v
+
+    @field_validator("encoding")
+    @classmethod
+    def _encoding(cls, v):
+        import codecs
+
+        try:
+            codecs.lookup(v)
+        except LookupError:
+            raise ValueError(f"unknown text encoding {v!r} (e.g. 'utf-8', 'cp1252', 'latin-1')") from None
+        return v
+
+    @field_validator("delimiter", mode="before")
+    @classmethod
+    def _tab(cls, v):
+        return "\t" if v == "\\t" else v
+
+    @model_validator(mode="after")
+    def _delimiter_is_no_decimal(self):
+        if self.delimiter in (self.decimal, '"') or self.delimiter.isalnum():
+            raise ValueError(f"delimiter {self.delimiter!r} cannot separate cells (it is the decimal mark, a quote, "
+                             "a letter or a digit)")
+        return self
 
     @model_validator(mode="after")
     def _unit_column_is_long(self):

@@ -192,15 +192,21 @@ def _read_frame(path, reading):
             skip = 1 if fh.readline().startswith("#") else 0
         df = pd.read_csv(path, skiprows=skip, dtype=str, keep_default_na=False, skipinitialspace=False,
                          encoding=enc, sep=sep)
-    except UnicodeDecodeError as err:
-        byte = err.object[err.start:err.start + 1]
+    except UnicodeDecodeError:
+        data = path.read_bytes()  # the first byte that does not decode, counted in the file (pandas' is per chunk)
+        try:
+            data.decode(enc)
+            raise
+        except UnicodeDecodeError as err:
+            at = err.start
+        byte = data[at:at + 1]
         guess = byte.decode("cp1252", errors="replace")
-        raise ValueError(f"{path.name}: not {reading['encoding']} text (byte 0x{byte.hex()} at position {err.start}, "
+        raise ValueError(f"{path.name}: not {reading['encoding']} text (byte 0x{byte.hex()} at byte {at:,} of the file, "
                          f"{guess!r} in Windows-1252); give its encoding, e.g. \"cp1252\" for a Windows export: "
                          "[reading] encoding, or --encoding") from None
     if df.shape[1] == 1:  # one column: the cells are probably separated by something else
         head = str(df.columns[0])
-        other = next((c for c in ";\t|" if c != sep and c in head), None)
+        other = next((c for c in ",;\t|" if c != sep and c in head), None)
         if other is not None:
             shown = "\\t" if other == "\t" else other
             raise ValueError(f"{path.name}: the header reads as one column {head[:60]!r}: cells separated by "
@@ -260,10 +266,10 @@ _NO_UNIT_CELLS = frozenset(["on/off", "off/on", "no-units", "no units", "nounits
 
 
 def _units_row(df, time_col, source):
-    """The units a first row under the header gives (file column -> unit), or None when the first row is
-    a reading: its time cell is empty or not a time, every other cell is a unit, a no-unit label
-    (``ON/OFF``, ``no-units``) or empty, one at least a unit.  A row that is mostly units but holds a cell
-    that is neither is an error naming it (a reading would not be mostly units)."""
+    """(file column -> unit, file column -> a cell that is no unit incipient reads) of a first row under the
+    header that gives units, or None when the first row is a reading: its time cell is empty or not a time,
+    and its other cells are units, no-unit labels (``ON/OFF``, ``no-units``) or empty, at least one a unit,
+    with no more unknown cells than units (a reading would not be mostly units)."""
     if len(df) < 2:
         return None
     first = df.iloc[0]
@@ -284,15 +290,9 @@ def _units_row(df, time_col, source):
             units[c] = u
     if not units:
         return None
-    if other:
-        if len(units) >= len(other):
-            c, cell = other[0]
-            raise ValueError(f"{source}: the first row under the header reads as a units row ({len(units)} of its "
-                             f"cells are units), but {cell!r} (column {c!r}) is not a unit incipient reads: pint "
-                             "spellings (degF, percent, cfm, inH2O, psi), or a label of no unit (ON/OFF, "
-                             "no-units); correct or empty that cell")
+    if other and len(units) < len(other):
         return None
-    return units
+    return units, dict(other)  # the unknown ones matter only for a column the model reads (read_trend_log)
 
 
 _TIME_LIKE = re.compile(r"\d{1,4}[-/:.]\d")
@@ -305,8 +305,12 @@ def _trailing_lines(df, time_col, row0, source):
     it.  Dropped lines are said in a :class:`TrendLogWarning`."""
     if df.empty or df[time_col].dtype.kind in "fiuM":
         return df
-    time_text = df[time_col].astype(str).str.strip().to_numpy(dtype=object)
-    cand = np.flatnonzero(~df[time_col].astype(str).str.contains(_TIME_LIKE).to_numpy())  # one column: cheap
+    import pandas as pd
+
+    text = df[time_col].astype(str).str.strip()
+    time_text = text.to_numpy(dtype=object)
+    numeric = pd.to_numeric(text.str.replace(",", ".", regex=False), errors="coerce").notna().to_numpy()
+    cand = np.flatnonzero(~text.str.contains(_TIME_LIKE).to_numpy() & ~numeric)  # one column: cheap
     if not cand.size:
         return df
     cells = df.iloc[cand].astype(str).apply(lambda col: col.str.strip())  # only the lines without a time
@@ -500,9 +504,11 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
                          f"{', '.join(repr(c) for c in df.columns[:20])})")
     time_col = header[time_key]
     row0 = 0  # rows are named counting from the first line under the header
+    unknown_units = {}
     if reading["format"] != "long":
         units_row = _units_row(df, time_col, source)
         if units_row is not None:
+            units_row, unknown_units = units_row
             df, row0 = df.iloc[1:].reset_index(drop=True), 1
             for c, u in units_row.items():
                 if header_units.get(c, u) != u:
@@ -522,22 +528,29 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
         available = {}
         for p in df[header[match_name(reading["point_column"])]].drop_duplicates():
             available.setdefault(match_name(p), p)
-        t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"], groups=names)
+        t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"], groups=names,
+                          decimal=reading["decimal"])
         value_col = df[header[match_name(reading["value_column"])]].to_numpy()
         unit_col = _long_unit_column(df, header, reading, source)
     else:
         names, unit_col = None, None
         available = {k: c for k, c in header.items() if k != time_key}
-        t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"], first_row=row0)
+        t_all = stamps_ns(df[time_col].to_numpy(), time_col, zone, reading["time_format"], first_row=row0,
+                          decimal=reading["decimal"])
     dt_ns = int(round(dt * 1e9))
     wanted = list(dict.fromkeys([*required, *optional]))
-    series, cells, found, dropped = {}, {}, {}, 0
+    series, cells, found, dropped, logged = {}, {}, {}, 0, {}
     for name in wanted:
         col = columns.get(name, {})
         key = _point_for(name, col, resolved, available, source, name in required, columns)
         if key is None:
             continue
         found[name] = available[key]
+        if available[key] in unknown_units:
+            raise ValueError(f"{source}: column {name!r} (point {available[key]!r}): the units row under the header "
+                             f"says {unknown_units[available[key]]!r}, which is not a unit incipient reads: pint "
+                             "spellings (degF, percent, cfm, inH2O, psi), or a label of no unit (ON/OFF, no-units); "
+                             "correct or empty that cell, or give the unit in [columns.NAME] unit")
         if names is None:
             rows = np.arange(len(df))
             raw_values = df[header[key]].to_numpy()
@@ -563,11 +576,12 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
 
             v = convert(v, unit, col["model_unit"], name, col.get("density_kg_m3"))
         converted = unit is not None and col.get("model_unit") is not None
+        logged[name] = np.unique(t_all[rows][_written(raw_values)])  # cells with something in them
         t, v, rows, n_dup = _dedupe(t_all[rows], v, rows + row0, name, available[key], reading["duplicates"], zone,
                                     raw_values if converted else None)
         dropped += n_dup
         series[name], cells[name] = (t, v), counts
-    _check_interval(series, required, columns, found, dt, source)
+    _check_interval(logged, required, columns, found, dt, source)
     bins_of = {name: np.floor_divide(t, dt_ns) for name, (t, _) in series.items()}
     req = [bins_of[c] for c in required if bins_of[c].size]
     if not req:
@@ -600,14 +614,26 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
 MAX_INTERVAL_SAMPLES = 1.5
 
 
-def _check_interval(series, required, columns, found, dt, source):
+def _written(cells):
+    """Per cell, whether the export wrote something there (a value, an error text): a wide export's empty
+    cells are times the point was not logged."""
+    import pandas as pd
+
+    a = np.asarray(cells)
+    if a.dtype.kind in "fiub":
+        return np.isfinite(a.astype(float))
+    return pd.Series(a, dtype=object).fillna("").astype(str).str.strip().ne("").to_numpy()
+
+
+def _check_interval(logged, required, columns, found, dt, source):
     """An error when a needed point (not a change-of-value one) is logged more sparsely than the model
-    samples: its median spacing above :data:`MAX_INTERVAL_SAMPLES` sample times would make most samples
-    interpolated (gaps up to ``max_gap_s`` are bridged) or missing, not read."""
+    samples: its median spacing (of the times it was logged, ``logged`` per column, ns) above
+    :data:`MAX_INTERVAL_SAMPLES` sample times would make most samples interpolated (gaps up to ``max_gap_s``
+    are bridged) or missing, not read."""
     for name in required:
-        if name not in series or columns.get(name, {}).get("cov"):
+        if name not in logged or columns.get(name, {}).get("cov"):
             continue
-        t = series[name][0]
+        t = logged[name]
         if t.size < 3:
             continue
         step = float(np.median(np.diff(t))) / 1e9

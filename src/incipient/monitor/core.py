@@ -101,10 +101,11 @@ class FaultMonitor:
             lo, hi = float(v.min()), float(v.max())  # most blocks lie inside: two reductions, no masks
             span = var.hi - var.lo
             if v.size >= SQUEEZED_MIN_ROWS and var.lo <= lo < hi <= var.lo + SQUEEZED_FRACTION * span:
-                warnings.warn(f"column {c!r}: its {v.size:,} values move only between {lo:g} and {hi:g}, within "
-                              f"{100 * SQUEEZED_FRACTION:g} % of its range [{var.lo:g}, {var.hi:g}] above its low "
-                              "end: a point logged in another unit (0-1 where the model expects %, say)? If not, "
-                              "ignore this", MonitorWarning, stacklevel=4)
+                # one message per column (a record read in blocks says it once): no counts or values in it
+                warnings.warn(f"column {c!r}: its values move, but only within {100 * SQUEEZED_FRACTION:g} % of its "
+                              f"range [{var.lo:g}, {var.hi:g}] above its low end: a point logged in another unit "
+                              "(0-1 where the model expects %, say)? If not, ignore this", MonitorWarning,
+                              stacklevel=4)
             if var.lo <= lo and hi <= var.hi:
                 continue
             margin = FAR_OUTSIDE * (var.hi - var.lo)
