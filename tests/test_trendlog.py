@@ -655,6 +655,19 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
     # the outages are not bridged: no estimate inside them (the 2-minute one is, flagged filled)
     steps = np.diff(est["t_s"].to_numpy()) / 60.0
     assert sorted(steps[steps > 1]) == [11.0, 121.0] and est["filled"].sum() >= 2
+    # the same export with spreadsheet serial days: named without the option, the same estimates with it
+    rows_x = pd.read_csv(test, dtype=str, keep_default_na=False)
+    stamp = rows_x.columns[0]
+    serial = (pd.to_datetime(rows_x[stamp]) - pd.Timestamp("1899-12-30")) / pd.Timedelta(days=1)
+    rows_x[stamp] = [f"{d:.5f}" for d in serial]
+    rows_x.to_csv(tmp_path / "serial.csv", index=False)
+    res = runner.invoke(main, ["estimate", "--model", str(model), "--data", str(tmp_path / "serial.csv"), "--out",
+                               str(tmp_path / "serial-est.csv")])
+    assert res.exit_code != 0 and 'time_format = "excel" (or --time-format excel)' in res.output, res.output
+    res = runner.invoke(main, ["estimate", "--model", str(model), "--data", str(tmp_path / "serial.csv"), "--out",
+                               str(tmp_path / "serial-est.csv"), "--time-format", "excel"])
+    assert res.exit_code == 0, res.output
+    assert pd.read_csv(tmp_path / "serial-est.csv")[["t_s", "f_hat"]].equals(est[["t_s", "f_hat"]])
     # the mapping kept with the model serves without --points
     res = runner.invoke(main, ["estimate", "--model", str(model), "--data", str(test), "--out",
                                str(tmp_path / "est2.csv")])

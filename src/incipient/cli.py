@@ -94,10 +94,18 @@ def main(ctx, verbose, debug):
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
 
 
-def _export_text_options(whose):
-    """The options that read ``whose`` text over the model's [reading] table: encoding, delimiter, decimal."""
+def _export_reading_options(whose):
+    """The options that read ``whose`` files over the model's [reading] table (io.trendlog.UNIT_READING_KEYS):
+    time zone, stamp format, encoding, delimiter, decimal."""
     def add(cmd):
         for opt in reversed((
+            click.option("--time-zone", default=None,
+                         help=f"The time zone of {whose} stamps (IANA, e.g. America/Chicago) over the model's "
+                              "[reading] time_zone: one model for units in several zones.  Default: the model's."),
+            click.option("--time-format", default=None,
+                         help=f"The format of {whose} stamps: strftime (e.g. '%d/%m/%Y %H:%M' for day first), or "
+                              "'excel' (serial days) or 'unix-ms' for numbers, over the model's [reading] "
+                              "time_format.  Default: the model's."),
             click.option("--encoding", default=None,
                          help=f"The text encoding of {whose} CSV files (e.g. cp1252) over the model's [reading] "
                               "encoding.  Default: the model's (utf-8 unless it says otherwise)."),
@@ -437,8 +445,9 @@ def _echo_warnings(caught):
 @click.option("--points", "points_path", type=click.Path(exists=True, dir_okay=False), default=None,
               help="This unit's mapping file (.toml or .csv) for a trend log.  Default: the one kept with the "
                    "model, if any.")
-@_export_text_options("the export's")
-def estimate(model_path, data_path, out_path, online, points_path, encoding, delimiter, decimal):
+@_export_reading_options("the export's")
+def estimate(model_path, data_path, out_path, online, points_path, time_zone, time_format, encoding, delimiter,
+             decimal):
     """Estimate the fault size per sample with the FRSMO (optionally with on-line learning), from rest; for a
     unit watched day after day use `incipient monitor`."""
     import warnings
@@ -456,7 +465,8 @@ def estimate(model_path, data_path, out_path, online, points_path, encoding, del
         warnings.simplefilter("always")
         try:
             spec = spec_from_model_file(model_path, _schedule_option(online), warn_alarm=False, points=points_path,
-                                        reading={"encoding": encoding, "delimiter": delimiter, "decimal": decimal})
+                                        reading={"time_zone": time_zone, "time_format": time_format,
+                                                 "encoding": encoding, "delimiter": delimiter, "decimal": decimal})
             # a bar on stderr, only when it is a terminal (none in logs or pipes)
             with tqdm(total=count_rows(data_path), unit="row", desc="estimate", leave=False, unit_scale=True,
                       disable=None) as bar:
@@ -568,13 +578,7 @@ def monitor():
               help="Valid hours the threshold must be exceeded without a break to raise the alarm.")
 @click.option("--alarm-clear-h", type=click.FloatRange(min=0.0, max=1e6), default=None,
               help="Valid hours within the clear level to clear it.  Default: the persistence time.")
-@click.option("--time-zone", default=None,
-              help="This unit's exports' time zone (IANA, e.g. America/Chicago) over the model's [reading] "
-                   "time_zone: one model for units in several zones.  Default: the model's.")
-@click.option("--time-format", default=None,
-              help="This unit's exports' strftime format of the stamps (e.g. '%d/%m/%Y %H:%M' for day first) over "
-                   "the model's [reading] time_format.  Default: the model's.")
-@_export_text_options("this unit's exports'")
+@_export_reading_options("this unit's exports'")
 @click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
 def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, points_path,
                   fault_column, fault_gain, fault_kind, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h,

@@ -212,13 +212,13 @@ def _numeric_ns(t, name, time_zone, time_format, groups, first_row):
     if hi > 1e11:  # seconds past the year 5138
         raise TimeStampError(f"column {name!r} holds numbers up to {hi:.0f}, which as seconds since 1970 lie "
                              f"thousands of years ahead; milliseconds since 1970? set [reading] time_format = "
-                             f"\"unix-ms\"")
+                             f"\"unix-ms\" (or --time-format unix-ms)")
     steps = np.diff(np.unique(t))
     if 1e4 <= lo and hi <= 1e6 and steps.size and float(np.median(steps)) < 1.0:
         raise TimeStampError(f"column {name!r} holds numbers from {lo:.12g} to {hi:.12g}, a median {np.median(steps):.3g} "
                              f"apart: as seconds since 1970 {len(t):,} rows would fall within {hi - lo:.3g} s of "
                              f"1 January 1970; a spreadsheet's serial days (days since 1899-12-30)? set [reading] "
-                             f"time_format = \"excel\"")
+                             f"time_format = \"excel\" (or --time-format excel)")
     return np.rint(t * 1e9).astype(np.int64)
 
 
