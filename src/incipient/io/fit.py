@@ -18,15 +18,16 @@ __all__ = ["fit_files", "tuned_config", "report_lines"]
 def _segments(cfg, model, paths, extra, spans=None):
     """Training segments of the data files: a trend log's stretches between long gaps (its reader names
     the file), or a plain table split where its ``t_s`` jumps.  ``spans`` (a list) gets (path, times in s,
-    output values) of each file whose rows carry clock times (a trend log's; a plain table's from
-    :data:`ABSOLUTE_FROM_S` on)."""
+    the model's columns as rows x columns) of each file whose rows carry clock times (a trend log's; a plain
+    table's from :data:`ABSOLUTE_FROM_S` on)."""
+    names = (model.output, *model.input_names)
     segs = []
     for path in paths:
         if cfg.reads_trend_log:
             log = cfg.trend_log(path, model, extra, fitting=True)
             segs += log.segments()
             t = log.t_s[log.complete]
-            y = np.asarray(log.values[model.output])[log.complete]
+            y = np.column_stack([np.asarray(log.values[c])[log.complete] for c in names])
         else:
             df = read_table(path)
             try:
@@ -36,8 +37,9 @@ def _segments(cfg, model, paths, extra, spans=None):
             t = np.asarray(df["t_s"], dtype=float) if "t_s" in df.columns and len(df) else np.empty(0)
             if t.size and not np.nanmin(t) >= ABSOLUTE_FROM_S:  # times from a record's start (a simulation's)
                 t = np.empty(0)
-            y = np.asarray(df[model.output], dtype=float) if t.size and model.output in df.columns else np.empty(0)
-        if spans is not None and t.size and y.size == t.size:
+            y = (np.column_stack([np.asarray(df[c], dtype=float) for c in names])
+                 if t.size and all(c in df.columns for c in names) else np.empty((0, len(names))))
+        if spans is not None and t.size and y.shape[0] == t.size:
             spans.append((path, t, y))
     if not segs:
         raise ValueError(f"no complete samples to train on in {', '.join(str(p) for p in paths)}")
@@ -49,14 +51,15 @@ def _segments(cfg, model, paths, extra, spans=None):
 ABSOLUTE_FROM_S = 1e8
 
 
-#: two files whose common sample times carry the same output on more than this share of them (and on more
-#: than one sample) hold the same readings twice
+#: two files whose common sample times carry the same values of every model column on more than this share
+#: of them (and on more than one sample) hold the same readings twice
 SAME_ROWS_FRACTION = 0.5
 
 
 def _check_overlaps(spans, trend_log):
     """An error when two data files (training or held-out) hold the same readings: at the sample times they
-    share, the same output on most of them (the same export given twice, or two exports that overlap).  Their
+    share, the same values of every model column (output and inputs) on most of them (the same export given
+    twice, or two exports that overlap; two units held at one set point may share the output, not all).  Their
     rows would be trained on twice, or held out in one file and trained on in the other.  Files of two units,
     or two simulations, over the same hours hold other readings and pass; so do files that share only their
     boundary sample (daily exports with both midnights)."""
@@ -67,7 +70,7 @@ def _check_overlaps(spans, trend_log):
             common, ia, ib = np.intersect1d(ta, tb, assume_unique=False, return_indices=True)
             if common.size < 2:
                 continue
-            same = ya[ia] == yb[ib]
+            same = np.all(ya[ia] == yb[ib], axis=1)
             if np.count_nonzero(same) > 1 and same.mean() > SAME_ROWS_FRACTION:
                 t0, t1 = float(common[same][0]), float(common[same][-1])
                 when = f"{utc_text(t0)} to {utc_text(t1)}" if trend_log else f"t_s = {t0:g} to {t1:g} s"
