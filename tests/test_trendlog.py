@@ -947,7 +947,9 @@ def test_reading_keys_are_checked_when_the_configuration_is_read():
         ModelConfig.from_dict(_raw(encoding="cp1525"))
     with pytest.raises(ConfigError, match=r"delimiter ',' cannot separate cells \(it is the decimal mark"):
         ModelConfig.from_dict(_raw(decimal=","))
-    assert ModelConfig.from_dict(_raw(delimiter="\\t")).raw is not None
+    from incipient.io.trendlog import reading_settings
+
+    assert reading_settings(ModelConfig.from_dict(_raw(delimiter="\\t")).raw)["delimiter"] == "\t"  # '\t' typed
 
 
 def test_a_wide_export_that_writes_a_point_every_fifth_row_is_sparse(tmp_path):

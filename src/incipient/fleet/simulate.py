@@ -234,7 +234,8 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
     if not 0.0 <= healthy_fraction <= 1.0:
         raise ValueError(f"healthy_fraction must be in [0, 1], got {healthy_fraction!r}")
     _decimation(sample_time_s)
-    if round(days * 86_400.0 / sample_time_s) < 1:
+    duration = round(days * DAY_S / sample_time_s) * sample_time_s
+    if duration < sample_time_s:
         raise ValueError(f"days={days!r} is shorter than one sample ({sample_time_s:g} s)")
     designs = list(designs or DESIGNS)
     unknown = [d for d in designs if d not in DESIGNS]
@@ -244,7 +245,6 @@ def simulate_fleet(out_dir, n_units, days, seed=0, daily=False, models="per-desi
     if (out_dir / "fleet.toml").exists():
         raise FileExistsError(f"{out_dir} already holds a fleet (fleet.toml): choose another directory")
     out_dir.mkdir(parents=True, exist_ok=True)
-    duration = round(days * DAY_S / sample_time_s) * sample_time_s
     scenarios = _scenarios(int(n_units), duration, seed, healthy_fraction, designs)
 
     model_paths = {}

@@ -174,6 +174,7 @@ def _read_frame(path, reading):
 
     import pandas as pd
 
+    from .tables import _csv_skip
     from ..results import _suffix
 
     path = Path(path)
@@ -181,16 +182,10 @@ def _read_frame(path, reading):
         raise FileNotFoundError(f"no such data file: {path}")
     if _suffix(path) == ".parquet":
         return pd.read_parquet(path)
-    enc, sep = reading["encoding"], reading["delimiter"]
-    try:
-        codecs.lookup(enc)
-    except LookupError:
-        raise ValueError(f"[reading] encoding = {enc!r} is not a text encoding Python knows") from None
+    enc, sep = reading["encoding"], reading["delimiter"]  # the schema checked the encoding
     enc = "utf-8-sig" if codecs.lookup(enc).name == "utf-8" else enc  # a byte-order mark is not the first name
     try:
-        with path.open(encoding=enc) as fh:
-            skip = 1 if fh.readline().startswith("#") else 0
-        df = pd.read_csv(path, skiprows=skip, dtype=str, keep_default_na=False, skipinitialspace=False,
+        df = pd.read_csv(path, skiprows=_csv_skip(path), dtype=str, keep_default_na=False, skipinitialspace=False,
                          encoding=enc, sep=sep)
     except UnicodeDecodeError:
         data = path.read_bytes()  # the first byte that does not decode, counted in the file (pandas' is per chunk)

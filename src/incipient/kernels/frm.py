@@ -331,8 +331,9 @@ def frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, str
 
     Antecedent i reads ``hist[ante_lag[i] - 1, ante_var[i]]`` and is normalised (clipped) to [0, 1].  With
     the sum-product composition the output comes from the fired rules' weights ``rw``
-    (:func:`rule_weights`: 2 x 2**n products, not J x 2**n; measured 137 -> 76 ns a sample on the coil
-    FRM's free run), otherwise from :func:`compose_defuzzify`, which also writes ``fuzzy_out``.
+    (:func:`rule_weights`: 2 x 2**n products, not J x 2**n; inside the estimator loop about 14 % faster on the
+    coil FRM, while ``predict`` showed no change above this machine's noise), otherwise from
+    :func:`compose_defuzzify`, which also writes ``fuzzy_out``.
     """
     for i in range(ante_var.shape[0]):
         xn[i] = _normalise(hist[ante_lag[i] - 1, ante_var[i]], ante_lo[i], ante_hi[i])
