@@ -59,7 +59,7 @@ def fire(xn, bp, bp_off, strides, idx, w):
         half *= 2
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out):
     """Eq. 3/5 composition Y = R o X and defuzzification (height or centre of gravity).
 
@@ -325,24 +325,28 @@ def _normalise(x, lo, hi):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres, areas, rw,
-                     composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out):
-    """Crisp model output y(k) from the history ``hist`` (row l-1 = values at k-l; last column the output).
-
-    Antecedent i reads ``hist[ante_lag[i] - 1, ante_var[i]]`` and is normalised (clipped) to [0, 1].  With
-    the sum-product composition the output comes from the fired rules' weights ``rw``
-    (:func:`rule_weights`: 2 x 2**n products, not J x 2**n; inside the estimator loop about 14 % faster on the
-    coil FRM, while ``predict`` showed no change above this machine's noise), otherwise from
-    :func:`compose_defuzzify`, which also writes ``fuzzy_out``.
-    """
+def antecedent_values(hist, ante_var, ante_lag, ante_lo, ante_hi, xn):
+    """Eq. 3's antecedent vector from the lag history ``hist`` (row l-1 = values at k-l; last column the
+    output): antecedent i reads ``hist[ante_lag[i] - 1, ante_var[i]]``, normalised (clipped) to [0, 1]."""
     for i in range(ante_var.shape[0]):
         xn[i] = _normalise(hist[ante_lag[i] - 1, ante_var[i]], ante_lo[i], ante_hi[i])
-    fire(xn, bp, bp_off, strides, idx, w)
-    if composition == SUM_PRODUCT:
-        yn = _weighted_output(idx, w, rw)
-    else:
-        yn = compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
-    return y_lo + yn * (y_hi - y_lo)
+
+
+# One model prediction (Eq. 3-5) in a per-sample loop is written out as these lines:
+#
+#     antecedent_values(hist, ante_var, ante_lag, ante_lo, ante_hi, xn)
+#     fire(xn, bp, bp_off, strides, idx, w)
+#     if composition == SUM_PRODUCT:
+#         yn = _weighted_output(idx, w, rw)     # the fired rules' weights (rule_weights)
+#     else:
+#         yn = compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
+#     y = y_lo + yn * (y_hi - y_lo)
+#
+# and not as one inlined helper holding them.  Measured on the 1-minute coil FRM (one-step run of a year,
+# best of 20 interleaved runs): 63-70 ns per sample written out, 110-145 ns through any helper that nests
+# inlined calls (a helper around fire and the weights, or one holding the composition branch), 127 ns for
+# the earlier single prediction helper, 150-160 ns as a called (not inlined) function.  compose_defuzzify,
+# the max compositions' path, is an ordinary call: inlined, its body cost the sum-product path too.
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -366,8 +370,13 @@ def frm_simulate(exog, y_meas, feedback, hist, ante_var, ante_lag, ante_lo, ante
     w = np.empty(1 << n)
     fuzzy_out = np.empty(R.shape[1])
     for k in range(exog.shape[0]):
-        y = frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres,
-                             areas, rw, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+        antecedent_values(hist, ante_var, ante_lag, ante_lo, ante_hi, xn)
+        fire(xn, bp, bp_off, strides, idx, w)
+        if composition == SUM_PRODUCT:
+            yn = _weighted_output(idx, w, rw)
+        else:
+            yn = compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
+        y = y_lo + yn * (y_hi - y_lo)
         out[k] = y
         _push(hist, exog[k], y if feedback else y_meas[k])
 
@@ -398,8 +407,13 @@ def run_frm_estimator(
     row = np.empty(exog.shape[1])
     for k in range(exog.shape[0]):
         v = g_n * aaf_out
-        yhat_d = frm_predict_step(hist, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres,
-                                  areas, rw, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+        antecedent_values(hist, ante_var, ante_lag, ante_lo, ante_hi, xn)
+        fire(xn, bp, bp_off, strides, idx, w)
+        if composition == SUM_PRODUCT:
+            yn = _weighted_output(idx, w, rw)
+        else:
+            yn = compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
+        yhat_d = y_lo + yn * (y_hi - y_lo)
         for c in range(exog.shape[1]):
             row[c] = exog[k, c]
         if channel >= 0:
@@ -451,7 +465,7 @@ def unvisited_weight(X, bp, bp_off, strides, unvisited, out):
         out[k] = acc
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _predict_shifted(hist, work, column, shift, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R,
                      centres, areas, rw, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out):
     """The one-step prediction from ``hist`` with every lag of ``column`` moved by ``shift``."""
@@ -459,8 +473,13 @@ def _predict_shifted(hist, work, column, shift, ante_var, ante_lag, ante_lo, ant
         for v in range(hist.shape[1]):
             work[l, v] = hist[l, v]
         work[l, column] += shift
-    return frm_predict_step(work, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres, areas,
-                            rw, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
+    antecedent_values(work, ante_var, ante_lag, ante_lo, ante_hi, xn)
+    fire(xn, bp, bp_off, strides, idx, w)
+    if composition == SUM_PRODUCT:
+        yn = _weighted_output(idx, w, rw)
+    else:
+        yn = compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
+    return y_lo + yn * (y_hi - y_lo)
 
 
 @njit(cache=True, error_model="numpy")
