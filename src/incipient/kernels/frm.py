@@ -497,8 +497,9 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
     - ``out_inside[k]``: whether every antecedent lies inside its universe.
 
     The central differences are computed exactly, without the four shifted predictions, wherever they equal
-    the derivative: with the sum-product composition, when no moved antecedent's window (value +- step)
-    reaches a breakpoint or an edge of its universe.  There the output is y = N / D, N = sum_c w_c a_r(c),
+    the derivative: with the sum-product composition, when no window (value +- step) of an antecedent of
+    the variable moved reaches a breakpoint or an edge of its universe (judged per variable: the input's
+    steps can be exact where the output's need the shifted predictions, and the other way).  There the output is y = N / D, N = sum_c w_c a_r(c),
     D = sum_c w_c b_r(c) (a_r = sum_j R_rj A_j c_j, b_r = sum_j R_rj A_j; A_j = 1 for height, the set's
     area for centre of gravity), multilinear in the memberships.  The left membership mu_i of antecedent i
     enters corner c as mu_i or 1 - mu_i (bit i of c), so d N / d mu_i = sum over the corner pairs
@@ -532,7 +533,8 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
     exact_ok = composition == SUM_PRODUCT
     for k in range(exog.shape[0]):
         inside = True
-        smooth = exact_ok
+        smooth_in = exact_ok  # the input's and the output's steps each clear of kinks: exact derivative
+        smooth_fb = exact_ok
         for i in range(n):
             v = ante_var[i]
             raw = hist[ante_lag[i] - 1, v]
@@ -543,10 +545,13 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
                 inside = False
             s = bp_off[i] + _segment(xn[i], bp, bp_off[i], bp_off[i + 1])[0]  # the segment fire() uses
             slope[i] = -1.0 / ((bp[s + 1] - bp[s]) * scale)  # d mu_i / d value
-            if smooth and (v == channel or v == out_col):
+            if v == channel or v == out_col:
                 h = (d_in if v == channel else d_out) / scale
                 if x - h <= bp[s] or x + h >= bp[s + 1]:  # the step reaches a kink (or the clip at an edge)
-                    smooth = False
+                    if v == channel:
+                        smooth_in = False
+                    else:
+                        smooth_fb = False
         fire(xn, bp, bp_off, strides, idx, w)
         num = 0.0
         den = 0.0
@@ -560,10 +565,10 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
             lost += w[c] * lost_w[r]
         g_in = 0.0
         g_fb = 0.0
-        if smooth and den > 0.0:
+        if den > 0.0 and (smooth_in or smooth_fb):
             for i in range(n):
                 v = ante_var[i]
-                if v != channel and v != out_col:
+                if not ((v == channel and smooth_in) or (v == out_col and smooth_fb)):
                     continue
                 bit = 1 << i
                 dn = 0.0
@@ -579,15 +584,15 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
                     g_in += d
                 else:
                     g_fb += d
-        elif not smooth:
-            if channel >= 0:
-                up = _predict_shifted(hist, work, channel, d_in, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
-                                      strides, R, centres, areas, rw, composition, defuzz, y_lo, y_hi, xn, idx, w,
-                                      fuzzy_out)
-                down = _predict_shifted(hist, work, channel, -d_in, ante_var, ante_lag, ante_lo, ante_hi, bp,
-                                        bp_off, strides, R, centres, areas, rw, composition, defuzz, y_lo, y_hi, xn,
-                                        idx, w, fuzzy_out)
-                g_in = (up - down) / (2.0 * d_in)
+        if not smooth_in and channel >= 0:  # the shifted predictions overwrite xn, idx, w: after the above
+            up = _predict_shifted(hist, work, channel, d_in, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
+                                  strides, R, centres, areas, rw, composition, defuzz, y_lo, y_hi, xn, idx, w,
+                                  fuzzy_out)
+            down = _predict_shifted(hist, work, channel, -d_in, ante_var, ante_lag, ante_lo, ante_hi, bp,
+                                    bp_off, strides, R, centres, areas, rw, composition, defuzz, y_lo, y_hi, xn,
+                                    idx, w, fuzzy_out)
+            g_in = (up - down) / (2.0 * d_in)
+        if not smooth_fb:
             up = _predict_shifted(hist, work, out_col, d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
                                   strides, R, centres, areas, rw, composition, defuzz, y_lo, y_hi, xn, idx, w, fuzzy_out)
             down = _predict_shifted(hist, work, out_col, -d_out, ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off,
