@@ -39,12 +39,15 @@ def client(sim):
     compiled (or loaded) here first, so the workers find them in numba's cache."""
     from distributed import Client, LocalCluster
 
-    from incipient.fleet.cluster import LOCAL_OPTIONS
+    import dask
+
+    from incipient.fleet.cluster import LOCAL_OPTIONS, LOCAL_WORKER_CONFIG
     from incipient.fleet.tasks import model_key, warm_worker
 
     model = sim.models["D1"]
     warm_worker(model_key(model.read_bytes()), str(model))
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, **LOCAL_OPTIONS)
+    with dask.config.set(LOCAL_WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, **LOCAL_OPTIONS)
     c = Client(cluster)
     yield c
     c.close()
@@ -481,6 +484,19 @@ def test_fleet_command_line(tmp_path):
     (sim_dir / "bad.toml").write_text((sim_dir / "fleet.toml").read_text().replace("[[units]]", "[[units]]\ncolor = 1", 1))
     r = _cli("fleet", "update", sim_dir / "bad.toml", "--out", out)
     assert r.returncode == 1 and "unknown key(s) ['color']" in r.stderr
+
+
+def test_the_local_workers_start_without_dasks_malloc_trim_threshold():
+    """The embedded cluster's workers keep glibc's adaptive mmap threshold (dask would set
+    MALLOC_TRIM_THRESHOLD_ for them, which made a unit's update 15-25 % slower); its other settings stay."""
+    import os
+
+    from incipient.fleet.cluster import fleet_client
+
+    with fleet_client(workers=1) as (c, info):
+        env = c.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("OMP_NUM_THREADS")))
+    assert info["kind"] == "local"
+    assert list(env.values()) == [(None, "1")]
 
 
 def test_imports_stay_lazy():

@@ -7,7 +7,7 @@ import os
 import time
 from contextlib import contextmanager
 
-__all__ = ["fleet_client", "NoWorkersError", "LOCAL_OPTIONS"]
+__all__ = ["fleet_client", "NoWorkersError", "LOCAL_OPTIONS", "LOCAL_WORKER_CONFIG"]
 
 #: seconds to wait for workers of an existing cluster
 WORKER_WAIT_S = 120.0
@@ -45,7 +45,10 @@ def fleet_client(scheduler=None, workers=None, client=None):
         quiet = _quiet_logs()
         quiet.__enter__()
         try:
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, **LOCAL_OPTIONS)
+            import dask
+
+            with dask.config.set(LOCAL_WORKER_CONFIG):  # read when each nanny is made, kept for its restarts
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, **LOCAL_OPTIONS)
         except BaseException:
             quiet.__exit__(None, None, None)
             raise
@@ -84,6 +87,15 @@ def fleet_client(scheduler=None, workers=None, client=None):
 #: servers on free ports: two fleets at once do not collide), worker logs below errors silenced
 LOCAL_OPTIONS = {"host": "127.0.0.1", "dashboard_address": "127.0.0.1:0", "worker_dashboard_address": "127.0.0.1:0",
                  "silence_logs": logging.ERROR}
+
+
+#: the LocalCluster's workers start without the ``MALLOC_TRIM_THRESHOLD_`` dask sets for them (64 KiB): with any
+#: such setting glibc stops adapting its mmap threshold, every array of a 65k-row batch is then a fresh
+#: mapping whose pages fault in on first use, and a unit's update measured 15-25 % slower (a unit-year of
+#: 1-minute data, best of 6 runs in one process: 0.46 s against 0.36-0.42 s); a worker's memory is its
+#: largest unit's batches either way.  (A worker started by ``dask worker`` takes the cluster's own config:
+#: ``docs/fleet.md`` says how to do the same there.)
+LOCAL_WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 @contextmanager
