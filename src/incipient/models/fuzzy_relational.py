@@ -478,6 +478,16 @@ class FuzzyRelationalModel:
         """Write structure and learned arrays to ``.npz`` (exact round trip).  ``extra``: a JSON-able dict
         stored beside them (e.g. the estimator configuration), read back as ``saved_extra_``."""
         self._require_fitted()
+        from ..results import _atomic_path
+
+        path = Path(path)
+        with _atomic_path(path) as tmp, open(tmp, "wb") as fh:  # the name as given (no '.npz' appended)
+            self.write_to(fh, extra)
+        return path
+
+    def write_to(self, fh, extra=None):
+        """:meth:`save` into the open binary file ``fh`` (a file or ``io.BytesIO``)."""
+        self._require_fitted()
         meta = {
             "output": self.output, "antecedents": [list(a) for a in self.antecedents],
             "variables": {k: [v.lo, v.hi, list(v.breakpoints), v.out_of_range] for k, v in self.variables.items()},
@@ -491,14 +501,8 @@ class FuzzyRelationalModel:
         arrays = {"theta": self.theta_, "excitation": self.excitation_, "R": self.R_}
         if self.P_ is not None:
             arrays["P"] = self.P_
-        from ..results import _atomic_path
-
-        path = Path(path)
-        with _atomic_path(path) as tmp, open(tmp, "wb") as fh:  # the name as given (no '.npz' appended)
-            np.savez(fh, format=np.array(json.dumps(MODEL_FORMAT)), meta=np.array(json.dumps(meta)),
-                     n=np.array([self.n_clipped_, self.n_samples_]), extra=np.array(json.dumps(extra or {})),
-                     **arrays)
-        return path
+        np.savez(fh, format=np.array(json.dumps(MODEL_FORMAT)), meta=np.array(json.dumps(meta)),
+                 n=np.array([self.n_clipped_, self.n_samples_]), extra=np.array(json.dumps(extra or {})), **arrays)
 
     @classmethod
     def load(cls, path):
@@ -508,16 +512,20 @@ class FuzzyRelationalModel:
         if not path.exists():
             raise FileNotFoundError(f"no such model file: {path}")
         try:
-            return cls._load(path)
-        except (OSError, EOFError, KeyError, TypeError, ValueError) as err:
-            if isinstance(err, ValueError) and str(err).startswith(f"{path}:"):
-                raise
+            with open(path, "rb") as fh:  # our handle: closed whatever np.load makes of the bytes
+                return cls.read_from(fh, path)
+        except OSError as err:
             raise ValueError(f"{path}: not an incipient model file ({type(err).__name__}: {err})") from None
 
     @classmethod
-    def _load(cls, path):
-        with open(path, "rb") as fh:  # our handle: closed whatever np.load makes of the bytes
-            return cls._load_from(fh, path)
+    def read_from(cls, fh, where):
+        """:meth:`load` from the open binary file ``fh`` (a file or ``io.BytesIO``); errors name ``where``."""
+        try:
+            return cls._load_from(fh, where)
+        except (OSError, EOFError, KeyError, TypeError, ValueError) as err:
+            if isinstance(err, ValueError) and str(err).startswith(f"{where}:"):
+                raise
+            raise ValueError(f"{where}: not an incipient model file ({type(err).__name__}: {err})") from None
 
     @classmethod
     def _load_from(cls, fh, path):

@@ -13,10 +13,10 @@ the state's count (left by an interrupted update) are ignored and dropped by the
 
 import copy
 import errno
-
+import functools
+import io
 import json
 import os
-import tempfile
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -72,22 +72,18 @@ def _model_bytes(model):
     stage starts from ``mi_covariance * I``), and for the coil it would be 2.2 MB of every state file."""
     lean = copy.copy(model)
     lean.P_ = None
-    with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / "model.npz"
-        lean.save(p, extra=getattr(model, "saved_extra_", None))
-        return np.frombuffer(p.read_bytes(), dtype=np.uint8)
+    buf = io.BytesIO()
+    lean.write_to(buf, extra=getattr(model, "saved_extra_", None))
+    return np.frombuffer(buf.getvalue(), dtype=np.uint8)
 
 
 def _model_from_bytes(raw, where):
     from ..models import FuzzyRelationalModel
 
-    with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / "model.npz"
-        p.write_bytes(raw.tobytes())
-        try:
-            return FuzzyRelationalModel.load(p)
-        except Exception as err:  # a damaged embedded model: say where
-            raise StateFileError(f"{where}: the embedded model cannot be read ({err})") from None
+    try:
+        return FuzzyRelationalModel.read_from(io.BytesIO(raw.tobytes()), "the embedded model")
+    except Exception as err:  # a damaged embedded model: say where
+        raise StateFileError(f"{where}: the embedded model cannot be read ({err})") from None
 
 
 def _spec_dict(spec):
@@ -113,6 +109,17 @@ def _spec_from(d, model):
     return MonitorSpec(OnlineLearning(est, schedule=schedule, **pol), time_column=d["time_column"],
                        truth_column=d["truth_column"], max_gap_s=d["max_gap_s"], config=d.get("config"), trust=trust,
                        alarm=AlarmSpec.from_dict(d.get("alarm")))  # absent in files written before alarms
+
+
+@functools.lru_cache(maxsize=1)
+def _package_version():
+    """The installed incipient's version, written into every state file (read once per process)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("incipient")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def save_unit(path, spec, state, parts=0):
@@ -142,12 +149,7 @@ def save_unit(path, spec, state, parts=0):
         "learned_excitation": ls.model.excitation_ if learned else z,
         "fe_recent": ls.fe_recent,
     }
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        pkg = version("incipient")
-    except PackageNotFoundError:
-        pkg = "unknown"
+    pkg = _package_version()
     path = Path(path)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
