@@ -35,6 +35,11 @@ How it measures (on this machine, LocalCluster worker processes of one thread ea
   numba's cache: ``kernels_compiled`` counts kernels compiled instead, expected 0), and
   ``worker_process_start_s`` the age of the worker process when its preparation began.
 
+- ``cpu_steal_fraction``: the share of the machine's CPU time taken by the hypervisor while the runs were
+  timed (``steal`` in ``/proc/stat``; None where there is none to read).  On a virtual machine whose other
+  guests are busy the two workers do not get two whole cores: that day's scaling and rates then say more
+  about the neighbours than about the code.
+
 The last stdout line is a JSON object with these keys.
 
     python benchmarks/bench_fleet.py [--units 8] [--days 182.5] [--small-units 120] [--repeat 2]
@@ -109,6 +114,24 @@ def _trend_figures(run, startup):
             "target_met_1_minute_data": rate >= TARGET_UNIT_YEARS_PER_MINUTE}
 
 
+def _cpu_times():
+    """(steal, total) jiffies of the whole machine from /proc/stat, or None where it cannot be read."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = [int(v) for v in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    if len(fields) < 8:
+        return None
+    return fields[7], sum(fields[:8])  # user nice system idle iowait irq softirq steal
+
+
+def _steal_fraction(before, after):
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return (after[0] - before[0]) / (after[1] - before[1])
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--units", type=int, default=8)
@@ -130,11 +153,13 @@ def main():
                             sample_time_s=TREND_SAMPLE_S) if args.trend_units > 0 else None)
     print(f"  simulated in {time.perf_counter() - t0:.0f} s", flush=True)
 
+    cpu0 = _cpu_times()
     r2 = _run(big.manifest, root, 2, args.repeat)
     r1 = _run(big.manifest, root, 1, args.repeat)
     rs = _run(small.manifest, root, 2, 1)
     rp = _run(_without_trust(big.manifest, root), root, 2, args.repeat)
     rt = _run(trend.manifest, root, 2, args.repeat) if trend is not None else None
+    steal = _steal_fraction(cpu0, _cpu_times())
     rows = sum(o.rows_added for o in r2.outcomes)
     unit_years = rows * SAMPLE_S / YEAR_S
     t2, t1, ts = r2.run["timing"], r1.run["timing"], rs.run["timing"]
@@ -168,7 +193,7 @@ def main():
         "targets_met": {"unit_years_per_minute": rate >= TARGET_UNIT_YEARS_PER_MINUTE,
                         "scaling_1_to_2_workers": t1["run_s"] / t2["run_s"] >= TARGET_SCALING},
         **(_trend_figures(rt, startup) if rt is not None else {}),
-        "load_average_before": load0[0], "load_average_after": os.getloadavg()[0],
+        "load_average_before": load0[0], "load_average_after": os.getloadavg()[0], "cpu_steal_fraction": steal,
         "cpu_count": os.cpu_count(),
     }
     print(f"{unit_years:.2f} unit-years: {t2['run_s']:.2f} s on 2 workers, {t1['run_s']:.2f} s on 1 "
@@ -192,7 +217,8 @@ def main():
               f"1,000 unit-years would take {out['minutes_for_1000_unit_years_1_minute_data']:.1f} min")
     print(f"  1,000 unit-years (10-s data) would take {out['minutes_for_1000_unit_years']:.1f} min "
           f"(target <= 5 min, i.e. >= {TARGET_UNIT_YEARS_PER_MINUTE:g} unit-years/min); load average "
-          f"{load0[0]:.2f} before, {out['load_average_after']:.2f} after")
+          f"{load0[0]:.2f} before, {out['load_average_after']:.2f} after"
+          + (f"; {100 * steal:.1f} % of the CPU time taken by the hypervisor" if steal is not None else ""))
     if not args.keep:
         shutil.rmtree(root, ignore_errors=True)
     print(json.dumps(out))
