@@ -486,17 +486,22 @@ def test_fleet_command_line(tmp_path):
     assert r.returncode == 1 and "unknown key(s) ['color']" in r.stderr
 
 
-def test_the_local_workers_start_without_dasks_malloc_trim_threshold():
+def test_the_local_workers_start_without_dasks_malloc_trim_threshold(monkeypatch):
     """The embedded cluster's workers keep glibc's adaptive mmap threshold (dask would set
-    MALLOC_TRIM_THRESHOLD_ for them, which made a unit's update 15-25 % slower); its other settings stay."""
+    MALLOC_TRIM_THRESHOLD_ for them, which made a unit's update 10-28 % slower), even where this process
+    has the variable (set by an earlier cluster or the shell), which is put back afterwards; dask's other
+    settings for the workers stay."""
     import os
 
     from incipient.fleet.cluster import fleet_client
 
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
     with fleet_client(workers=1) as (c, info):
         env = c.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("OMP_NUM_THREADS")))
+        inside = os.environ.get("MALLOC_TRIM_THRESHOLD_")
     assert info["kind"] == "local"
     assert list(env.values()) == [(None, "1")]
+    assert inside is None and os.environ.get("MALLOC_TRIM_THRESHOLD_") == "65536"
 
 
 def test_imports_stay_lazy():

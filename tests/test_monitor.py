@@ -201,6 +201,11 @@ def test_state_file_checks_format_version_and_shapes(coil, tmp_path):
         load_unit(write("s.npz", est_fef=np.zeros(5)))
     with pytest.raises(StateFileError, match="missing \\['buf_y'\\]"):
         load_unit(write("m.npz", drop=("buf_y",)))
+    raw = entries["model"].copy()  # the embedded model read from memory: damaged, it names the state file
+    raw[len(raw) // 2:] = 0
+    for name, model_bytes in (("cut.npz", raw), ("text.npz", np.frombuffer(b"t_s,y\n0,1\n", dtype=np.uint8))):
+        with pytest.raises(StateFileError, match=f"{name}: the embedded model cannot be read"):
+            load_unit(write(name, model=model_bytes))
     (tmp_path / "junk.state").write_bytes(b"not a zip file at all")
     with pytest.raises(StateFileError, match="not a monitor state file"):
         load_unit(tmp_path / "junk.state")

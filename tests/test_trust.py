@@ -74,6 +74,15 @@ def test_local_gains_have_the_coil_physics_signs(coil_model, coil_train):
     assert np.all(ones == 1.0)
 
 
+def _central(m, data, column):
+    """The central difference of model.predict (one step) when every lag of ``column`` moves by 1 % of its
+    universe: the documented definition of the local gains, by an independent path."""
+    d = 0.01 * (m.variables[column].hi - m.variables[column].lo)
+    up, down = dict(data), dict(data)
+    up[column], down[column] = data[column] + d, data[column] - d
+    return (m.predict(up, "one-step") - m.predict(down, "one-step")) / (2 * d)
+
+
 def test_local_gains_are_the_central_differences_of_the_prediction_and_coverage(coil_model, coil_train):
     """local_gains is documented as central differences of 1 % of each universe, every lag moved together;
     the kernel computes most samples exactly instead.  Against the central differences of model.predict
@@ -81,14 +90,7 @@ def test_local_gains_are_the_central_differences_of_the_prediction_and_coverage(
     m = coil_model
     data = {k: v[:20_000] for k, v in coil_train.items()}
     terms = m.local_terms(data, "u")
-
-    def central(column):
-        d = 0.01 * (m.variables[column].hi - m.variables[column].lo)
-        up, down = dict(data), dict(data)
-        up[column], down[column] = data[column] + d, data[column] - d
-        return (m.predict(up, "one-step") - m.predict(down, "one-step")) / (2 * d)
-
-    g_in, fb = central("u"), central(m.output)
+    g_in, fb = _central(m, data, "u"), _central(m, data, m.output)
     fd = np.where(fb < 1.0, g_in / (1.0 - fb), np.nan)
     assert np.array_equal(np.isfinite(fd), np.isfinite(terms.gain)) and np.isfinite(fd).mean() > 0.9
     assert np.allclose(terms.feedback, fb, rtol=1e-7, atol=1e-10)
@@ -97,6 +99,39 @@ def test_local_gains_are_the_central_differences_of_the_prediction_and_coverage(
     assert np.array_equal(m.local_gains(data, "u")[0], terms.gain, equal_nan=True)
     coverage, inside = m.coverage(data)
     assert np.array_equal(terms.coverage, coverage) and np.array_equal(terms.inside, inside)
+
+
+@pytest.mark.parametrize("composition, defuzzification, u_lags", [
+    ("sum-product", "cog", 1), ("max-min", "height", 1), ("max-product", "cog", 1), ("sum-product", "height", 3),
+])
+def test_local_terms_are_central_differences_for_every_model_kind(coil_train, composition, defuzzification, u_lags):
+    """Models where the derivative is not the central difference (centre of gravity, a max composition,
+    three lags of the input): local_terms still gives the documented central differences of the one-step
+    prediction, for the input and the output, and the free run is the one-step prediction fed its own
+    outputs (both checked against model.predict, an independent path)."""
+    from incipient.models import FuzzyRelationalModel
+    from incipient.models.fuzzy_sets import FuzzyVariable
+
+    base = C.coil_frm()
+    m = FuzzyRelationalModel(
+        output="t_ao", antecedents=tuple(("u", l) for l in range(1, u_lags + 1)) + (("m_air", 1), ("t_ao", 1), ("t_ao", 2)),
+        variables={"u": FuzzyVariable(0.0, 1.0, (0.0, 0.25, 0.5, 1.0)), "m_air": base.variables["m_air"],
+                   "t_ao": base.variables["t_ao"]},
+        sample_time_s=base.sample_time_s, composition=composition, defuzzification=defuzzification,
+    ).fit({k: v[:30_000] for k, v in coil_train.items()})
+    data = {k: v[30_000:36_000] for k, v in coil_train.items()}
+    terms = m.local_terms(data, "u")
+    g_in, fb = _central(m, data, "u"), _central(m, data, "t_ao")
+    assert np.allclose(terms.feedback, fb, rtol=1e-9, atol=1e-12)
+    fd = np.where(fb < 1.0, g_in / (1.0 - fb), np.nan)
+    assert np.array_equal(np.isfinite(fd), np.isfinite(terms.gain))
+    ok = np.isfinite(fd)
+    assert ok.mean() > 0.5 and np.allclose(terms.gain[ok], fd[ok], rtol=1e-9, atol=1e-12)
+    n, L = 400, m.max_lag  # free run: each step's one-step prediction from the outputs fed back so far
+    fed = {k: v[:n].copy() for k, v in data.items()}
+    for k in range(L, n):
+        fed["t_ao"][k] = m.predict({c: v[k - L:k + 1] for c, v in fed.items()}, "one-step")[0]
+    assert np.allclose(m.predict({k: v[:n] for k, v in data.items()}, "free-run"), fed["t_ao"][L:], rtol=0, atol=1e-12)
 
 
 def test_channel_check_typical_gain_ignores_rounding_noise():

@@ -44,12 +44,16 @@ def fleet_client(scheduler=None, workers=None, client=None):
         n = int(workers) if workers else (os.cpu_count() or 1)
         quiet = _quiet_logs()
         quiet.__enter__()
+        # a worker inherits this process's environment too (where an earlier cluster or the shell set the
+        # variable): it is left out while the cluster lives, and put back after
+        trim = os.environ.pop(TRIM_VARIABLE, None)
         try:
             import dask
 
             with dask.config.set(LOCAL_WORKER_CONFIG):  # read when each nanny is made, kept for its restarts
                 cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, **LOCAL_OPTIONS)
         except BaseException:
+            _restore(trim)
             quiet.__exit__(None, None, None)
             raise
         kind = "local"
@@ -57,6 +61,7 @@ def fleet_client(scheduler=None, workers=None, client=None):
             client = Client(cluster)
         except BaseException:
             cluster.close()
+            _restore(trim)
             quiet.__exit__(None, None, None)
             raise
     else:
@@ -80,6 +85,7 @@ def fleet_client(scheduler=None, workers=None, client=None):
         client.close()
         if cluster is not None:
             cluster.close()
+            _restore(trim)
             quiet.__exit__(None, None, None)
 
 
@@ -91,11 +97,20 @@ LOCAL_OPTIONS = {"host": "127.0.0.1", "dashboard_address": "127.0.0.1:0", "worke
 
 #: the LocalCluster's workers start without the ``MALLOC_TRIM_THRESHOLD_`` dask sets for them (64 KiB): with any
 #: such setting glibc stops adapting its mmap threshold, every array of a 65k-row batch is then a fresh
-#: mapping whose pages fault in on first use, and a unit's update measured 15-25 % slower (a unit-year of
+#: mapping whose pages fault in on first use, and a unit's update measured 10-28 % slower (a unit-year of
 #: 1-minute data, best of 6 runs in one process: 0.46 s against 0.36-0.42 s); a worker's memory is its
 #: largest unit's batches either way.  (A worker started by ``dask worker`` takes the cluster's own config:
 #: ``docs/fleet.md`` says how to do the same there.)
-LOCAL_WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+TRIM_VARIABLE = "MALLOC_TRIM_THRESHOLD_"
+LOCAL_WORKER_CONFIG = {f"distributed.nanny.pre-spawn-environ.{TRIM_VARIABLE}": None}
+
+
+def _restore(trim):
+    """Put this process's ``MALLOC_TRIM_THRESHOLD_`` back as it was before the cluster."""
+    if trim is None:
+        os.environ.pop(TRIM_VARIABLE, None)
+    else:
+        os.environ[TRIM_VARIABLE] = trim
 
 
 @contextmanager

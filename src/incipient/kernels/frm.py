@@ -68,9 +68,9 @@ def compose_defuzzify(idx, w, R, centres, areas, composition, defuzz, fuzzy_out)
     the scaled output sets, sum_j Y_j a_j c_j / sum_j Y_j a_j).  ``fuzzy_out`` (J,) is written with the
     fuzzy output.  Returns the normalised crisp output.
 
-    One loop nest with the (loop-invariant) composition test inside it: written as branches around three
-    separate loops, the inlined body kept reference-count operations on its array arguments in every
-    caller's per-sample loop, which cost about 40 % of the prediction time.
+    One loop nest with the (loop-invariant) composition test inside it.  An ordinary (not inlined) call:
+    the per-sample loops reach it only for the max compositions, and inlined into them its body slowed
+    their sum-product path too (see the note above :func:`_push`).
     """
     num = 0.0
     den = 0.0
@@ -496,25 +496,26 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
     - ``out_unvisited[k]``: the firing strength on rules flagged ``unvisited`` (as :func:`unvisited_weight`);
     - ``out_inside[k]``: whether every antecedent lies inside its universe.
 
-    The central differences are computed exactly, without the four shifted predictions, wherever they equal
-    the derivative: with the sum-product composition, when no window (value +- step) of an antecedent of
-    the variable moved reaches a breakpoint or an edge of its universe (judged per variable: the input's
-    steps can be exact where the output's need the shifted predictions, and the other way).  There the output is y = N / D, N = sum_c w_c a_r(c),
-    D = sum_c w_c b_r(c) (a_r = sum_j R_rj A_j c_j, b_r = sum_j R_rj A_j; A_j = 1 for height, the set's
-    area for centre of gravity), multilinear in the memberships.  The left membership mu_i of antecedent i
-    enters corner c as mu_i or 1 - mu_i (bit i of c), so d N / d mu_i = sum over the corner pairs
-    (c, c + 2**i) of (w_c + w_c') (a_r(c) - a_r(c')), w_c + w_c' being the product of the other
-    antecedents' memberships, and d mu_i / d x_i = -1 / (segment width) / (hi - lo).  With the rows of R
-    summing to one (D = 1) the output is a polynomial of degree (lags of the variable) along the step and
-    its central difference is exactly this derivative (up to rounding); near a kink the central difference
-    averages the slopes on both sides and is computed as such, as it is everywhere for a max composition.
+    The central differences are computed from the firing of the sample itself, without shifted predictions,
+    wherever the derivative equals them: with the sum-product composition and height defuzzification whose
+    rows of R sum to one, for a variable with at most two lags, where no window (value +- step) of an
+    antecedent of that variable reaches a breakpoint or an edge of its universe (judged per variable: the
+    input's difference can come from the derivative where the output's needs the shifted predictions, and
+    the other way).  There the output is y = N = sum_c w_c a_r(c) (a_r = sum_j R_rj c_j, :func:`rule_weights`;
+    the denominator sum_c w_c b_r(c) is 1), multilinear in the memberships.  The left membership mu_i of
+    antecedent i enters corner c as mu_i or 1 - mu_i (bit i of c), so d N / d mu_i = sum over the corner
+    pairs (c, c + 2**i) of (w_c + w_c') (a_r(c) - a_r(c')), w_c + w_c' being the product of the other
+    antecedents' memberships, and d mu_i / d x_i = -1 / (segment width) / (hi - lo).  Along a step that moves
+    all of a variable's lags, y is a polynomial whose degree is the number of those lags; for one or two
+    lags its central difference is exactly the derivative (up to rounding).  Everywhere else (near a kink,
+    three or more lags, centre of gravity, a max composition) the two shifted predictions per variable are
+    computed.
     """
     n = ante_var.shape[0]
     nc = 1 << n
     idx = np.empty(nc, dtype=np.int64)
     w = np.empty(nc)
     a = np.empty(nc)
-    b = np.empty(nc)
     xn = np.empty(n)
     slope = np.empty(n)
     fuzzy_out = np.empty(R.shape[1])
@@ -523,18 +524,27 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
     span = y_hi - y_lo
     ar = rw[:, 0]  # each rule's numerator and denominator weights (rule_weights)
     br = rw[:, 1]
-    unit_den = True  # rows of R summing to one with height defuzzification: D = 1, d D = 0
+    unit_den = True  # rows of R summing to one with height defuzzification: the denominator is 1
     lost_w = np.zeros(R.shape[0])  # 1.0 on an unvisited rule (a product, not a branch, per corner)
     for r in range(R.shape[0]):
         if abs(br[r] - 1.0) > 1e-12:
             unit_den = False
         if unvisited[r]:
             lost_w[r] = 1.0
-    exact_ok = composition == SUM_PRODUCT
+    lags_in = 0
+    lags_fb = 0
+    for i in range(n):
+        if ante_var[i] == channel:
+            lags_in += 1
+        elif ante_var[i] == out_col:
+            lags_fb += 1
+    exact_ok = composition == SUM_PRODUCT and unit_den
+    exact_in = exact_ok and lags_in <= 2
+    exact_fb = exact_ok and lags_fb <= 2
     for k in range(exog.shape[0]):
         inside = True
-        smooth_in = exact_ok  # the input's and the output's steps each clear of kinks: exact derivative
-        smooth_fb = exact_ok
+        smooth_in = exact_in  # the input's and the output's steps each clear of kinks: the derivative
+        smooth_fb = exact_fb
         for i in range(n):
             v = ante_var[i]
             raw = hist[ante_lag[i] - 1, v]
@@ -553,33 +563,24 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
                     else:
                         smooth_fb = False
         fire(xn, bp, bp_off, strides, idx, w)
-        num = 0.0
-        den = 0.0
         lost = 0.0
         for c in range(nc):
             r = idx[c]
             a[c] = ar[r]
-            b[c] = br[r]
-            num += w[c] * ar[r]
-            den += w[c] * br[r]
             lost += w[c] * lost_w[r]
         g_in = 0.0
         g_fb = 0.0
-        if den > 0.0 and (smooth_in or smooth_fb):
+        if smooth_in or smooth_fb:
             for i in range(n):
                 v = ante_var[i]
                 if not ((v == channel and smooth_in) or (v == out_col and smooth_fb)):
                     continue
                 bit = 1 << i
                 dn = 0.0
-                dd = 0.0
                 for c0 in range(0, nc, 2 * bit):  # the corner pairs (c, c + bit), c without bit i
                     for c in range(c0, c0 + bit):
-                        p = w[c] + w[c + bit]
-                        dn += p * (a[c] - a[c + bit])
-                        if not unit_den:
-                            dd += p * (b[c] - b[c + bit])
-                d = span * (dn * den - num * dd) / (den * den) * slope[i]
+                        dn += (w[c] + w[c + bit]) * (a[c] - a[c + bit])
+                d = span * dn * slope[i]
                 if v == channel:
                     g_in += d
                 else:

@@ -520,9 +520,11 @@ class FuzzyRelationalModel:
     @classmethod
     def read_from(cls, fh, where):
         """:meth:`load` from the open binary file ``fh`` (a file or ``io.BytesIO``); errors name ``where``."""
+        import zipfile
+
         try:
             return cls._load_from(fh, where)
-        except (OSError, EOFError, KeyError, TypeError, ValueError) as err:
+        except (OSError, EOFError, KeyError, TypeError, ValueError, zipfile.BadZipFile) as err:
             if isinstance(err, ValueError) and str(err).startswith(f"{where}:"):
                 raise
             raise ValueError(f"{where}: not an incipient model file ({type(err).__name__}: {err})") from None

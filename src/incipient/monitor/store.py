@@ -81,7 +81,7 @@ def _model_from_bytes(raw, where):
     from ..models import FuzzyRelationalModel
 
     try:
-        return FuzzyRelationalModel.read_from(io.BytesIO(raw.tobytes()), "the embedded model")
+        return FuzzyRelationalModel.read_from(io.BytesIO(raw.tobytes()), "model")
     except Exception as err:  # a damaged embedded model: say where
         raise StateFileError(f"{where}: the embedded model cannot be read ({err})") from None
 
