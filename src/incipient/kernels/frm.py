@@ -553,9 +553,9 @@ def frm_local_terms(exog, y_meas, hist, channel, d_in, d_out, unvisited, ante_va
             xn[i] = min(max(x, 0.0), 1.0)
             if raw < ante_lo[i] or raw > ante_hi[i]:
                 inside = False
-            s = bp_off[i] + _segment(xn[i], bp, bp_off[i], bp_off[i + 1])[0]  # the segment fire() uses
-            slope[i] = -1.0 / ((bp[s + 1] - bp[s]) * scale)  # d mu_i / d value
-            if v == channel or v == out_col:
+            if v == channel or v == out_col:  # the moved variables: their slopes and whether a step is smooth
+                s = bp_off[i] + _segment(xn[i], bp, bp_off[i], bp_off[i + 1])[0]  # the segment fire() uses
+                slope[i] = -1.0 / ((bp[s + 1] - bp[s]) * scale)  # d mu_i / d value
                 h = (d_in if v == channel else d_out) / scale
                 if x - h <= bp[s] or x + h >= bp[s + 1]:  # the step reaches a kink (or the clip at an edge)
                     if v == channel:
