@@ -22,7 +22,8 @@ How it measures (on this machine, LocalCluster worker processes of one thread ea
   (``--trend-units`` x ``--trend-days``, default 8 x 365 = 8 unit-years; ``fleet simulate --sample-time 60``:
   the plant simulated at 10 s, every sixth row kept, the shared model fitted on data sampled the same way).
   A unit-year is then 0.53 M samples.  ``unit_years_per_minute`` stays the figure at the paper's 10 s.
-- ``scaling_1_to_2_workers``: task-phase time with 1 worker / with 2.
+- ``scaling_1_to_2_workers``: task-phase time with 1 worker / with 2 (best runs of each); the runs alternate,
+  2 workers then 1, ``--repeat`` times, and ``scaling_1_to_2_workers_per_pair`` gives each pair's ratio.
 - ``unit_years_per_minute_without_trust`` (and ``seconds_per_unit_year_in_update_without_trust``): the same
   fleet with the model's confidences saved without its trust record (no validity rule, no band), 2 workers:
   what the validity rule costs.
@@ -74,6 +75,21 @@ def _run(manifest, root, workers, repeat):
             best = r
         shutil.rmtree(out)
     return best
+
+
+def _run_pairs(manifest, root, repeat):
+    """``repeat`` pairs of runs, 2 workers then 1 worker, so that the two sizes see the same hour of a machine
+    whose speed drifts; (best 2-worker run, best 1-worker run, each pair's 1-worker / 2-worker time)."""
+    best = {1: None, 2: None}
+    ratios = []
+    for k in range(repeat):
+        pair = {}
+        for workers in (2, 1):
+            pair[workers] = _run(manifest, root, workers, 1)
+            if best[workers] is None or pair[workers].run["timing"]["run_s"] < best[workers].run["timing"]["run_s"]:
+                best[workers] = pair[workers]
+        ratios.append(pair[1].run["timing"]["run_s"] / pair[2].run["timing"]["run_s"])
+    return best[2], best[1], ratios
 
 
 def _without_trust(manifest, root):
@@ -154,8 +170,7 @@ def main():
     print(f"  simulated in {time.perf_counter() - t0:.0f} s", flush=True)
 
     cpu0 = _cpu_times()
-    r2 = _run(big.manifest, root, 2, args.repeat)
-    r1 = _run(big.manifest, root, 1, args.repeat)
+    r2, r1, pair_ratios = _run_pairs(big.manifest, root, args.repeat)
     rs = _run(small.manifest, root, 2, 1)
     rp = _run(_without_trust(big.manifest, root), root, 2, args.repeat)
     rt = _run(trend.manifest, root, 2, args.repeat) if trend is not None else None
@@ -175,6 +190,7 @@ def main():
         "seconds_per_unit_year_in_update_without_trust": rp.run["timing"]["compute_s"] / unit_years,
         "minutes_for_1000_unit_years": 1000.0 / rate + startup / 60.0,
         "scaling_1_to_2_workers": t1["run_s"] / t2["run_s"],
+        "scaling_1_to_2_workers_per_pair": pair_ratios,
         "overhead_fraction": t2["overhead_fraction"],
         "overhead_fraction_small_units": ts["overhead_fraction"],
         "worker_peak_mb": max(r.run["worker_peak_mb"] for r in (r1, r2, rs)),
