@@ -78,8 +78,10 @@ def test_fit_estimate_round_trip_coil(tmp_path):
     res = runner.invoke(main, ["fit", "--data", str(tmp_path / "train.parquet"), "--config",
                                str(EXAMPLES / "coil_model.toml"), "--out", str(tmp_path / "m.npz")])
     assert res.exit_code == 0, res.output
-    # 14 days, the last quarter held out: the band stands on 3.5 days, and the fit says it is fragile
-    assert "the band was calibrated on only 3.5 day(s) of held-out fault-free data" in res.output, res.output
+    # 14 days in four blocks of 3.5, each estimated with a model fitted on the other three: the band stands on
+    # about 14 days of fault-free estimates, not on the last 3.5 alone
+    assert "from 4 held-out parts, each estimated with a model fitted without it" in res.output, res.output
+    assert "the band was calibrated on only" not in res.output, res.output
     res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "m.npz"), "--data", str(tmp_path / "test.csv"),
                                "--out", str(tmp_path / "est.csv")])
     assert res.exit_code == 0, res.output
@@ -108,8 +110,11 @@ def test_fit_estimate_round_trip_hammerstein(tmp_path):
     pd.DataFrame({"t_s": r.t_s, "u": r.u, "y": r.y, "fault": r.fault}).to_csv(tmp_path / "test.csv", index=False)
     runner = CliRunner()
     res = runner.invoke(main, ["fit", "--data", str(tmp_path / "train.csv"), "--config",
-                               str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "h.npz")])
+                               str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "h.npz"),
+                               "--band-folds", "1"])
     assert res.exit_code == 0, res.output
+    # 50 000 s with the last quarter alone for the band: under a week of estimates, and the fit says so
+    assert "WARNING: the band was calibrated on only" in res.output and "from 4 held-out parts" not in res.output
     res = runner.invoke(main, ["estimate", "--model", str(tmp_path / "h.npz"), "--data", str(tmp_path / "test.csv"),
                                "--out", str(tmp_path / "h.csv")])
     assert res.exit_code == 0, res.output
@@ -338,8 +343,11 @@ def test_estimate_outputs_checked_before_work_and_written_by_suffix(tmp_path):
     pd.DataFrame(excitation_record(p, 5_000, seed=1)).to_csv(tmp_path / "train.csv", index=False)
     runner = CliRunner()
     res = runner.invoke(main, ["fit", "--data", str(tmp_path / "train.csv"), "--config",
-                               str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "h.npz")])
+                               str(EXAMPLES / "hammerstein_model.toml"), "--out", str(tmp_path / "h.npz"),
+                               "--band-folds", "1"])
     assert res.exit_code == 0, res.output
+    # 50 000 s with the last quarter alone for the band: under a week of estimates, and the fit says so
+    assert "WARNING: the band was calibrated on only" in res.output and "from 4 held-out parts" not in res.output
     base = ["estimate", "--model", str(tmp_path / "h.npz"), "--data", str(tmp_path / "train.csv")]
     res = runner.invoke(main, base + ["--out", str(tmp_path / "e.png")])
     assert res.exit_code == 2 and "must end in .csv or .parquet" in res.output and not (tmp_path / "e.png").exists()

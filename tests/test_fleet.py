@@ -511,7 +511,7 @@ def test_imports_stay_lazy():
     assert r.stdout.strip() == "False", r.stderr
 
 
-def test_a_unit_that_reads_trend_logs_is_updated_from_its_daily_exports(client, tmp_path):
+def test_a_unit_that_reads_trend_logs_is_updated_from_its_daily_exports(client, tmp_path, monkeypatch):
     """Vendor exports (local text time stamps, degF, %, cfm): the fleet finds each file's span by the model's
     [reading] rules and its point mapping, and two daily exports give the unit the numbers of one
     `monitor update` over the same files; a second run skips them."""
@@ -543,6 +543,20 @@ def test_a_unit_that_reads_trend_logs_is_updated_from_its_daily_exports(client, 
     np.testing.assert_array_equal(got["f_hat"].to_numpy(), ref["f_hat"].to_numpy())
     again = update_fleet(manifest, out, client=client)
     assert again.counts()["up-to-date"] == 1 and again.outcomes[0].files_skipped == 2
+    # each export's span is read once and kept beside the history, under its size and modification time
+    from incipient.fleet import tasks as T
+
+    state = out / "units" / "ahu1.state"
+    cache = json.loads((out / "units" / "ahu1.history" / T.RANGES_NAME).read_text())
+    assert sorted(cache["files"]) == sorted(str((tmp_path / d).resolve()) for d in ("day1.csv", "day2.csv"))
+    read = []
+    real = T._time_range
+    monkeypatch.setattr(T, "_time_range", lambda f, spec: read.append(Path(f).name) or real(f, spec))
+    files = [tmp_path / "day1.csv", tmp_path / "day2.csv"]
+    spans = T._time_ranges(files, load_unit(state).spec, state)
+    assert read == [] and spans[0][1] < spans[1][0] and spans[0][0] == got["t_s"].iloc[0]
+    os.utime(tmp_path / "day2.csv", ns=(1, 1))  # touched: read again
+    assert T._time_ranges(files, load_unit(state).spec, state) == spans and read == ["day2.csv"]
     # the same exports from a site an hour west: reading.time_zone in the manifest; an hour later in UTC
     manifest.write_text(f'[[units]]\nid = "west"\nmodel = "{model}"\ndata = ["day1.csv", "day2.csv"]\n'
                         'reading = { time_zone = "America/Chicago" }\n')

@@ -44,6 +44,12 @@ def test_the_interval_holds_the_known_crossing_time():
     assert "limit 0.15 expected in" in fc.sentence() and "(95 %:" in fc.sentence()
 
 
+def test_one_day_is_one_day():
+    assert "expected in 0.8 days (" in Forecast("crossing", 0.15, days=0.8, days_lo=0.5, days_hi=1.2).sentence()
+    assert "expected in 1 day (" in Forecast("crossing", 0.15, days=1.2, days_lo=0.4, days_hi=4.0).sentence()
+    assert "expected in 3 days (" in Forecast("crossing", 0.15, days=3.0, days_lo=1.0, days_hi=9.0).sentence()
+
+
 def test_a_negative_fault_forecasts_to_a_negative_limit():
     t, f, valid = _record(60, -0.002, 1)
     fc = forecast_crossing(t, f, valid, -0.15, DT)

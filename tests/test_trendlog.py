@@ -206,14 +206,31 @@ def test_a_points_own_status_words_are_read_with_their_configured_values(tmp_pat
     raw["columns"]["mode"] = {"role": "Supply_Fan_Status"}
     path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 4), "y": [20.0] * 4, "u": [0.5] * 4,
                            "mode": ["Off", "Auto", "HAND", "auto"]})
-    with pytest.raises(ValueError, match=r"column 'mode' has a cell that is not a number.*\[columns.mode\] states\) "
-                                         r"at row 1: 'Auto'"):
+    with pytest.raises(ValueError, match=r"column 'mode' has a cell that is not a number.*\[columns.mode\] states, "
+                                         r"or nan for a word that means no reading\) at row 1: 'Auto'"):
         _read(path, raw, ("y", "u", "mode"))
     raw["columns"]["mode"]["states"] = {"Auto": 1.0, "Hand": 2.0}
     log, _ = _read(path, raw, ("y", "u", "mode"))
     assert log.values["mode"].tolist() == [0.0, 1.0, 2.0, 1.0]
     raw["columns"]["mode"]["states"] = {"Auto": 1.0, "Hand": 2.0, "off": -1.0}
     assert _read(path, raw, ("y", "u", "mode"))[0].values["mode"].tolist() == [-1.0, 1.0, 2.0, 1.0]
+
+
+def test_offline_cells_are_missing_and_a_points_own_no_reading_word_is_given_as_nan(tmp_path):
+    """'Offline' (and the like) is no reading; a word of the system's own that means none is a state of
+    value nan: missing and counted, not an error and never a number."""
+    raw = _raw()
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 5), "y": [20.0] * 5,
+                           "u": ["0.1", "Offline", "Not Polled", "COMM FAIL", "0.5"]})
+    with pytest.raises(ValueError, match=r"column 'u' has a cell .* or nan for a word that means no reading\) at "
+                                         r"row 2: 'Not Polled'"):
+        _read(path, raw)
+    raw["columns"]["u"]["states"] = {"Not Polled": float("nan")}
+    log, messages = _read(path, raw)
+    assert np.isnan(log.values["u"][1:4]).all() and log.values["u"][[0, 4]].tolist() == [0.1, 0.5]
+    assert log.cells["u"].missing == 3
+    text = " | ".join(messages)
+    assert "column 'u' (point 'u'): 3 cell(s) missing" in text and "Offline x1" in text and "Not Polled x1" in text
 
 
 def test_units_in_the_header_are_read_and_the_point_is_matched_by_its_name(tmp_path):

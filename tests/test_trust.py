@@ -365,6 +365,83 @@ def test_fit_reports_held_out_errors_channel_and_band(coil_fit):
     assert rep["rows"]["validation"] == round(0.25 * (rep["rows"]["train"] + rep["rows"]["validation"]))
 
 
+def test_band_folds_are_disjoint_blocks_whose_models_never_saw_them():
+    from incipient.trust.folds import fold_splits
+
+    segs = [{"i": np.arange(100)}, {"i": 1000 + np.arange(40)}]
+    folds = fold_splits(segs, 0.25, 5, 4)
+    assert len(folds) == 3
+    held_rows = []
+    for j, (train, held) in enumerate(folds, start=1):
+        h = np.concatenate([x["i"] for x in held])
+        tr = np.concatenate([x["i"] for x in train])
+        assert not np.intersect1d(h, tr).size and h.size + tr.size == 140  # every row once, the block apart
+        assert np.array_equal(held[0]["i"], np.arange(100 - 25 * (j + 1), 100 - 25 * j))  # counted from the end
+        assert np.array_equal(held[1]["i"], 1000 + np.arange(40 - 10 * (j + 1), 40 - 10 * j))
+        for piece in train:  # contiguous pieces: no lag bridges the cut-out block
+            assert np.all(np.diff(piece["i"]) == 1)
+        held_rows.append(h)
+    # with the held-out last quarter the blocks cover each segment exactly once
+    assert np.array_equal(np.sort(np.concatenate(held_rows + [np.r_[75:100], 1030 + np.arange(10)])),
+                          np.r_[0:100, 1000:1040])
+    assert fold_splits(segs, 0.25, 5, 1) == []
+    assert len(fold_splits([{"i": np.arange(12)}], 0.25, 5, 4)) == 0  # blocks of 3 rows: too short
+
+
+def test_the_band_pools_every_fold_and_keeps_each_parts_quantile(coil_fit, coil_train):
+    band = coil_fit.band
+    assert len(band.part_quantiles) == 4 and len(coil_fit.fold_free_run) == 3
+    assert all(q > 0 for q in band.part_quantiles) and all(e > 0 for e in coil_fit.fold_free_run)
+    assert min(band.part_quantiles) <= band.quantile <= max(band.part_quantiles)
+    # the band stands on the whole record's estimates, not the last quarter's alone
+    n_held = round(0.25 * len(coil_train["t_ao"]))
+    assert band.n_samples > 2 * n_held * coil_fit.valid_fraction
+    one = fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate,
+                             options=FitOptions(refine_evaluations=4, band_folds=1))
+    assert len(one.band.part_quantiles) == 1 and one.fold_free_run == []
+    assert one.band.part_quantiles[0] == pytest.approx(band.part_quantiles[0])  # the same model on the same part
+    assert one.band.n_samples < band.n_samples / 2
+    with pytest.raises(ValueError, match="band_folds must be a whole number >= 1"):
+        FitOptions(band_folds=0)
+
+
+def test_the_band_is_open_where_f_hat_sits_at_its_limit(coil_fit):
+    from incipient.monitor.result import trust_headline
+    from incipient.trust import EstimateTrust
+
+    est = _single_rate(coil_fit.model)
+    trust = EstimateTrust.for_estimator(est, coil_fit.rule, coil_fit.band)
+    lo_r, hi_r = trust.reachable
+    hw = coil_fit.band.half_width
+    f = np.array([0.0, 0.5 * hi_r, hi_r, lo_r])
+    lo, hi = trust.bounds(f)
+    assert lo[:3] == pytest.approx(f[:3] - hw) and hi[:2] == pytest.approx(f[:2] + hw)
+    assert hi[2] == np.inf and lo[3] == -np.inf and hi[3] == pytest.approx(lo_r + hw)
+    h = trust_headline(f[:3], np.ones(3, bool), trust.at_limit(f[:3]), lo[:3], hi[:3])
+    assert h["f_hat_hi"] == np.inf and h["f_hat_lo"] == pytest.approx(hi_r - hw) and h["detected"]
+
+
+def test_an_open_band_is_drawn_to_the_edge_of_the_plot(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from incipient.plotting import fill_band
+
+    t = np.arange(10.0)
+    f = np.linspace(0.0, 1.0, 10)
+    lo, hi = f - 0.1, f + 0.1
+    hi[-3:] = np.inf  # at the limit
+    fig, ax = plt.subplots()
+    fill_band(ax, t, lo, hi, (f,), alpha=0.2)
+    bottom, top = ax.get_ylim()
+    assert bottom == pytest.approx(-0.1 - 0.055) and top == pytest.approx(1.0 + 0.055)  # finite ends + 5 % of 1.1
+    fig.savefig(tmp_path / "b.png")
+    plt.close(fig)
+    fig, ax = plt.subplots()
+    fill_band(ax, t, np.full(10, np.nan), np.full(10, np.nan))  # no band: nothing drawn
+    assert not ax.collections
+    plt.close(fig)
+
+
 def test_band_covers_zero_on_an_independent_fault_free_twin(coil_fit):
     twin = _coil_data(3, 99)  # other weather and air-flow path, no fault
     est = _single_rate(coil_fit.model)
@@ -396,8 +473,9 @@ def test_fit_without_a_fault_channel_still_reports_errors(coil_train):
     assert "arx" in rep.errors and rep.errors["model"] == rep.errors["least_squares"]
 
 
-def test_monitor_with_validity_chunked_equals_whole_and_holds_where_not_valid(coil_fit):
+def test_monitor_with_validity_chunked_equals_whole_and_holds_where_not_valid(coil_fit, tmp_path):
     from incipient.monitor import FaultMonitor, MonitorSpec
+    from incipient.monitor.store import load_unit, save_unit
     from incipient.trust import EstimateTrust
 
     est = _single_rate(coil_fit.model)
@@ -408,11 +486,18 @@ def test_monitor_with_validity_chunked_equals_whole_and_holds_where_not_valid(co
     data["m_air"] = m
     n = data["t_ao"].size
     monitor = FaultMonitor(spec)
-    whole, _ = monitor.update(data, monitor.start())
+    whole, whole_state = monitor.update(data, monitor.start())
     state, parts = monitor.start(), []
+    assert state.f_hat_valid is None
     for a, b in ((0, 4321), (4321, 6500), (6500, n)):
         r, state = monitor.update({k: v[a:b] for k, v in data.items()}, state)
         parts.append(r)
+        if (a, b) == (4321, 6500):  # ends inside the stretch that is not valid: the headline is the last valid f_hat
+            assert not r.valid[-1] and state.f_hat_valid == r.f_hat[np.flatnonzero(r.valid)[-1]]
+            save_unit(tmp_path / "u.state", spec, state)
+            assert load_unit(tmp_path / "u.state").state.f_hat_valid == state.f_hat_valid
+    last_valid = whole.f_hat[np.flatnonzero(whole.valid)[-1]]
+    assert whole_state.f_hat_valid == state.f_hat_valid == last_valid
     for col in ("f_hat", "valid", "f_hat_lo", "at_limit"):
         np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col))
     assert not whole.valid[6001:7000].any()

@@ -2,6 +2,7 @@
 
 import json
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -11,8 +12,10 @@ from tqdm import tqdm
 
 from .paper import SEC41_DURATION_S
 
-#: ``incipient fit`` warns when the band was calibrated on fewer held-out days (a week of operation)
+#: ``incipient fit`` warns when the band was calibrated on fewer days of valid estimates (a week of operation)
 MIN_BAND_DAYS = 7.0
+#: ... and when the held-out free-run errors of the band's folds differ by more than this factor
+FOLD_SPREAD = 5.0
 
 __all__ = ["main"]
 
@@ -340,6 +343,10 @@ def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, dai
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="Refine the least-squares confidences for free run (kept only if the held-out free-run error "
                    "falls).")
+@click.option("--band-folds", type=click.IntRange(min=1), default=4, show_default=True,
+              help="Calibrate the band on this many blocks of the training record (each the held-out share, counted "
+                   "back from the end), each estimated with a model fitted without it; 1: the held-out part alone.  "
+                   "Not used with --validate (the band comes from those files).")
 @click.option("--tune", is_flag=True, default=False, show_default=True,
               help="Choose the injection gain, FEF, AaF, sliding surface and relay on a surrogate plant (the "
                    "fitted model with synthetic faults up to [fault] expected_max, on the held-out data); "
@@ -348,7 +355,7 @@ def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, dai
               help="The unit's mapping file (.toml or .csv): role or model column -> the trend log's point name; "
                    "kept with the model (docs/trend-logs.md).  Default: none (the points are named like the "
                    "columns or their roles).")
-def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, tune, points_path):
+def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, band_folds, tune, points_path):
     """Identify a fuzzy relational model from data files and check it on held-out data.
 
     Batch least squares (Eq. 4), a linear ARX yardstick, free-run refinement (from the least-squares
@@ -377,7 +384,7 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
 
                 cfg, report = fit_files(config_path, data_paths, validate_paths,
                                         {"validation_fraction": validation_fraction, "refine": refine,
-                                         "tune": tune}, progress, points=points_path)
+                                         "band_folds": band_folds, "tune": tune}, progress, points=points_path)
         except ValueError as err:  # FaultChannelError among them
             _echo_warnings(caught)
             raise DataError(str(err)) from None
@@ -397,13 +404,19 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
                           f"({report.tuning.expected_max:g}) on the surrogate plant: this model cannot size faults "
                           "of that size; improve the model (partitions, lags, data) before trusting its estimates",
                           TrustWarning)
-        held_days = report.n_validation_rows * report.model.sample_time_s / DAY_S
-        if report.band is not None and held_days < MIN_BAND_DAYS:
-            warnings.warn(f"the band was calibrated on only {held_days:.3g} day(s) of held-out fault-free data, less "
-                          f"than a week of operation (weekdays and a weekend): it is fragile, and on days unlike "
+        band_days = 0.0 if report.band is None else report.band.duration_s / DAY_S
+        if report.band is not None and band_days < MIN_BAND_DAYS:
+            warnings.warn(f"the band was calibrated on only {band_days:.3g} day(s) of valid fault-free estimates, "
+                          f"less than a week of operation (weekdays and a weekend): it is fragile, and on days unlike "
                           f"those (weather, loads, schedules) fault-free estimates can leave it, i.e. false alarms; "
-                          f"hold out a week or more (a longer record, --validation-fraction or --validate FILE)",
-                          TrustWarning)
+                          f"give a longer record (or --validate FILE with a week or more)", TrustWarning)
+        runs = [report.errors["model"]["free_run"], *report.fold_free_run]
+        if len(runs) > 1 and min(runs) > 0 and max(runs) > FOLD_SPREAD * min(runs):
+            warnings.warn(f"the held-out free-run error differs {max(runs) / min(runs):.1f}-fold between the parts "
+                          f"of the record, each predicted by a model fitted without it ({', '.join(f'{r:.3g}' for r in runs)}"
+                          f"; the first is the model kept): the model depends on which weeks it was fitted on or tested "
+                          f"on; the band pools them all, but a longer record or a simpler structure (fewer sets or "
+                          f"lags) would make it steadier", TrustWarning)
         if report.saturation is not None and report.saturation.saturated:
             warnings.warn(f"on the held-out fault-free data f_hat sat at the edge of its reachable range "
                           f"{report.reachable} for {100 * report.saturation.fraction_at_limit:.1f} % of the valid "
@@ -453,7 +466,6 @@ def estimate(model_path, data_path, out_path, online, points_path, time_zone, ti
     import warnings
 
     from .io.tables import count_rows
-    from .monitor import schedule_from_text
     from .monitor.unit import estimate_file, spec_from_model_file
     from .plotting import plot_monitor
     from .results import error_metrics
@@ -495,6 +507,13 @@ def estimate(model_path, data_path, out_path, online, points_path, time_zone, ti
                    f"{m['mean_abs_error']:.4g}")
 
 
+def _bound(value):
+    """A band's end for a terminal: infinite where f_hat sits at its limit (the band is open there)."""
+    if math.isinf(value):
+        return f"{'+' if value > 0 else '-'}inf (f_hat at its limit: open)"
+    return f"{value:.4g}"
+
+
 def _trust_lines(f_hat, cols, spec):
     """The estimate's headline with its validity, band and saturation (see ``trust_headline``)."""
     from .monitor.result import trust_headline
@@ -506,7 +525,7 @@ def _trust_lines(f_hat, cols, spec):
     lines = [f"  final estimate f_hat = {h['f_hat']:.4g} (last valid sample)"]
     if h["f_hat_lo"] is not None:
         verdict = "a fault: the band excludes zero" if h["detected"] else "no fault detectable: the band holds zero"
-        lines[0] += f", band [{h['f_hat_lo']:.4g}, {h['f_hat_hi']:.4g}]: {verdict}"
+        lines[0] += f", band [{_bound(h['f_hat_lo'])}, {_bound(h['f_hat_hi'])}]: {verdict}"
     if _fault_terms(spec).named:
         lines.insert(0, f"  {_fault_terms(spec).format(h['f_hat'])} (last valid estimate)")
     lines.append(f"  valid {100 * h['valid_fraction']:.0f} % of the time")
@@ -687,9 +706,12 @@ def monitor_show(state_path, as_json):
         click.echo(json.dumps(s, indent=2, default=float))
         return
     click.echo(f"unit {state_path}")
-    click.echo(f"  f_hat             {s['f_hat']:.6g}")
+    f_hat = s["f_hat"] if s["f_hat_last_valid"] is None else s["f_hat_last_valid"]
+    held = " (no valid sample yet)" if s["f_hat_last_valid"] is None else (
+        " (last valid sample" + ("" if s["f_hat"] == f_hat else f"; the estimator's output now {s['f_hat']:.6g}") + ")")
+    click.echo(f"  f_hat             {f_hat:.6g}{held}")
     if _fault_terms(unit.spec).named:
-        click.echo(f"  fault             {_fault_terms(unit.spec).format(s['f_hat'])}")
+        click.echo(f"  fault             {_fault_terms(unit.spec).format(f_hat)}")
     click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "
                "stages done)")
     click.echo(f"  samples seen      {s['samples']:,} ({s['days_seen']:.2f} days)")
@@ -702,7 +724,7 @@ def monitor_show(state_path, as_json):
         click.echo(f"  valid             {100 * s['valid_fraction']:.0f} % of the samples")
     if trust and trust.get("band"):
         h = trust["band"]["half_width"]
-        verdict = "a fault: outside the band" if abs(s["f_hat"]) > h else "inside the band: no fault detectable"
+        verdict = "a fault: outside the band" if abs(f_hat) > h else "inside the band: no fault detectable"
         click.echo(f"  band              +-{h:.4g} (calibrated on fault-free data): {verdict}")
     _echo_alarm(s.get("alarm"), when)
     if s.get("forecast") is not None:

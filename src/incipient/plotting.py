@@ -16,6 +16,25 @@ _TIME_UNITS = {"s": 1.0, "h": HOUR_S, "day": DAY_S}
 __all__ = ["plot_estimate", "plot_monitor", "plot_study", "plot_fit", "plot_coil_record"]
 
 
+def fill_band(ax, t, lo, hi, others=(), **kw):
+    """Shade the band [lo, hi] over ``t`` (nothing where it is NaN: no band).  An infinite end (the band
+    open where f̂ sits at its limit) is drawn to the edge of the plot: the finite values of the band and of
+    ``others`` (the curves drawn beside it) set the y-limits, and the open side runs past them."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    if not (np.isfinite(lo).any() or np.isfinite(hi).any()):
+        return
+    inf_lo, inf_hi = np.isneginf(lo), np.isposinf(hi)
+    if inf_lo.any() or inf_hi.any():
+        finite = np.concatenate([a[np.isfinite(a)] for a in (lo, hi, *(np.asarray(o, dtype=float) for o in others))])
+        pad = 0.05 * max(float(np.ptp(finite)), 1e-12)
+        bottom, top = float(finite.min()) - pad, float(finite.max()) + pad
+        ax.fill_between(t, np.where(inf_lo, bottom - pad, lo), np.where(inf_hi, top + pad, hi), **kw)
+        ax.set_ylim(bottom, top)
+        ax.set_autoscaley_on(False)
+    else:
+        ax.fill_between(t, lo, hi, **kw)
+
+
 def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
     """Plot true fault and estimate of an EstimationResult-like object (``t_s``, ``fault``, ``f_hat``)."""
     scale = _TIME_UNITS[time_unit]
@@ -69,8 +88,9 @@ def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault est
     if has_truth:
         ax.plot(t, fault, "k-", lw=1.5, label="actual fault f")
     f_hat = np.asarray(f_hat, dtype=float)
-    if band is not None and np.isfinite(band[0]).any():
-        ax.fill_between(t, band[0], band[1], color="C0", alpha=0.2, lw=0, label="band (fault-free calibration)")
+    if band is not None and np.isfinite(band[0]).any() | np.isfinite(band[1]).any():
+        fill_band(ax, t, band[0], band[1], (f_hat, fault if has_truth else ()), color="C0", alpha=0.2, lw=0,
+                  label="band (fault-free calibration)")
         ax.axhline(0.0, color="0.4", lw=0.6)
     if valid is not None and not np.all(valid):
         ax.plot(t, f_hat, "-", color="C0", alpha=0.3, lw=0.8, label="f̂ held (not valid)")
@@ -231,8 +251,8 @@ def plot_validation(result, path):
         invalid = ~s["valid"].to_numpy(dtype=bool)
         ax.fill_between(t, 0, 1, where=invalid, transform=ax.get_xaxis_transform(), color="0.9", lw=0,
                         label="not valid (f̂ held)")
-        if np.isfinite(s["f_hat_lo"].to_numpy()).any():
-            ax.fill_between(t, s["f_hat_lo"], s["f_hat_hi"], color="C0", alpha=0.2, lw=0, label="band")
+        fill_band(ax, t, s["f_hat_lo"], s["f_hat_hi"], (s["fault"], s["f_hat"], s["f_hat_olfes"], s["f_hat_twin"]),
+                  color="C0", alpha=0.2, lw=0, label="band")
         ax.axhline(0.0, color="0.4", lw=0.6)
         ax.plot(t, s["fault"], "k-", lw=1.5, label="actual fault")
         ax.plot(t, s["f_hat"], "C0-", lw=0.9, label=f"FE f̂ (RMSE {row['fe_rmse_pct']:.0f} %)")

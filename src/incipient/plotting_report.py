@@ -24,6 +24,8 @@ def plot_unit_report(report, path=None, dpi=110):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .plotting import fill_band
+
     fig, (ax, ax_v) = plt.subplots(2, 1, figsize=(10, 6.2), sharex=True, height_ratios=[3, 1],
                                    layout="constrained")
     origin, label = report.time_origin_s, report.time_label
@@ -32,8 +34,8 @@ def plot_unit_report(report, path=None, dpi=110):
     f_hat = report.f_hat[::every]
     valid = report.valid[::every]
     lo, hi = report.f_hat_lo[::every], report.f_hat_hi[::every]
-    if np.isfinite(lo).any():
-        ax.fill_between(t, lo, hi, color="C0", alpha=0.18, lw=0, label="band (fault-free calibration)")
+    fill_band(ax, t, lo, hi, (f_hat, report.fault[::every] if report.fault is not None else ()), color="C0",
+              alpha=0.18, lw=0, label="band (fault-free calibration)")
     ax.plot(t, f_hat, "-", color="C0", alpha=0.3, lw=0.8, label="f̂ held (not valid)" if not valid.all() else None)
     ax.plot(t, np.where(valid, f_hat, np.nan), "C0-", lw=1.1, label="fault estimate f̂ (valid)")
     if report.fault is not None and np.isfinite(report.fault).any():

@@ -98,7 +98,10 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
     if state is None:
         echo("  no state yet (the unit is created by its first successful update)")
         return outcome
-    echo(f"  f_hat            {state['f_hat']:.6g}")
+    if state["f_hat_last_valid"] is None:
+        echo(f"  f_hat            {state['f_hat']:.6g} (no valid sample yet)")
+    else:
+        echo(f"  f_hat            {state['f_hat_last_valid']:.6g} (last valid sample)")
     echo(f"  stage            {state['stage']} ({state['mi_stages_done']} MI stages done)")
     last = "-" if state["last_t_s"] is None else f"{state['last_t_s']:g} s"
     echo(f"  samples seen     {state['samples']:,} ({state['days_seen']:.2f} days), last at {last}")

@@ -97,7 +97,9 @@ def fit_coil_model(path, design="D1", days=TRAIN_DAYS, seed=TRAIN_SEED, per_desi
     refined for free run (:func:`~incipient.trust.fitting.fit_for_estimation`), the fault channel checked
     and the band calibrated on the held-out fault-free days, with the configured estimator settings; the
     model keeps its configuration and that trust record, so a unit started from it has a validity rule, a
-    band and the default alarm rule."""
+    band and the default alarm rule.  Unlike ``incipient fit`` the band comes from the held-out quarter
+    alone (``band_folds=1``): a test fleet's models need a band, not the three more fits per design that
+    pooling every quarter costs."""
     import pandas as pd
 
     from ..io.config import ModelConfig, check_training_data
@@ -117,7 +119,8 @@ def fit_coil_model(path, design="D1", days=TRAIN_DAYS, seed=TRAIN_SEED, per_desi
     v = cfg.validity  # the options `incipient fit` takes from the configuration (io.fit.fit_files)
     options = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"],
                          settle_start_multiple=v["settle_start_multiple"],
-                         settle_restart_multiple=v["settle_restart_multiple"], conditions=cfg.validity_conditions())
+                         settle_restart_multiple=v["settle_restart_multiple"], conditions=cfg.validity_conditions(),
+                         band_folds=1)
     report = fit_for_estimation(model, segments, cfg.estimator, None, options)
     return report.model.save(path, extra={"config": cfg.raw, "trust": report.trust_dict()})
 

@@ -261,8 +261,10 @@ def warm_worker(model_key=None, model_path=None, state_path=None):
     t1 = time.perf_counter()
     if state_path is not None and Path(state_path).exists():
         spec = load_unit(state_path).spec
-    else:
-        spec = _spec(UnitTask("warm", "", (), model_key=model_key, model_path=model_path))
+    else:  # the warm unit's own settings (the default alarm among them): its warnings are nobody's
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            spec = _spec(UnitTask("warm", "", (), model_key=model_key, model_path=model_path))
     model = spec.model
     n = 60
     table = {c: np.full(n, 0.5 * (model.variables[c].lo + model.variables[c].hi)) for c in (spec.output, *spec.inputs)}
@@ -354,14 +356,62 @@ def _time_range(path, spec):
             warnings.simplefilter("ignore")  # the update reads the file again and warns then
             log = read_trend_log(path, spec.config, [spec.output, *spec.inputs, *spec.extra_columns],
                                  [spec.truth_column] if spec.truth_column else [])
-    except (ValueError, OSError) as err:
-        raise DataFileError(f"{Path(path).name}: {err}") from None
+    except (ValueError, OSError) as err:  # the reader's messages mostly name the file already
+        name = Path(path).name
+        raise DataFileError(str(err) if str(err).startswith(name) else f"{name}: {err}") from None
     if not log.t_s.size:
         raise DataFileError(f"{path} has no samples")
     return float(log.t_s[0]), float(log.t_s[-1])
 
 
 # ---------------------------------------------------------------------------------------------- journal
+#: a unit's trend-log files' sample-time ranges, kept beside its history (``UNIT.history/file-ranges.json``)
+RANGES_NAME = "file-ranges.json"
+
+
+def _time_ranges(files, spec, state_path):
+    """:func:`_time_range` of each of ``files``, in order.  A trend log has to be read whole for its range;
+    for a unit that reads them, the ranges are kept in ``UNIT.history/file-ranges.json`` under the file's
+    size and modification time (and the unit's configuration), so a daily run over a growing list of files
+    reads each old file once, not once a day.  A file whose size or time changed is read again; the cache
+    is only ever a shortcut (a missing or unreadable one is rebuilt)."""
+    from ..io.trendlog import uses_trend_log
+    from ..monitor.store import history_dir
+
+    if not uses_trend_log(spec.config or {}):
+        return [_time_range(f, spec) for f in files]  # Parquet statistics, or the time column alone
+    path = history_dir(state_path) / RANGES_NAME
+    config = model_key(json.dumps(spec.config, sort_keys=True, default=str).encode())
+    try:
+        cache = _read_json(path) or {}
+    except (OSError, ValueError):
+        cache = {}
+    known = cache.get("files", {}) if cache.get("config") == config else {}
+    out, changed = [], False
+    for f in files:
+        key = str(Path(f).resolve())
+        try:
+            st = os.stat(f)
+        except OSError:
+            st = None
+        hit = known.get(key)
+        if st is not None and hit is not None and hit[:2] == [st.st_size, st.st_mtime_ns]:
+            out.append((float(hit[2]), float(hit[3])))
+            continue
+        r = _time_range(f, spec)  # raises for a missing or bad file, naming it
+        out.append(r)
+        if st is not None:
+            known[key] = [st.st_size, st.st_mtime_ns, r[0], r[1]]
+            changed = True
+    if changed:
+        try:
+            path.parent.mkdir(exist_ok=True)
+            _write_json(path, {"config": config, "files": known})
+        except OSError:
+            pass  # a shortcut only
+    return out
+
+
 def _read_json(path):
     try:
         return json.loads(Path(path).read_text())
@@ -396,7 +446,8 @@ def _figures(unit, state_path):
 
 
 def _pick(s):
-    return {"f_hat": s["f_hat"], "stage": s["stage"], "samples": s["samples"], "days_seen": s["days_seen"],
+    # the headline f_hat as `monitor show` and the report give it: the last valid sample's (None before one)
+    return {"f_hat": s["f_hat_last_valid"], "stage": s["stage"], "samples": s["samples"], "days_seen": s["days_seen"],
             "last_t_s": s["last_t_s"], "parts": s["history_parts"], "mi_stages_done": s["mi_stages_done"],
             "restarts": s["restarts"]}
 
@@ -531,7 +582,7 @@ def _update(task, unit, before, wait_s):
         _settings_notes(unit.spec, task)
     col = unit.spec.time_column
     dt = unit.spec.sample_time_s
-    ranges = sorted((_time_range(f, unit.spec), f) for f in task.files)
+    ranges = sorted(zip(_time_ranges(task.files, unit.spec, state_path), task.files))
     now = _figures(unit, state_path)
     applied = skipped = 0
 

@@ -2,7 +2,10 @@
 (counted), status words become 1/0, a number may carry its unit (``55.2 °F``).
 
 - missing: an empty cell and ``#VALUE!``, ``#N/A``, ``#DIV/0!``, ``#REF!``, ``#NUM!``, ``N/A``, ``NA``,
-  ``NaN``, ``null``, ``None``, ``--``, ``-``, ``?``, ``***``, ``error`` (in any case);
+  ``NaN``, ``null``, ``None``, ``--``, ``-``, ``?``, ``***``, ``error``, and the words building-automation
+  exports write for a point they could not read: ``Offline``, ``Off-line``, ``Unavailable``, ``No Data``,
+  ``Comm Fail``, ``Comm Loss``, ``Unreliable``, ``Bad``, ``Invalid`` (in any case); a column's own words for
+  that are given in its ``states`` with the value ``nan``;
 - quality flags in braces: ``{ok}``, ``{overridden}``, ``{alarm}``, ``{unackedAlarm}`` keep the value;
   ``{stale}``, ``{fault}``, ``{down}``, ``{disabled}``, ``{null}``, ``{unknown}`` make it missing;
 - words: ``On``/``Off``, ``True``/``False``, ``Yes``/``No``, ``Open``/``Closed``, ``Occupied``/
@@ -22,7 +25,9 @@ import numpy as np
 __all__ = ["CellCounts", "parse_cells", "MISSING_TEXT", "STATE_WORDS"]
 
 MISSING_TEXT = frozenset(["", "#value!", "#n/a", "#div/0!", "#ref!", "#num!", "#name?", "n/a", "na", "nan", "null",
-                          "none", "--", "-", "?", "***", "error", "err"])
+                          "none", "--", "-", "?", "***", "error", "err", "offline", "off-line", "unavailable",
+                          "no data", "nodata", "comm fail", "comm failure", "comm loss", "unreliable", "bad",
+                          "invalid"])
 _INFINITE = frozenset(["inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"])
 _GOOD_FLAGS = frozenset(["ok", "overridden", "alarm", "unackedalarm"])
 _BAD_FLAGS = frozenset(["stale", "fault", "down", "disabled", "null", "unknown", "nan"])
@@ -84,8 +89,9 @@ def parse_cells(values, name, first_row=0, rows=None, states=None, decimal="."):
         _refuse(name, text, todo, unknown_flag, first_row, rows, "an unknown quality flag")
     bad_flag = flag.isin(_BAD_FLAGS).to_numpy()
     folded = rest.str.casefold()
-    missing = (folded.isin(MISSING_TEXT) | folded.isin(_INFINITE)).to_numpy() & ~bad_flag
     vocabulary = {**STATE_WORDS, **{" ".join(str(k).split()).casefold(): float(v) for k, v in (states or {}).items()}}
+    no_reading = MISSING_TEXT | _INFINITE | {k for k, v in vocabulary.items() if np.isnan(v)}  # states = {X = nan}
+    missing = folded.isin(no_reading).to_numpy() & ~bad_flag
     words = folded.map(vocabulary).to_numpy(dtype=float)
     parts = rest.str.extract(_NUMBER)
     number = pd.to_numeric(parts["num"].str.replace(",", "", regex=False), errors="coerce").to_numpy(dtype=float)
@@ -95,7 +101,8 @@ def parse_cells(values, name, first_row=0, rows=None, states=None, decimal="."):
     if unreadable.any():
         comma = rest[unreadable].str.fullmatch(r"[+-]?\d+,\d+(?:\s*\S+)?").any()
         hint = (" (a decimal comma? set [reading] decimal = \",\")" if comma else
-                f" (a status word of this point? give its value in [columns.{name}] states)")
+                f" (a status word of this point? give its value in [columns.{name}] states, or nan for a word "
+                f"that means no reading)")
         _refuse(name, text, todo, pd.Series(unreadable, index=rest.index), first_row, rows, "a cell that is not a "
                 "number, a known status word or error text" + hint)
     units = parts["unit"].where(np.isfinite(number) & ~bad_flag & ~missing).dropna().map(canonical_unit).dropna()

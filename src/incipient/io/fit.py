@@ -175,11 +175,23 @@ def report_lines(report, output_span, terms=None):
     if report.reachable is not None:
         lines.append(f"  f_hat can reach [{report.reachable[0]:.4g}, {report.reachable[1]:.4g}]"
                      f"{user(report.reachable[1])}")
+    if report.estimator is not None and report.rule is not None:
+        from ..trust.validity import settling_times
+
+        start, restart = settling_times(report.estimator, report.rule)
+        lines.append(f"  settling (not valid meanwhile): {start / 3600.0:.1f} h after a start, {restart / 3600.0:.1f} h "
+                     "after a gap too long to bridge")
     if report.band is not None:
         b = report.band
         lines.append(f"  band on held-out fault-free data: +-{b.half_width:.4g}{user(b.half_width)} "
                      f"(RMS {b.rms:.3g}, drift "
                      f"{b.drift_per_day:+.3g}/day; valid {100 * report.valid_fraction:.0f} % of the time); smallest "
                      f"detectable fault {b.smallest_detectable:.4g}")
+        if len(b.part_quantiles) > 1:
+            lines.append(f"    from {len(b.part_quantiles)} held-out parts, each estimated with a model fitted "
+                         f"without it: {100 * b.level:g} % of |f_hat| within "
+                         + ", ".join(f"{q:.3g}" for q in b.part_quantiles)
+                         + (f"; their free-run RMSE {e['model']['free_run']:.3g}, "
+                            + ", ".join(f"{r:.3g}" for r in report.fold_free_run) if report.fold_free_run else ""))
     lines += [f"  note: {n}" for n in report.notes]
     return lines

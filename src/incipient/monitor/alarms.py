@@ -90,17 +90,21 @@ class AlarmSpec:
 
 
 def alarm_spec(band=None, threshold=None, clear=None, persistence_s=DEFAULT_PERSISTENCE_S, clear_s=None,
-               factor=DEFAULT_THRESHOLD_FACTOR):
+               factor=DEFAULT_THRESHOLD_FACTOR, reach=None):
     """The :class:`AlarmSpec` a unit is started with, or ``None`` (no alarm) when neither a ``threshold``
     nor a ``band`` (:class:`~incipient.trust.FaultBand`) to derive one from is given.
 
     Defaults: threshold = ``factor`` x the band's half-width; clear = half the threshold; clear time = the
-    persistence time."""
+    persistence time.  ``reach``: the largest |f̂| short of the estimator's limit (where f̂ stops meaning the
+    fault's size); a default threshold that would need f̂ beyond it (threshold + half-width > reach) is
+    lowered to reach - half-width where that is positive, so that the default alarm can be raised."""
     if threshold is None:
         if band is None:
             return None
         non_negative("alarm threshold factor", factor)
         threshold, basis = factor * band.half_width, f"band x {factor:g}"
+        if reach is not None and threshold + band.half_width > reach > band.half_width:
+            threshold, basis = reach - band.half_width, f"band x {factor:g}, lowered to what f̂ can reach"
     else:
         basis = "given"
     clear = DEFAULT_CLEAR_RATIO * threshold if clear is None else clear

@@ -224,7 +224,7 @@ class FaultMonitor:
         n_in = len(spec.inputs)
         max_fill = int(np.floor(spec.max_gap_s / dt + 1e-9))
         est_state, lstate = state.estimator, state.learning
-        last_row, f_last = state.last_row, state.f_hat
+        last_row, f_last, f_valid = state.last_row, state.f_hat, state.f_hat_valid
         settled_from = state.settled_from_s
         n_valid = 0
         # split the rows into segments at the long gaps; bridge the short ones
@@ -268,6 +268,9 @@ class FaultMonitor:
             else:
                 out["valid"] = gate & (seg_t >= settled_from)
             n_valid += int(out["valid"].sum())
+            where = np.flatnonzero(out["valid"])
+            if where.size:
+                f_valid = float(out["f_hat"][where[-1]])
             updates += ups
             parts.append((seg_t, seg, seg_truth, filled, out))
             last_row = seg[-1].copy()
@@ -281,7 +284,7 @@ class FaultMonitor:
         new = MonitorState(est_state, lstate, float(result.t_s[-1] + dt), last_row, f_last,
                            state.n_samples + len(result.t_s), state.n_filled + n_filled,
                            state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1,
-                           settled_from, state.n_valid + n_valid, alarm)
+                           settled_from, state.n_valid + n_valid, alarm, f_hat_valid=f_valid)
         return result, new
 
     @staticmethod

@@ -71,7 +71,9 @@ class Forecast:
         pct = f"{100 * self.level:g} %"
         if self.status == "crossing":
             d = ".1f" if self.days_hi - self.days_lo < 3 else ".0f"  # a narrow interval keeps a decimal
-            return f"{lim} expected in {self.days:{d}} days ({pct}: {self.days_lo:{d}}–{self.days_hi:{d}})"
+            days = format(self.days, d)
+            return (f"{lim} expected in {days} day{'' if days in ('1', '1.0') else 's'} "
+                    f"({pct}: {self.days_lo:{d}}–{self.days_hi:{d}})")
         if self.status == "beyond":
             line = "" if math.isnan(self.current) else f", the trend line {self.current:{fmt}}"
             return f"{lim} already reached: the last daily mean of f̂ is {self.last_mean:{fmt}}{line}"

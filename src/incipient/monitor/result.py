@@ -160,7 +160,7 @@ def trust_headline(f_hat, valid, at_limit, f_hat_lo, f_hat_hi, max_fraction=0.01
         return out
     k = int(np.flatnonzero(valid)[-1])
     out["f_hat"] = float(f_hat[k])
-    if np.isfinite(f_hat_lo[k]):
+    if not np.isnan(f_hat_lo[k]):  # NaN: no band; +-inf: open on the side where f_hat is at its limit
         out["f_hat_lo"], out["f_hat_hi"] = float(f_hat_lo[k]), float(f_hat_hi[k])
         out["detected"] = bool(f_hat_lo[k] > 0.0 or f_hat_hi[k] < 0.0)
     frac = float(np.asarray(at_limit, dtype=bool)[valid].mean())

@@ -40,6 +40,10 @@ class MonitorState:
     cov_last : dict or None
         For a unit reading trend logs: per change-of-value column its last reading ``[t_s, value]`` (None
         after a missing one), held into the next file as one file would hold it.
+    f_hat_valid : float or None
+        f̂ at the last valid sample (the headline estimate; None before the first valid sample).  ``f_hat``
+        is the estimator's output at the last sample, which moves on a little where samples are not valid
+        (the integration is held, the filters settle).
     """
 
     estimator: object
@@ -56,6 +60,7 @@ class MonitorState:
     n_valid: int = 0
     alarm: AlarmState = AlarmState()
     cov_last: dict | None = None
+    f_hat_valid: float | None = None
 
     @property
     def stage(self):
@@ -77,4 +82,5 @@ class MonitorState:
                 "filled_samples": int(self.n_filled), "restarts": int(self.n_restarts),
                 "dropped_rows": int(self.n_dropped), "updates": int(self.seq), "valid_samples": int(self.n_valid),
                 "valid_fraction": float(self.n_valid / self.n_samples) if self.n_samples else None,
-                "alarm_state": self.alarm.to_dict()}
+                "alarm_state": self.alarm.to_dict(),
+                "f_hat_last_valid": None if self.f_hat_valid is None else float(self.f_hat_valid)}

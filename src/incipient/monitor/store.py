@@ -135,6 +135,7 @@ def save_unit(path, spec, state, parts=0):
             "estimator_t_s": None if es is None else es.t_s, "stage": ls.stage, "pos": ls.pos,
             "mi_done": ls.mi_done, "held": ls.held, "learned": learned, "settled_from_s": state.settled_from_s,
             "n_valid": state.n_valid, "alarm": state.alarm.to_dict(), "cov_last": state.cov_last,
+            "f_hat_valid": state.f_hat_valid,
             "learned_counts": [ls.model.n_clipped_, ls.model.n_samples_] if learned else None,
             "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     z = np.zeros(0)
@@ -251,7 +252,8 @@ def load_unit(path):
     state = MonitorState(est, ls, meta["t_next_s"], a["last_row"] if meta["started"] else None, float(meta["f_hat"]),
                          int(meta["n_samples"]), int(meta["n_filled"]), int(meta["n_restarts"]),
                          int(meta["n_dropped"]), int(meta["seq"]), meta.get("settled_from_s"),
-                         int(meta.get("n_valid", 0)), AlarmState.from_dict(meta.get("alarm")), meta.get("cov_last"))
+                         int(meta.get("n_valid", 0)), AlarmState.from_dict(meta.get("alarm")), meta.get("cov_last"),
+                         None if meta.get("f_hat_valid") is None else float(meta["f_hat_valid"]))
     return Unit(spec, state, int(meta.get("parts", 0)))
 
 

@@ -112,13 +112,21 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                       "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
     from .alarms import alarm_spec
 
-    alarm_rule = alarm_spec(None if trust is None else trust.band,
-                            **{k: v for k, v in (alarm or {}).items() if v is not None})
-    if alarm_rule is not None and warn_alarm:
-        from ..trust.saturation import reachable_range
+    from ..trust.saturation import reachable_range
 
+    lo, hi = reachable_range(est)
+    margin = 0.05 * (hi - lo)  # the at-limit zone (trust.saturation.at_limit)
+    alarm_rule = alarm_spec(None if trust is None else trust.band,
+                            **{k: v for k, v in (alarm or {}).items() if v is not None},
+                            reach=max(hi - margin, -(lo + margin)))
+    if alarm_rule is not None and warn_alarm:
         level = alarm_rule.f_hat_level(None if trust is None or trust.band is None else trust.band.half_width)
-        lo, hi = reachable_range(est)
+        if "lowered" in alarm_rule.basis:
+            warnings.warn(f"the default alarm threshold, derived from the band (+-{trust.band.half_width:.4g}), would "
+                          f"need f_hat to reach the edge of its range [{lo:.4g}, {hi:.4g}], where it is the "
+                          f"estimator's limit, not the fault's size: lowered to {alarm_rule.threshold:.4g} (give "
+                          "--alarm-threshold to choose; a larger --injection-gain widens the range)", UserWarning,
+                          stacklevel=2)
         if not (level <= hi or -level >= lo):
             warnings.warn(f"this alarm can never be raised: it needs f_hat beyond +-{level:.4g} (the threshold plus "
                           f"the band), but f_hat cannot leave [{lo:.4g}, {hi:.4g}] with these settings; give a lower "

@@ -288,6 +288,13 @@ def _num(value, fmt=".4g"):
     return format(value, fmt)
 
 
+def _bound(value):
+    """A band's end: open (infinite) where f̂ sits at its limit."""
+    if isinstance(value, float) and math.isinf(value):
+        return ("+" if value > 0 else "−") + "∞ (f̂ at its limit)"
+    return _num(value)
+
+
 def _pct(value):
     return "–" if value is None else f"{100 * value:.0f} %"
 
@@ -300,7 +307,7 @@ def render_html(report):
 
     env = Environment(loader=PackageLoader("incipient.report", "templates"), autoescape=True,
                       undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True)
-    env.filters.update(num=_num, pct=_pct, when=report.when)
+    env.filters.update(num=_num, bound=_bound, pct=_pct, when=report.when)
     figure = base64.b64encode(plot_unit_report(report)).decode("ascii")
     return env.get_template("unit.html.j2").render(r=report, figure=figure, coverage=report.coverage,
                                                    version=_version())

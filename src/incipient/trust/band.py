@@ -25,7 +25,9 @@ class FaultBand:
 
     ``rms``: RMS of f_hat; ``quantile``: the ``level`` quantile of |f_hat|; ``half_width`` = factor x
     quantile; ``drift_per_day``: slope of a straight line through f_hat; ``n_samples`` valid samples of
-    ``duration_s`` of data; ``coverage``: share of those samples with 0 inside the band."""
+    ``duration_s`` of data; ``coverage``: share of those samples with 0 inside the band;
+    ``part_quantiles``: the ``level`` quantile of |f_hat| on each fault-free record alone (their spread is
+    how much the stretch of data matters)."""
 
     half_width: float
     rms: float
@@ -36,6 +38,7 @@ class FaultBand:
     n_samples: int
     duration_s: float
     coverage: float
+    part_quantiles: tuple = ()
 
     @property
     def smallest_detectable(self):
@@ -81,5 +84,6 @@ def calibrate_band(runs, level=0.95, factor=1.5):
     tc = np.concatenate(ts)
     fc = np.concatenate([f - f.mean() for f in fs])
     drift = float(np.sum(tc * fc) / np.sum(tc * tc)) if np.sum(tc * tc) > 0 else 0.0
+    parts = tuple(float(np.quantile(np.abs(f), level)) for f in fs)
     return FaultBand(half, float(np.sqrt(np.mean(f_all ** 2))), q, float(level), float(factor), drift, int(n_valid),
-                     duration, float(np.mean(np.abs(f_all) <= half)))
+                     duration, float(np.mean(np.abs(f_all) <= half)), parts)

@@ -28,6 +28,7 @@ from ..models.arx import LinearARX
 from ..models.free_run import free_run_rmse, refine_free_run
 from .band import calibrate_band
 from .channel import check_fault_channel
+from .folds import fold_runs
 from .saturation import reachable_range, saturation_report
 from .tuning import tune_estimator
 from .validity import ValidityRule, record_validity, settling_times
@@ -48,6 +49,9 @@ class FitOptions:
         lowest held-out free-run error is kept (True)
     refine_evaluations : trust-region evaluations of the refinement (20)
     band_level, band_factor : the band's quantile of |f_hat| on fault-free data and its margin (0.95, 1.5)
+    band_folds : the band's runs on this many blocks of the training record (of the held-out share each,
+        counted back from the end), each estimated with a model fitted without it (:mod:`.folds`); 1 is the
+        held-out part alone, and a separate validation record is used alone (4)
     weak_fraction : authority floor as a share of the typical fault-channel gain (0.1)
     min_coverage : share of firing on trained rules for a sample to count as covered (0.5)
     settle_start_multiple, settle_restart_multiple : settling, see :class:`~.validity.ValidityRule` (1, 3)
@@ -63,6 +67,7 @@ class FitOptions:
     refine_evaluations: int = 20
     band_level: float = 0.95
     band_factor: float = 1.5
+    band_folds: int = 4
     weak_fraction: float = 0.1
     min_coverage: float = 0.5
     settle_start_multiple: float = 1.0
@@ -72,6 +77,9 @@ class FitOptions:
 
     def __post_init__(self):
         in_range("validation_fraction", self.validation_fraction, 0.0, 0.9)
+        if not isinstance(self.band_folds, (int, np.integer)) or isinstance(self.band_folds, bool) \
+                or self.band_folds < 1:
+            raise ValueError(f"band_folds must be a whole number >= 1, got {self.band_folds!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +102,7 @@ class FitReport:
     n_train_rows: int = 0
     n_validation_rows: int = 0
     n_segments: int = 0
+    fold_free_run: list = field(default_factory=list)
     notes: list = field(default_factory=list)
 
     def trust_dict(self):
@@ -110,6 +119,7 @@ class FitReport:
             "saturation": None if self.saturation is None else self.saturation.to_dict(),
             "tuning": None if self.tuning is None else self.tuning.to_dict(),
             "rows": {"train": self.n_train_rows, "validation": self.n_validation_rows, "segments": self.n_segments},
+            "fold_free_run": list(self.fold_free_run),
         }
 
 
@@ -195,6 +205,7 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     if not held:
         notes.append("no held-out data (segments too short): errors are on the training data, no band")
     step(FIT_PHASES[0])
+    template = copy.deepcopy(model)  # unfitted: the band's folds refit it
     model.fit(train)
     L = model.max_lag
     check_on = held or train
@@ -267,8 +278,17 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
         f = np.concatenate([r[1] for r in runs])
         valid = np.concatenate([r[2] for r in runs])
         report["valid_fraction"] = float(valid.mean())
+        band_runs = [r[:3] for r in runs]
+        if opt.band_folds > 1 and validation is None:
+            more, scores, fold_notes = fold_runs(
+                template, segments, estimator, rule, opt, start_name, kept, run_on_record,
+                (lambda tr: condition_masks(tr, opt.conditions, L)) if opt.conditions else None,
+                lambda m, h: free_run_rmse(m, h, condition_masks(h, opt.conditions, L)))
+            band_runs += more
+            notes += fold_notes
+            report["fold_free_run"] = scores
         try:
-            report["band"] = calibrate_band(runs, opt.band_level, opt.band_factor)
+            report["band"] = calibrate_band(band_runs, opt.band_level, opt.band_factor)
         except ValueError as err:
             notes.append(f"no band: {err}")
         report["saturation"] = saturation_report(f, valid, rng)

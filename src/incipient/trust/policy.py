@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .band import FaultBand
-from .saturation import at_limit, reachable_range
+from .saturation import at_limit, limit_sides, reachable_range
 from .validity import ValidityRule, settling_times, validity_with_history
 
 __all__ = ["EstimateTrust"]
@@ -70,7 +70,15 @@ class EstimateTrust:
         return at_limit(f_hat, self.reachable)
 
     def bounds(self, f_hat):
+        """(f_hat_lo, f_hat_hi): f_hat -+ the band's half-width, NaN without a band.  Where f_hat sits at an
+        edge of its reachable range (:meth:`at_limit`) the band is open on that side (+-inf): the estimate is
+        the estimator's limit there, so the fault is at least f_hat_lo (at the upper edge) and nothing bounds
+        it above."""
         if self.band is None:
             nan = np.full(len(f_hat), np.nan)
             return nan, nan
-        return self.band.bounds(f_hat)
+        lo, hi = self.band.bounds(f_hat)
+        low, high = limit_sides(f_hat, self.reachable)
+        lo[low] = -np.inf
+        hi[high] = np.inf
+        return lo, hi

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["reachable_range", "SaturationReport", "saturation_report"]
+__all__ = ["reachable_range", "SaturationReport", "saturation_report", "at_limit", "limit_sides"]
 
 
 def reachable_range(estimator):
@@ -38,11 +38,19 @@ class SaturationReport:
         return asdict(self)
 
 
-def at_limit(f_hat, rng, margin=0.05):
+def limit_sides(f_hat, rng, margin=0.05):
+    """(at the lower edge, at the upper edge): where ``f_hat`` is within ``margin`` of the range's width
+    of each end of the reachable range ``rng``."""
     lo, hi = rng
     w = margin * (hi - lo)
     f = np.asarray(f_hat, dtype=float)
-    return (f <= lo + w) | (f >= hi - w)
+    return f <= lo + w, f >= hi - w
+
+
+def at_limit(f_hat, rng, margin=0.05):
+    """Where ``f_hat`` sits at either edge of its reachable range (:func:`limit_sides`)."""
+    low, high = limit_sides(f_hat, rng, margin)
+    return low | high
 
 
 def saturation_report(f_hat, valid, rng, margin=0.05, max_fraction=0.01):

@@ -280,7 +280,10 @@ def _reasons(chosen, start, candidates, spec, estimator_reach, eval_from_s, shor
                      f"record, {shortest_s / HOUR_S:.1f} h" + (", and of time_scale_s)" if spec.time_scale_s else ")"))
     for key in ("aaf_tau_s", "c1"):
         if key in candidates:
-            lines.append(f"{key} {chosen[key]:.4g} of {[round(v, 4) for v in candidates[key]]}")
+            vals = candidates[key]
+            edge = (" (the largest tried)" if chosen[key] == max(vals) and len(vals) > 1 else
+                    " (the smallest tried)" if chosen[key] == min(vals) and len(vals) > 1 else "")
+            lines.append(f"{key} {chosen[key]:.4g} of {[round(v, 4) for v in vals]}{edge}")
     if "relay" in candidates:
         lines.append(f"relay switch on/off {chosen['relay'][0]:.3g}/{chosen['relay'][1]:.3g}")
     for key in TUNABLE:
