@@ -463,6 +463,16 @@ def test_calibrate_band_statistics():
     assert hi[0] - lo[0] == pytest.approx(2 * band.half_width)
     with pytest.raises(ValueError, match="no valid fault-free samples"):
         calibrate_band([(t, f, np.zeros(t.size, dtype=bool))])
+    # parts: a fold's blocks of several segments are one part; its quantile is over them together
+    ok = np.ones(t.size // 2, dtype=bool)
+    halves = [(t[: t.size // 2], f[: t.size // 2], ok), (t[t.size // 2:], f[t.size // 2:], ok)]
+    runs = halves + [(t, 3 * f, np.ones(t.size, dtype=bool))]
+    by_run = calibrate_band(runs)
+    by_part = calibrate_band(runs, parts=[0, 0, 1])
+    assert len(by_run.part_quantiles) == 3 and len(by_part.part_quantiles) == 2
+    assert by_part.part_quantiles[0] == pytest.approx(np.quantile(np.abs(f), 0.95))
+    assert by_part.part_quantiles[1] == pytest.approx(3 * by_part.part_quantiles[0])
+    assert by_part.half_width == by_run.half_width  # the pooled band does not depend on the grouping
 
 
 def test_fit_without_a_fault_channel_still_reports_errors(coil_train):

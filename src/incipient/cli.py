@@ -707,8 +707,9 @@ def monitor_show(state_path, as_json):
         return
     click.echo(f"unit {state_path}")
     f_hat = s["f_hat"] if s["f_hat_last_valid"] is None else s["f_hat_last_valid"]
+    now = f"{s['f_hat']:.6g}"
     held = " (no valid sample yet)" if s["f_hat_last_valid"] is None else (
-        " (last valid sample" + ("" if s["f_hat"] == f_hat else f"; the estimator's output now {s['f_hat']:.6g}") + ")")
+        " (last valid sample" + ("" if now == f"{f_hat:.6g}" else f"; the estimator's output now {now}") + ")")
     click.echo(f"  f_hat             {f_hat:.6g}{held}")
     if _fault_terms(unit.spec).named:
         click.echo(f"  fault             {_fault_terms(unit.spec).format(f_hat)}")

@@ -26,8 +26,8 @@ class FaultBand:
     ``rms``: RMS of f_hat; ``quantile``: the ``level`` quantile of |f_hat|; ``half_width`` = factor x
     quantile; ``drift_per_day``: slope of a straight line through f_hat; ``n_samples`` valid samples of
     ``duration_s`` of data; ``coverage``: share of those samples with 0 inside the band;
-    ``part_quantiles``: the ``level`` quantile of |f_hat| on each fault-free record alone (their spread is
-    how much the stretch of data matters)."""
+    ``part_quantiles``: the ``level`` quantile of |f_hat| on each part of the fault-free data alone (their
+    spread is how much the stretch of data matters)."""
 
     half_width: float
     rms: float
@@ -58,19 +58,23 @@ class FaultBand:
         return cls(**d)
 
 
-def calibrate_band(runs, level=0.95, factor=1.5):
+def calibrate_band(runs, level=0.95, factor=1.5, parts=None):
     """The :class:`FaultBand` of f_hat estimated on fault-free data.
 
     ``runs``: a list of (t_s, f_hat, valid) arrays, one per fault-free record (each estimated from its own
     start); the statistics pool their valid samples, and the drift is the slope within records (each
-    record's mean removed) per day."""
+    record's mean removed) per day.  ``parts``: per run, the part of the data it belongs to (e.g. the
+    fold: a fold's blocks of several segments are one part); ``part_quantiles`` are per part, in order of
+    first appearance (default: each run its own part)."""
     in_range("level", level, 0.0, 1.0)
     positive("factor", factor)
     fs, ts, n_valid, duration = [], [], 0, 0.0
-    for t, f, v in runs:
+    by_part = {}
+    for i, (t, f, v) in enumerate(runs):
         v = np.asarray(v, dtype=bool)
         fv, tv = np.asarray(f, dtype=float)[v], np.asarray(t, dtype=float)[v]
         if fv.size:
+            by_part.setdefault(i if parts is None else parts[i], []).append(fv)
             fs.append(fv)
             ts.append((tv - tv.mean()) / DAY_S)
             duration += float(np.ptp(tv))
@@ -84,6 +88,6 @@ def calibrate_band(runs, level=0.95, factor=1.5):
     tc = np.concatenate(ts)
     fc = np.concatenate([f - f.mean() for f in fs])
     drift = float(np.sum(tc * fc) / np.sum(tc * tc)) if np.sum(tc * tc) > 0 else 0.0
-    parts = tuple(float(np.quantile(np.abs(f), level)) for f in fs)
+    part_q = tuple(float(np.quantile(np.abs(np.concatenate(p)), level)) for p in by_part.values())
     return FaultBand(half, float(np.sqrt(np.mean(f_all ** 2))), q, float(level), float(factor), drift, int(n_valid),
-                     duration, float(np.mean(np.abs(f_all) <= half)), parts)
+                     duration, float(np.mean(np.abs(f_all) <= half)), part_q)

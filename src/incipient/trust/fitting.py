@@ -279,16 +279,18 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
         valid = np.concatenate([r[2] for r in runs])
         report["valid_fraction"] = float(valid.mean())
         band_runs = [r[:3] for r in runs]
+        band_parts = [0] * len(band_runs)  # the held-out part (its segments' blocks) is part 0
         if opt.band_folds > 1 and validation is None:
-            more, scores, fold_notes = fold_runs(
+            more, folds, scores, fold_notes = fold_runs(
                 template, segments, estimator, rule, opt, start_name, kept, run_on_record,
                 (lambda tr: condition_masks(tr, opt.conditions, L)) if opt.conditions else None,
                 lambda m, h: free_run_rmse(m, h, condition_masks(h, opt.conditions, L)))
             band_runs += more
+            band_parts += folds
             notes += fold_notes
             report["fold_free_run"] = scores
         try:
-            report["band"] = calibrate_band(band_runs, opt.band_level, opt.band_factor)
+            report["band"] = calibrate_band(band_runs, opt.band_level, opt.band_factor, band_parts)
         except ValueError as err:
             notes.append(f"no band: {err}")
         report["saturation"] = saturation_report(f, valid, rng)

@@ -76,9 +76,10 @@ def fold_runs(template, segments, estimator, rule, opt, start, refined, run, ref
     """The band's runs on the earlier blocks: ``run(estimator, rule, record)`` -> (t_s, f_hat, valid, ...)
     for each held-out block of each fold of :func:`fold_splits`, with the estimator around a model refitted
     by :func:`refit_like` (``refit_masks(train)``: the refinement's masks, None: every sample counts).
-    Returns (runs, scores, notes): a list of (t_s, f_hat, valid) per block; per fold ``score(model, held)``
-    (e.g. the held-out free-run error; empty without ``score``); what was skipped and why."""
-    runs, scores, notes = [], [], []
+    Returns (runs, folds, scores, notes): a list of (t_s, f_hat, valid) per block and the fold of each
+    (1, 2, ...); per fold ``score(model, held)`` (e.g. the held-out free-run error; empty without
+    ``score``); what was skipped and why."""
+    runs, folds, scores, notes = [], [], [], []
     for j, (train, held) in enumerate(fold_splits(segments, opt.validation_fraction, opt.min_validation_rows,
                                                   opt.band_folds), start=1):
         try:
@@ -92,4 +93,5 @@ def fold_runs(template, segments, estimator, rule, opt, start, refined, run, ref
         est = estimator.with_model(model)
         for h in held:
             runs.append(tuple(run(est, rule, h)[:3]))
-    return runs, scores, notes
+            folds.append(j)
+    return runs, folds, scores, notes
