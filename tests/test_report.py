@@ -74,6 +74,9 @@ def test_the_report_from_a_real_unit_shows_its_events_forecast_and_checks(unit, 
     trust = u.spec.model.saved_extra_["trust"]
     assert f"{trust['errors']['arx']['free_run']:.4g}" in html and "linear ARX yardstick" in html
     assert f"±{trust['band']['half_width']:.4g}" in html
+    parts = trust["band"]["part_quantiles"]
+    assert len(parts) == 4 and "pooled over 4 parts of the training record" in html
+    assert ", ".join(f"{x:.3g}" for x in parts) in html
     assert f"threshold ±{u.spec.alarm.threshold:.4g} (band x 1)" in html
     assert "1/(3600s+1)^2" in html and "none (fault estimation only)" in html
     # without --limit: the alarm's level, reached already
