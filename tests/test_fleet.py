@@ -244,6 +244,21 @@ def test_batches_hold_about_a_second_of_work():
     assert [len(b) for b in plan_batches(small[:5], 2, units_per_task=2)] == [2, 2, 1]
 
 
+def test_a_text_export_costs_more_than_a_parquet_file_of_the_same_rows(tmp_path):
+    from incipient.fleet.plan import CSV_BYTES_PER_ROW, PARQUET_BYTES_PER_ROW, UNIT_COST_S, estimate_cost_s
+
+    day_rows = 1440
+    csv, pq = tmp_path / "day.csv", tmp_path / "day.parquet"
+    csv.write_bytes(b"x" * int(day_rows * CSV_BYTES_PER_ROW))
+    pq.write_bytes(b"x" * int(day_rows * PARQUET_BYTES_PER_ROW))
+    c_csv, c_pq = estimate_cost_s([csv]) - UNIT_COST_S, estimate_cost_s([pq]) - UNIT_COST_S
+    assert c_pq == pytest.approx(day_rows * 0.6e-6, rel=0.01) and c_csv > 20 * c_pq
+    assert estimate_cost_s([csv, tmp_path / "missing.csv"]) == estimate_cost_s([csv])  # unseen counts 0
+    # batching follows the estimated seconds where a task has them
+    tasks = [UnitTask(f"t{i}", "", (), rows=1440, cost_s=0.5) for i in range(8)]
+    assert [len(b) for b in plan_batches(tasks, n_workers=2)] == [2, 2, 2, 2]
+
+
 # ------------------------------------------------------------------------------------------------ local cluster
 def test_fleet_end_to_end_daily_exact_and_idempotent(sim, client, tmp_path):
     out = tmp_path / "fleet"

@@ -55,6 +55,7 @@ class UnitTask:
     max_gap_s: float = 60.0
     estimator: tuple = ()
     rows: int = 0  # rows in its files (an estimate, for batching)
+    cost_s: float | None = None  # its update's estimated seconds (fleet.plan.estimate_cost_s), for batching
     points_path: str | None = None
     points_bytes: bytes | None = None
     alarm: tuple = ()

@@ -22,7 +22,7 @@ import uuid
 from pathlib import Path
 
 from .manifest import FleetManifest
-from .plan import TARGET_TASK_S, estimate_rows, plan_batches
+from .plan import TARGET_TASK_S, estimate_cost_s, estimate_rows, plan_batches
 from .summary import SUMMARY_FILE, FleetResult
 from .tasks import UnitOutcome, UnitTask, model_key, update_units, warm_worker, worker_memory_mb
 
@@ -88,7 +88,7 @@ def update_fleet(manifest, fleet_dir, scheduler=None, workers=None, client=None,
                               tuple(str(Path(f).resolve()) for f in files), tuple(missing), keys[u.model],
                               str(Path(u.model).resolve()), u.online, u.max_gap_s, u.estimator,
                               estimate_rows(files), points_path=u.points, points_bytes=points.get(u.points),
-                              alarm=u.alarm, reading=u.reading))
+                              alarm=u.alarm, reading=u.reading, cost_s=estimate_cost_s(files)))
     t_planned = time.perf_counter()
 
     outcomes = {}
