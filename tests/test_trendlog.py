@@ -231,6 +231,11 @@ def test_offline_cells_are_missing_and_a_points_own_no_reading_word_is_given_as_
     assert log.cells["u"].missing == 3
     text = " | ".join(messages)
     assert "column 'u' (point 'u'): 3 cell(s) missing" in text and "Offline x1" in text and "Not Polled x1" in text
+    # a word the point maps to a number is that number, though the built-in list reads it as no reading
+    from incipient.io.cells import parse_cells
+
+    v, counts = parse_cells(np.array(["Good", "Bad", "Offline"], dtype=object), "filter", states={"Good": 1, "Bad": 0})
+    assert v[:2].tolist() == [1.0, 0.0] and np.isnan(v[2]) and counts.missing == 1
 
 
 def test_units_in_the_header_are_read_and_the_point_is_matched_by_its_name(tmp_path):

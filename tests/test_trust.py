@@ -366,13 +366,13 @@ def test_fit_reports_held_out_errors_channel_and_band(coil_fit):
 
 
 def test_band_folds_are_disjoint_blocks_whose_models_never_saw_them():
-    from incipient.trust.folds import fold_splits
+    from incipient.trust.folds import fold_count, fold_splits
 
     segs = [{"i": np.arange(100)}, {"i": 1000 + np.arange(40)}]
     folds = fold_splits(segs, 0.25, 5, 4)
-    assert len(folds) == 3
+    assert [j for j, _, _ in folds] == [1, 2, 3]
     held_rows = []
-    for j, (train, held) in enumerate(folds, start=1):
+    for j, train, held in folds:
         h = np.concatenate([x["i"] for x in held])
         tr = np.concatenate([x["i"] for x in train])
         assert not np.intersect1d(h, tr).size and h.size + tr.size == 140  # every row once, the block apart
@@ -386,6 +386,44 @@ def test_band_folds_are_disjoint_blocks_whose_models_never_saw_them():
                           np.r_[0:100, 1000:1040])
     assert fold_splits(segs, 0.25, 5, 1) == []
     assert len(fold_splits([{"i": np.arange(12)}], 0.25, 5, 4)) == 0  # blocks of 3 rows: too short
+    # lengths that do not divide by four: the earliest block takes what rounding leaves (every row once)
+    for n in (101, 102, 103, 15110):
+        k = round(0.25 * n)
+        (_, _, h1), (_, _, h2), (_, _, h3) = fold_splits([{"i": np.arange(n)}], 0.25, 5, 4)
+        got = np.sort(np.concatenate([h1[0]["i"], h2[0]["i"], h3[0]["i"], np.arange(n - k, n)]))
+        assert np.array_equal(got, np.arange(n)), n
+    # blocks of 0.3: three fit in a record; the earliest takes the rest (0.4)
+    assert fold_count(0.3, 4) == 3 and fold_count(0.25, 4) == 4 and fold_count(0.1, 4) == 4
+    (_, _, a), (_, _, b) = fold_splits([{"i": np.arange(100)}], 0.3, 5, 4)
+    assert np.array_equal(a[0]["i"], np.arange(40, 70)) and np.array_equal(b[0]["i"], np.arange(0, 40))
+    # blocks of 0.1: four of them at the end, the first 60 % never held out (nothing is stretched)
+    (_, _, c) = fold_splits([{"i": np.arange(100)}], 0.1, 5, 4)[-1]
+    assert np.array_equal(c[0]["i"], np.arange(60, 70))
+
+
+def test_a_fold_whose_model_is_refused_is_left_out_and_said(coil_train):
+    from incipient.trust.folds import fold_runs
+
+    calls = []
+
+    def check(model, train):
+        calls.append(len(train))
+        if len(calls) == 2:
+            raise ValueError("the fault channel is reversed")
+
+    runs, folds, scores, notes = fold_runs(
+        C.coil_frm(), [coil_train], _single_rate(C.coil_frm().fit(coil_train)),
+        ValidityRule("m_air", 1.0, None), FitOptions(refine=False), "least squares", False,
+        lambda est, rule, rec: (np.zeros(3), np.zeros(3), np.ones(3, bool)), score=lambda m, h: 1.0, check=check)
+    assert len(calls) == 3 and sorted(set(folds)) == [1, 3] and scores == [1.0, 1.0]
+    assert notes == ["band fold 2 left out: the fault channel is reversed"]
+
+
+def test_a_validation_file_gives_the_band_alone(coil_fit, coil_train):
+    held = _coil_data(2, 41)
+    rep = fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate, validation=[held],
+                             options=FitOptions(refine_evaluations=4))
+    assert rep.fold_free_run == [] and len(rep.band.part_quantiles) == 1
 
 
 def test_the_band_pools_every_fold_and_keeps_each_parts_quantile(coil_fit, coil_train):
@@ -435,6 +473,12 @@ def test_an_open_band_is_drawn_to_the_edge_of_the_plot(tmp_path):
     bottom, top = ax.get_ylim()
     assert bottom == pytest.approx(-0.1 - 0.055) and top == pytest.approx(1.0 + 0.055)  # finite ends + 5 % of 1.1
     fig.savefig(tmp_path / "b.png")
+    plt.close(fig)
+    fig, ax = plt.subplots()  # drawn last: what is on the axes already stays inside (an alarm level at 2)
+    ax.plot(t, f)
+    ax.axhline(2.0)
+    fill_band(ax, t, lo, hi, (f,), keep_limits=True, alpha=0.2)
+    assert ax.get_ylim()[1] > 2.0
     plt.close(fig)
     fig, ax = plt.subplots()
     fill_band(ax, t, np.full(10, np.nan), np.full(10, np.nan))  # no band: nothing drawn

@@ -404,12 +404,18 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
                           f"({report.tuning.expected_max:g}) on the surrogate plant: this model cannot size faults "
                           "of that size; improve the model (partitions, lags, data) before trusting its estimates",
                           TrustWarning)
-        band_days = 0.0 if report.band is None else report.band.duration_s / DAY_S
+        # the days' worth of valid estimates (a record valid a third of the time gives a third of its days)
+        band_days = 0.0 if report.band is None else report.band.n_samples * report.model.sample_time_s / DAY_S
         if report.band is not None and band_days < MIN_BAND_DAYS:
-            warnings.warn(f"the band was calibrated on only {band_days:.3g} day(s) of valid fault-free estimates, "
-                          f"less than a week of operation (weekdays and a weekend): it is fragile, and on days unlike "
-                          f"those (weather, loads, schedules) fault-free estimates can leave it, i.e. false alarms; "
-                          f"give a longer record (or --validate FILE with a week or more)", TrustWarning)
+            warnings.warn(f"the band was calibrated on only {band_days:.3g} day(s)' worth of valid fault-free "
+                          f"estimates, less than a week of operation (weekdays and a weekend): it is fragile, and on "
+                          f"days unlike those (weather, loads, schedules) fault-free estimates can leave it, i.e. "
+                          f"false alarms; give a longer record (or --validate FILE with a week or more)",
+                          TrustWarning)
+        source = click.get_current_context().get_parameter_source("band_folds")
+        if validate_paths and source is click.core.ParameterSource.COMMANDLINE:
+            click.echo("note: with --validate the band comes from those files alone (--band-folds is not used)",
+                       err=True)
         runs = [report.errors["model"]["free_run"], *report.fold_free_run]
         if len(runs) > 1 and min(runs) > 0 and max(runs) > FOLD_SPREAD * min(runs):
             warnings.warn(f"the held-out free-run error differs {max(runs) / min(runs):.1f}-fold between the parts "

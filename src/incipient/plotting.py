@@ -16,16 +16,20 @@ _TIME_UNITS = {"s": 1.0, "h": HOUR_S, "day": DAY_S}
 __all__ = ["plot_estimate", "plot_monitor", "plot_study", "plot_fit", "plot_coil_record"]
 
 
-def fill_band(ax, t, lo, hi, others=(), **kw):
+def fill_band(ax, t, lo, hi, others=(), keep_limits=False, **kw):
     """Shade the band [lo, hi] over ``t`` (nothing where it is NaN: no band).  An infinite end (the band
     open where f̂ sits at its limit) is drawn to the edge of the plot: the finite values of the band and of
-    ``others`` (the curves drawn beside it) set the y-limits, and the open side runs past them."""
+    ``others`` (the curves drawn beside it) set the y-limits, and the open side runs past them;
+    ``keep_limits``: the y-limits the axes already have (from what was drawn before) are kept inside too,
+    for a band drawn last."""
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     if not (np.isfinite(lo).any() or np.isfinite(hi).any()):
         return
     inf_lo, inf_hi = np.isneginf(lo), np.isposinf(hi)
     if inf_lo.any() or inf_hi.any():
-        finite = np.concatenate([a[np.isfinite(a)] for a in (lo, hi, *(np.asarray(o, dtype=float) for o in others))])
+        drawn = [np.asarray(ax.get_ylim(), dtype=float)] if keep_limits and ax.has_data() else []
+        finite = np.concatenate([a[np.isfinite(a)] for a in (lo, hi, *(np.asarray(o, dtype=float) for o in others),
+                                                             *drawn)])
         pad = 0.05 * max(float(np.ptp(finite)), 1e-12)
         bottom, top = float(finite.min()) - pad, float(finite.max()) + pad
         ax.fill_between(t, np.where(inf_lo, bottom - pad, lo), np.where(inf_hi, top + pad, hi), **kw)

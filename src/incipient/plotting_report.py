@@ -34,8 +34,6 @@ def plot_unit_report(report, path=None, dpi=110):
     f_hat = report.f_hat[::every]
     valid = report.valid[::every]
     lo, hi = report.f_hat_lo[::every], report.f_hat_hi[::every]
-    fill_band(ax, t, lo, hi, (f_hat, report.fault[::every] if report.fault is not None else ()), color="C0",
-              alpha=0.18, lw=0, label="band (fault-free calibration)")
     ax.plot(t, f_hat, "-", color="C0", alpha=0.3, lw=0.8, label="f̂ held (not valid)" if not valid.all() else None)
     ax.plot(t, np.where(valid, f_hat, np.nan), "C0-", lw=1.1, label="fault estimate f̂ (valid)")
     if report.fault is not None and np.isfinite(report.fault).any():
@@ -44,6 +42,9 @@ def plot_unit_report(report, path=None, dpi=110):
     _alarm_levels(ax, report)
     _alarm_spans(ax, report, origin)
     _forecast_line(ax, report, origin)
+    # last, so that an open band (f̂ at its limit) keeps the alarm levels and the forecast inside the plot
+    fill_band(ax, t, lo, hi, (f_hat, report.fault[::every] if report.fault is not None else ()), keep_limits=True,
+              color="C0", alpha=0.18, lw=0, label="band (fault-free calibration)")
     name = "fault estimate" if report.fault_label == "fault" else report.fault_label
     ax.set_ylabel(f"{name} [{report.fault_unit}]" if report.fault_unit else name)
     ax.grid(alpha=0.3)

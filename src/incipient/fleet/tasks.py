@@ -373,41 +373,47 @@ RANGES_NAME = "file-ranges.json"
 def _time_ranges(files, spec, state_path):
     """:func:`_time_range` of each of ``files``, in order.  A trend log has to be read whole for its range;
     for a unit that reads them, the ranges are kept in ``UNIT.history/file-ranges.json`` under the file's
-    size and modification time (and the unit's configuration), so a daily run over a growing list of files
-    reads each old file once, not once a day.  A file whose size or time changed is read again; the cache
-    is only ever a shortcut (a missing or unreadable one is rebuilt)."""
+    size, modification and change times and inode (and the unit's configuration and the package's
+    version, whose reading rules made them), so a daily run over a growing list of files reads each old
+    file once, not once a day.  A file whose stat changed is read again, entries of files no longer listed
+    are dropped, and the cache is only ever a shortcut: a missing, unreadable or malformed one is rebuilt.
+    """
     from ..io.trendlog import uses_trend_log
-    from ..monitor.store import history_dir
+    from ..monitor.store import _package_version, history_dir
 
     if not uses_trend_log(spec.config or {}):
         return [_time_range(f, spec) for f in files]  # Parquet statistics, or the time column alone
     path = history_dir(state_path) / RANGES_NAME
-    config = model_key(json.dumps(spec.config, sort_keys=True, default=str).encode())
+    config = model_key(json.dumps([_package_version(), spec.config], sort_keys=True, default=str).encode())
     try:
         cache = _read_json(path) or {}
-    except (OSError, ValueError):
-        cache = {}
-    known = cache.get("files", {}) if cache.get("config") == config else {}
-    out, changed = [], False
+        known = dict(cache["files"]) if isinstance(cache, dict) and cache.get("config") == config else {}
+    except (OSError, ValueError, KeyError, TypeError):
+        known = {}
+    out, kept = [], {}
     for f in files:
         key = str(Path(f).resolve())
         try:
             st = os.stat(f)
+            stamp = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino]
         except OSError:
-            st = None
+            stamp = None
         hit = known.get(key)
-        if st is not None and hit is not None and hit[:2] == [st.st_size, st.st_mtime_ns]:
-            out.append((float(hit[2]), float(hit[3])))
-            continue
+        try:
+            if stamp is not None and hit is not None and list(hit[:4]) == stamp:
+                out.append((float(hit[4]), float(hit[5])))
+                kept[key] = hit
+                continue
+        except (TypeError, ValueError, IndexError):
+            pass  # a malformed entry: read the file
         r = _time_range(f, spec)  # raises for a missing or bad file, naming it
         out.append(r)
-        if st is not None:
-            known[key] = [st.st_size, st.st_mtime_ns, r[0], r[1]]
-            changed = True
-    if changed:
+        if stamp is not None:
+            kept[key] = [*stamp, r[0], r[1]]
+    if kept != known:
         try:
             path.parent.mkdir(exist_ok=True)
-            _write_json(path, {"config": config, "files": known})
+            _write_json(path, {"config": config, "files": kept})
         except OSError:
             pass  # a shortcut only
     return out

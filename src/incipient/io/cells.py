@@ -4,8 +4,9 @@
 - missing: an empty cell and ``#VALUE!``, ``#N/A``, ``#DIV/0!``, ``#REF!``, ``#NUM!``, ``N/A``, ``NA``,
   ``NaN``, ``null``, ``None``, ``--``, ``-``, ``?``, ``***``, ``error``, and the words building-automation
   exports write for a point they could not read: ``Offline``, ``Off-line``, ``Unavailable``, ``No Data``,
-  ``Comm Fail``, ``Comm Loss``, ``Unreliable``, ``Bad``, ``Invalid`` (in any case); a column's own words for
-  that are given in its ``states`` with the value ``nan``;
+  ``NoData``, ``Comm Fail``, ``Comm Failure``, ``Comm Loss``, ``Unreliable``, ``Bad``, ``Invalid`` (in any
+  case); a column's own words for that are given in its ``states`` with the value ``nan``, and a word its
+  ``states`` maps to a number (``Bad = 0`` on a filter's status) is that number;
 - quality flags in braces: ``{ok}``, ``{overridden}``, ``{alarm}``, ``{unackedAlarm}`` keep the value;
   ``{stale}``, ``{fault}``, ``{down}``, ``{disabled}``, ``{null}``, ``{unknown}`` make it missing;
 - words: ``On``/``Off``, ``True``/``False``, ``Yes``/``No``, ``Open``/``Closed``, ``Occupied``/
@@ -89,8 +90,12 @@ def parse_cells(values, name, first_row=0, rows=None, states=None, decimal="."):
         _refuse(name, text, todo, unknown_flag, first_row, rows, "an unknown quality flag")
     bad_flag = flag.isin(_BAD_FLAGS).to_numpy()
     folded = rest.str.casefold()
-    vocabulary = {**STATE_WORDS, **{" ".join(str(k).split()).casefold(): float(v) for k, v in (states or {}).items()}}
-    no_reading = MISSING_TEXT | _INFINITE | {k for k, v in vocabulary.items() if np.isnan(v)}  # states = {X = nan}
+    own = {" ".join(str(k).split()).casefold(): float(v) for k, v in (states or {}).items()}
+    vocabulary = {**STATE_WORDS, **own}
+    # states = {X = nan}: a word of the point's own for no reading; a word it maps to a number ('Bad' = 0 on a
+    # filter status) is a reading, whatever the built-in list says
+    no_reading = (MISSING_TEXT | _INFINITE | {k for k, v in own.items() if np.isnan(v)}) - \
+        {k for k, v in own.items() if not np.isnan(v)}
     missing = folded.isin(no_reading).to_numpy() & ~bad_flag
     words = folded.map(vocabulary).to_numpy(dtype=float)
     parts = rest.str.extract(_NUMBER)

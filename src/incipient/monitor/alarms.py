@@ -97,14 +97,20 @@ def alarm_spec(band=None, threshold=None, clear=None, persistence_s=DEFAULT_PERS
     Defaults: threshold = ``factor`` x the band's half-width; clear = half the threshold; clear time = the
     persistence time.  ``reach``: the largest |f̂| short of the estimator's limit (where f̂ stops meaning the
     fault's size); a default threshold that would need f̂ beyond it (threshold + half-width > reach) is
-    lowered to reach - half-width where that is positive, so that the default alarm can be raised."""
+    lowered, where reach > half-width, to (reach - half-width) / 2: the alarm is then raised with f̂ halfway
+    between the band's half-width (the smallest detectable fault) and the limit."""
     if threshold is None:
         if band is None:
             return None
         non_negative("alarm threshold factor", factor)
         threshold, basis = factor * band.half_width, f"band x {factor:g}"
         if reach is not None and threshold + band.half_width > reach > band.half_width:
-            threshold, basis = reach - band.half_width, f"band x {factor:g}, lowered to what f̂ can reach"
+            threshold = 0.5 * (reach - band.half_width)
+            basis = f"band x {factor:g}, lowered to halfway to f̂'s limit"
+            if clear is not None and clear >= threshold:
+                raise ValueError(f"alarm clear level {clear:g} is not below the default threshold, which is lowered "
+                                 f"to {threshold:.4g} (halfway to what f̂ can reach short of its limit, {reach:.4g}): "
+                                 "give the threshold too (--alarm-threshold)")
     else:
         basis = "given"
     clear = DEFAULT_CLEAR_RATIO * threshold if clear is None else clear

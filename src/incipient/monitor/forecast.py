@@ -72,7 +72,7 @@ class Forecast:
         if self.status == "crossing":
             d = ".1f" if self.days_hi - self.days_lo < 3 else ".0f"  # a narrow interval keeps a decimal
             days = format(self.days, d)
-            return (f"{lim} expected in {days} day{'' if days in ('1', '1.0') else 's'} "
+            return (f"{lim} expected in {days} day{'' if days == '1' else 's'} "
                     f"({pct}: {self.days_lo:{d}}–{self.days_hi:{d}})")
         if self.status == "beyond":
             line = "" if math.isnan(self.current) else f", the trend line {self.current:{fmt}}"

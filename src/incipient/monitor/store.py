@@ -253,8 +253,16 @@ def load_unit(path):
                          int(meta["n_samples"]), int(meta["n_filled"]), int(meta["n_restarts"]),
                          int(meta["n_dropped"]), int(meta["seq"]), meta.get("settled_from_s"),
                          int(meta.get("n_valid", 0)), AlarmState.from_dict(meta.get("alarm")), meta.get("cov_last"),
-                         None if meta.get("f_hat_valid") is None else float(meta["f_hat_valid"]))
+                         _f_hat_valid(meta))
     return Unit(spec, state, int(meta.get("parts", 0)))
+
+
+def _f_hat_valid(meta):
+    """The state's last valid f_hat; a state written before it was kept has only the last f_hat, which is
+    then the best there is (it has moved on from the last valid one by at most the filters' settling)."""
+    if "f_hat_valid" not in meta:
+        return float(meta["f_hat"]) if int(meta.get("n_valid", 0)) > 0 else None
+    return None if meta["f_hat_valid"] is None else float(meta["f_hat_valid"])
 
 
 def _with_learned(model, a, counts):

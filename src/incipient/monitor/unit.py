@@ -112,21 +112,24 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                       "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
     from .alarms import alarm_spec
 
-    from ..trust.saturation import reachable_range
+    from ..trust.saturation import AT_LIMIT_MARGIN, reachable_range
 
     lo, hi = reachable_range(est)
-    margin = 0.05 * (hi - lo)  # the at-limit zone (trust.saturation.at_limit)
-    alarm_rule = alarm_spec(None if trust is None else trust.band,
-                            **{k: v for k, v in (alarm or {}).items() if v is not None},
-                            reach=max(hi - margin, -(lo + margin)))
+    margin = AT_LIMIT_MARGIN * (hi - lo)  # the at-limit zone (trust.saturation.at_limit)
+    band = None if trust is None else trust.band
+    given = {k: v for k, v in (alarm or {}).items() if v is not None}
+    alarm_rule = alarm_spec(band, **given, reach=max(hi - margin, -(lo + margin)))
     if alarm_rule is not None and warn_alarm:
-        level = alarm_rule.f_hat_level(None if trust is None or trust.band is None else trust.band.half_width)
-        if "lowered" in alarm_rule.basis:
-            warnings.warn(f"the default alarm threshold, derived from the band (+-{trust.band.half_width:.4g}), would "
-                          f"need f_hat to reach the edge of its range [{lo:.4g}, {hi:.4g}], where it is the "
-                          f"estimator's limit, not the fault's size: lowered to {alarm_rule.threshold:.4g} (give "
-                          "--alarm-threshold to choose; a larger --injection-gain widens the range)", UserWarning,
-                          stacklevel=2)
+        level = alarm_rule.f_hat_level(None if band is None else band.half_width)
+        unlowered = None if band is None or "threshold" in given else \
+            alarm_spec(band, **{k: v for k, v in given.items() if k != "clear"})
+        if unlowered is not None and alarm_rule.threshold < unlowered.threshold:
+            warnings.warn(f"the default alarm threshold, {unlowered.threshold:.4g} from the band (+-{band.half_width:.4g}), "
+                          f"would need f_hat beyond {unlowered.f_hat_level(band.half_width):.4g}, at the edge of its "
+                          f"range [{lo:.4g}, {hi:.4g}] where it is the estimator's limit, not the fault's size: "
+                          f"lowered to {alarm_rule.threshold:.4g} (raised with f_hat beyond "
+                          f"{level:.4g}; give --alarm-threshold to choose, or a larger --injection-gain to widen the "
+                          "range)", UserWarning, stacklevel=2)
         if not (level <= hi or -level >= lo):
             warnings.warn(f"this alarm can never be raised: it needs f_hat beyond +-{level:.4g} (the threshold plus "
                           f"the band), but f_hat cannot leave [{lo:.4g}, {hi:.4g}] with these settings; give a lower "

@@ -19,6 +19,7 @@
 """
 
 import copy
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -281,10 +282,17 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
         band_runs = [r[:3] for r in runs]
         band_parts = [0] * len(band_runs)  # the held-out part (its segments' blocks) is part 0
         if opt.band_folds > 1 and validation is None:
+            def check(m, tr):  # a fold's model with the channel reversed is another estimator: left out
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # the kept model's check has warned already
+                    check_fault_channel(m, tr, estimator.fault_channel, estimator.injection_gain,
+                                        weak_fraction=opt.weak_fraction, masks=condition_masks(tr, opt.conditions, L),
+                                        kind=estimator.fault_kind)
+
             more, folds, scores, fold_notes = fold_runs(
                 template, segments, estimator, rule, opt, start_name, kept, run_on_record,
                 (lambda tr: condition_masks(tr, opt.conditions, L)) if opt.conditions else None,
-                lambda m, h: free_run_rmse(m, h, condition_masks(h, opt.conditions, L)))
+                lambda m, h: free_run_rmse(m, h, condition_masks(h, opt.conditions, L)), check)
             band_runs += more
             band_parts += folds
             notes += fold_notes

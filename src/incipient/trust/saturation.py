@@ -11,7 +11,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["reachable_range", "SaturationReport", "saturation_report", "at_limit", "limit_sides"]
+__all__ = ["reachable_range", "SaturationReport", "saturation_report", "at_limit", "limit_sides", "AT_LIMIT_MARGIN"]
+
+#: f_hat within this share of the reachable range's width of an end is at the estimator's limit
+AT_LIMIT_MARGIN = 0.05
 
 
 def reachable_range(estimator):
@@ -38,7 +41,7 @@ class SaturationReport:
         return asdict(self)
 
 
-def limit_sides(f_hat, rng, margin=0.05):
+def limit_sides(f_hat, rng, margin=AT_LIMIT_MARGIN):
     """(at the lower edge, at the upper edge): where ``f_hat`` is within ``margin`` of the range's width
     of each end of the reachable range ``rng``."""
     lo, hi = rng
@@ -47,13 +50,13 @@ def limit_sides(f_hat, rng, margin=0.05):
     return f <= lo + w, f >= hi - w
 
 
-def at_limit(f_hat, rng, margin=0.05):
+def at_limit(f_hat, rng, margin=AT_LIMIT_MARGIN):
     """Where ``f_hat`` sits at either edge of its reachable range (:func:`limit_sides`)."""
     low, high = limit_sides(f_hat, rng, margin)
     return low | high
 
 
-def saturation_report(f_hat, valid, rng, margin=0.05, max_fraction=0.01):
+def saturation_report(f_hat, valid, rng, margin=AT_LIMIT_MARGIN, max_fraction=0.01):
     """:class:`SaturationReport` of ``f_hat`` over its ``valid`` samples against the range ``rng``."""
     near = at_limit(f_hat, rng, margin)
     valid = np.asarray(valid, dtype=bool)
