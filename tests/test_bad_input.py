@@ -35,7 +35,7 @@ def _fit(tmp, config_text, name):
         pd.DataFrame(excitation_record(HammersteinPlant(), 3_000, seed=1)).to_csv(train, index=False)
     (tmp / f"{name}.toml").write_text(config_text)
     res = CliRunner().invoke(main, ["fit", "--data", str(train), "--config", str(tmp / f"{name}.toml"),
-                                    "--out", str(tmp / name)])
+                                    "--out", str(tmp / name), "--band-folds", "1"])  # the input is the point here
     return res, tmp / name
 
 

@@ -422,7 +422,7 @@ def test_a_fold_whose_model_is_refused_is_left_out_and_said(coil_train):
 def test_a_validation_file_gives_the_band_alone(coil_fit, coil_train):
     held = _coil_data(2, 41)
     rep = fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate, validation=[held],
-                             options=FitOptions(refine_evaluations=4))
+                             options=FitOptions(refine=False))
     assert rep.fold_free_run == [] and len(rep.band.part_quantiles) == 1
 
 
