@@ -15,7 +15,8 @@
    with a :class:`~.tuning.TuneSpec`, the estimator's settings chosen on a surrogate plant
    (:func:`~.tuning.tune_estimator`); the reachable range of f_hat, and the estimator run on the held-out
    (fault-free) data: the band (:func:`~.band.calibrate_band`), the valid-time fraction and the saturation
-   report.
+   report.  The band also pools the earlier blocks of the record, each estimated with a model refitted
+   without it (``band_folds``, :mod:`.folds`).
 """
 
 import copy
