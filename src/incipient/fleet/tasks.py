@@ -587,7 +587,6 @@ def _update(task, unit, before, wait_s):
             unit = _load(state_path)
     else:
         _settings_notes(unit.spec, task)
-    col = unit.spec.time_column
     dt = unit.spec.sample_time_s
     ranges = sorted(zip(_time_ranges(task.files, unit.spec, state_path), task.files))
     now = _figures(unit, state_path)

@@ -235,8 +235,6 @@ def _offset_minutes(text):
 
 def _localize(local, name, time_zone, groups, first_row, rows=None):
     """Zone-free wall-clock stamps ``local`` (a DatetimeIndex) in ``time_zone`` as UTC nanoseconds."""
-    import pandas as pd
-
     local = local.as_unit("ns")
     wall = local.asi8
     probe = local.tz_localize(time_zone, ambiguous="NaT", nonexistent="NaT")

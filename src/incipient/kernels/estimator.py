@@ -9,7 +9,6 @@ Layout of the float parameter vector ``params`` and the memory vector ``mem`` is
 ``M_*`` indices below; :mod:`incipient.observers.sliding_mode` builds both.
 """
 
-import numpy as np
 from numba import njit
 
 from .hammerstein import log_static_gain

@@ -4,7 +4,6 @@ The state vector ``z`` has the same meaning as the ``zi``/``zf`` of :func:`scipy
 filter's state can be checked against scipy directly.
 """
 
-import numpy as np
 from numba import njit
 
 __all__ = ["df2t_step", "df2t_step_if", "df2t_run"]

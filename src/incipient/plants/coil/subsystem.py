@@ -195,7 +195,6 @@ class CoolingCoilSubsystem:
         """Closed-loop rest at a constant set point (the loop run for ``settle_s`` from a half-open valve),
         at time 0.  It holds the plant only: a run started from it seeds its random streams from its
         ``seed``."""
-        n = int(round(settle_s / self.output_step_s))
         state = np.zeros(K.N_STATE)
         state[K.S_X] = 0.5
         ss = self.steady_state(0.5)
