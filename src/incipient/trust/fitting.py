@@ -30,7 +30,7 @@ from ..models.arx import LinearARX
 from ..models.free_run import free_run_rmse, refine_free_run
 from .band import calibrate_band
 from .channel import check_fault_channel
-from .folds import fold_runs
+from .folds import _length, _take, fold_runs
 from .saturation import reachable_range, saturation_report
 from .tuning import tune_estimator
 from .validity import ValidityRule, record_validity, settling_times
@@ -123,14 +123,6 @@ class FitReport:
             "rows": {"train": self.n_train_rows, "validation": self.n_validation_rows, "segments": self.n_segments},
             "fold_free_run": list(self.fold_free_run),
         }
-
-
-def _length(seg):
-    return len(next(iter(seg.values())))
-
-
-def _take(seg, a, b):
-    return {k: np.asarray(v)[a:b] for k, v in seg.items()}
 
 
 def split_segments(segments, fraction, min_rows):

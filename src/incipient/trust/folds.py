@@ -24,7 +24,7 @@ from ..models.free_run import refine_free_run
 __all__ = ["fold_count", "fold_splits", "refit_like", "fold_runs"]
 
 
-def _length(seg):
+def _length(seg):  # a segment's rows (shared with .fitting's split)
     return len(next(iter(seg.values())))
 
 
