@@ -225,7 +225,8 @@ class _Writers:
             if final.suffix.lower() == ".parquet":
                 # statistics of the time column only (its min/max give a part's time span unread; those of every
                 # estimate column cost about 15 % of the history's write); the float columns byte-stream-split
-                # and LZ4-compressed: a third smaller than plain snappy pages, written 20 % faster, read faster
+                # and LZ4-compressed: a third smaller than plain snappy pages, written about as fast (-17 % to +10 % in
+                # three measurements), read 10-33 % faster
                 # (snappy alone hardly shrinks float noise)
                 names = table.schema.names
                 w = pq.ParquetWriter(tmp, table.schema, compression="lz4",
