@@ -221,7 +221,11 @@ class _Writers:
 
         final = Path(final)
         if final not in self.items:
+            if final.suffix.lower() not in (".parquet", ".csv"):
+                raise ValueError(f"output file must end in .csv or .parquet, got {final.name!r}")
             tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
+            # known before the writer creates the file: an interruption inside its constructor leaves nothing
+            self.items[final] = (tmp, None)
             if final.suffix.lower() == ".parquet":
                 # statistics of the time column only (its min/max give a part's time span unread; those of every
                 # estimate column cost about 15 % of the history's write); the float columns byte-stream-split
@@ -233,10 +237,8 @@ class _Writers:
                                      use_dictionary=[c for c in ("stage",) if c in names],
                                      use_byte_stream_split=[f.name for f in table.schema if pa.types.is_floating(f.type)],
                                      write_statistics=[c for c in ("t_s",) if c in names])
-            elif final.suffix.lower() == ".csv":
-                w = pcsv.CSVWriter(tmp, table.schema, write_options=pcsv.WriteOptions(quoting_style="needed"))
             else:
-                raise ValueError(f"output file must end in .csv or .parquet, got {final.name!r}")
+                w = pcsv.CSVWriter(tmp, table.schema, write_options=pcsv.WriteOptions(quoting_style="needed"))
             self.items[final] = (tmp, w)
         self.items[final][1].write_table(table)
 
@@ -251,7 +253,8 @@ class _Writers:
     def abort(self):
         for tmp, w in self.items.values():
             try:
-                w.close()
+                if w is not None:  # None: interrupted while it was being opened
+                    w.close()
             finally:
                 tmp.unlink(missing_ok=True)
         self.items = {}
