@@ -559,3 +559,25 @@ def test_monitor_with_validity_chunked_equals_whole_and_holds_where_not_valid(co
     assert whole.valid[: int(spec.trust.settle_start_s / 10.0) - 1].sum() == 0  # settling flagged
     assert whole.valid[8000:].mean() > 0.9
     np.testing.assert_allclose(whole.f_hat_hi - whole.f_hat, coil_fit.band.half_width)
+
+
+def test_refit_whole_keeps_the_held_out_measures_and_fits_the_kept_model_on_every_row(coil_train):
+    one = FitOptions(refine=False, band_folds=1)
+    plain = fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate, options=one)
+    whole = fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate,
+                               options=FitOptions(refine=False, band_folds=1, refit_whole=True))
+    n = len(coil_train["t_ao"])
+    assert whole.refit_whole and not plain.refit_whole and whole.trust_dict()["refit_whole"]
+    assert plain.n_train_rows == n - plain.n_validation_rows and whole.n_train_rows == n
+    # the held-out errors and the band were measured before the refit, on a model that had not seen them
+    assert whole.errors == plain.errors
+    assert whole.band.half_width == plain.band.half_width
+    # the model kept is least squares on every row: the same as fitting the whole record directly
+    direct = C.coil_frm().fit(coil_train)
+    assert np.allclose(whole.model.R_, direct.R_) and not np.allclose(whole.model.R_, plain.model.R_)
+    assert whole.estimator.model is whole.model and whole.channel.fraction_agree > 0.5
+    # a separate validation record: the training record is whole already, nothing is refitted
+    held = _coil_data(2, 41)
+    v = fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate, validation=[held],
+                           options=FitOptions(refine=False, refit_whole=True))
+    assert not v.refit_whole and v.n_train_rows == n

@@ -4,6 +4,7 @@ finite numbers (a pipeline check with tiny records; the study's numbers are in V
 import json
 
 import numpy as np
+import pytest
 import pandas as pd
 from click.testing import CliRunner
 
@@ -37,3 +38,23 @@ def test_validate_refuses_an_unknown_plant(tmp_path):
     res = CliRunner().invoke(main, ["validate", "--smoke", "--plant", "no-such-plant", "--out", str(tmp_path)])
     assert res.exit_code == 2
     assert "no-such-plant" in res.output
+
+
+def test_error_split_separates_the_model_error_from_the_faults_response():
+    from incipient.studies.validation import error_split
+
+    t = np.arange(2000.0)
+    fault = np.where(t > 500, (t - 500) / 1500, 0.0)  # a ramp to 1
+    rng = np.random.default_rng(3)
+    spurious = 0.1 * np.sin(t / 50) + 0.02 * rng.standard_normal(t.size)  # the model error, in both runs
+    valid = np.ones(t.size, bool)
+    valid[::7] = False
+    twin = {"t_s": t, "f_hat": spurious, "valid": valid}
+    fe = {"t_s": t, "fault": fault, "f_hat": 0.8 * fault + spurious, "valid": valid}
+    got = error_split(fe, twin, valid, 1.0)
+    assert got["slope"] == pytest.approx(0.8, abs=0.02)
+    sel = valid
+    assert got["twin_rms_pct"] == pytest.approx(100 * np.sqrt(np.mean(spurious[sel] ** 2)))
+    assert got["response_pct"] == pytest.approx(100 * np.sqrt(np.mean((0.2 * fault[sel]) ** 2)))
+    # a twin on other times is no twin: nothing is split
+    assert np.isnan(error_split(fe, {**twin, "t_s": t + 1}, valid, 1.0)["slope"])

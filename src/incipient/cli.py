@@ -347,6 +347,12 @@ def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, dai
               help="Calibrate the band on this many blocks of the training record (each the held-out share, counted "
                    "back from the end), each estimated with a model fitted without it; 1: the held-out part alone.  "
                    "Not used with --validate (the band comes from those files).")
+@click.option("--refit-whole", is_flag=True, default=False, show_default=True,
+              help="Once the model's start and the estimator's settings are chosen and the band calibrated (each "
+                   "on data its model did not see), fit the kept model again on the whole record, held-out part "
+                   "included; the held-out errors and the band then estimate how it does on unseen data.  Not "
+                   "used with --validate.  Off by default: on the validation plants it helped on some and hurt on "
+                   "others (VALIDATION.md).")
 @click.option("--tune", is_flag=True, default=False, show_default=True,
               help="Choose the injection gain, FEF, AaF, sliding surface and relay on a surrogate plant (the "
                    "fitted model with synthetic faults up to [fault] expected_max, on the held-out data); "
@@ -355,7 +361,8 @@ def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, dai
               help="The unit's mapping file (.toml or .csv): role or model column -> the trend log's point name; "
                    "kept with the model (docs/trend-logs.md).  Default: none (the points are named like the "
                    "columns or their roles).")
-def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, band_folds, tune, points_path):
+def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, band_folds, refit_whole, tune,
+        points_path):
     """Identify a fuzzy relational model from data files and check it on held-out data.
 
     Batch least squares (Eq. 4), a linear ARX yardstick, free-run refinement (from the least-squares
@@ -384,7 +391,8 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
 
                 cfg, report = fit_files(config_path, data_paths, validate_paths,
                                         {"validation_fraction": validation_fraction, "refine": refine,
-                                         "band_folds": band_folds, "tune": tune}, progress, points=points_path)
+                                         "band_folds": band_folds, "refit_whole": refit_whole, "tune": tune},
+                                        progress, points=points_path)
         except ValueError as err:  # FaultChannelError among them
             _echo_warnings(caught)
             raise DataError(str(err)) from None
@@ -416,6 +424,9 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
         if validate_paths and source is click.core.ParameterSource.COMMANDLINE:
             click.echo("note: with --validate the band comes from those files alone (--band-folds is not used)",
                        err=True)
+        if validate_paths and refit_whole:
+            click.echo("note: with --validate the training files are fitted whole already (--refit-whole is not "
+                       "used)", err=True)
         runs = [report.errors["model"]["free_run"], *report.fold_free_run]
         if len(runs) > 1 and min(runs) > 0 and max(runs) > FOLD_SPREAD * min(runs):
             warnings.warn(f"the held-out free-run error differs {max(runs) / min(runs):.1f}-fold between the parts "
@@ -995,7 +1006,9 @@ def reproduce(study, out_dir, smoke):
 @click.option("--tune/--no-tune", default=True, show_default=True,
               help="Fit as 'fit --tune' does (the estimator's settings chosen from each configuration's "
                    "expected_max), or with the configurations' settings as written.")
-def validate(plants, days, train_days, out_dir, smoke, tune):
+@click.option("--refit-whole", is_flag=True, default=False, show_default=True,
+              help="Fit as 'fit --refit-whole' does (the kept model refitted on the whole training record).")
+def validate(plants, days, train_days, out_dir, smoke, tune, refit_whole):
     """The validation study: each validation plant fitted with its example configuration on a fault-free
     record, then estimated (FE alone and OLFES two-week) on a faulty record and on its fault-free twin; RMSE
     against the truth, valid time, band, band coverage on the twin, saturation, against the project's validation
@@ -1010,7 +1023,7 @@ def validate(plants, days, train_days, out_dir, smoke, tune):
                                  param_hint="--plant")
     base = {**ValidationSettings().to_dict(), **(SMOKE if smoke else {})}
     base.update({k: v for k, v in (("days", days), ("train_days", train_days)) if v is not None})
-    settings = ValidationSettings(**{**base, "plants": tuple(plants) or None, "tune": tune})
+    settings = ValidationSettings(**{**base, "plants": tuple(plants) or None, "tune": tune, "refit_whole": refit_whole})
     result = run_validation(settings, progress=lambda name: click.echo(f"{name} ...", err=True))
     paths = result.save(out_dir)
     png = plot_validation(result, Path(out_dir) / "validation.png")

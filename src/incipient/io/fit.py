@@ -161,7 +161,9 @@ def report_lines(report, output_span, terms=None):
         lines.append("    other starts: " + "; ".join(f"{label} {e[k]['free_run']:.4g}" for k, label in tried))
     kept = f"{report.start} start" + (", refined for free run" if report.refined_kept else "")
     n = f" ({report.refinement.n_parameters} confidences refined)" if report.refined_kept else ""
-    lines.append(f"    kept: the {kept}{n}, the lowest held-out free-run error")
+    lines.append(f"    kept: the {kept}{n}, the lowest held-out free-run error"
+                 + ("; then refitted the same way on the whole record (the errors above and the band are of "
+                    "models that did not see their data)" if report.refit_whole else ""))
     if report.channel is not None:
         c = report.channel
         lines.append(f"  fault channel {c.channel!r}: gain {c.median_gain:.3g} per unit (median), right sign on "

@@ -46,7 +46,7 @@ import numpy as np
 
 from ..units import DAY_S
 
-__all__ = ["ValidationSettings", "ValidationResult", "run_validation", "TARGETS", "FAULTS", "SMOKE"]
+__all__ = ["ValidationSettings", "ValidationResult", "run_validation", "TARGETS", "FAULTS", "SMOKE", "error_split"]
 
 #: the validation targets (RMSE as % of the final fault, coverage on twins, saturated share of valid time)
 TARGETS = {"rmse_pct": 15.0, "twin_coverage": 0.95, "max_at_limit": 0.01, "twin_days_inside": 1.0,
@@ -66,8 +66,9 @@ BUILDING = ("coil-building", "coil-building-leak", "coil-building-leak-command")
 class ValidationSettings:
     """What the study runs: ``days`` of test record (and of its twin), ``train_days`` of fault-free
     training record, the seeds, the OLFES schedule, the days skipped before scoring, the plants (None:
-    all), the samples kept per plotted series (every ``plot_every``-th) and whether the fit chooses the
-    estimator's settings (``tune``, as ``fit --tune``; default True)."""
+    all), the samples kept per plotted series (every ``plot_every``-th), whether the fit chooses the
+    estimator's settings (``tune``, as ``fit --tune``; default True) and whether the kept model is refitted on
+    the whole training record (``refit_whole``, as ``fit --refit-whole``; default False)."""
 
     days: float = 56.0
     train_days: float = 28.0
@@ -78,6 +79,7 @@ class ValidationSettings:
     plants: tuple | None = None
     plot_every: int = 10
     tune: bool = True
+    refit_whole: bool = False
 
     def to_dict(self):
         return asdict(self)
@@ -188,6 +190,29 @@ def _rmse_pct(cols, sel, final):
     return rmse, 100.0 * rmse / abs(final)
 
 
+def error_split(fe, twin, sel, final):
+    """Where the FE error comes from, over the samples ``sel`` of the faulty run ``fe`` that are valid in its
+    fault-free twin ``twin`` too (the same seed, so the same times and, but for the fault, the same record):
+
+    - ``slope``: the least-squares slope of f_hat on the true fault (1: the fault shows in full);
+    - ``twin_rms_pct``: the RMS of the twin's f_hat, the model's error read as a fault, % of ``final``;
+    - ``response_pct``: the RMS of (f_hat - twin's f_hat - fault), the error of the fault's own response once
+      the model error is taken out, % of ``final``.
+
+    NaN where no sample qualifies or the twin's times differ."""
+    nan = {"slope": math.nan, "twin_rms_pct": math.nan, "response_pct": math.nan}
+    if final == 0 or len(twin["t_s"]) != len(fe["t_s"]) or not np.array_equal(twin["t_s"], fe["t_s"]):
+        return nan
+    both = sel & twin["valid"] & np.isfinite(fe["fault"])
+    if both.sum() < 3:
+        return nan
+    f, fh, tw = fe["fault"][both], fe["f_hat"][both], twin["f_hat"][both]
+    slope = float(np.polyfit(f, fh, 1)[0]) if np.ptp(f) > 0 else math.nan
+    scale = 100.0 / abs(final)
+    return {"slope": slope, "twin_rms_pct": scale * float(np.sqrt(np.mean(tw * tw))),
+            "response_pct": scale * float(np.sqrt(np.mean((fh - tw - f) ** 2)))}
+
+
 def _at_limit_share(f_hat, sel, rng, margin=0.05):
     lo, hi = rng
     w = margin * (hi - lo)
@@ -226,7 +251,7 @@ def _plant(name, s, work):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            cfg, report = fit_files(config, [train], options={"tune": s.tune})
+            cfg, report = fit_files(config, [train], options={"tune": s.tune, "refit_whole": s.refit_whole})
         except ValueError as err:  # the fault-channel check among them
             row["status"] = f"fit refused: {type(err).__name__}: {' '.join(str(err).split())}"
             row["warnings"] = sorted({str(w.message) for w in caught})
@@ -287,6 +312,8 @@ def _plant(name, s, work):
             row[f"{label}_mi_stages"] = cols["mi_stages"]
             row[f"{label}_mi_rejected"] = cols["mi_rejected"]
     row["valid_fraction"] = float(fe["valid"].mean())
+    sel = fe["valid"] & (fe["t_s"] >= fe["t_s"][0] + s.skip_days * DAY_S)
+    row.update({f"fe_{k}": v for k, v in error_split(fe, runs["twin"], sel, final).items()})
     row["olfes_over_fe"] = row["olfes_rmse"] / row["fe_rmse"] if row["fe_rmse"] > 0 else math.nan
     row.update(_verdicts(name, kind, row))
     series = _thin(fe, s.plot_every)

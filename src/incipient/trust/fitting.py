@@ -30,7 +30,7 @@ from ..models.arx import LinearARX
 from ..models.free_run import free_run_rmse, refine_free_run
 from .band import calibrate_band
 from .channel import check_fault_channel
-from .folds import _length, _take, fold_runs
+from .folds import _length, _take, fold_runs, refit_like
 from .saturation import reachable_range, saturation_report
 from .tuning import tune_estimator
 from .validity import ValidityRule, record_validity, settling_times
@@ -58,6 +58,14 @@ class FitOptions:
     min_coverage : share of firing on trained rules for a sample to count as covered (0.5)
     settle_start_multiple, settle_restart_multiple : settling, see :class:`~.validity.ValidityRule` (1, 3)
     conditions : gating conditions ('column OP number') for validity (none)
+    refit_whole : once the structure, start and settings are chosen and the band calibrated (each on data its
+        model did not see), fit the kept model again, the same way, on the whole record, held-out part
+        included; the held-out errors and the band then estimate how that model does on data it has not
+        seen (as in cross-validation).  Not with a separate validation record (the training record is
+        whole already).  A refit whose fault channel is refused keeps the model fitted without the held-out
+        part, with a note.  Measured on the validation plants it was no better overall (four rows better, three
+        worse, one band's coverage on its twin below 95 %: VALIDATION.md), so it is offered, not the default
+        (False)
     tune : a :class:`~.tuning.TuneSpec` to choose the estimator's settings on held-out data (None: as
         configured)
     """
@@ -75,6 +83,7 @@ class FitOptions:
     settle_start_multiple: float = 1.0
     settle_restart_multiple: float = 3.0
     conditions: tuple = ()
+    refit_whole: bool = False
     tune: object = None
 
     def __post_init__(self):
@@ -105,6 +114,7 @@ class FitReport:
     n_validation_rows: int = 0
     n_segments: int = 0
     fold_free_run: list = field(default_factory=list)
+    refit_whole: bool = False
     notes: list = field(default_factory=list)
 
     def trust_dict(self):
@@ -122,6 +132,7 @@ class FitReport:
             "tuning": None if self.tuning is None else self.tuning.to_dict(),
             "rows": {"train": self.n_train_rows, "validation": self.n_validation_rows, "segments": self.n_segments},
             "fold_free_run": list(self.fold_free_run),
+            "refit_whole": self.refit_whole,
         }
 
 
@@ -248,16 +259,35 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept, start=start_name,
                   n_train_rows=sum(_length(s) for s in train), n_validation_rows=sum(_length(s) for s in held),
                   n_segments=len(segments), notes=notes)
+    refit = opt.refit_whole and validation is None and bool(held)
+    all_masks = (lambda: condition_masks(segments, opt.conditions, L)) if opt.conditions else (lambda: None)
+
+    def whole():  # the kept model fitted again the same way on the whole record (refit_whole)
+        return refit_like(template, segments, start_name, kept, opt.refine_evaluations, all_masks())
+
     if estimator_for is None:
+        if refit:
+            report.update(model=whole(), refit_whole=True, n_train_rows=sum(_length(s) for s in segments))
         return FitReport(**report)
     step(FIT_PHASES[3])
     estimator = estimator_for(model)
-    channel = check_fault_channel(model, train, estimator.fault_channel, estimator.injection_gain,
-                                  weak_fraction=opt.weak_fraction, masks=train_masks, kind=estimator.fault_kind)
-    rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)),
-                        channel.authority_floor if estimator.fault_channel != "output" else None,
-                        opt.min_coverage, opt.settle_start_multiple, opt.settle_restart_multiple, opt.conditions,
-                        estimator.fault_kind)
+
+    def channel_of(m, data, masks):
+        return check_fault_channel(m, data, estimator.fault_channel, estimator.injection_gain,
+                                   weak_fraction=opt.weak_fraction, masks=masks, kind=estimator.fault_kind)
+
+    def rule_of(channel):
+        return ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)),
+                            channel.authority_floor if estimator.fault_channel != "output" else None,
+                            opt.min_coverage, opt.settle_start_multiple, opt.settle_restart_multiple, opt.conditions,
+                            estimator.fault_kind)
+
+    with warnings.catch_warnings(record=True) as train_warnings:  # said of the model kept, below
+        warnings.simplefilter("always")
+        channel = channel_of(model, train, train_masks)
+    if not refit:
+        _reissue(train_warnings)
+    rule = rule_of(channel)
     step(FIT_PHASES[4])
     if opt.tune is not None:
         if estimator.substeps != 1:
@@ -295,4 +325,21 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
         except ValueError as err:
             notes.append(f"no band: {err}")
         report["saturation"] = saturation_report(f, valid, rng)
+    if refit:
+        full = whole()
+        try:
+            full_channel = channel_of(full, segments, all_masks())
+        except ValueError as err:
+            _reissue(train_warnings)
+            notes.append("the model refitted on the whole record was refused "
+                         f"({' '.join(str(err).split())}): the model fitted without the held-out part is kept")
+        else:
+            report.update(model=full, channel=full_channel, rule=rule_of(full_channel),
+                          estimator=report["estimator"].with_model(full), refit_whole=True,
+                          n_train_rows=sum(_length(s) for s in segments))
     return FitReport(**report)
+
+
+def _reissue(caught):
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
