@@ -297,3 +297,51 @@ def test_an_alarm_out_of_reach_is_said_at_start_and_in_the_forecast(unit):
     t = np.arange(20 * 8640) * 10.0
     fc = unit_forecast(spec, t, 1e-3 * t / DAY, np.ones(t.size, bool))
     assert fc.status == "out of reach" and "out of reach" in fc.sentence() and not fc.has_number
+
+
+def test_saving_a_units_state_without_its_history_parts_is_refused(unit, tmp_path):
+    """A unit updated by `monitor update` has history parts; save_unit without parts= would cut them off
+    (the report would say the unit has no history, the next update would overwrite part 1)."""
+    import shutil
+
+    from incipient.monitor.store import history_dir, load_unit, save_unit
+
+    _, state = unit
+    copy = tmp_path / "copy.state"
+    shutil.copy(state, copy)
+    shutil.copytree(history_dir(state), history_dir(copy))
+    u = load_unit(copy)
+    assert u.parts >= 1
+    before = copy.read_bytes()
+    with pytest.raises(ValueError, match=rf"copy.state holds a unit with {u.parts} history part\(s\).*parts="):
+        save_unit(copy, u.spec, u.state)
+    assert copy.read_bytes() == before  # nothing written
+    save_unit(copy, u.spec, u.state, parts=u.parts)
+    assert load_unit(copy).parts == u.parts
+    save_unit(tmp_path / "new.state", u.spec, u.state)  # a new file: no parts to cut off
+    assert load_unit(tmp_path / "new.state").parts == 0
+
+
+def test_a_trend_log_units_report_counts_its_own_local_days_and_shows_local_times():
+    """A unit whose logs are stamped in America/Chicago: 8 local days around the end of daylight saving
+    time (3 Nov 2024, a 25-hour day), valid all the time: 8 days, each fully valid; times in CDT/CST."""
+    import pandas as pd
+
+    from incipient.report.unit import UnitReport
+
+    start = pd.Timestamp("2024-10-30 00:00", tz="America/Chicago").timestamp()
+    end = pd.Timestamp("2024-11-07 00:00", tz="America/Chicago").timestamp()
+    t = np.arange(start, end, 300.0)
+    z = np.zeros(t.size)
+    args = dict(unit="u", path="u.state", t_s=t, f_hat=z, f_hat_lo=z, f_hat_hi=z, valid=np.ones(t.size, bool),
+                fault=None, summary={"spec": {"sample_time_s": 300.0}}, headline={}, forecast=None, quality=None,
+                settings=[])
+    local = UnitReport(**args, time_zone="America/Chicago")
+    days, frac = local.daily_valid
+    assert days.size == 8 and np.allclose(frac, 1.0)  # the 25-hour day is one day, whole
+    assert local.when(start) == "2024-10-30 00:00 CDT" and local.when(end - 300) == "2024-11-06 23:55 CST"
+    assert local.time_origin_s == start and local.time_label == "days since 2024-10-30 (America/Chicago)"
+    utc = UnitReport(**args)  # the same times counted in UTC days: 9 of them, the first and last in part
+    days, frac = utc.daily_valid
+    assert days.size == 9 and frac[0] < 1 and frac[-1] < 1
+    assert utc.when(start) == "2024-10-30 05:00 UTC"

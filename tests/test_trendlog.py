@@ -718,8 +718,10 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
 
     kept = load_unit(unit).spec  # the gap rule it states (monitor show, the report) is the one it applies
     assert kept.max_gap_s == reading_settings(kept.config)["max_gap_s"] != 60.0
-    res = runner.invoke(main, ["monitor", "show", str(unit)])  # a trend-log unit's times are dates (UTC)
-    last = pd.Timestamp(float(parts["t_s"].iloc[-1]), unit="s").strftime("%Y-%m-%d %H:%M UTC")
+    res = runner.invoke(main, ["monitor", "show", str(unit)])  # a trend-log unit's times: its logs' local time
+    zone = reading_settings(kept.config)["time_zone"]
+    assert zone != "UTC"
+    last = pd.Timestamp(float(parts["t_s"].iloc[-1]), unit="s", tz="UTC").tz_convert(zone).strftime("%Y-%m-%d %H:%M %Z")
     assert res.exit_code == 0 and f"last sample at    {last}" in res.output, res.output
     # and without the restated status: the unit carries the fan's last reading (and its hold) from the first
     # file into the second, as one file would hold it

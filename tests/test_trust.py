@@ -581,3 +581,31 @@ def test_refit_whole_keeps_the_held_out_measures_and_fits_the_kept_model_on_ever
     v = fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate, validation=[held],
                            options=FitOptions(refine=False, refit_whole=True))
     assert not v.refit_whole and v.n_train_rows == n
+
+
+def test_a_bridged_sample_is_not_valid_even_where_an_interpolated_status_passes_its_gate(coil_fit):
+    """A row dropped for a missing cell is bridged by interpolation: a status going 1 -> 0 reads 0.5 there
+    and passes 'occupied >= 0.5'; the made-up sample must not count as valid (f_hat is held over it)."""
+    import dataclasses
+
+    from incipient.monitor import FaultMonitor, MonitorSpec, MonitorWarning
+    from incipient.trust import EstimateTrust
+
+    est = _single_rate(coil_fit.model)
+    rule = dataclasses.replace(coil_fit.rule, conditions=("occupied >= 0.5",))
+    spec = MonitorSpec.fe_only(est, trust=EstimateTrust.for_estimator(est, rule, coil_fit.band))
+    data = _coil_data(2, 7)
+    n = data["t_ao"].size
+    occ = np.ones(n)
+    k = 12000
+    occ[k:] = 0.0  # the unit goes unoccupied at row k ...
+    data["occupied"] = occ
+    data["u"] = data["u"].copy()
+    data["u"][k] = np.nan  # ... where a cell is missing: the row is dropped and bridged
+    data["t_s"] = 10.0 * np.arange(1, n + 1)
+    with pytest.warns(MonitorWarning, match="1 row"):
+        r, _ = FaultMonitor(spec).update(data, FaultMonitor(spec).start())
+    assert r.filled[k] and r.filled.sum() == 1
+    assert r.valid[k - 50:k].all()  # occupied and settled just before
+    assert not r.valid[k]  # bridged: not valid (its interpolated status, 0.5, passes the gate)
+    assert not r.valid[k + 1:].any()

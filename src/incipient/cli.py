@@ -647,6 +647,13 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                + ("fault estimation only" if sched is None else f"OLFES {sched.name or online}"))
     click.echo("  alarm: " + ("none (the model has no band: give --alarm-threshold)" if spec.alarm is None else
                               _alarm_rule_text(spec.alarm.to_dict())))
+    band = None if spec.trust is None else spec.trust.band
+    if spec.alarm is not None and band is not None:
+        need = spec.alarm.threshold + band.half_width
+        terms = _fault_terms(spec)
+        click.echo(f"  so f_hat must stay beyond +-{need:.4g}" + (f" ({terms.format(need)})" if terms.named else "")
+                   + f" (the threshold plus the band's half-width, {band.half_width:.4g}) to raise it; a smaller "
+                   "fault can show outside the band without an alarm (--alarm-threshold sets the level)")
 
 
 def _start(model_path, out_path, online, force, max_gap_s, points, overrides, alarm, reading):
@@ -755,14 +762,16 @@ def monitor_show(state_path, as_json):
 
 
 def _clock(spec):
-    """How a unit's times are shown: UTC date and time for a unit that reads trend logs (its times are seconds
-    since 1970 UTC), else the day counted from 0 (a simulated record's seconds from its start)."""
-    from .io.trendlog import uses_trend_log
+    """How a unit's times are shown: for a unit that reads trend logs (its times are seconds since 1970 UTC)
+    the date and time in its logs' time zone ([reading] time_zone, with the zone's abbreviation), else the
+    day counted from 0 (a simulated record's seconds from its start)."""
+    from .io.trendlog import reading_settings, uses_trend_log
+    from .units import format_time
 
-    if uses_trend_log(spec.config or {}):
-        import datetime as dt
-
-        return lambda t: dt.datetime.fromtimestamp(float(t), dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    cfg = spec.config or {}
+    if uses_trend_log(cfg):
+        zone = str(reading_settings(cfg)["time_zone"])
+        return lambda t: format_time(t, True, zone)
     return lambda t: f"{float(t):.0f} s (day {float(t) / 86_400.0:.2f})"
 
 

@@ -3,7 +3,7 @@ seconds since 1970 UTC as a person reads it."""
 
 import math
 
-__all__ = ["MINUTE_S", "HOUR_S", "DAY_S", "WEEK_S", "YEAR_S", "EPOCH_FROM_S", "time_origin", "utc_text"]
+__all__ = ["MINUTE_S", "HOUR_S", "DAY_S", "WEEK_S", "YEAR_S", "EPOCH_FROM_S", "time_origin", "utc_text", "format_time"]
 
 MINUTE_S = 60.0
 HOUR_S = 3_600.0
@@ -20,6 +20,24 @@ def time_origin(t0_s):
     """A figure's time zero for a record whose first sample is at ``t0_s``: the midnight (UTC) before it for
     dated data (:data:`EPOCH_FROM_S`), else 0."""
     return float(math.floor(t0_s / DAY_S) * DAY_S) if t0_s >= EPOCH_FROM_S else 0.0
+
+
+def format_time(t_s, dated, time_zone=None):
+    """``t_s`` as a person reads it: a date and time when ``dated`` (seconds since 1970), in ``time_zone``
+    with its abbreviation ('2024-11-25 12:00 CST') or else UTC; 'day D.DD' of the record otherwise; '–' for
+    no time."""
+    if t_s is None or not math.isfinite(t_s):
+        return "–"
+    if dated and time_zone not in (None, "UTC"):
+        import datetime as dt
+        from zoneinfo import ZoneInfo
+
+        return dt.datetime.fromtimestamp(float(t_s), ZoneInfo(time_zone)).strftime("%Y-%m-%d %H:%M %Z")
+    if dated:
+        import time
+
+        return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(t_s))
+    return f"day {t_s / DAY_S:.2f}"
 
 
 def utc_text(t_s):

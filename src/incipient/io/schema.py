@@ -76,7 +76,9 @@ class Column(_Strict):
     @classmethod
     def _peaks(cls, v):
         if v is not None and (v[0] != 0.0 or v[-1] != 1.0 or any(b <= a for a, b in zip(v, v[1:]))):
-            raise ValueError(f"breakpoints must increase from 0 to 1, got {v}")
+            raise ValueError(f"breakpoints are the sets' peaks as shares of the column's range: they must increase "
+                             f"from 0 (the range's low end) to 1 (its high end), got {v}; a peak at value x is "
+                             f"(x - lo) / (hi - lo)")
         return v
 
     @field_validator("role")

@@ -261,6 +261,8 @@ class FaultMonitor:
                 extra = {c: seg[:, 1 + n_in + k] for k, c in enumerate(spec.extra_columns)}
                 extra.update({c: seg[:, j] for j, c in enumerate((spec.output, *spec.inputs)) if c in trust.rule.columns})
                 gate = trust.gate(lstate.model, seg[:, 0], exog, lstate.tail_y, lstate.tail_exog, extra)
+                # a bridged row is made up (a status interpolated halfway passes '>= 0.5'): f_hat is held there
+                gate &= ~filled
             out, est_state, lstate, ups = learning.update(seg[:, 0], exog, est_state, lstate, gate=gate)
             out = dict(out)
             if trust is None:

@@ -122,8 +122,22 @@ def _package_version():
         return "unknown"
 
 
-def save_unit(path, spec, state, parts=0):
-    """Write spec and state to ``path`` atomically (see the module docstring for the layout)."""
+def save_unit(path, spec, state, parts=None):
+    """Write spec and state to ``path`` atomically (see the module docstring for the layout).
+
+    ``parts``: how many history parts (``incipient monitor update``'s, :func:`history_parts`) belong to
+    the unit.  None (the default) is 0 for a new file, and refuses to overwrite a unit that has parts:
+    saved with 0, they would be cut off (the report and the forecast would no longer see them) and the next
+    update would overwrite them.  Pass the count the state ends at (``load_unit(path).parts`` when the state
+    is that file's, not yet updated further), or save to another file."""
+    if parts is None:
+        held = _stored_parts(path)
+        if held:
+            raise ValueError(f"{path} holds a unit with {held} history part(s) written by `incipient monitor update`; "
+                             "saving without parts= would cut them off: pass parts=load_unit(path).parts to keep "
+                             "them (only for a state those parts end at; rows estimated outside the unit's update "
+                             "are not in its history), or save to a new file")
+        parts = 0
     ls = state.learning
     learned = ls.model is not spec.model
     es = state.estimator
@@ -159,6 +173,18 @@ def save_unit(path, spec, state, parts=0):
                      state=np.array(json.dumps(meta)), **arrays)
             fh.flush()
     return path
+
+
+def _stored_parts(path):
+    """The history parts recorded in the unit file ``path`` (0 when there is none or it cannot be read)."""
+    path = Path(path)
+    if not path.is_file():
+        return 0
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            return int(json.loads(str(f["state"]))["parts"])
+    except Exception:
+        return 0
 
 
 def _check_shape(name, a, shape, where):

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..monitor.forecast import DEFAULT_LEVEL, DEFAULT_WINDOW_DAYS
-from ..units import DAY_S, EPOCH_FROM_S, time_origin
+from ..units import DAY_S, EPOCH_FROM_S, format_time, time_origin
 
 __all__ = ["UnitReport", "build_unit_report", "render_html", "write_unit_report", "EPOCH_FROM_S"]
 
@@ -67,6 +67,7 @@ class UnitReport:
     settings: list
     fault_unit: str = ""
     terms: object = None
+    time_zone: str | None = None
     generated_at: str = field(default_factory=lambda: time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
 
     @property
@@ -98,27 +99,48 @@ class UnitReport:
         return bool(self.t_s.size and self.t_s[0] >= EPOCH_FROM_S)
 
     @property
+    def local(self):
+        """Whether times are shown in the unit's own time zone (dated data of a unit that names one)."""
+        return self.epoch_times and self.time_zone not in (None, "UTC")
+
+    @property
     def time_origin_s(self):
-        """The figure's time zero: t = 0, or the first day's midnight (UTC) for dated data."""
-        return time_origin(self.t_s[0]) if self.t_s.size else 0.0
+        """The figure's time zero: t = 0, or the first day's midnight for dated data (the unit's local
+        midnight where it names a time zone, else UTC's)."""
+        if not self.t_s.size:
+            return 0.0
+        if self.local:
+            return float(_local_midnights(self.t_s[:1], self.time_zone)[0][0])
+        return time_origin(self.t_s[0])
 
     @property
     def time_label(self):
+        if self.local:
+            return f"days since {format_time(self.time_origin_s, True, self.time_zone)[:10]} ({self.time_zone})"
         if self.epoch_times:
             return f"days since {time.strftime('%Y-%m-%d', time.gmtime(self.time_origin_s))} (UTC)"
         return "time [day]"
 
     def when(self, t_s):
-        """A time as a person reads it: a UTC date and time for dated data, else 'day D.DD'."""
-        return format_time(t_s, self.epoch_times)
+        """A time as a person reads it: a date and time for dated data (local with its zone's abbreviation
+        where the unit names a time zone, else UTC), else 'day D.DD'."""
+        return format_time(t_s, self.epoch_times, self.time_zone if self.local else None)
 
     @property
     def daily_valid(self):
-        """(day start times in days, valid share of each day's expected samples) for the days with data."""
-        day = np.floor(self.t_s / DAY_S)
-        days, idx = np.unique(day, return_inverse=True)
-        frac = np.bincount(idx, weights=self.valid.astype(float)) * self.sample_time_s / DAY_S
-        return days, np.minimum(frac, 1.0)
+        """(day start times in days, valid share of each day's expected samples) for the days with data:
+        the unit's local days where it names a time zone (a day of 23 or 25 hours at a clock change), else
+        UTC days."""
+        if self.local:
+            start, length = _local_midnights(self.t_s, self.time_zone)
+            days, idx = np.unique(start, return_inverse=True)
+            hours = np.bincount(idx, weights=length) / np.bincount(idx)
+        else:
+            day = np.floor(self.t_s / DAY_S)
+            days, idx = np.unique(day * DAY_S, return_inverse=True)
+            hours = np.full(days.size, DAY_S)
+        frac = np.bincount(idx, weights=self.valid.astype(float)) * self.sample_time_s / hours
+        return days / DAY_S, np.minimum(frac, 1.0)
 
     @property
     def coverage(self):
@@ -183,7 +205,14 @@ def build_unit_report(state_path, limit=None, window_days=DEFAULT_WINDOW_DAYS, l
     unit_text = "fraction" if terms.kind == "gain" else str(terms.unit or "")
     return UnitReport(path.name.removesuffix(".state"), str(path), h["t_s"], h["f_hat"], h["f_hat_lo"],
                       h["f_hat_hi"], h["valid"], fault, summary, headline, forecast, _quality(extra.get("trust"), spec),
-                      _settings(spec, forecast), unit_text, terms)
+                      _settings(spec, forecast), unit_text, terms, _time_zone(config))
+
+
+def _time_zone(config):
+    """The time zone a unit's trend logs are stamped in (their [reading] time_zone), None for plain tables."""
+    from ..io.trendlog import reading_settings, uses_trend_log
+
+    return str(reading_settings(config)["time_zone"]) if uses_trend_log(config) else None
 
 
 def _history(path, parts):
@@ -263,14 +292,21 @@ def _settings(spec, forecast):
     return [(k, str(v)) for k, v in rows]
 
 
-def format_time(t_s, dated):
-    """``t_s`` as a person reads it: a UTC date and time when ``dated`` (seconds since 1970), else
-    'day D.DD' of the record; '–' for no time."""
-    if t_s is None or not math.isfinite(t_s):
-        return "–"
-    if dated:
-        return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(t_s))
-    return f"day {t_s / DAY_S:.2f}"
+def _local_midnights(t_s, time_zone):
+    """Per time (s since 1970, UTC): the start of its local day in ``time_zone`` and that day's length, s."""
+    import pandas as pd
+
+    naive = pd.to_datetime(np.asarray(t_s, dtype=float), unit="s", utc=True).tz_convert(time_zone) \
+        .tz_localize(None).normalize()  # the local date's midnight, as a wall-clock time
+    first = np.ones(naive.size, dtype=bool)  # a midnight that occurs twice: the first; one that does not: later
+
+    def utc_s(wall):
+        at = wall.tz_localize(time_zone, ambiguous=first, nonexistent="shift_forward").tz_convert("UTC")
+        return at.tz_localize(None).to_numpy().astype("datetime64[s]").astype(np.int64).astype(float)
+
+    s = utc_s(naive)
+    e = utc_s(naive + pd.Timedelta(days=1))
+    return s, e - s
 
 
 def _gap_rule_s(spec):
