@@ -982,3 +982,14 @@ def test_a_wide_export_that_writes_a_point_every_fifth_row_is_sparse(tmp_path):
     path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", n), "y": y, "u": np.linspace(0, 1, n)})
     with pytest.raises(ValueError, match=r"point 'y' \(column 'y'\) is logged every 300 s"):
         _read(path, _raw())
+
+
+def test_a_points_file_may_map_a_column_that_only_a_validity_condition_names():
+    from incipient.io.points import PointError, mapping_columns, resolve_points
+
+    raw = {"columns": {"t_ao": {"role": "Supply_Air_Temperature_Sensor"}},
+           "validity": {"conditions": ["occupied >= 0.5"]}}
+    got = resolve_points(mapping_columns(raw), {"occupied": "FCU-3 OCC", "Supply_Air_Temperature_Sensor": "SA-T"})
+    assert got == {"occupied": "FCU-3 OCC", "t_ao": "SA-T"}
+    with pytest.raises(PointError, match="'occupid' is neither a column of the configuration nor a role"):
+        resolve_points(mapping_columns(raw), {"occupid": "FCU-3 OCC"})

@@ -274,10 +274,10 @@ def load_config(path, points=None):
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{path}: not valid TOML ({err})") from None
     if points is not None:
-        from .points import load_points, resolve_points
+        from .points import load_points, mapping_columns, resolve_points
 
         mapping = load_points(points)
-        resolve_points(raw.get("columns", {}), mapping, source=str(points))
+        resolve_points(mapping_columns(raw), mapping, source=str(points))
         reading = dict(raw.get("reading") or {})
         reading["points"] = {**reading.get("points", {}), **mapping}
         raw = {**raw, "reading": reading}

@@ -107,6 +107,20 @@ def as_mapping(points):
     return load_points(points)
 
 
+def mapping_columns(raw):
+    """The columns a unit's mapping may name, for the configuration ``raw`` (a dict): its [columns] tables,
+    and the columns its [validity] conditions gate on (those need no table of their own)."""
+    from ..trust.validity import Condition
+
+    named = {}
+    for text in (raw.get("validity") or {}).get("conditions") or []:
+        try:
+            named[Condition.parse(text).column] = {}
+        except ValueError:  # the configuration's own check names a malformed condition
+            continue
+    return {**named, **(raw.get("columns") or {})}
+
+
 def resolve_points(columns, mapping, source="the points mapping"):
     """Check ``mapping`` (role-or-column -> point) against the configuration's ``columns`` ([columns] tables
     as dicts): every key a column or the role of one, no column mapped twice.  Returns column -> point for

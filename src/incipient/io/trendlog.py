@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .cells import parse_cells
-from .points import PointError, match_name, resolve_points
+from .points import PointError, mapping_columns, match_name, resolve_points
 
 __all__ = ["TrendLog", "TrendLogWarning", "read_trend_log", "uses_trend_log", "reading_settings", "UNIT_READING_KEYS",
            "TRENDLOG_COLUMN_KEYS"]
@@ -490,7 +490,7 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     dt = float(raw["sample_time_s"])
     columns = raw.get("columns", {})
     mapping = {**reading["points"], **(points or {})}
-    resolved = resolve_points(columns, mapping)
+    resolved = resolve_points(mapping_columns(raw), mapping)
     df = _read_frame(path, reading)
     header, header_units = _header(df, source)
     time_key = match_name(reading["time_column"])

@@ -74,10 +74,10 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                              "to; fit with a [reading] table for a unit that reads trend logs")
         raw["reading"] = {**(raw.get("reading") or {}), **given_reading}
     if points is not None:
-        from ..io.points import load_points, resolve_points
+        from ..io.points import load_points, mapping_columns, resolve_points
 
         mapping = load_points(points)
-        resolve_points(raw.get("columns", {}), mapping, source=str(points))
+        resolve_points(mapping_columns(raw), mapping, source=str(points))
         raw["reading"] = {**(raw.get("reading") or {}), "points": mapping}
     from ..io.trendlog import reading_settings, uses_trend_log
 
