@@ -58,3 +58,28 @@ def test_error_split_separates_the_model_error_from_the_faults_response():
     assert got["response_pct"] == pytest.approx(100 * np.sqrt(np.mean((0.2 * fault[sel]) ** 2)))
     # a twin on other times is no twin: nothing is split
     assert np.isnan(error_split(fe, {**twin, "t_s": t + 1}, valid, 1.0)["slope"])
+
+
+def test_alarm_outcomes_count_twin_alarms_and_time_the_faults_first():
+    from types import SimpleNamespace
+
+    from incipient.studies.validation import alarm_outcomes
+
+    dt = 600.0
+    t = np.arange(0, 30 * 86400.0, dt)
+    fault = np.clip((t / 86400.0 - 5) * 0.01, 0, None)  # 0.01 a day from day 5
+    hw = 0.05
+    twin_f = 0.06 * np.sin(2 * np.pi * t / 86400.0)  # beyond the band a few hours a day: never 12 h in a row
+    fe = {"t_s": t, "f_hat": fault, "f_hat_lo": fault - hw, "f_hat_hi": fault + hw,
+          "valid": np.ones(t.size, bool), "fault": fault}
+    twin = {"t_s": t, "f_hat": twin_f, "f_hat_lo": twin_f - hw, "f_hat_hi": twin_f + hw,
+            "valid": np.ones(t.size, bool)}
+    got = alarm_outcomes(SimpleNamespace(half_width=hw), 10.0, dt, fe, twin, float(fault[-1]))
+    for k, level in ((0.25, 1.25 * hw), (1.0, 2 * hw)):  # f_hat must pass threshold + half-width for 12 h
+        assert got[f"alarm_x{k:g}_twin_raised"] == 0 and got[f"alarm_x{k:g}_fe_wrong_side"] == 0
+        crossing = 5 + level / 0.01
+        assert got[f"alarm_x{k:g}_fe_day"] == pytest.approx(crossing + 0.5, abs=2 * dt / 86400)
+        assert got[f"alarm_x{k:g}_fe_truth_pct"] == pytest.approx(100 * (level + 0.005) / fault[-1], rel=0.05)
+    # a twin beyond the band a whole day raises a false alarm
+    twin["f_hat_lo"] = np.full(t.size, 0.2)
+    assert alarm_outcomes(SimpleNamespace(half_width=hw), 10.0, dt, fe, twin, 0.25)["alarm_x1_twin_raised"] == 1

@@ -112,13 +112,12 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                       "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
     from .alarms import alarm_spec
 
-    from ..trust.saturation import AT_LIMIT_MARGIN, reachable_range
+    from ..trust.saturation import reachable_range
 
     lo, hi = reachable_range(est)
-    margin = AT_LIMIT_MARGIN * (hi - lo)  # the at-limit zone (trust.saturation.at_limit)
     band = None if trust is None else trust.band
     given = {k: v for k, v in (alarm or {}).items() if v is not None}
-    alarm_rule = alarm_spec(band, **given, reach=max(hi - margin, -(lo + margin)))
+    alarm_rule = alarm_spec(band, **given, reach=alarm_reach(est))
     if alarm_rule is not None and warn_alarm:
         level = alarm_rule.f_hat_level(None if band is None else band.half_width)
         unlowered = None if band is None or "threshold" in given else \
@@ -136,6 +135,16 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                           "--alarm-threshold or a larger --injection-gain", UserWarning, stacklevel=2)
     return MonitorSpec.with_schedule(est, schedule, truth_column=cfg.truth_column, max_gap_s=max_gap_s, config=raw,
                                      trust=trust, alarm=alarm_rule, **guards)
+
+
+def alarm_reach(estimator):
+    """The largest |f_hat| short of the estimator's limit (outside the at-limit zone of
+    :func:`~incipient.trust.saturation.at_limit`): what a default alarm threshold may ask of f_hat."""
+    from ..trust.saturation import AT_LIMIT_MARGIN, reachable_range
+
+    lo, hi = reachable_range(estimator)
+    margin = AT_LIMIT_MARGIN * (hi - lo)
+    return max(hi - margin, -(lo + margin))
 
 
 def _load_model(path):

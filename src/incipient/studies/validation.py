@@ -46,7 +46,7 @@ import numpy as np
 
 from ..units import DAY_S
 
-__all__ = ["ValidationSettings", "ValidationResult", "run_validation", "TARGETS", "FAULTS", "SMOKE", "error_split"]
+__all__ = ["ValidationSettings", "ValidationResult", "run_validation", "TARGETS", "FAULTS", "SMOKE", "error_split", "alarm_outcomes", "ALARM_FACTORS"]
 
 #: the validation targets (RMSE as % of the final fault, coverage on twins, saturated share of valid time)
 TARGETS = {"rmse_pct": 15.0, "twin_coverage": 0.95, "max_at_limit": 0.01, "twin_days_inside": 1.0,
@@ -213,6 +213,43 @@ def error_split(fe, twin, sel, final):
             "response_pct": scale * float(np.sqrt(np.mean((fh - tw - f) ** 2)))}
 
 
+#: alarm thresholds compared by the study, as multiples of the band's half-width (1: the default rule)
+ALARM_FACTORS = (0.25, 0.5, 1.0)
+
+
+def alarm_outcomes(band, reach, sample_time_s, fe, twin, final, factors=ALARM_FACTORS):
+    """What the alarm rule would have done, per threshold factor (x the ``band``'s half-width, lowered where
+    f_hat cannot reach it short of ``reach``, as ``monitor start`` does; 12 valid hours to raise): on the
+    fault-free ``twin`` how many alarms were raised, on the faulty run ``fe`` the day of the first raise on
+    the fault's side and the true fault then as a share of ``final`` (NaN: never raised), and the raises on
+    the other side.  Empty without a band."""
+    from ..monitor.alarms import AlarmState, alarm_spec, scan_alarms
+
+    if band is None:
+        return {}
+    out = {}
+    dt = sample_time_s
+    for k in factors:
+        rule = alarm_spec(band, factor=k, reach=reach)
+        key = f"alarm_x{k:g}"
+        ev_twin, _ = scan_alarms(rule, dt, twin["t_s"], twin["f_hat"], twin["f_hat_lo"], twin["f_hat_hi"],
+                                 twin["valid"], AlarmState())
+        ev_fe, _ = scan_alarms(rule, dt, fe["t_s"], fe["f_hat"], fe["f_hat_lo"], fe["f_hat_hi"], fe["valid"],
+                               AlarmState())
+        side = 1 if final >= 0 else -1
+        raised = [e for e in ev_fe if e["kind"] == "raised" and e["sign"] == side]
+        out[f"{key}_threshold"] = rule.threshold
+        out[f"{key}_fe_wrong_side"] = sum(e["kind"] == "raised" and e["sign"] != side for e in ev_fe)
+        out[f"{key}_twin_raised"] = sum(e["kind"] == "raised" for e in ev_twin)
+        if raised:
+            i = int(np.searchsorted(fe["t_s"], raised[0]["t_s"]))
+            out[f"{key}_fe_day"] = float((raised[0]["t_s"] - fe["t_s"][0]) / DAY_S)
+            out[f"{key}_fe_truth_pct"] = 100.0 * float(fe["fault"][i]) / final if final else math.nan
+        else:
+            out[f"{key}_fe_day"] = out[f"{key}_fe_truth_pct"] = math.nan
+    return out
+
+
 def _at_limit_share(f_hat, sel, rng, margin=0.05):
     lo, hi = rng
     w = margin * (hi - lo)
@@ -314,6 +351,10 @@ def _plant(name, s, work):
     row["valid_fraction"] = float(fe["valid"].mean())
     sel = fe["valid"] & (fe["t_s"] >= fe["t_s"][0] + s.skip_days * DAY_S)
     row.update({f"fe_{k}": v for k, v in error_split(fe, runs["twin"], sel, final).items()})
+    from ..monitor.unit import alarm_reach
+
+    row.update(alarm_outcomes(None if spec.trust is None else spec.trust.band, alarm_reach(spec.estimator),
+                              spec.sample_time_s, fe, runs["twin"], final))
     row["olfes_over_fe"] = row["olfes_rmse"] / row["fe_rmse"] if row["fe_rmse"] > 0 else math.nan
     row.update(_verdicts(name, kind, row))
     series = _thin(fe, s.plot_every)
