@@ -345,3 +345,15 @@ def test_a_trend_log_units_report_counts_its_own_local_days_and_shows_local_time
     days, frac = utc.daily_valid
     assert days.size == 9 and frac[0] < 1 and frac[-1] < 1
     assert utc.when(start) == "2024-10-30 05:00 UTC"
+
+
+def test_the_report_says_the_smallest_fault_it_can_tell_and_what_the_alarm_needs(unit, tmp_path):
+    from incipient.report import build_unit_report
+
+    _, state = unit
+    rep = build_unit_report(state)
+    hw = rep.summary["spec"]["trust"]["band"]["half_width"]
+    z = rep.sizes
+    assert z["smallest"] == hw and z["alarm"] == pytest.approx(rep.alarm["rule"]["threshold"] + hw)
+    html = rep.save(tmp_path / "r.html").read_text()
+    assert f"smallest fault told from none: ±{hw:.4g}" in html and f"the alarm needs f̂ beyond ±{z['alarm']:.4g}" in html

@@ -87,6 +87,21 @@ class UnitReport:
         return self.summary.get("alarm")
 
     @property
+    def sizes(self):
+        """What the unit can see: ``smallest`` (the band's half-width, the smallest fault told from none) and
+        ``alarm`` (the |f̂| the alarm rule needs: its threshold plus the half-width; None without a rule),
+        each with its text in the user's terms (``*_text``, None where the configuration does not name the
+        fault).  None without a band."""
+        band = ((self.summary.get("spec") or {}).get("trust") or {}).get("band")
+        if not band:
+            return None
+        hw = float(band["half_width"])
+        rule = (self.alarm or {}).get("rule")
+        level = None if not rule else float(rule["threshold"]) + hw
+        return {"smallest": hw, "smallest_text": self.in_user_terms(hw), "alarm": level,
+                "alarm_text": None if level is None else self.in_user_terms(level)}
+
+    @property
     def events(self):
         return [] if self.alarm is None else list(self.alarm.get("events", []))
 
