@@ -357,3 +357,28 @@ def test_the_report_says_the_smallest_fault_it_can_tell_and_what_the_alarm_needs
     assert z["smallest"] == hw and z["alarm"] == pytest.approx(rep.alarm["rule"]["threshold"] + hw)
     html = rep.save(tmp_path / "r.html").read_text()
     assert f"smallest fault told from none: ±{hw:.4g}" in html and f"the alarm needs f̂ beyond ±{z['alarm']:.4g}" in html
+
+
+def test_the_report_names_a_refitted_model_and_an_alarm_out_of_reach():
+    from types import SimpleNamespace
+
+    from incipient.report.unit import UnitReport, _quality
+
+    spec = SimpleNamespace(trust=SimpleNamespace(band=object()), model=SimpleNamespace(n_rules=12), output="y")
+    err = {"one_step": 0.1, "free_run": 0.2}
+    trust = {"errors": {"model": err, "least_squares": err, "arx": err}, "rows": {"train": 100, "validation": 25,
+                                                                                  "segments": 1}}
+    assert not _quality(trust, spec)["refit_whole"]  # a model file from before the option
+    assert _quality(trust, spec)["errors"][0]["label"].startswith("the model in use")
+    q = _quality({**trust, "refit_whole": True}, spec)
+    assert q["refit_whole"] and q["errors"][0]["label"].startswith("the model fitted without the held-out part")
+    t = np.arange(3.0)
+    z = np.zeros(3)
+
+    def report(threshold):
+        summary = {"spec": {"sample_time_s": 1.0, "trust": {"band": {"half_width": 0.1}, "reachable": [-0.3, 0.3]}},
+                   "alarm": {"rule": {"threshold": threshold}}}
+        return UnitReport("u", "u.state", t, z, z, z, np.ones(3, bool), None, summary, {}, None, None, [])
+
+    assert report(0.1).sizes["alarm_reachable"]  # 0.2 < 0.27, short of the at-limit zone
+    assert not report(0.2).sizes["alarm_reachable"]  # 0.3: only at the limit

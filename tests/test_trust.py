@@ -609,3 +609,27 @@ def test_a_bridged_sample_is_not_valid_even_where_an_interpolated_status_passes_
     assert r.valid[k - 50:k].all()  # occupied and settled just before
     assert not r.valid[k]  # bridged: not valid (its interpolated status, 0.5, passes the gate)
     assert not r.valid[k + 1:].any()
+
+
+def test_refit_whole_keeps_the_model_before_it_when_the_refits_channel_is_refused(coil_train, monkeypatch):
+    import incipient.trust.fitting as F
+
+    real, calls = F.check_fault_channel, []
+
+    def refuse_second(*args, **kw):
+        calls.append(1)
+        if len(calls) == 2:  # the refitted model's check (band_folds=1: no fold checks between)
+            raise ValueError("the fault channel is reversed")
+        return real(*args, **kw)
+
+    monkeypatch.setattr(F, "check_fault_channel", refuse_second)
+    opt = FitOptions(refine=True, refine_evaluations=3, band_folds=1, refit_whole=True)
+    rep = F.fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate, options=opt)
+    assert len(calls) == 2 and not rep.refit_whole
+    assert rep.n_train_rows == len(coil_train["t_ao"]) - rep.n_validation_rows
+    assert any("refit on the whole record failed or its model was refused (the fault channel is reversed)" in n
+               for n in rep.notes)
+    monkeypatch.setattr(F, "check_fault_channel", real)
+    plain = F.fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate,
+                                 options=FitOptions(refine=True, refine_evaluations=3, band_folds=1))
+    assert np.array_equal(rep.model.R_, plain.model.R_)  # the model fitted without the held-out part, kept

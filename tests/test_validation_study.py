@@ -69,7 +69,8 @@ def test_alarm_outcomes_count_twin_alarms_and_time_the_faults_first():
     t = np.arange(0, 30 * 86400.0, dt)
     fault = np.clip((t / 86400.0 - 5) * 0.01, 0, None)  # 0.01 a day from day 5
     hw = 0.05
-    twin_f = 0.06 * np.sin(2 * np.pi * t / 86400.0)  # beyond the band a few hours a day: never 12 h in a row
+    # the twin's lower bound beyond the smallest threshold (0.0125) about 5 h a day: never 12 valid h in a row
+    twin_f = 0.08 * np.sin(2 * np.pi * t / 86400.0)
     fe = {"t_s": t, "f_hat": fault, "f_hat_lo": fault - hw, "f_hat_hi": fault + hw,
           "valid": np.ones(t.size, bool), "fault": fault}
     twin = {"t_s": t, "f_hat": twin_f, "f_hat_lo": twin_f - hw, "f_hat_hi": twin_f + hw,
@@ -80,6 +81,10 @@ def test_alarm_outcomes_count_twin_alarms_and_time_the_faults_first():
         crossing = 5 + level / 0.01
         assert got[f"alarm_x{k:g}_fe_day"] == pytest.approx(crossing + 0.5, abs=2 * dt / 86400)
         assert got[f"alarm_x{k:g}_fe_truth_pct"] == pytest.approx(100 * (level + 0.005) / fault[-1], rel=0.05)
+    assert (twin["f_hat_lo"] > 0.25 * hw).mean() > 0.2  # 5 h a day: persistence keeps it quiet
     # a twin beyond the band a whole day raises a false alarm
     twin["f_hat_lo"] = np.full(t.size, 0.2)
     assert alarm_outcomes(SimpleNamespace(half_width=hw), 10.0, dt, fe, twin, 0.25)["alarm_x1_twin_raised"] == 1
+    # f_hat reaches no further than 0.08: the default threshold (0.05, needing 0.1) is lowered to (0.08 - hw) / 2
+    low = alarm_outcomes(SimpleNamespace(half_width=hw), 0.08, dt, fe, twin, float(fault[-1]))
+    assert low["alarm_x1_threshold"] == pytest.approx(0.015) and low["alarm_x0.25_threshold"] == 0.25 * hw

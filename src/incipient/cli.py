@@ -649,11 +649,19 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                               _alarm_rule_text(spec.alarm.to_dict())))
     band = None if spec.trust is None else spec.trust.band
     if spec.alarm is not None and band is not None:
-        need = spec.alarm.threshold + band.half_width
+        from .monitor.unit import alarm_reach
+
+        need = spec.alarm.f_hat_level(band.half_width)
         terms = _fault_terms(spec)
-        click.echo(f"  so f_hat must stay beyond +-{need:.4g}" + (f" ({terms.format(need)})" if terms.named else "")
-                   + f" (the threshold plus the band's half-width, {band.half_width:.4g}) to raise it; a smaller "
-                   "fault can show outside the band without an alarm (--alarm-threshold sets the level)")
+        user = f" ({terms.format(need)})" if terms.named else ""
+        if need > alarm_reach(spec.estimator):
+            click.echo(f"  so f_hat would have to stay beyond +-{need:.4g}{user}, which it cannot reach short of its "
+                       f"limit ({alarm_reach(spec.estimator):.4g}): this alarm cannot be raised; give a lower "
+                       "--alarm-threshold")
+        else:
+            click.echo(f"  so f_hat must stay beyond +-{need:.4g}{user} (the threshold plus the band's half-width, "
+                       f"{band.half_width:.4g}) to raise it; a smaller fault can show outside the band without an "
+                       "alarm (--alarm-threshold sets the level)")
 
 
 def _start(model_path, out_path, online, force, max_gap_s, points, overrides, alarm, reading):

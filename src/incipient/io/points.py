@@ -17,7 +17,8 @@ without regard to case.
 import difflib
 from pathlib import Path
 
-__all__ = ["BRICK_ROLES", "check_role", "load_points", "as_mapping", "resolve_points", "match_name", "PointError"]
+__all__ = ["BRICK_ROLES", "check_role", "load_points", "as_mapping", "resolve_points", "mapping_columns", "match_name",
+           "PointError"]
 
 #: the Brick classes (https://brickschema.org) a column's role may name: the points of air-handling units,
 #: their coils, fans, dampers and plants that fault estimation uses
@@ -113,7 +114,9 @@ def mapping_columns(raw):
     from ..trust.validity import Condition
 
     named = {}
-    for text in (raw.get("validity") or {}).get("conditions") or []:
+    validity = raw.get("validity")
+    conditions = validity.get("conditions") if isinstance(validity, dict) else None  # else the schema says
+    for text in conditions if isinstance(conditions, (list, tuple)) else ():
         try:
             named[Condition.parse(text).column] = {}
         except ValueError:  # the configuration's own check names a malformed condition

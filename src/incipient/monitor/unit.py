@@ -140,11 +140,9 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
 def alarm_reach(estimator):
     """The largest |f_hat| short of the estimator's limit (outside the at-limit zone of
     :func:`~incipient.trust.saturation.at_limit`): what a default alarm threshold may ask of f_hat."""
-    from ..trust.saturation import AT_LIMIT_MARGIN, reachable_range
+    from ..trust.saturation import reach_short_of_limit, reachable_range
 
-    lo, hi = reachable_range(estimator)
-    margin = AT_LIMIT_MARGIN * (hi - lo)
-    return max(hi - margin, -(lo + margin))
+    return reach_short_of_limit(reachable_range(estimator))
 
 
 def _load_model(path):

@@ -91,15 +91,20 @@ class UnitReport:
         """What the unit can see: ``smallest`` (the band's half-width, the smallest fault told from none) and
         ``alarm`` (the |f̂| the alarm rule needs: its threshold plus the half-width; None without a rule),
         each with its text in the user's terms (``*_text``, None where the configuration does not name the
-        fault).  None without a band."""
+        fault), and ``alarm_reachable`` (False when f̂ cannot reach that level short of its limit).  None
+        without a band."""
         band = ((self.summary.get("spec") or {}).get("trust") or {}).get("band")
         if not band:
             return None
+        from ..trust.saturation import reach_short_of_limit
+
         hw = float(band["half_width"])
         rule = (self.alarm or {}).get("rule")
         level = None if not rule else float(rule["threshold"]) + hw
+        rng = (self.summary.get("spec") or {}).get("trust", {}).get("reachable")
+        reachable = level is None or rng is None or level <= reach_short_of_limit(rng)
         return {"smallest": hw, "smallest_text": self.in_user_terms(hw), "alarm": level,
-                "alarm_text": None if level is None else self.in_user_terms(level)}
+                "alarm_text": None if level is None else self.in_user_terms(level), "alarm_reachable": reachable}
 
     @property
     def events(self):
@@ -147,14 +152,15 @@ class UnitReport:
         the unit's local days where it names a time zone (a day of 23 or 25 hours at a clock change), else
         UTC days."""
         if self.local:
-            start, length = _local_midnights(self.t_s, self.time_zone)
-            days, idx = np.unique(start, return_inverse=True)
-            hours = np.bincount(idx, weights=length) / np.bincount(idx)
+            # every zone's offset is a whole number of quarter hours: the local day of each quarter hour
+            quarter, at = np.unique(np.floor(self.t_s / 900.0), return_inverse=True)
+            start, length = _local_midnights(quarter * 900.0, self.time_zone)
+            days, first, day_of_quarter = np.unique(start, return_index=True, return_inverse=True)
+            idx, seconds = day_of_quarter[at], length[first]
         else:
-            day = np.floor(self.t_s / DAY_S)
-            days, idx = np.unique(day * DAY_S, return_inverse=True)
-            hours = np.full(days.size, DAY_S)
-        frac = np.bincount(idx, weights=self.valid.astype(float)) * self.sample_time_s / hours
+            days, idx = np.unique(np.floor(self.t_s / DAY_S) * DAY_S, return_inverse=True)
+            seconds = np.full(days.size, DAY_S)
+        frac = np.bincount(idx, weights=self.valid.astype(float)) * self.sample_time_s / seconds
         return days / DAY_S, np.minimum(frac, 1.0)
 
     @property
@@ -261,7 +267,10 @@ def _quality(trust, spec):
     rows = []
     start = trust.get("start") or "least squares"
     kept = (trust.get("refinement") or {}).get("kept")
-    in_use = f"the model in use ({start} start{', refined' if kept else ''})"
+    refit = bool(trust.get("refit_whole", False))  # a model file from before the option reads False
+    in_use = (f"the model in use ({start} start{', refined' if kept else ''})" if not refit else
+              f"the model fitted without the held-out part ({start} start{', refined' if kept else ''}; the one in use "
+              "was then refitted on every row)")
     for key, label in (("model", in_use), ("least_squares", "least squares alone"),
                        ("refined", "least squares, refined for free run"), ("arx_start", "ARX start"),
                        ("arx_start_refined", "ARX start, refined for free run"), ("arx", "linear ARX yardstick")):
@@ -272,7 +281,7 @@ def _quality(trust, spec):
             "valid_fraction": trust.get("valid_fraction"), "rows": trust.get("rows"),
             "reachable": trust.get("reachable"), "refined_kept": (trust.get("refinement") or {}).get("kept"),
             "band_in_use": spec.trust is not None and spec.trust.band is not None, "n_rules": spec.model.n_rules,
-            "output": spec.output}
+            "output": spec.output, "refit_whole": refit}
 
 
 def _settings(spec, forecast):

@@ -46,7 +46,8 @@ import numpy as np
 
 from ..units import DAY_S
 
-__all__ = ["ValidationSettings", "ValidationResult", "run_validation", "TARGETS", "FAULTS", "SMOKE", "error_split", "alarm_outcomes", "ALARM_FACTORS"]
+__all__ = ["ValidationSettings", "ValidationResult", "run_validation", "TARGETS", "FAULTS", "SMOKE", "error_split",
+           "alarm_outcomes", "ALARM_FACTORS"]
 
 #: the validation targets (RMSE as % of the final fault, coverage on twins, saturated share of valid time)
 TARGETS = {"rmse_pct": 15.0, "twin_coverage": 0.95, "max_at_limit": 0.01, "twin_days_inside": 1.0,

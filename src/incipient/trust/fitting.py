@@ -288,50 +288,55 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     if not refit:
         _reissue(train_warnings)
     rule = rule_of(channel)
-    step(FIT_PHASES[4])
-    if opt.tune is not None:
-        if estimator.substeps != 1:
-            raise ValueError("--tune needs a single-rate estimator")
-        estimator, tuning = tune_estimator(estimator, rule, held, opt.tune)
-        report["tuning"] = tuning
-    rng = reachable_range(estimator)
-    report.update(channel=channel, rule=rule, reachable=rng, estimator=estimator)
-    step(FIT_PHASES[5])
-    if held and estimator.substeps == 1:
-        runs = [run_on_record(estimator, rule, h)[:3] for h in held]
-        f = np.concatenate([r[1] for r in runs])
-        valid = np.concatenate([r[2] for r in runs])
-        report["valid_fraction"] = float(valid.mean())
-        band_runs = [r[:3] for r in runs]
-        band_parts = [0] * len(band_runs)  # the held-out part (its segments' blocks) is part 0
-        if opt.band_folds > 1 and validation is None:
-            def check(m, tr):  # a fold's model with the channel reversed is another estimator: left out
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")  # the kept model's check has warned already
-                    check_fault_channel(m, tr, estimator.fault_channel, estimator.injection_gain,
-                                        weak_fraction=opt.weak_fraction, masks=condition_masks(tr, opt.conditions, L),
-                                        kind=estimator.fault_kind)
+    try:
+        step(FIT_PHASES[4])
+        if opt.tune is not None:
+            if estimator.substeps != 1:
+                raise ValueError("--tune needs a single-rate estimator")
+            estimator, tuning = tune_estimator(estimator, rule, held, opt.tune)
+            report["tuning"] = tuning
+        rng = reachable_range(estimator)
+        report.update(channel=channel, rule=rule, reachable=rng, estimator=estimator)
+        step(FIT_PHASES[5])
+        if held and estimator.substeps == 1:
+            runs = [run_on_record(estimator, rule, h)[:3] for h in held]
+            f = np.concatenate([r[1] for r in runs])
+            valid = np.concatenate([r[2] for r in runs])
+            report["valid_fraction"] = float(valid.mean())
+            band_runs = [r[:3] for r in runs]
+            band_parts = [0] * len(band_runs)  # the held-out part (its segments' blocks) is part 0
+            if opt.band_folds > 1 and validation is None:
+                def check(m, tr):  # a fold's model with the channel reversed is another estimator: left out
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")  # the kept model's check has warned already
+                        check_fault_channel(m, tr, estimator.fault_channel, estimator.injection_gain,
+                                            weak_fraction=opt.weak_fraction,
+                                            masks=condition_masks(tr, opt.conditions, L), kind=estimator.fault_kind)
 
-            more, folds, scores, fold_notes = fold_runs(
-                template, segments, estimator, rule, opt, start_name, kept, run_on_record,
-                (lambda tr: condition_masks(tr, opt.conditions, L)) if opt.conditions else None,
-                lambda m, h: free_run_rmse(m, h, condition_masks(h, opt.conditions, L)), check)
-            band_runs += more
-            band_parts += folds
-            notes += fold_notes
-            report["fold_free_run"] = scores
-        try:
-            report["band"] = calibrate_band(band_runs, opt.band_level, opt.band_factor, band_parts)
-        except ValueError as err:
-            notes.append(f"no band: {err}")
-        report["saturation"] = saturation_report(f, valid, rng)
-    if refit:
-        full = whole()
-        try:
-            full_channel = channel_of(full, segments, all_masks())
-        except ValueError as err:
+                more, folds, scores, fold_notes = fold_runs(
+                    template, segments, estimator, rule, opt, start_name, kept, run_on_record,
+                    (lambda tr: condition_masks(tr, opt.conditions, L)) if opt.conditions else None,
+                    lambda m, h: free_run_rmse(m, h, condition_masks(h, opt.conditions, L)), check)
+                band_runs += more
+                band_parts += folds
+                notes += fold_notes
+                report["fold_free_run"] = scores
+            try:
+                report["band"] = calibrate_band(band_runs, opt.band_level, opt.band_factor, band_parts)
+            except ValueError as err:
+                notes.append(f"no band: {err}")
+            report["saturation"] = saturation_report(f, valid, rng)
+    except BaseException:  # the fit fails: the kept model's check said what it found
+        if refit:
             _reissue(train_warnings)
-            notes.append("the model refitted on the whole record was refused "
+        raise
+    if refit:
+        try:
+            full = whole()
+            full_channel = channel_of(full, segments, all_masks())
+        except ValueError as err:  # the refit failed, or its channel was refused: the model before it is kept
+            _reissue(train_warnings)
+            notes.append("the refit on the whole record failed or its model was refused "
                          f"({' '.join(str(err).split())}): the model fitted without the held-out part is kept")
         else:
             report.update(model=full, channel=full_channel, rule=rule_of(full_channel),

@@ -11,7 +11,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["reachable_range", "SaturationReport", "saturation_report", "at_limit", "limit_sides", "AT_LIMIT_MARGIN"]
+__all__ = ["reachable_range", "SaturationReport", "saturation_report", "at_limit", "limit_sides", "AT_LIMIT_MARGIN",
+           "reach_short_of_limit"]
 
 #: f_hat within this share of the reachable range's width of an end is at the estimator's limit
 AT_LIMIT_MARGIN = 0.05
@@ -39,6 +40,14 @@ class SaturationReport:
 
     def to_dict(self):
         return asdict(self)
+
+
+def reach_short_of_limit(rng, margin=AT_LIMIT_MARGIN):
+    """The largest |f_hat| outside the at-limit zone of the range ``rng`` = (lo, hi) (:func:`at_limit`), on
+    the side that reaches further: what f_hat can say of a fault's size before it is the estimator's limit."""
+    lo, hi = float(rng[0]), float(rng[1])
+    m = margin * (hi - lo)
+    return max(hi - m, -(lo + m))
 
 
 def limit_sides(f_hat, rng, margin=AT_LIMIT_MARGIN):
