@@ -95,3 +95,15 @@ def test_daily_means_count_valid_samples_and_skip_thin_days():
     valid[1440 : 1440 + 1200] = False  # day 1: 240 valid minutes, under a quarter of the day
     x, y = daily_means(t, f, valid, DT)
     assert x.tolist() == [0.5, 2.5] and y.tolist() == [0.0, 2.0]
+
+
+def test_a_limit_reached_by_the_trend_line_alone_says_so():
+    from incipient.monitor.forecast import Forecast
+
+    line = Forecast("beyond", 0.265, last_mean=0.253, current=0.3)
+    assert line.sentence() == ("limit 0.265 already reached by the trend line (0.3 now); the last daily mean of f̂, "
+                               "0.253, is not yet past it")
+    both = Forecast("beyond", 0.265, last_mean=0.27, current=0.3)
+    assert both.sentence() == "limit 0.265 already reached: the last daily mean of f̂ is 0.27, the trend line 0.3"
+    neg = Forecast("beyond", -0.1, last_mean=-0.09, current=-0.12)  # a negative fault: past is below
+    assert "by the trend line (-0.12 now)" in neg.sentence()

@@ -110,7 +110,7 @@ def test_a_parquet_log_with_a_datetime_column_and_a_missing_time_column(tmp_path
     log, messages = _read(path, _raw())
     assert log.t_s.tolist() == [_utc("2017-09-20 17:05") + 60.0 * k for k in range(3)]
     assert log.cells["y"].total == 1 and any("column 'y' (point 'y'): 1 cell(s) missing" in m for m in messages)
-    with pytest.raises(ValueError, match=r"no time column 'Stamp' \(set \[reading\] time_column"):
+    with pytest.raises(ValueError, match=r"no time column .Stamp. \(the model.s \[reading\] time_column; .*--time-column"):
         _read(path, _raw(time_column="Stamp"))
 
 
@@ -250,8 +250,10 @@ def test_units_in_the_header_are_read_and_the_point_is_matched_by_its_name(tmp_p
     np.testing.assert_allclose(log.values["y"], (np.array(f) - 32.0) / 1.8, rtol=0, atol=1e-12)
     np.testing.assert_allclose(log.values["u"], [0.1, 0.2, 0.3], rtol=0, atol=1e-12)
     assert log.points == {"y": "y (°F)", "u": "U [%]"}
-    with pytest.raises(PointError, match="no point for column 'z'"):  # '(North)' is no unit: not split off
+    with pytest.raises(PointError, match="no point for column 'z'") as err:  # '(North)' is no unit: not split off
         _read(path, raw, ("y", "u", "z"))
+    # the file's points listed once each (they are found under 'y (°F)' and under 'y' alike)
+    assert "(points: 'y (°F)', 'U [%]', 'z (North)')" in str(err.value)
     raw["columns"]["y"]["unit"] = "degC"
     with pytest.raises(ValueError, match=r"column 'y': the header says degF but \[columns.y\] unit is 'degC'"):
         _read(path, raw, ("y", "u"))
@@ -277,10 +279,10 @@ def test_a_units_row_under_the_header_gives_the_units_and_is_not_a_reading(tmp_p
     with pytest.raises(ValueError, match=r"column 'y' has a cell that is not a number.* at row 3: 'oops'"):  # rows counted from the units row
         _read(bad, raw, ("y", "u"))
     # a first row of readings is not a units row, though its cells could be read as numbers
-    plain = _csv(tmp_path, {"Time": stamps, "y": ["50", "55", "60"], "u": ["0.1", "0.2", "0.3"]}, "plain.csv")
+    plain = _csv(tmp_path, {"Time": stamps, "y": ["15", "20", "25"], "u": ["0.1", "0.2", "0.3"]}, "plain.csv")
     del raw["columns"]["y"]["model_unit"], raw["columns"]["u"]["model_unit"]
     log, _ = _read(plain, raw, ("y", "u"))
-    assert log.values["y"].tolist() == [50.0, 55.0, 60.0]
+    assert log.values["y"].tolist() == [15.0, 20.0, 25.0]
 
 
 # ---------------------------------------------------------------- units
@@ -316,14 +318,22 @@ def test_a_volume_flow_read_as_a_mass_flow_needs_a_density():
 def test_far_outside_the_range_after_conversion_is_an_error_when_fitting_and_a_warning_when_estimating(tmp_path):
     raw = _raw()
     raw["columns"]["y"].update(unit="degC", model_unit="degC")  # but the file holds degF
-    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 20), "y": np.linspace(55.0, 60.0, 20),
-                           "u": [0.5] * 20})
+    y = np.linspace(55.0, 60.0, 20)
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 20), "y": y, "u": [0.5] * 20})
     with pytest.raises(ValueError, match=r"column 'y' \(point 'y'\): 20 of 20 samples \(100.0 %\) lie far outside "
                                          r"its range \[10, 30\] after converting degC to degC"):
         _read(path, raw, fitting=True)
+    # estimating: the whole column in another unit is refused too (clipped, it would be estimated as garbage)
+    with pytest.raises(ValueError, match=r"20 of 20 samples .* More than 50 % of the column is: the file is refused"):
+        _read(path, raw, fitting=False)
+    # a few samples far outside (a spike, a season beyond the training range): a warning, and clipped by the model
+    y[:3] = 20.0 + np.arange(3)
+    y[3:] = 20.0
+    y[-4:] = 55.0
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 20), "y": y, "u": [0.5] * 20})
     log, messages = _read(path, raw, fitting=False)
-    assert any("column 'y'" in m and "far outside" in m and "clipped" in m for m in messages)
-    assert log.values["y"][0] == 55.0  # nothing changed by the reader: the model clips, as it says
+    assert any("column 'y'" in m and "4 of 20 samples" in m and "clipped" in m for m in messages)
+    assert log.values["y"][-1] == 55.0  # nothing changed by the reader: the model clips, as it says
 
 
 # ---------------------------------------------------------------- grid, gaps, duplicates, COV
@@ -795,6 +805,23 @@ def test_one_model_serves_a_unit_whose_export_names_its_points_differently(tmp_p
     res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(tmp_path / "u5.state"),
                                "--time-zone", "America/Chicgo"])
     assert res.exit_code != 0 and "America/Chicgo" in res.output and not (tmp_path / "u5.state").exists()
+    # unit 6's exports head their time column 'time': --time-column over the model's; the same estimates
+    lines = test.read_text().splitlines(keepends=True)
+    time_head = pd.read_csv(test, nrows=0).columns[0]
+    assert lines[0].startswith(time_head)
+    headed = tmp_path / "ahu6.csv"
+    headed.write_text("time" + lines[0][len(time_head):] + "".join(lines[1:]))
+    six = tmp_path / "u6.state"
+    res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(six)])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(main, ["monitor", "update", str(six), "--data", str(headed)])
+    assert res.exit_code != 0 and "--time-column NAME" in res.output
+    six.unlink()
+    res = runner.invoke(main, ["monitor", "start", "--model", str(model), "--out", str(six), "--time-column", "time"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(main, ["monitor", "update", str(six), "--data", str(headed), "--out", str(tmp_path / "u6.csv")])
+    assert res.exit_code == 0, res.output
+    assert pd.read_csv(tmp_path / "u6.csv", comment="#")["f_hat"].equals(a["f_hat"])
 
 
 def test_a_decimal_comma_is_refused_and_inf_is_no_reading():

@@ -99,9 +99,12 @@ def main(ctx, verbose, debug):
 
 def _export_reading_options(whose):
     """The options that read ``whose`` files over the model's [reading] table (io.trendlog.UNIT_READING_KEYS):
-    time zone, stamp format, encoding, delimiter, decimal."""
+    time column, time zone, stamp format, encoding, delimiter, decimal."""
     def add(cmd):
         for opt in reversed((
+            click.option("--time-column", default=None,
+                         help=f"The name of {whose} time column over the model's [reading] time_column: one model "
+                              "for exports that head it differently.  Default: the model's."),
             click.option("--time-zone", default=None,
                          help=f"The time zone of {whose} stamps (IANA, e.g. America/Chicago) over the model's "
                               "[reading] time_zone: one model for units in several zones.  Default: the model's."),
@@ -476,8 +479,8 @@ def _echo_warnings(caught):
               help="This unit's mapping file (.toml or .csv) for a trend log.  Default: the one kept with the "
                    "model, if any.")
 @_export_reading_options("the export's")
-def estimate(model_path, data_path, out_path, online, points_path, time_zone, time_format, encoding, delimiter,
-             decimal):
+def estimate(model_path, data_path, out_path, online, points_path, time_column, time_zone, time_format, encoding,
+             delimiter, decimal):
     """Estimate the fault size per sample with the FRSMO (optionally with on-line learning), from rest; for a
     unit watched day after day use `incipient monitor`."""
     import warnings
@@ -494,7 +497,8 @@ def estimate(model_path, data_path, out_path, online, points_path, time_zone, ti
         warnings.simplefilter("always")
         try:
             spec = spec_from_model_file(model_path, _schedule_option(online), warn_alarm=False, points=points_path,
-                                        reading={"time_zone": time_zone, "time_format": time_format,
+                                        reading={"time_column": time_column, "time_zone": time_zone,
+                                                 "time_format": time_format,
                                                  "encoding": encoding, "delimiter": delimiter, "decimal": decimal})
             # a bar on stderr, only when it is a terminal (none in logs or pipes)
             with tqdm(total=count_rows(data_path), unit="row", desc="estimate", leave=False, unit_scale=True,
@@ -618,7 +622,7 @@ def monitor():
 @click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
 def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, points_path,
                   fault_column, fault_gain, fault_kind, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h,
-                  alarm_clear_h, time_zone, time_format, encoding, delimiter, decimal, force):
+                  alarm_clear_h, time_column, time_zone, time_format, encoding, delimiter, decimal, force):
     """Create a unit to monitor from a fitted model (with its alarm rule: docs/report.md).
 
     A model fitted without a [fault] table gets its fault channel here (--fault-column, --fault-gain,
@@ -638,7 +642,8 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                             {"threshold": alarm_threshold, "clear": alarm_clear,
                              "persistence_s": alarm_persistence_h * 3600.0,
                              "clear_s": None if alarm_clear_h is None else alarm_clear_h * 3600.0},
-                            {"time_zone": time_zone, "time_format": time_format, "encoding": encoding,
+                            {"time_column": time_column, "time_zone": time_zone, "time_format": time_format,
+                             "encoding": encoding,
                              "delimiter": delimiter, "decimal": decimal})
     _echo_warnings(caught)
     sched = spec.schedule
@@ -770,17 +775,10 @@ def monitor_show(state_path, as_json):
 
 
 def _clock(spec):
-    """How a unit's times are shown: for a unit that reads trend logs (its times are seconds since 1970 UTC)
-    the date and time in its logs' time zone ([reading] time_zone, with the zone's abbreviation), else the
-    day counted from 0 (a simulated record's seconds from its start)."""
-    from .io.trendlog import reading_settings, uses_trend_log
-    from .units import format_time
+    """How a unit's times are shown (:func:`~incipient.monitor.unit.unit_clock`)."""
+    from .monitor.unit import unit_clock
 
-    cfg = spec.config or {}
-    if uses_trend_log(cfg):
-        zone = str(reading_settings(cfg)["time_zone"])
-        return lambda t: format_time(t, True, zone)
-    return lambda t: f"{float(t):.0f} s (day {float(t) / 86_400.0:.2f})"
+    return unit_clock(spec)
 
 
 def _echo_alarm(alarm, when=None):

@@ -56,11 +56,17 @@ def format_summary(result, fleet_dir, top=20):
         f_hat = "-" if o.f_hat is None else f"{o.f_hat:.4g}"
         alarm = "-" if o.alarm is None else ("ACTIVE" if o.alarm else "no")  # '-': no alarm rule
         note = (o.error_type or "") if o.status == "failed" else (
-            f"+{o.rows_added:,} rows" + (f", {o.files_skipped} file(s) seen before" if o.files_skipped else ""))
+            f"+{o.rows_added:,} rows" + (f", {o.files_skipped} file(s) seen before" if o.files_skipped else "")
+            + (f", {len(o.warnings)} warning(s)" if o.warnings else ""))
         lines.append(f"  {rank}  {o.unit:<16} {o.status:<10} {f_hat:>10}  {o.stage or '-':<5} {alarm:<6} "
                      f"{o.days_seen:>8.2f}  {note}")
     if top is not None and len(ranked) > top:
         lines.append(f"  ... {len(ranked) - top} more (incipient fleet show {fleet_dir} --top N)")
+    warned = [o for o in ranked if o.status != "failed" and o.warnings]
+    if warned:
+        names = ", ".join(o.unit for o in warned[:5]) + (f" and {len(warned) - 5} more" if len(warned) > 5 else "")
+        lines.append(f"  {len(warned)} unit(s) with warnings ({names}): incipient fleet show {fleet_dir} --unit ID "
+                     "lists them")
     for o in result.failed:
         lines.append(f"  FAILED {o.unit}: {o.error_type}: {o.error}")
     return lines
@@ -80,12 +86,14 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
                 echo(line)
         return result
     from ..monitor.store import load_unit
-    from ..monitor.unit import unit_summary
+    from ..monitor.unit import unit_clock, unit_summary
     from .update import unit_state_path
 
     outcome = result.unit(unit)  # UnknownUnitError names it
     path = unit_state_path(fleet_dir, unit)
-    state = unit_summary(load_unit(path), path) if path.exists() else None
+    stored = load_unit(path) if path.exists() else None
+    state = None if stored is None else unit_summary(stored, path)
+    when = None if stored is None else unit_clock(stored.spec)
     if as_json:
         echo(json.dumps({"summary": outcome.to_dict(), "state": state}, indent=2, default=_plain))
         return outcome
@@ -103,7 +111,7 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
     else:
         echo(f"  f_hat            {state['f_hat_last_valid']:.6g} (last valid sample)")
     echo(f"  stage            {state['stage']} ({state['mi_stages_done']} MI stages done)")
-    last = "-" if state["last_t_s"] is None else f"{state['last_t_s']:g} s"
+    last = "-" if state["last_t_s"] is None else when(state["last_t_s"])
     echo(f"  samples seen     {state['samples']:,} ({state['days_seen']:.2f} days), last at {last}")
     echo(f"  gaps             {state['filled_samples']} samples bridged, {state['restarts']} restarts, "
          f"{state['dropped_rows']} rows dropped")
@@ -113,7 +121,7 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
     else:
         rule = alarm["rule"]
         now = "not active" if not alarm["active"] else \
-            f"ACTIVE ({'positive' if alarm['active'] > 0 else 'negative'} fault) since {alarm['raised_at_t_s']:g} s"
+            f"ACTIVE ({'positive' if alarm['active'] > 0 else 'negative'} fault) since {when(alarm['raised_at_t_s'])}"
         echo(f"  alarm            {now}; raised beyond +-{rule['threshold']:.4g} for "
              f"{rule['persistence_s'] / 3600:g} valid h (threshold: {rule['basis']})")
     echo(f"  state            {path} ({state['history_parts']} history part(s))")

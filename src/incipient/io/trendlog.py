@@ -27,7 +27,9 @@ What a configuration with a ``[reading]`` table (or a column with a ``role``, ``
   or after the last complete one are left out;
 - **ranges**: values (after conversion) far outside their column's range in more than
   :data:`~.config.MAX_FAR_FRACTION` of the samples are an error when fitting and a warning naming the
-  column when estimating.
+  column when estimating; in more than :data:`MAX_FAR_FRACTION_ESTIMATING` of them an error then too (a
+  unit's export in other units, or a plant far from anything the model was fitted on: clipped estimates
+  would be written as if they meant something).
 """
 
 import re
@@ -61,7 +63,10 @@ def uses_trend_log(raw, points=None):
 #: the [reading] keys a unit may set over its model's: how the unit's exports write their time stamps and
 #: their text (``monitor start --time-zone/--time-format/--encoding/--delimiter/--decimal``, a fleet manifest's
 #: ``reading`` table)
-UNIT_READING_KEYS = ("time_zone", "time_format", "encoding", "delimiter", "decimal")
+#: when estimating, more than this share of a column's samples far outside its range refuses the file
+MAX_FAR_FRACTION_ESTIMATING = 0.5
+
+UNIT_READING_KEYS = ("time_column", "time_zone", "time_format", "encoding", "delimiter", "decimal")
 
 
 def reading_settings(raw):
@@ -340,7 +345,7 @@ def _point_for(name, col, resolved, available, source, required, declared=None):
         want = resolved[name]
         if match_name(want) not in available:
             raise PointError(f"{source}: the point {want!r} mapped to column {name!r} is not in the file "
-                             f"(points: {', '.join(repr(available[k]) for k in list(available)[:20])})")
+                             f"(points: {_point_list(available)})")
         return match_name(want)
     for candidate in (name, col.get("role")):
         if candidate and match_name(candidate) in available:
@@ -356,8 +361,15 @@ def _point_for(name, col, resolved, available, source, required, declared=None):
         hint = (f"; no [columns.{name}] entry declares it either (a column named in [validity] conditions?"
                 + (f" did you mean {close[0]!r}?)" if close else ")"))
     raise PointError(f"{source}: no point for column {name!r}{role}: the mapping names none and the file has no "
-                     f"point of that name (points: {', '.join(repr(available[k]) for k in list(available)[:20])})"
+                     f"point of that name (points: {_point_list(available)})"
                      f"{hint}")
+
+
+def _point_list(available, most=20):
+    """The file's points for a message, each once (a point is found under its name and, with a unit in its
+    header, under the name without it too)."""
+    points = list(dict.fromkeys(available.values()))
+    return ", ".join(repr(p) for p in points[:most]) + (f", ... ({len(points)} in all)" if len(points) > most else "")
 
 
 def _dedupe(t_ns, v, rows, name, point, rule, zone, cells=None):
@@ -495,7 +507,9 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     header, header_units = _header(df, source)
     time_key = match_name(reading["time_column"])
     if time_key not in header:
-        raise ValueError(f"{source}: no time column {reading['time_column']!r} (set [reading] time_column; columns: "
+        raise ValueError(f"{source}: no time column {reading['time_column']!r} (the model's [reading] time_column; for "
+                         "one unit whose exports head it otherwise: `monitor start --time-column NAME`, or in a fleet "
+                         f"manifest `reading = {{ time_column = \"NAME\" }}`; columns: "
                          f"{', '.join(repr(c) for c in df.columns[:20])})")
     time_col = header[time_key]
     row0 = 0  # rows are named counting from the first line under the header
@@ -678,4 +692,8 @@ def _report(log, columns, fitting):
                    f"{np.min(v):g} to {np.max(v):g}); is the unit in [columns.{name}] right?")
             if fitting:
                 raise ValueError(msg)
+            if far > MAX_FAR_FRACTION_ESTIMATING * v.size:
+                raise ValueError(msg + f" More than {100 * MAX_FAR_FRACTION_ESTIMATING:g} % of the column is: the "
+                                 "file is refused, since clipped values would give estimates that mean nothing "
+                                 "(fix the unit, or fit the model on data that cover these values)")
             warnings.warn(msg + " They are clipped.", TrendLogWarning, stacklevel=3)

@@ -75,8 +75,14 @@ class Forecast:
             return (f"{lim} expected in {days} day{'' if days == '1' else 's'} "
                     f"({pct}: {self.days_lo:{d}}–{self.days_hi:{d}})")
         if self.status == "beyond":
-            line = "" if math.isnan(self.current) else f", the trend line {self.current:{fmt}}"
-            return f"{lim} already reached: the last daily mean of f̂ is {self.last_mean:{fmt}}{line}"
+            side = 1.0 if self.limit > 0 else -1.0
+            past_mean = side * (self.last_mean - self.limit) >= 0
+            past_line = not math.isnan(self.current) and side * (self.current - self.limit) >= 0
+            if past_mean or not past_line:
+                line = "" if math.isnan(self.current) else f", the trend line {self.current:{fmt}}"
+                return f"{lim} already reached: the last daily mean of f̂ is {self.last_mean:{fmt}}{line}"
+            return (f"{lim} already reached by the trend line ({self.current:{fmt}} now); the last daily mean of "
+                    f"f̂, {self.last_mean:{fmt}}, is not yet past it")
         if self.status == "no trend":
             return (f"{lim}: no trend — the slope over {self.n_days} daily means of f̂ ({self.slope_per_day:+{fmt}} "
                     f"per day) is not significant at {pct}")

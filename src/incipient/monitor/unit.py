@@ -137,6 +137,20 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                                      trust=trust, alarm=alarm_rule, **guards)
 
 
+def unit_clock(spec):
+    """How a unit's times are written for a person, as a function of t (s): for a unit that reads trend logs
+    (its times are seconds since 1970 UTC) the date and time in its logs' time zone ([reading] time_zone,
+    with the zone's abbreviation), else the seconds and the day counted from 0 (a simulated record's)."""
+    from ..io.trendlog import reading_settings, uses_trend_log
+    from ..units import format_time
+
+    cfg = spec.config or {}
+    if uses_trend_log(cfg):
+        zone = str(reading_settings(cfg)["time_zone"])
+        return lambda t: format_time(t, True, zone)
+    return lambda t: f"{float(t):.0f} s (day {float(t) / 86_400.0:.2f})"
+
+
 def alarm_reach(estimator):
     """The largest |f_hat| short of the estimator's limit (outside the at-limit zone of
     :func:`~incipient.trust.saturation.at_limit`): what a default alarm threshold may ask of f_hat."""
