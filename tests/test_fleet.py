@@ -580,6 +580,16 @@ def test_a_unit_that_reads_trend_logs_is_updated_from_its_daily_exports(client, 
     west = read_history(out / "units" / "west.state", load_unit(out / "units" / "west.state").parts)
     np.testing.assert_array_equal(west["t_s"].to_numpy(), got["t_s"].to_numpy() + 3600.0)
     np.testing.assert_array_equal(west["f_hat"].to_numpy(), ref["f_hat"].to_numpy())
+    # the summary keeps the unit's zone, and the fleet page gives its last sample in it, as its own page does
+    from incipient.report import build_fleet_report
+    from incipient.units import format_time
+
+    assert res.outcomes[0].time_zone == "America/Chicago"
+    assert read_summary(out).unit("west").time_zone == "America/Chicago"
+    page = build_fleet_report(out)
+    row = next(r for r in page.rows if r["unit"] == "west")
+    assert page.when(row["last_t_s"], row["time_zone"]) == format_time(west["t_s"].iloc[-1], True, "America/Chicago")
+    assert page.when(row["last_t_s"], row["time_zone"]).endswith(("CST", "CDT"))
     manifest.write_text(f'[[units]]\nid = "west"\nmodel = "{model}"\ndata = "day1.csv"\n'
                         'reading = { time_zone = "America/Chicgo" }\n')
     with pytest.raises(ManifestError, match=r"unit 'west'.*reading.time_zone"):

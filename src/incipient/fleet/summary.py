@@ -22,7 +22,8 @@ SUMMARY_FILE = "summary.parquet"
 #: the summary's columns, in file order
 SUMMARY_COLUMNS = ("rank", "unit", "status", "f_hat", "stage", "alarm", "forecast_days", "forecast", "samples",
                    "days_seen",
-                   "last_t_s", "rows_added", "files_applied", "files_skipped", "mi_stages_added", "restarts_added",
+                   "last_t_s", "time_zone", "rows_added", "files_applied", "files_skipped", "mi_stages_added",
+                   "restarts_added",
                    "created", "attempts", "seconds", "worker", "warnings", "error_type", "error")
 _META_KEY = b"incipient.fleet"
 _FORMAT = "incipient-fleet-summary"
@@ -79,7 +80,7 @@ class FleetResult:
         for c in ("samples", "rows_added", "files_applied", "files_skipped", "mi_stages_added", "restarts_added",
                   "attempts"):
             types[c] = "int64"
-        for c in ("unit", "status", "stage", "worker", "warnings", "error_type", "error"):
+        for c in ("unit", "status", "stage", "time_zone", "worker", "warnings", "error_type", "error"):
             types[c] = "string"
         df = df.astype(types)
         df.index = np.arange(len(df))

@@ -73,6 +73,7 @@ class UnitOutcome:
     samples: int = 0
     days_seen: float = 0.0
     last_t_s: float | None = None
+    time_zone: str | None = None
     rows_added: int = 0
     files_applied: int = 0
     files_skipped: int = 0
@@ -447,9 +448,11 @@ def _load(state_path):
 
 def _figures(unit, state_path):
     """The figures an outcome is counted from (None without a unit)."""
-    from ..monitor.unit import unit_summary
+    from ..monitor.unit import unit_summary, unit_time_zone
 
-    return None if unit is None else _pick(unit_summary(unit, state_path, metrics=False))
+    if unit is None:
+        return None
+    return {**_pick(unit_summary(unit, state_path, metrics=False)), "time_zone": unit_time_zone(unit.spec)}
 
 
 def _pick(s):
@@ -525,7 +528,7 @@ def _counted(before, now):
         return {}
     b = before or {"samples": 0, "parts": 0, "mi_stages_done": 0, "restarts": 0}
     return {"f_hat": now["f_hat"], "stage": now["stage"], "samples": now["samples"], "days_seen": now["days_seen"],
-            "last_t_s": now["last_t_s"], "rows_added": now["samples"] - b["samples"],
+            "last_t_s": now["last_t_s"], "time_zone": now.get("time_zone"), "rows_added": now["samples"] - b["samples"],
             "mi_stages_added": now["mi_stages_done"] - b["mi_stages_done"],
             "restarts_added": now["restarts"] - b["restarts"]}
 
@@ -604,7 +607,7 @@ def _update(task, unit, before, wait_s):
                                    f"{now['last_t_s']:g} s: a file must be seen whole or be new (nothing of it "
                                    "was applied)")
         try:
-            now = _pick(update_unit(state_path, f, wait_s=wait_s))
+            now = {**now, **_pick(update_unit(state_path, f, wait_s=wait_s))}  # the zone stays the unit's
         except DataOrderError:
             now = _figures(_load(state_path), state_path)
             if seen(t_last):  # applied meanwhile by another attempt of this task

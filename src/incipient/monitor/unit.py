@@ -137,16 +137,23 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                                      trust=trust, alarm=alarm_rule, **guards)
 
 
-def unit_clock(spec):
-    """How a unit's times are written for a person, as a function of t (s): for a unit that reads trend logs
-    (its times are seconds since 1970 UTC) the date and time in its logs' time zone ([reading] time_zone,
-    with the zone's abbreviation), else the seconds and the day counted from 0 (a simulated record's)."""
+def unit_time_zone(spec):
+    """The time zone a unit's trend logs are stamped in (their [reading] time_zone), None for a unit that
+    reads plain tables (its times are seconds, not stamps)."""
     from ..io.trendlog import reading_settings, uses_trend_log
-    from ..units import format_time
 
     cfg = spec.config or {}
-    if uses_trend_log(cfg):
-        zone = str(reading_settings(cfg)["time_zone"])
+    return str(reading_settings(cfg)["time_zone"]) if uses_trend_log(cfg) else None
+
+
+def unit_clock(spec):
+    """How a unit's times are written for a person, as a function of t (s): for a unit that reads trend logs
+    (its times are seconds since 1970 UTC) the date and time in its logs' time zone (:func:`unit_time_zone`,
+    with the zone's abbreviation), else the seconds and the day counted from 0 (a simulated record's)."""
+    from ..units import format_time
+
+    zone = unit_time_zone(spec)
+    if zone is not None:
         return lambda t: format_time(t, True, zone)
     return lambda t: f"{float(t):.0f} s (day {float(t) / 86_400.0:.2f})"
 

@@ -50,10 +50,10 @@ class FleetReport:
                 "failed": sum(1 for r in self.rows if r["status"] == "failed")}
 
     @staticmethod
-    def when(t_s):
-        """A time as a person reads it: a UTC date for seconds since 1970, else the day of the record (each
-        unit's own: a fleet may mix them)."""
-        return format_time(t_s, t_s is not None and t_s >= EPOCH_FROM_S)
+    def when(t_s, time_zone=None):
+        """A time as a person reads it: a date for seconds since 1970 (in the unit's ``time_zone`` where its
+        trend logs name one, else UTC), else the day of the record (each unit's own: a fleet may mix them)."""
+        return format_time(t_s, t_s is not None and t_s >= EPOCH_FROM_S, time_zone)
 
     def to_dict(self):
         return {"fleet_dir": self.fleet_dir, "generated_at": self.generated_at, "counts": self.counts,
@@ -70,7 +70,7 @@ def build_fleet_report(fleet_dir, pages=None):
     for o in result.ranked():
         d = o.to_dict()
         row = {k: d.get(k) for k in ("unit", "status", "f_hat", "stage", "alarm", "forecast_days", "forecast",
-                                     "days_seen", "last_t_s", "samples", "error", "error_type")}
+                                     "days_seen", "last_t_s", "time_zone", "samples", "error", "error_type")}
         if not row["samples"]:  # a unit that has never been updated has no estimate, whatever the row holds
             row.update(f_hat=None, last_t_s=None)
         rows.append(row | {"warnings": list(d.get("warnings") or ()), "page": (pages or {}).get(o.unit)})

@@ -206,7 +206,7 @@ def build_unit_report(state_path, limit=None, window_days=DEFAULT_WINDOW_DAYS, l
     from ..monitor.forecast import unit_forecast
     from ..monitor.result import trust_headline
     from ..monitor.store import load_unit
-    from ..monitor.unit import unit_summary
+    from ..monitor.unit import unit_summary, unit_time_zone
 
     path = Path(state_path)
     unit = load_unit(path)
@@ -226,14 +226,7 @@ def build_unit_report(state_path, limit=None, window_days=DEFAULT_WINDOW_DAYS, l
     unit_text = "fraction" if terms.kind == "gain" else str(terms.unit or "")
     return UnitReport(path.name.removesuffix(".state"), str(path), h["t_s"], h["f_hat"], h["f_hat_lo"],
                       h["f_hat_hi"], h["valid"], fault, summary, headline, forecast, _quality(extra.get("trust"), spec),
-                      _settings(spec, forecast), unit_text, terms, _time_zone(config))
-
-
-def _time_zone(config):
-    """The time zone a unit's trend logs are stamped in (their [reading] time_zone), None for plain tables."""
-    from ..io.trendlog import reading_settings, uses_trend_log
-
-    return str(reading_settings(config)["time_zone"]) if uses_trend_log(config) else None
+                      _settings(spec, forecast), unit_text, terms, unit_time_zone(spec))
 
 
 def _history(path, parts):
