@@ -220,3 +220,17 @@ def test_a_unit_without_a_band_or_threshold_has_no_alarm(hammerstein_unit, tmp_p
     r = _cli("monitor", "start", "--model", model_path, "--out", tmp_path / "v.state", "--alarm-threshold", "0.02",
              "--alarm-clear", "0.03", check=False)
     assert r.returncode == 1 and "clear level" in r.stderr and not (tmp_path / "v.state").exists()
+
+
+def test_monitor_show_says_what_an_alarm_not_yet_active_needs(capsys):
+    """Outside the band is not yet an alarm: the line says at what f_hat the rule raises it."""
+    from incipient.cli import _echo_alarm
+
+    rule = {"threshold": 0.13, "clear": 0.065, "persistence_s": 12 * HOUR, "clear_s": 12 * HOUR, "basis": "band x 1"}
+    _echo_alarm({"active": 0, "pending_s": 0, "rule": rule, "events": []}, None, 0.13)
+    assert "alarm             not active (raised once f_hat stays beyond +-0.26)" in capsys.readouterr().out
+    _echo_alarm({"active": 1, "raised_at_t_s": DAY, "pending_s": 0, "rule": rule, "events": []}, None, 0.13)
+    out = capsys.readouterr().out
+    assert "ACTIVE (positive fault) since day 1.00" in out and "raised once" not in out
+    _echo_alarm({"active": 0, "pending_s": 0, "rule": rule, "events": []})  # no band: the rule's line alone
+    assert "alarm             not active\n" in capsys.readouterr().out

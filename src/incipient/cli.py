@@ -764,7 +764,8 @@ def monitor_show(state_path, as_json):
         h = trust["band"]["half_width"]
         verdict = "a fault: outside the band" if abs(f_hat) > h else "inside the band: no fault detectable"
         click.echo(f"  band              +-{h:.4g} (calibrated on fault-free data): {verdict}")
-    _echo_alarm(s.get("alarm"), when)
+    band_hw = trust["band"]["half_width"] if trust and trust.get("band") else None
+    _echo_alarm(s.get("alarm"), when, band_hw)
     if s.get("forecast") is not None:
         click.echo(f"  forecast          {s['forecast']['sentence']} (trend of the daily means of the last "
                    f"{s['forecast']['window_days']:g} days)")
@@ -781,7 +782,7 @@ def _clock(spec):
     return unit_clock(spec)
 
 
-def _echo_alarm(alarm, when=None):
+def _echo_alarm(alarm, when=None, band_half_width=None):
     when = when or (lambda t: f"day {float(t) / 86_400.0:.2f}")
     if alarm is None:
         click.echo("  alarm             none configured")
@@ -793,6 +794,8 @@ def _echo_alarm(alarm, when=None):
         now = f"not active; beyond the threshold for {alarm['pending_s'] / 3600:.1f} valid h (confirming)"
     else:
         now = "not active"
+    if not alarm["active"] and band_half_width is not None:  # outside the band is not yet an alarm: say the level
+        now += f" (raised once f_hat stays beyond +-{alarm['rule']['threshold'] + band_half_width:.4g})"
     click.echo(f"  alarm             {now}")
     click.echo(f"    rule            {_alarm_rule_text(alarm['rule'])}")
     events = alarm.get("events", [])

@@ -48,8 +48,9 @@ def format_summary(result, fleet_dir, top=20):
                      f"in {run.get('tasks')} task(s); worker peak {run.get('worker_peak_mb') or float('nan'):.0f} MB")
     ranked = result.ranked()
     shown = ranked if top is None else ranked[:top]
+    w = max([16, *(len(o.unit) for o in shown)])  # the unit column as wide as the longest id shown
     if shown:
-        lines.append(f"  {'rank':>4}  {'unit':<16} {'status':<10} {'f_hat':>10}  {'stage':<5} {'alarm':<6} "
+        lines.append(f"  {'rank':>4}  {'unit':<{w}} {'status':<10} {'f_hat':>10}  {'stage':<5} {'alarm':<6} "
                      f"{'days':>8}  note")
     for i, o in enumerate(shown):
         rank = f"{i + 1:>4}" if o.f_hat is not None and math.isfinite(o.f_hat) else f"{'-':>4}"
@@ -58,7 +59,7 @@ def format_summary(result, fleet_dir, top=20):
         note = (o.error_type or "") if o.status == "failed" else (
             f"+{o.rows_added:,} rows" + (f", {o.files_skipped} file(s) seen before" if o.files_skipped else "")
             + (f", {len(o.warnings)} warning(s)" if o.warnings else ""))
-        lines.append(f"  {rank}  {o.unit:<16} {o.status:<10} {f_hat:>10}  {o.stage or '-':<5} {alarm:<6} "
+        lines.append(f"  {rank}  {o.unit:<{w}} {o.status:<10} {f_hat:>10}  {o.stage or '-':<5} {alarm:<6} "
                      f"{o.days_seen:>8.2f}  {note}")
     if top is not None and len(ranked) > top:
         lines.append(f"  ... {len(ranked) - top} more (incipient fleet show {fleet_dir} --top N)")
