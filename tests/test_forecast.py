@@ -107,3 +107,23 @@ def test_a_limit_reached_by_the_trend_line_alone_says_so():
     assert both.sentence() == "limit 0.265 already reached: the last daily mean of f̂ is 0.27, the trend line 0.3"
     neg = Forecast("beyond", -0.1, last_mean=-0.09, current=-0.12)  # a negative fault: past is below
     assert "by the trend line (-0.12 now)" in neg.sentence()
+
+
+def test_daily_means_over_a_units_local_days():
+    """A unit in Los Angeles valid 09:00-18:00 local (17:00-02:00 UTC): over its local days each mean is one
+    occupied day; over UTC days each mixes the end of one day with the start of the next."""
+    import pandas as pd
+
+    from incipient.monitor.forecast import daily_means
+
+    start = pd.Timestamp("2024-10-28", tz="America/Los_Angeles").timestamp()  # ten days, DST ends 3 Nov
+    t = np.arange(start, start + 10 * 86400 + 3600, 600.0)
+    local = pd.to_datetime(t, unit="s", utc=True).tz_convert("America/Los_Angeles")
+    valid = np.asarray((local.hour >= 9) & (local.hour < 18))
+    day = np.asarray((local.normalize() - local.normalize()[0]).days, dtype=float)
+    f = 0.01 * day  # one value per local day
+    x, y = daily_means(t, f, valid, 600.0, 0.2, time_zone="America/Los_Angeles")
+    np.testing.assert_allclose(y, 0.01 * np.arange(10), atol=1e-12)
+    assert np.all(np.diff(x) > 0.95) and np.all(np.diff(x) < 1.05)
+    xu, yu = daily_means(t, f, valid, 600.0, 0.05)  # UTC days: means between the days' values
+    assert not np.allclose(yu[1:-1] % 0.01, 0.0, atol=1e-9)

@@ -3,7 +3,8 @@ seconds since 1970 UTC as a person reads it."""
 
 import math
 
-__all__ = ["MINUTE_S", "HOUR_S", "DAY_S", "WEEK_S", "YEAR_S", "EPOCH_FROM_S", "time_origin", "utc_text", "format_time"]
+__all__ = ["MINUTE_S", "HOUR_S", "DAY_S", "WEEK_S", "YEAR_S", "EPOCH_FROM_S", "time_origin", "utc_text", "format_time",
+           "local_days", "local_day_index"]
 
 MINUTE_S = 60.0
 HOUR_S = 3_600.0
@@ -38,6 +39,36 @@ def format_time(t_s, dated, time_zone=None):
 
         return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(t_s))
     return f"day {t_s / DAY_S:.2f}"
+
+
+def local_days(t_s, time_zone):
+    """Per time (s since 1970, UTC): the start of its local day in ``time_zone`` and that day's length, s."""
+    import numpy as np
+    import pandas as pd
+
+    naive = pd.to_datetime(np.asarray(t_s, dtype=float), unit="s", utc=True).tz_convert(time_zone) \
+        .tz_localize(None).normalize()  # the local date's midnight, as a wall-clock time
+    first = np.ones(naive.size, dtype=bool)  # a midnight that occurs twice: the first; one that does not: later
+
+    def utc_s(wall):
+        at = wall.tz_localize(time_zone, ambiguous=first, nonexistent="shift_forward").tz_convert("UTC")
+        return at.tz_localize(None).to_numpy().astype("datetime64[s]").astype(np.int64).astype(float)
+
+    s = utc_s(naive)
+    e = utc_s(naive + pd.Timedelta(days=1))
+    return s, e - s
+
+
+def local_day_index(t_s, time_zone):
+    """The local days in ``time_zone`` that the times ``t_s`` (s since 1970, UTC) fall on: (each day's start,
+    its length in s, the day of each time as an index into them), found per quarter hour (every zone's
+    offset is a whole number of quarter hours)."""
+    import numpy as np
+
+    quarter, at = np.unique(np.floor(np.asarray(t_s, dtype=float) / 900.0), return_inverse=True)
+    start, length = local_days(quarter * 900.0, time_zone)
+    days, first, day_of_quarter = np.unique(start, return_index=True, return_inverse=True)
+    return days, length[first], day_of_quarter[at]
 
 
 def utc_text(t_s):

@@ -99,25 +99,36 @@ class Forecast:
                 for k, v in asdict(self).items()} | {"sentence": self.sentence()}
 
 
-def daily_means(t_s, f_hat, valid, sample_time_s, min_day_fraction=DEFAULT_MIN_DAY_FRACTION):
+def daily_means(t_s, f_hat, valid, sample_time_s, min_day_fraction=DEFAULT_MIN_DAY_FRACTION, time_zone=None):
     """(day midpoints in days, daily means of f̂ over its valid samples) for the days with at least
-    ``min_day_fraction`` of a day's samples valid.  Days are counted from t = 0 (``t_s // 86400``)."""
+    ``min_day_fraction`` of a day's samples valid.  Days are counted from t = 0 (``t_s // 86400``), or, with
+    a ``time_zone``, are that zone's local days (a unit's occupied day is then one day; a day of 23 or 25
+    hours at a clock change counts its own samples)."""
     t = np.asarray(t_s, dtype=float)
     v = np.asarray(valid, dtype=bool) & np.isfinite(np.asarray(f_hat, dtype=float))
     if not v.any():
         return np.zeros(0), np.zeros(0)
-    day = np.floor(t[v] / DAY_S).astype(np.int64)
-    days, idx, counts = np.unique(day, return_inverse=True, return_counts=True)
-    sums = np.bincount(idx, weights=np.asarray(f_hat, dtype=float)[v])
-    keep = counts >= min_day_fraction * DAY_S / sample_time_s
-    return days[keep] + 0.5, sums[keep] / counts[keep]
+    if time_zone is None:
+        day = np.floor(t[v] / DAY_S).astype(np.int64)
+        days, idx, counts = np.unique(day, return_inverse=True, return_counts=True)
+        mid, seconds = days + 0.5, np.full(days.size, DAY_S)
+    else:
+        from ..units import local_day_index
+
+        start, seconds, idx = local_day_index(t[v], time_zone)
+        counts = np.bincount(idx, minlength=start.size)
+        mid = (start + 0.5 * seconds) / DAY_S
+    sums = np.bincount(idx, weights=np.asarray(f_hat, dtype=float)[v], minlength=mid.size)
+    keep = counts >= min_day_fraction * seconds / sample_time_s
+    return mid[keep], sums[keep] / counts[keep]
 
 
 def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAULT_WINDOW_DAYS,
-                      level=DEFAULT_LEVEL, min_day_fraction=DEFAULT_MIN_DAY_FRACTION):
+                      level=DEFAULT_LEVEL, min_day_fraction=DEFAULT_MIN_DAY_FRACTION, time_zone=None):
     """The :class:`Forecast` of f̂ reaching ``limit`` (its sign says from which side: a negative limit for a
     negative fault) from the samples ``t_s`` (s), ``f_hat``, ``valid`` (arrays of one length, time order),
-    fitting the last ``window_days`` of them (module docstring)."""
+    fitting the last ``window_days`` of them (module docstring); daily means over ``time_zone``'s local days
+    where given (:func:`daily_means`)."""
     from scipy import stats
 
     positive("window_days", window_days)
@@ -130,7 +141,8 @@ def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAU
         return Forecast("too few days", **base)
     as_of = float(t[-1])
     keep = t > as_of - window_days * DAY_S
-    x, y = daily_means(t[keep], np.asarray(f_hat)[keep], np.asarray(valid)[keep], sample_time_s, min_day_fraction)
+    x, y = daily_means(t[keep], np.asarray(f_hat)[keep], np.asarray(valid)[keep], sample_time_s, min_day_fraction,
+                       time_zone)
     base.update(as_of_t_s=as_of, n_days=int(x.size), last_mean=float(y[-1]) if y.size else math.nan)
     if x.size < MIN_DAYS:
         return Forecast("too few days", **base)
@@ -185,4 +197,7 @@ def unit_forecast(spec, t_s, f_hat, valid, limit=None, window_days=DEFAULT_WINDO
     if not reach[0] <= limit <= reach[1]:
         return Forecast("out of reach", float(limit), window_days=window_days, level=level,
                         as_of_t_s=float(t_s[-1]) if len(t_s) else math.nan, reach=reach)
-    return forecast_crossing(t_s, f_hat, valid, limit, spec.sample_time_s, window_days, level)
+    from .unit import unit_time_zone  # the unit's own days (a trend log's zone)
+
+    return forecast_crossing(t_s, f_hat, valid, limit, spec.sample_time_s, window_days, level,
+                             time_zone=unit_time_zone(spec))

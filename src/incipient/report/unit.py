@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..monitor.forecast import DEFAULT_LEVEL, DEFAULT_WINDOW_DAYS
-from ..units import DAY_S, EPOCH_FROM_S, format_time, time_origin
+from ..units import DAY_S, EPOCH_FROM_S, format_time, local_day_index, local_days, time_origin
 
 __all__ = ["UnitReport", "build_unit_report", "render_html", "write_unit_report", "EPOCH_FROM_S"]
 
@@ -130,7 +130,7 @@ class UnitReport:
         if not self.t_s.size:
             return 0.0
         if self.local:
-            return float(_local_midnights(self.t_s[:1], self.time_zone)[0][0])
+            return float(local_days(self.t_s[:1], self.time_zone)[0][0])
         return time_origin(self.t_s[0])
 
     @property
@@ -152,11 +152,7 @@ class UnitReport:
         the unit's local days where it names a time zone (a day of 23 or 25 hours at a clock change), else
         UTC days."""
         if self.local:
-            # every zone's offset is a whole number of quarter hours: the local day of each quarter hour
-            quarter, at = np.unique(np.floor(self.t_s / 900.0), return_inverse=True)
-            start, length = _local_midnights(quarter * 900.0, self.time_zone)
-            days, first, day_of_quarter = np.unique(start, return_index=True, return_inverse=True)
-            idx, seconds = day_of_quarter[at], length[first]
+            days, seconds, idx = local_day_index(self.t_s, self.time_zone)
         else:
             days, idx = np.unique(np.floor(self.t_s / DAY_S) * DAY_S, return_inverse=True)
             seconds = np.full(days.size, DAY_S)
@@ -309,21 +305,6 @@ def _settings(spec, forecast):
     return [(k, str(v)) for k, v in rows]
 
 
-def _local_midnights(t_s, time_zone):
-    """Per time (s since 1970, UTC): the start of its local day in ``time_zone`` and that day's length, s."""
-    import pandas as pd
-
-    naive = pd.to_datetime(np.asarray(t_s, dtype=float), unit="s", utc=True).tz_convert(time_zone) \
-        .tz_localize(None).normalize()  # the local date's midnight, as a wall-clock time
-    first = np.ones(naive.size, dtype=bool)  # a midnight that occurs twice: the first; one that does not: later
-
-    def utc_s(wall):
-        at = wall.tz_localize(time_zone, ambiguous=first, nonexistent="shift_forward").tz_convert("UTC")
-        return at.tz_localize(None).to_numpy().astype("datetime64[s]").astype(np.int64).astype(float)
-
-    s = utc_s(naive)
-    e = utc_s(naive + pd.Timedelta(days=1))
-    return s, e - s
 
 
 def _gap_rule_s(spec):
