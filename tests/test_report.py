@@ -377,7 +377,8 @@ def test_the_report_names_a_refitted_model_and_an_alarm_out_of_reach():
 
     def report(threshold):
         summary = {"spec": {"sample_time_s": 1.0, "trust": {"band": {"half_width": 0.1}, "reachable": [-0.3, 0.3]}},
-                   "alarm": {"rule": {"threshold": threshold}}}
+                   "alarm": {"rule": {"threshold": threshold, "clear": threshold / 2, "persistence_s": 43200.0,
+                                      "clear_s": 43200.0, "basis": "given"}}}
         return UnitReport("u", "u.state", t, z, z, z, np.ones(3, bool), None, summary, {}, None, None, [])
 
     assert report(0.1).sizes["alarm_reachable"]  # 0.2 < 0.27, short of the at-limit zone

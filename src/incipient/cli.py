@@ -753,7 +753,9 @@ def monitor_show(state_path, as_json):
     click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "
                "stages done)")
     click.echo(f"  samples seen      {s['samples']:,} ({s['days_seen']:.2f} days)")
-    when = _clock(unit.spec)
+    from .monitor.unit import unit_clock
+
+    when = unit_clock(unit.spec)
     click.echo(f"  last sample at    {'-' if s['last_t_s'] is None else when(s['last_t_s'])}")
     click.echo(f"  gaps              {s['filled_samples']} samples bridged, {s['restarts']} restarts; "
                f"{s['dropped_rows']} rows dropped")
@@ -775,13 +777,6 @@ def monitor_show(state_path, as_json):
                    f"final error {m['final_error']:.4g}")
 
 
-def _clock(spec):
-    """How a unit's times are shown (:func:`~incipient.monitor.unit.unit_clock`)."""
-    from .monitor.unit import unit_clock
-
-    return unit_clock(spec)
-
-
 def _echo_alarm(alarm, when=None, band_half_width=None):
     when = when or (lambda t: f"day {float(t) / 86_400.0:.2f}")
     if alarm is None:
@@ -795,7 +790,10 @@ def _echo_alarm(alarm, when=None, band_half_width=None):
     else:
         now = "not active"
     if not alarm["active"] and band_half_width is not None:  # outside the band is not yet an alarm: say the level
-        now += f" (raised once f_hat stays beyond +-{alarm['rule']['threshold'] + band_half_width:.4g})"
+        from .monitor.alarms import AlarmSpec
+
+        level = AlarmSpec.from_dict(alarm["rule"]).f_hat_level(band_half_width)
+        now += f" (raised once f_hat stays beyond +-{level:.4g})"
     click.echo(f"  alarm             {now}")
     click.echo(f"    rule            {_alarm_rule_text(alarm['rule'])}")
     events = alarm.get("events", [])

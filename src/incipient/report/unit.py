@@ -96,11 +96,12 @@ class UnitReport:
         band = ((self.summary.get("spec") or {}).get("trust") or {}).get("band")
         if not band:
             return None
+        from ..monitor.alarms import AlarmSpec
         from ..trust.saturation import reach_short_of_limit
 
         hw = float(band["half_width"])
         rule = (self.alarm or {}).get("rule")
-        level = None if not rule else float(rule["threshold"]) + hw
+        level = None if not rule else AlarmSpec.from_dict(rule).f_hat_level(hw)
         rng = (self.summary.get("spec") or {}).get("trust", {}).get("reachable")
         reachable = level is None or rng is None or level <= reach_short_of_limit(rng)
         return {"smallest": hw, "smallest_text": self.in_user_terms(hw), "alarm": level,

@@ -309,9 +309,7 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
                 def check(m, tr):  # a fold's model with the channel reversed is another estimator: left out
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")  # the kept model's check has warned already
-                        check_fault_channel(m, tr, estimator.fault_channel, estimator.injection_gain,
-                                            weak_fraction=opt.weak_fraction,
-                                            masks=condition_masks(tr, opt.conditions, L), kind=estimator.fault_kind)
+                        channel_of(m, tr, condition_masks(tr, opt.conditions, L))
 
                 more, folds, scores, fold_notes = fold_runs(
                     template, segments, estimator, rule, opt, start_name, kept, run_on_record,
