@@ -299,6 +299,28 @@ def test_an_alarm_out_of_reach_is_said_at_start_and_in_the_forecast(unit):
     assert fc.status == "out of reach" and "out of reach" in fc.sentence() and not fc.has_number
 
 
+def test_an_alarm_only_the_limit_could_raise_is_said_at_start(unit):
+    """An alarm level inside f_hat's range but within its at-limit zone: f_hat there is the estimator's limit,
+    not a fault's size, so monitor start says the alarm can never be raised (the edge the report uses)."""
+    import warnings
+
+    from incipient.monitor.unit import alarm_reach, spec_from_model_file
+    from incipient.trust.saturation import reachable_range
+
+    tmp, _ = unit
+    spec = spec_from_model_file(tmp / "hamm.npz")
+    lo, hi = reachable_range(spec.estimator)
+    reach = alarm_reach(spec.estimator)
+    hw = spec.trust.band.half_width if spec.trust is not None and spec.trust.band is not None else 0.0
+    edge = max(hi, -lo)
+    assert reach < edge
+    for level, said in (((reach + edge) / 2, True), (0.9 * reach, False)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            spec_from_model_file(tmp / "hamm.npz", alarm={"threshold": level - hw})
+        assert any("can never be raised" in str(w.message) for w in caught) is said, level
+
+
 def test_saving_a_units_state_without_its_history_parts_is_refused(unit, tmp_path):
     """A unit updated by `monitor update` has history parts; save_unit without parts= would cut them off
     (the report would say the unit has no history, the next update would overwrite part 1)."""

@@ -129,10 +129,12 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                           f"lowered to {alarm_rule.threshold:.4g} (raised with f_hat beyond "
                           f"{level:.4g}; give --alarm-threshold to choose, or a larger --injection-gain to widen the "
                           "range)", UserWarning, stacklevel=2)
-        if not (level <= hi or -level >= lo):
+        reach = alarm_reach(est)
+        if level > reach:  # the edge the status line and the report use: beyond it f_hat is the limit, not the fault
             warnings.warn(f"this alarm can never be raised: it needs f_hat beyond +-{level:.4g} (the threshold plus "
-                          f"the band), but f_hat cannot leave [{lo:.4g}, {hi:.4g}] with these settings; give a lower "
-                          "--alarm-threshold or a larger --injection-gain", UserWarning, stacklevel=2)
+                          f"the band), but f_hat cannot reach beyond +-{reach:.4g} short of its limit (its range is "
+                          f"[{lo:.4g}, {hi:.4g}] with these settings); give a lower --alarm-threshold or a larger "
+                          "--injection-gain", UserWarning, stacklevel=2)
     return MonitorSpec.with_schedule(est, schedule, truth_column=cfg.truth_column, max_gap_s=max_gap_s, config=raw,
                                      trust=trust, alarm=alarm_rule, **guards)
 
