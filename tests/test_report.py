@@ -342,6 +342,10 @@ def test_saving_a_units_state_without_its_history_parts_is_refused(unit, tmp_pat
     assert load_unit(copy).parts == u.parts
     save_unit(tmp_path / "new.state", u.spec, u.state)  # a new file: no parts to cut off
     assert load_unit(tmp_path / "new.state").parts == 0
+    copy.write_bytes(b"not a unit file")  # unreadable: its history directory's parts still count
+    with pytest.raises(ValueError, match=rf"cannot be read as a unit file.*holds {u.parts} history part"):
+        save_unit(copy, u.spec, u.state)
+    assert copy.read_bytes() == b"not a unit file"
 
 
 def test_a_trend_log_units_report_counts_its_own_local_days_and_shows_local_times():

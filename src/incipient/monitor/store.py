@@ -131,7 +131,11 @@ def save_unit(path, spec, state, parts=None):
     update would overwrite them.  Pass the count the state ends at (``load_unit(path).parts`` when the state
     is that file's, not yet updated further), or save to another file."""
     if parts is None:
-        held = _stored_parts(path)
+        held, readable = _stored_parts(path)
+        if held and not readable:
+            raise ValueError(f"{path} cannot be read as a unit file, and its history directory "
+                             f"{history_dir(path)} holds {held} history part(s): saving without parts= would orphan "
+                             "them; move them away first, or save to a new file")
         if held:
             raise ValueError(f"{path} holds a unit with {held} history part(s) written by `incipient monitor update`; "
                              "saving without parts= would cut them off: pass parts=load_unit(path).parts to keep "
@@ -176,15 +180,20 @@ def save_unit(path, spec, state, parts=None):
 
 
 def _stored_parts(path):
-    """The history parts recorded in the unit file ``path`` (0 when there is none or it cannot be read)."""
+    """(parts, readable): the history parts recorded in the unit file ``path`` (0 when there is none); when
+    the file cannot be read, the part files found in its history directory (saving over it must not orphan
+    them either)."""
+    import zipfile
+
     path = Path(path)
     if not path.is_file():
-        return 0
+        return 0, True
     try:
         with np.load(path, allow_pickle=False) as f:
-            return int(json.loads(str(f["state"]))["parts"])
-    except Exception:
-        return 0
+            return int(json.loads(str(f["state"]))["parts"]), True
+    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile):
+        hist = history_dir(path)
+        return (len(list(hist.glob("part-*.parquet"))) if hist.is_dir() else 0), False
 
 
 def _check_shape(name, a, shape, where):
