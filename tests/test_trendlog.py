@@ -913,6 +913,19 @@ def test_a_comma_before_three_digits_after_a_zero_is_no_thousands_separator():
     assert parse_cells(np.array(["0,125", "-1,5"]), "x", decimal=",")[0].tolist() == [0.125, -1.5]
 
 
+def test_with_decimal_commas_a_dot_groups_thousands_and_any_other_dot_is_refused():
+    """'1.250,5' in a decimal-comma export is 1250.5 and '12.000' twelve thousand (read as a decimal point,
+    that would be 12, silently a thousand times off); '1.25' there is refused, naming its row."""
+    from incipient.io.cells import parse_cells
+
+    got = parse_cells(np.array(["1.250,5", "12.000", "-1.234.567,25", "0,5", "2.000 m³/h"]), "q", decimal=",")[0]
+    assert got.tolist() == [1250.5, 12000.0, -1234567.25, 0.5, 2000.0]
+    with pytest.raises(ValueError, match=r"column 'q' has a decimal point in a decimal-comma export.*row 1: '1.25'"):
+        parse_cells(np.array(["1,5", "1.25"]), "q", decimal=",")
+    with pytest.raises(ValueError, match=r"row 0: '12.5000'"):
+        parse_cells(np.array(["12.5000"]), "q", decimal=",")
+
+
 def test_units_rows_and_cells_as_exports_write_them(tmp_path):
     raw = _raw()
     raw["columns"]["y"]["model_unit"] = "degC"

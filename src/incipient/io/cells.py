@@ -60,7 +60,7 @@ def parse_cells(values, name, first_row=0, rows=None, states=None, decimal="."):
 
     ``rows``: the file row of each cell (for the error message), default ``first_row + index``.  ``states``:
     the column's own status words -> value (any case), over :data:`STATE_WORDS`.  ``decimal``: ``","`` for
-    an export that writes decimal commas (``73,9``; there are then no thousands separators)."""
+    an export that writes decimal commas (``73,9``; a dot there groups thousands: ``1.250,5``)."""
     import pandas as pd
 
     from .quantities import canonical_unit
@@ -76,7 +76,7 @@ def parse_cells(values, name, first_row=0, rows=None, states=None, decimal="."):
     text = pd.Series(a, dtype=object).map(lambda c: "" if c is None or (isinstance(c, float) and np.isnan(c))
                                           else " ".join(str(c).split()))
     if decimal == ",":
-        text = text.str.replace(r"^([+-]?\d*),(\d)", r"\1.\2", regex=True)
+        text = _decimal_comma(text, name, first_row, rows)
     out = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float, copy=True)  # the common case: numbers
     out[np.isinf(out)] = np.nan  # 'inf' is no reading: it goes the way of the other error texts below
     todo = np.isnan(out)
@@ -133,6 +133,25 @@ def parse_cells(values, name, first_row=0, rows=None, states=None, decimal="."):
 
 def _row(i, first_row, rows):
     return first_row + int(i) if rows is None else int(rows[int(i)])
+
+
+# with decimal commas a dot groups thousands ('1.250,5', '12.000'); a group is 1-3 digits, then groups of 3
+_GROUPED = r"^([+-]?)([1-9]\d{0,2}(?:\.\d{3})+)(?![\d.])"
+
+
+def _decimal_comma(text, name, first_row, rows):
+    """Cells of a decimal-comma export as numbers with a decimal point: thousands dots dropped ('1.250,5' ->
+    '1250.5', '12.000' -> '12000'); a dot that does not group thousands ('1.25') is refused, naming its row (it
+    would otherwise be read as a decimal point, a thousand times off)."""
+    import pandas as pd
+
+    text = text.str.replace(_GROUPED, lambda m: m.group(1) + m.group(2).replace(".", ""), regex=True)
+    stray = text.str.contains(r"^[+-]?\d*\.\d", regex=True).to_numpy(dtype=bool)
+    if stray.any():
+        _refuse(name, text, None, pd.Series(stray), first_row, rows,
+                "a decimal point in a decimal-comma export ([reading] decimal = \",\": a dot there groups thousands, "
+                "as in '1.250,5')")
+    return text.str.replace(r"^([+-]?\d*),(\d)", r"\1.\2", regex=True)
 
 
 def _refuse(name, text, todo, mask, first_row, rows, what):

@@ -140,7 +140,8 @@ class Reading(_Strict):
     delimiter: str = Field(default=",", min_length=1, max_length=1,
                            description="the character between a CSV export's cells, e.g. ';' (a tab as '\\t')")
     decimal: Literal[".", ","] = Field(default=".", description="the decimal mark of a CSV export's numbers: ',' "
-                                                                 "for '73,9' (then no thousands separators)")
+                                                                 "for '73,9' (a dot then groups thousands, "
+                                                                 "'1.250,5'; any other dot is refused)")
     duplicates: Literal["error", "last"] = Field(default="error",
                                                  description="two different readings of a point at one time: an "
                                                              "error naming it, or the last row wins (identical "
