@@ -198,6 +198,22 @@ def test_bad_olfes_settings(coil_case):
         OnlineLearning(C.coil_estimator(model), mi_holdout_fraction=1.0)
     with pytest.raises(ValueError, match="mi_hold_s"):
         OnlineLearning(C.coil_estimator(model), mi_hold_s=-1.0)
+    with pytest.raises(ValueError, match=r"the schedule's mi_s \(5 s\) is shorter than one sample of the model \(10 s\)"):
+        OnlineLearning(C.coil_estimator(model), Schedule(5.0, 7 * DAY))
+    est = C.coil_estimator(model)
+    y, exog = np.full(100, 20.0), np.full((100, 2), 0.5)
+    with pytest.raises(ValueError, match=r"exog must have shape \(N, 2\).*got shape \(2, 100\) \(transposed\?"):
+        OnlineLearning(est, None).run(y, exog.T)  # reshaped, it had interleaved the columns silently
+    with pytest.raises(ValueError, match=r"exog must have shape \(N, 2\).*got shape \(2, 100\) \(transposed\?"):
+        est.run(y, exog.T)
+    bad = exog.copy()
+    bad[40, 1] = np.nan
+    with pytest.raises(ValueError, match=r"exog must be finite; non-finite value nan at row 40, column '[^']+'"):
+        est.run(y, bad)
+    with pytest.raises(ValueError, match=r"exog0 must hold one value per input"):
+        est.initial_state(20.0, exog[0, :1])  # one value had been copied into both inputs' slots
+    with pytest.raises(ValueError, match=r"exog must have one row per value of y \(100\), got 99"):
+        OnlineLearning(est, None).run(y, exog[:99])
     with pytest.raises(ValueError, match="single-rate"):
         OnlineLearning(C.coil_estimator(model, mode="multi-rate", fine_step_s=1.0)).run(np.zeros(100) + 20,
                                                                                            np.ones((100, 2)) * 0.5)

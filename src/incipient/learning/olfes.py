@@ -246,6 +246,13 @@ class OnlineLearning:
             raise TypeError(f"schedule must be a Schedule or None, got {type(self.schedule).__name__}")
         if self.estimator.substeps != 1:
             raise ValueError("OLFES runs the estimator single-rate at the model sample time (mode='single-rate')")
+        if self.schedule is not None:
+            dt = float(self.estimator.model.sample_time_s)
+            for key in ("mi_s", "fe_s"):
+                v = getattr(self.schedule, key)
+                if v is not None and v < dt:
+                    raise ValueError(f"the schedule's {key} ({v:g} s) is shorter than one sample of the model "
+                                     f"({dt:g} s): a stage holds whole samples")
 
     # ------------------------------------------------------------------ state
     def initial_state(self):
@@ -289,7 +296,10 @@ class OnlineLearning:
         did.  Nothing passed in is changed.  Consecutive calls give exactly the numbers of one call over the
         whole record (stages are counted in samples; an MI stage learns when its last sample arrives).
         """
+        exog = self.estimator.exog_rows(exog)
         n = len(y)
+        if exog.shape[0] != n:
+            raise ValueError(f"exog must have one row per value of y ({n}), got {exog.shape[0]}")
         f_hat, e, y_hat = np.empty(n), np.empty(n), np.empty(n)
         stage = np.empty(n, dtype="<U2")
         updates = []
@@ -351,7 +361,9 @@ class OnlineLearning:
         est = self.estimator
         model = est.model
         y = finite_array("y", y)
-        exog = finite_array("exog", np.asarray(exog, dtype=float).reshape(len(y), -1), ndim=2)
+        exog = est.exog_rows(exog)
+        if exog.shape[0] != y.shape[0]:
+            raise ValueError(f"exog must have one row per value of y ({y.shape[0]}), got {exog.shape[0]}")
         n = y.shape[0]
         f_true = np.full(n, np.nan) if fault is None else finite_array("fault", fault)
         dt = model.sample_time_s

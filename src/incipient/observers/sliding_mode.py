@@ -336,6 +336,24 @@ class SlidingModeFaultEstimator:
         return cls(model, switching=switching, aaf=tf(d.pop("aaf")), fef=tf(d.pop("fef")), rf=tf(d.pop("rf")), **d)
 
     # ------------------------------------------------------------------ state and stepping
+    def exog_rows(self, exog, name="exog"):
+        """``exog`` as a float array (N, n_inputs), one row per model sample and one column per input of the
+        model (a 1-D array for a model of one input); an error naming the shape (a transposed array too),
+        or the row and column of a non-finite value."""
+        names = tuple(self.model.input_names)
+        a = np.asarray(exog, dtype=float)
+        if a.ndim == 1 and len(names) == 1:
+            a = a.reshape(-1, 1)
+        if a.ndim != 2 or a.shape[1] != len(names):
+            hint = (" (transposed? rows are samples, columns the inputs)"
+                    if a.ndim == 2 and a.shape[0] == len(names) else "")
+            raise ValueError(f"{name} must have shape (N, {len(names)}), one column per input {names}, got shape "
+                             f"{a.shape}{hint}")
+        if not np.isfinite(a).all():
+            i, j = (int(k) for k in np.argwhere(~np.isfinite(a))[0])
+            raise ValueError(f"{name} must be finite; non-finite value {float(a[i, j])!r} at row {i}, column {names[j]!r}")
+        return a
+
     def initial_state(self, y0, exog0, t0_s=0.0, f_hat0=0.0):
         """State at rest: model in steady state at ``exog0`` and RF at ``y0``.
 
@@ -346,6 +364,9 @@ class SlidingModeFaultEstimator:
         (a restart after a gap with f̂ held)."""
         s = self._setup
         exog0 = finite_array("exog0", np.atleast_1d(np.asarray(exog0, dtype=float))).copy()
+        if exog0.shape != (s.n_inputs,):
+            raise ValueError(f"exog0 must hold one value per input {tuple(self.model.input_names)}, got shape "
+                             f"{exog0.shape}")
         y0 = finite_array("y0", [y0])[0]
         f0 = finite_array("f_hat0", [f_hat0])[0]
         nu0 = 0.0
@@ -376,21 +397,16 @@ class SlidingModeFaultEstimator:
         the same numbers as one call on the whole record (bit for bit: it is the same compiled loop).
         """
         s = self._setup
-        exog = np.asarray(exog, dtype=float)
-        if exog.ndim != 2:
-            exog = exog.reshape(len(exog), -1)
+        exog = self.exog_rows(exog)
         y = np.asarray(y, dtype=float)
         if y.ndim != 1:
             raise ValueError(f"y must be 1-D, got shape {y.shape}")
-        if exog.shape[1] != s.n_inputs:
-            raise ValueError(f"exog must have {s.n_inputs} column(s) {self.model.input_names}, got {exog.shape[1]}")
         if y.shape[0] != exog.shape[0] * s.m:
             raise ValueError(
                 f"y must have {s.m} fine steps per model sample: expected {exog.shape[0] * s.m} values, got {y.shape[0]}"
             )
-        if not (np.isfinite(y).all() and np.isfinite(exog).all()):
+        if not np.isfinite(y).all():
             finite_array("y", y)
-            finite_array("exog", exog.ravel())
         if not isinstance(state, EstimatorState):
             raise TypeError(f"state must be an EstimatorState, got {type(state).__name__}")
         if gate is not None:
@@ -415,7 +431,7 @@ class SlidingModeFaultEstimator:
         ``fault`` is the true fault at the fine step if known (ground truth for metrics).
         """
         dt, m, _ = self._validated()
-        exog = np.asarray(exog, dtype=float).reshape(len(exog), -1)
+        exog = self.exog_rows(exog)
         y = finite_array("y", y)
         if state is None:
             state = self.initial_state(y[0], exog[0], t0_s)
