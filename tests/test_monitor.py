@@ -169,6 +169,20 @@ def test_gap_rule_bridges_short_gaps_and_restarts_after_long_ones(coil):
     assert r3.f_hat[0] == pytest.approx(s2.f_hat, abs=1e-9 + 1e-6 * abs(s2.f_hat))
 
 
+def test_times_in_milliseconds_are_refused_not_estimated_as_a_restart_per_row(coil):
+    """Every row a long gap (times in ms: 10,000 'seconds' apart): each would restart the estimator and f_hat
+    would stay 0 with no word; the update is refused, naming the spacing and the sample time."""
+    cfg, model, df = coil
+    mon = FaultMonitor(_spec(cfg, model, None))
+    day = df.iloc[:DAY_ROWS].assign(t_s=df["t_s"].iloc[:DAY_ROWS] * 1000.0)
+    with pytest.raises(ValueError, match=r"8639 of 8639 rows lie further .* median spacing is 10000 s against the "
+                                         r"model's sample time of 10 s.*milliseconds"):
+        mon.update(day, mon.start())
+    _, s = mon.update(df.iloc[:5], mon.start())  # a few rows after a long gap are a restart, not refused
+    r, s2 = mon.update(df.iloc[5 + 4000:5 + 4003], s)
+    assert s2.n_restarts == 1 and len(r) == 3
+
+
 def test_restart_with_f_hat_held_starts_at_the_held_value(coil):
     cfg, model, df = coil
     est = cfg.estimator(model)

@@ -409,3 +409,26 @@ def test_the_report_names_a_refitted_model_and_an_alarm_out_of_reach():
 
     assert report(0.1).sizes["alarm_reachable"]  # 0.2 < 0.27, short of the at-limit zone
     assert not report(0.2).sizes["alarm_reachable"]  # 0.3: only at the limit
+
+
+def test_monitor_overrides_that_undo_the_fit_time_channel_check_are_said(unit):
+    """An injection gain of the other sign than the fitted one is refused (the fit checked the channel with it;
+    with the other no sample is valid); another fault channel than the fitted one is warned about as one named
+    at start: not checked, no band."""
+    import warnings
+
+    from incipient.monitor.unit import spec_from_model_file
+
+    tmp, _ = unit
+    base = spec_from_model_file(tmp / "hamm.npz")
+    g = base.estimator.injection_gain
+    with pytest.raises(ValueError, match=r"injection_gain .* has the opposite sign of the one the model was fitted"):
+        spec_from_model_file(tmp / "hamm.npz", overrides={"injection_gain": -g})
+    with pytest.warns(UserWarning, match="band stored with the model was calibrated for other estimator settings"):
+        assert spec_from_model_file(tmp / "hamm.npz", overrides={"injection_gain": 2 * g}).estimator.injection_gain == 2 * g
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        spec = spec_from_model_file(tmp / "hamm.npz", overrides={"fault_column": "output"})
+    said = [str(w.message) for w in caught if "was named at monitor start" in str(w.message)]
+    assert said and "not the one fitted ('u', offset)" in said[0], [str(w.message) for w in caught]
+    assert spec.trust is not None and spec.trust.band is None and spec.trust.rule.channel == "output"

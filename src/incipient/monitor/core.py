@@ -27,6 +27,8 @@ class DataOrderError(ValueError):
 #: SQUEEZED_MIN_ROWS rows, is said (a valve logged 0-1 read by a model of 0-100 %: silently 1 % open)
 SQUEEZED_FRACTION = 0.02
 SQUEEZED_MIN_ROWS = 100
+#: an update of at least this many rows, most of them further apart than the gap rule bridges, is refused
+SPACING_MIN_ROWS = 10
 
 
 class MonitorWarning(UserWarning):
@@ -185,7 +187,24 @@ class FaultMonitor:
                 return MonitorResult.empty(truth is not None, self._describe), \
                     state.replace(n_dropped=state.n_dropped + n)
         steps = self._grid_steps(t, state, dt)
+        self._check_spacing(t, steps, dt)
         return self._run(data, t, truth, steps, state, n - data.shape[0], dropped)
+
+    def _check_spacing(self, t, steps, dt):
+        """Refuse rows most of which lie further apart than the gap rule bridges: every such row would restart
+        the estimator, and nothing would be estimated (times in milliseconds, or a log far coarser than the
+        model's sample time)."""
+        max_fill = int(np.floor(self.spec.max_gap_s / dt + 1e-9))
+        if len(t) < SPACING_MIN_ROWS:
+            return
+        far = steps[1:] > 1 + max_fill
+        if far.mean() > 0.5:
+            gap = float(np.median(np.diff(t)))
+            raise ValueError(f"{int(far.sum())} of {len(t) - 1} rows lie further from the row before than the gap "
+                             f"rule bridges ({self.spec.max_gap_s:g} s): their median spacing is {gap:g} s against the "
+                             f"model's sample time of {dt:g} s; each would restart the estimator and nothing would be "
+                             f"estimated. Are the times in seconds (column {self.spec.time_column!r}; milliseconds "
+                             "give spacings a thousand times the sample), and is the data sampled as the model is?")
 
     def _repeats_last(self, data, t, state):
         """Whether the first row is the last sample already seen, again: at its time, with the same output and

@@ -91,11 +91,18 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
         raise ValueError(f"{model_path} was fitted without a [fault] table, so it has no fault channel: name it "
                          "with --fault-column (and --fault-gain, --injection-gain), or fit again with [fault]")
     est = cfg.estimator(model)
-    trust = EstimateTrust.from_fit(model.saved_extra_.get("trust"), est)
+    checked = fitted_with_fault and est.fault_channel == fitted["fault_channel"] and \
+        est.fault_kind == fitted["fault_kind"]
+    if checked and np.sign(est.injection_gain) != np.sign(fitted["injection_gain"]):
+        raise ValueError(f"injection_gain {est.injection_gain:g} has the opposite sign of the one the model was fitted "
+                         f"and checked with ({fitted['injection_gain']:g}): the fit measured the fault channel "
+                         f"{est.fault_channel!r} with that sign, and the estimator's loop needs it (with the other, "
+                         "no sample is valid); give a gain of the fitted sign")
+    trust = EstimateTrust.from_fit(model.saved_extra_.get("trust"), est) if checked else None
     if trust is not None and trust.band is not None and est.to_dict() != fitted:
         # the band is the spurious f_hat of the fitted settings: other filters or surface give another one
         trust = EstimateTrust.for_estimator(est, trust.rule, None)
-    if not fitted_with_fault:
+    if not checked:
         # the channel came now: validity without the fit-time authority floor, no band
         from ..trust import ValidityRule
 
@@ -104,9 +111,11 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                             v["settle_start_multiple"], v["settle_restart_multiple"], cfg.validity_conditions(),
                             est.fault_kind)
         trust = EstimateTrust.for_estimator(est, rule, None)
-        warnings.warn(f"the fault channel {est.fault_channel!r} was named at monitor start, not at fit: its sign was "
-                      "not checked on the training data and the estimates carry no band (fit with a [fault] "
-                      "table, or with --tune, to get both)", UserWarning, stacklevel=2)
+        warnings.warn(f"the fault channel {est.fault_channel!r} ({est.fault_kind}) was named at monitor start, not "
+                      + ("at fit" if not fitted_with_fault else
+                         f"the one fitted ({fitted['fault_channel']!r}, {fitted['fault_kind']})")
+                      + ": its sign was not checked on the training data and the estimates carry no band (fit with "
+                      "a [fault] table for this channel, or with --tune, to get both)", UserWarning, stacklevel=2)
     if trust is not None and trust.band is None and (model.saved_extra_.get("trust") or {}).get("band"):
         warnings.warn("the band stored with the model was calibrated for other estimator settings: estimates "
                       "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
