@@ -432,3 +432,28 @@ def test_monitor_overrides_that_undo_the_fit_time_channel_check_are_said(unit):
     said = [str(w.message) for w in caught if "was named at monitor start" in str(w.message)]
     assert said and "not the one fitted ('u', offset)" in said[0], [str(w.message) for w in caught]
     assert spec.trust is not None and spec.trust.band is None and spec.trust.rule.channel == "output"
+
+
+def test_a_forecast_leaves_out_f_hat_at_its_limit_and_takes_its_side_from_the_last_week(unit):
+    """Three weeks with f_hat pinned at the estimator's lower limit (a model trapped in free run), then ten
+    days rising from 0 to 60 % of the alarm's level: the default limit is the positive alarm level (the last week's side, not the
+    window's mean), and the pinned days do not enter the trend (with them, a line through -limit and the rise
+    would call the limit reached)."""
+    from incipient.monitor.forecast import unit_forecast
+    from incipient.monitor.unit import spec_from_model_file
+    from incipient.trust.saturation import reachable_range
+
+    tmp, _ = unit
+    spec = spec_from_model_file(tmp / "hamm.npz")
+    lo, hi = reachable_range(spec.estimator)
+    dt = spec.sample_time_s
+    t = np.arange(int(31 * DAY / dt)) * dt
+    rise = t >= 21 * DAY
+    level = spec.alarm.f_hat_level(spec.trust.band.half_width)
+    assert 0 < level < hi and lo < -level
+    rate = 0.06 * level
+    f = np.where(rise, rate * (t - 21 * DAY) / DAY, lo)
+    valid = np.ones(t.size, bool)
+    fc = unit_forecast(spec, t, f, valid)
+    assert fc.limit == pytest.approx(level) and fc.n_days == 10, fc
+    assert fc.status == "crossing" and fc.slope_per_day == pytest.approx(rate, rel=0.05), fc

@@ -29,6 +29,8 @@ DEFAULT_LEVEL = 0.95
 DEFAULT_MIN_DAY_FRACTION = 0.25
 #: fewest daily means a trend is fitted to
 MIN_DAYS = 5
+#: a unit's default limit (its alarm's level) lies on the side of the mean f̂ over this many last days
+SIDE_DAYS = 7.0
 
 #: what a forecast can say: the limit will be reached (a number), or why there is no number
 STATUSES = ("crossing", "beyond", "no trend", "away", "too few days", "out of reach")
@@ -179,21 +181,25 @@ def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAU
 
 def unit_forecast(spec, t_s, f_hat, valid, limit=None, window_days=DEFAULT_WINDOW_DAYS, level=DEFAULT_LEVEL):
     """The :class:`Forecast` for a unit (``spec`` a :class:`~incipient.monitor.MonitorSpec`) over its
-    history arrays toward ``limit``.  Without a limit: the f̂ at which the unit's alarm is raised (its
-    threshold plus the band's half-width), on the side of the last valid daily means (negative when their
-    mean is below zero); ``None`` when there is neither a limit nor an alarm; 'out of reach' when the limit
-    lies beyond the range f̂ can reach with the unit's estimator."""
+    history arrays toward ``limit``.  Samples where f̂ sits at the edge of the range it can reach
+    (:func:`~incipient.trust.saturation.at_limit`: the estimator's limit, not the fault's size) do not enter
+    the trend.  Without a limit: the f̂ at which the unit's alarm is raised (its threshold plus the band's
+    half-width), on the side of the mean of the last :data:`SIDE_DAYS` days' valid samples (negative when it
+    is below zero); ``None`` when there is neither a limit nor an alarm; 'out of reach' when the limit lies
+    beyond the range f̂ can reach with the unit's estimator."""
+    from ..trust.saturation import at_limit, reachable_range
+
+    reach = reachable_range(spec.estimator)
+    f_hat = np.asarray(f_hat, dtype=float)
+    valid = np.asarray(valid, dtype=bool) & ~at_limit(f_hat, reach)
     if limit is None:
         if spec.alarm is None:
             return None
         band = None if spec.trust is None else spec.trust.band
         t = np.asarray(t_s, dtype=float)
-        recent = np.asarray(valid, dtype=bool) & (t > t[-1] - window_days * DAY_S) if t.size else np.zeros(0, bool)
-        side = -1.0 if recent.any() and float(np.mean(np.asarray(f_hat)[recent])) < 0 else 1.0
+        recent = valid & (t > t[-1] - min(SIDE_DAYS, window_days) * DAY_S) if t.size else np.zeros(0, bool)
+        side = -1.0 if recent.any() and float(np.mean(f_hat[recent])) < 0 else 1.0
         limit = side * spec.alarm.f_hat_level(None if band is None else band.half_width)
-    from ..trust.saturation import reachable_range
-
-    reach = reachable_range(spec.estimator)
     if not reach[0] <= limit <= reach[1]:
         return Forecast("out of reach", float(limit), window_days=window_days, level=level,
                         as_of_t_s=float(t_s[-1]) if len(t_s) else math.nan, reach=reach)
