@@ -457,3 +457,27 @@ def test_a_forecast_leaves_out_f_hat_at_its_limit_and_takes_its_side_from_the_la
     fc = unit_forecast(spec, t, f, valid)
     assert fc.limit == pytest.approx(level) and fc.n_days == 10, fc
     assert fc.status == "crossing" and fc.slope_per_day == pytest.approx(rate, rel=0.05), fc
+
+
+def test_monitor_update_and_show_say_when_f_hat_sits_at_its_limit(unit, tmp_path):
+    """With an injection gain so small that f_hat's reach is a tenth of the fault, the estimate sits at its
+    limit: each update says for what share of its valid time, and monitor show says the f_hat it gives is
+    the estimator's limit (before, both printed the number alone)."""
+    from incipient.monitor.unit import spec_from_model_file
+    from incipient.trust.saturation import reachable_range
+
+    tmp, _ = unit
+    base = spec_from_model_file(tmp / "hamm.npz").estimator
+    g = base.injection_gain * 0.004 / reachable_range(base)[1]
+    state = tmp_path / "small.state"
+    _cli("monitor", "start", "--model", tmp / "hamm.npz", "--out", state, "--injection-gain", g)
+    out = ""
+    for f in ("week1", "week2"):
+        out += _cli("monitor", "update", state, "--data", tmp / f"{f}.parquet").stdout
+    m = re.findall(r"WARNING: f_hat sat at the edge of its reachable range \[.*\] for ([\d.]+) % of this update's "
+                   r"valid time", out)
+    assert len(m) == 2 and float(m[1]) > 50, out
+    shown = _cli("monitor", "show", state).stdout
+    assert "WARNING: f_hat is at the edge of its reachable range" in shown, shown
+    plain = _cli("monitor", "show", unit[1]).stdout
+    assert "at the edge" not in plain

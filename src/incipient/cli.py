@@ -716,6 +716,16 @@ def monitor_update(state_path, data_path, out_path, wait_s):
     click.echo(f"{state_path}: +{u['rows']:,} samples ({s['days_seen']:.2f} days seen), f_hat {s['f_hat']:.4g}, "
                f"stage {s['stage']}" + (f", {u['mi_stages']} MI stage(s) learned" if u["mi_stages"] else "")
                + (f", {len(u['restarts'])} restart(s) after gaps" if u["restarts"] else ""))
+    from .trust.saturation import SATURATION_MAX_FRACTION
+
+    if u["at_limit_fraction"] > SATURATION_MAX_FRACTION:
+        from .monitor.store import load_unit
+        from .trust.saturation import reachable_range
+
+        lo, hi = reachable_range(load_unit(state_path).spec.estimator)
+        click.echo(f"  WARNING: f_hat sat at the edge of its reachable range [{lo:.4g}, {hi:.4g}] for "
+                   f"{100 * u['at_limit_fraction']:.1f} % of this update's valid time: the estimator's limit, not "
+                   "the fault's size (a model far off in free run, or a fault beyond expected_max)")
     if u["restarts"]:
         from .units import utc_text
 
@@ -748,6 +758,12 @@ def monitor_show(state_path, as_json):
     held = " (no valid sample yet)" if s["f_hat_last_valid"] is None else (
         " (last valid sample" + ("" if now == f"{f_hat:.6g}" else f"; the estimator's output now {now}") + ")")
     click.echo(f"  f_hat             {f_hat:.6g}{held}")
+    from .trust.saturation import at_limit, reachable_range
+
+    reach = reachable_range(unit.spec.estimator)
+    if s["f_hat_last_valid"] is not None and bool(at_limit(f_hat, reach)):
+        click.echo(f"  WARNING: f_hat is at the edge of its reachable range [{reach[0]:.4g}, {reach[1]:.4g}]: the "
+                   "estimator's limit, not the fault's size")
     if _fault_terms(unit.spec).named:
         click.echo(f"  fault             {_fault_terms(unit.spec).format(f_hat)}")
     click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "

@@ -148,10 +148,13 @@ class MonitorResult(TimeSeriesResult):
         return cls._from_table(df, meta)
 
 
-def trust_headline(f_hat, valid, at_limit, f_hat_lo, f_hat_hi, max_fraction=0.01):
+def trust_headline(f_hat, valid, at_limit, f_hat_lo, f_hat_hi, max_fraction=None):
     """What the estimates say and how far to trust them: the last valid f̂ and its band, whether the band
     excludes zero (a fault is detected), the valid-time fraction and whether f̂ sat at its reachable
-    range's edge for more than ``max_fraction`` of the valid time.  A dict (None where not known)."""
+    range's edge for more than ``max_fraction`` of the valid time (default
+    :data:`~incipient.trust.saturation.SATURATION_MAX_FRACTION`).  A dict (None where not known)."""
+    if max_fraction is None:
+        from ..trust.saturation import SATURATION_MAX_FRACTION as max_fraction
     valid = np.asarray(valid, dtype=bool)
     n_valid = int(valid.sum())
     out = {"valid_fraction": float(valid.mean()) if valid.size else None, "f_hat": None, "f_hat_lo": None,

@@ -358,11 +358,14 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
                                   *([out_path] if out_path is not None else []))
         writers = _Writers()
         n_rows, mi, restarts, alarms, dropped = 0, 0, [], [], {}
+        n_valid = n_at_limit = 0
         try:
             for result, state in _estimate_batches(monitor, state, data_path, progress):
                 if len(result) == 0:
                     continue
                 n_rows += len(result)
+                n_valid += int(result.valid.sum())
+                n_at_limit += int((result.valid & result.at_limit).sum())
                 mi += len(result.updates)
                 restarts += result.events
                 alarms += result.alarms
@@ -381,7 +384,8 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
             raise
     summary = unit_summary(Unit(unit.spec, state, part), path, metrics=False)
     summary["update"] = {"rows": n_rows, "mi_stages": mi, "restarts": restarts, "alarms": alarms,
-                         "dropped": dropped, "part": part}
+                         "dropped": dropped, "part": part, "valid_rows": n_valid,
+                         "at_limit_fraction": n_at_limit / n_valid if n_valid else 0.0}
     return summary
 
 

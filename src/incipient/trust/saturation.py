@@ -12,10 +12,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 __all__ = ["reachable_range", "SaturationReport", "saturation_report", "at_limit", "limit_sides", "AT_LIMIT_MARGIN",
-           "reach_short_of_limit"]
+           "reach_short_of_limit", "SATURATION_MAX_FRACTION"]
 
 #: f_hat within this share of the reachable range's width of an end is at the estimator's limit
 AT_LIMIT_MARGIN = 0.05
+#: f_hat at its limit for more than this share of the valid time is flagged (never silent)
+SATURATION_MAX_FRACTION = 0.01
 
 
 def reachable_range(estimator):
@@ -65,7 +67,7 @@ def at_limit(f_hat, rng, margin=AT_LIMIT_MARGIN):
     return low | high
 
 
-def saturation_report(f_hat, valid, rng, margin=AT_LIMIT_MARGIN, max_fraction=0.01):
+def saturation_report(f_hat, valid, rng, margin=AT_LIMIT_MARGIN, max_fraction=SATURATION_MAX_FRACTION):
     """:class:`SaturationReport` of ``f_hat`` over its ``valid`` samples against the range ``rng``."""
     near = at_limit(f_hat, rng, margin)
     valid = np.asarray(valid, dtype=bool)
