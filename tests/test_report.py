@@ -481,3 +481,18 @@ def test_monitor_update_and_show_say_when_f_hat_sits_at_its_limit(unit, tmp_path
     assert "WARNING: f_hat is at the edge of its reachable range" in shown, shown
     plain = _cli("monitor", "show", unit[1]).stdout
     assert "at the edge" not in plain
+
+
+def test_a_figures_time_axis_counts_from_the_units_local_midnight():
+    """monitor plot and estimate's picture count dated times from the first sample's local midnight where the
+    unit names a zone (a first sample at 00:00 CDT is 0.0 days, not 0.21 days since 00:00 UTC)."""
+    import datetime as dt
+
+    from incipient.units import time_axis
+
+    t0 = dt.datetime(2025, 10, 27, 5, 0, tzinfo=dt.timezone.utc).timestamp()  # 00:00 CDT
+    origin, since = time_axis(t0, "America/Chicago")
+    assert origin == t0 and since == " since 2025-10-27 00:00 CDT"
+    origin, since = time_axis(t0)
+    assert (t0 - origin) / 3600 == 5.0 and since == " since 2025-10-27 00:00 UTC"
+    assert time_axis(3600.0, "America/Chicago") == (0.0, "")  # a simulated record's seconds: no date

@@ -486,7 +486,7 @@ def estimate(model_path, data_path, out_path, online, points_path, time_column, 
     import warnings
 
     from .io.tables import count_rows
-    from .monitor.unit import estimate_file, spec_from_model_file
+    from .monitor.unit import estimate_file, spec_from_model_file, unit_time_zone
     from .plotting import plot_monitor
     from .results import error_metrics
 
@@ -517,7 +517,8 @@ def estimate(model_path, data_path, out_path, online, points_path, time_column, 
     plot_monitor(t[::every], f_hat[::every], cat["stage"], cat["residual"], png, fault=truth[::every],
                  title=f"{Path(data_path).name}: fault estimate" + (f" (OLFES {online})" if online else ""),
                  band=(full["f_hat_lo"][::every], full["f_hat_hi"][::every]), valid=full["valid"][::every],
-                 label=_fault_terms(spec).axis_label(), scale=_fault_terms(spec).scale)
+                 label=_fault_terms(spec).axis_label(), scale=_fault_terms(spec).scale,
+                 time_zone=unit_time_zone(spec))
     click.echo(f"{len(t):,} samples in {time.perf_counter() - t0:.1f} s -> {out_path}, {png}")
     for line in _trust_lines(f_hat, full, spec):
         click.echo(line)
@@ -839,8 +840,11 @@ def monitor_plot(state_path, out_path):
         raise click.UsageError(f"{state_path} has no history yet: run `incipient monitor update` first")
     every = max(len(h) // 20_000, 1)
     h = h.iloc[::every]
+    from .monitor.unit import unit_time_zone
+
     plot_monitor(h["t_s"].to_numpy(), h["f_hat"].to_numpy(), h["stage"].to_numpy(), h["residual"].to_numpy(),
-                 out_path, fault=h["fault"].to_numpy(), title=f"{Path(state_path).stem}: fault estimate")
+                 out_path, fault=h["fault"].to_numpy(), title=f"{Path(state_path).stem}: fault estimate",
+                 time_zone=unit_time_zone(unit.spec))
     click.echo(f"picture: {out_path}")
 
 

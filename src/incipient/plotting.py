@@ -5,7 +5,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from .units import DAY_S, HOUR_S, time_origin
+from .units import DAY_S, HOUR_S, time_axis
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -58,13 +58,14 @@ def plot_estimate(result, path, title="Fault estimate", time_unit="s"):
 
 
 def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault estimate", time_unit=None,
-                 label="fault size", band=None, valid=None, scale=1.0):
+                 label="fault size", band=None, valid=None, scale=1.0, time_zone=None):
     """A monitored unit's estimates: f̂ (and the true fault when known, with the error f - f̂) with the MI
     stages shaded, and the output residual y - ŷ below.  Arrays of equal length; ``fault`` may be None or
     NaN where unknown.  ``band``: (f_hat_lo, f_hat_hi), drawn as a shaded band around f̂; ``valid``: where
     False, f̂ is drawn faded (held: not valid for estimation).  ``time_unit`` defaults to days for records
     over three days, else hours.  ``label`` names the fault axis and ``scale`` multiplies f̂, the fault and
-    the band for it (100 for a gain fault in %, :class:`~incipient.faults.FaultTerms`)."""
+    the band for it (100 for a gain fault in %, :class:`~incipient.faults.FaultTerms`).  Dated times count
+    from the first sample's midnight: in ``time_zone`` where given (a trend log's unit), else UTC's."""
     f_hat = np.asarray(f_hat, dtype=float) * scale
     fault = None if fault is None else np.asarray(fault, dtype=float) * scale
     if band is not None:
@@ -78,11 +79,7 @@ def plot_monitor(t_s, f_hat, stage, residual, path, fault=None, title="Fault est
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.2 * rows + 1.4), sharex=True,
                              height_ratios=[3, 1, 1][:rows])
     ax = axes[0]
-    origin, since = time_origin(t_s[0]), ""  # dated data: from the first sample's midnight, UTC (as the report)
-    if origin:
-        import datetime as _dt
-
-        since = f" since {_dt.datetime.fromtimestamp(origin, _dt.timezone.utc):%Y-%m-%d} 00:00 UTC"
+    origin, since = time_axis(t_s[0], time_zone)  # dated data: from the first sample's (local) midnight
     t = (t_s - origin) / scale
     mi = np.asarray(stage) == "MI"
     if mi.any():

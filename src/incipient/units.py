@@ -23,6 +23,21 @@ def time_origin(t0_s):
     return float(math.floor(t0_s / DAY_S) * DAY_S) if t0_s >= EPOCH_FROM_S else 0.0
 
 
+def time_axis(t0_s, time_zone=None):
+    """(origin, label suffix) of a figure's time axis for a record whose first sample is at ``t0_s``: the
+    midnight before it, the unit's local midnight where ``time_zone`` names a zone, with ' since
+    2025-10-27 00:00 CDT' (UTC's midnight and ' ... 00:00 UTC' without a zone); (0, '') for undated data."""
+    import datetime as dt
+
+    origin = time_origin(t0_s)
+    if not origin:
+        return 0.0, ""
+    if time_zone in (None, "UTC"):
+        return origin, f" since {dt.datetime.fromtimestamp(origin, dt.timezone.utc):%Y-%m-%d} 00:00 UTC"
+    origin = float(local_days([float(t0_s)], time_zone)[0][0])
+    return origin, f" since {format_time(origin, True, time_zone)}"
+
+
 def format_time(t_s, dated, time_zone=None):
     """``t_s`` as a person reads it: a date and time when ``dated`` (seconds since 1970), in ``time_zone``
     with its abbreviation ('2024-11-25 12:00 CST') or else UTC; 'day D.DD' of the record otherwise; '–' for
