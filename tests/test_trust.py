@@ -519,6 +519,30 @@ def test_calibrate_band_statistics():
     assert by_part.half_width == by_run.half_width  # the pooled band does not depend on the grouping
 
 
+def test_fit_warnings_name_a_loud_part_the_pooled_band_hides():
+    """Four parts whose own 95 % quantiles of fault-free |f_hat| are 0.0215, 0.428, 0.0217 and 0.0454 pool to a
+    band of +-0.038: the second part alone is 11 times that, which the fit says (a model going far wrong there
+    had raised false alarms for weeks); with every part within twice the band, nothing is said."""
+    from types import SimpleNamespace
+
+    from incipient.io.fit import fit_warnings
+    from incipient.trust import FaultBand
+
+    def report(parts):
+        band = FaultBand(0.038, 0.05, 0.0253, 0.95, 1.5, 0.0, 14 * 8640, 14 * 86400.0, 0.95, parts)
+        return SimpleNamespace(errors={"model": {"free_run": 1.0}, "arx": {"free_run": 2.0}}, band=band,
+                               reachable=(-0.5, 0.5), tuning=None, model=SimpleNamespace(sample_time_s=10.0),
+                               fold_free_run=(1.1, 1.2, 1.0), saturation=None)
+
+    said = fit_warnings(report((0.0215, 0.428, 0.0217, 0.0454)))
+    assert len(said) == 1 and "on 1 of the 4 parts of the record the fault-free f_hat alone reached 11.3 times the band" \
+        in said[0], said
+    assert fit_warnings(report((0.0215, 0.07, 0.0217, 0.0454))) == []
+    short = report((0.02, 0.03))
+    short.band = FaultBand(0.038, 0.05, 0.0253, 0.95, 1.5, 0.0, 2 * 8640, 2 * 86400.0, 0.95, (0.02, 0.03))
+    assert any("calibrated on only 2 day(s)" in m for m in fit_warnings(short))
+
+
 def test_fit_without_a_fault_channel_still_reports_errors(coil_train):
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -12,10 +12,6 @@ from tqdm import tqdm
 
 from .paper import SEC41_DURATION_S
 
-#: ``incipient fit`` warns when the band was calibrated on fewer days of valid estimates (a week of operation)
-MIN_BAND_DAYS = 7.0
-#: ... and when the held-out free-run errors of the band's folds differ by more than this factor
-FOLD_SPREAD = 5.0
 
 __all__ = ["main"]
 
@@ -375,10 +371,8 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
     Nothing is written unless the fit succeeds."""
     import warnings
 
-    from .io.fit import fit_files, report_lines
-    from .trust import TrustWarning
+    from .io.fit import fit_files, report_lines, save_fit
     from .trust.fitting import FIT_PHASES
-    from .units import DAY_S
 
     out = Path(out_path)
     _check_out_dir(out)
@@ -399,30 +393,6 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
         except ValueError as err:  # FaultChannelError among them
             _echo_warnings(caught)
             raise DataError(str(err)) from None
-        e = report.errors
-        if e["model"]["free_run"] >= e["arx"]["free_run"]:
-            warnings.warn(f"the fuzzy model free-runs no better than a linear ARX model of the same lags on the "
-                          f"held-out data ({e['model']['free_run']:.4g} against {e['arx']['free_run']:.4g}): its "
-                          "partitions buy nothing here; consider fewer sets, other lags or more output sets",
-                          TrustWarning)
-        if report.band is not None and report.reachable is not None and \
-                report.band.half_width >= 0.5 * (report.reachable[1] - report.reachable[0]) / 2:
-            warnings.warn(f"the band (+-{report.band.half_width:.4g}) is at least half of the range f_hat can reach "
-                          f"{report.reachable}: few faults can leave it; raise injection_gain or improve the model",
-                          TrustWarning)
-        if report.tuning is not None and report.tuning.error > 0.5:
-            warnings.warn(f"even the tuned estimator errs by {100 * report.tuning.error:.0f} % of expected_max "
-                          f"({report.tuning.expected_max:g}) on the surrogate plant: this model cannot size faults "
-                          "of that size; improve the model (partitions, lags, data) before trusting its estimates",
-                          TrustWarning)
-        # the days' worth of valid estimates (a record valid a third of the time gives a third of its days)
-        band_days = 0.0 if report.band is None else report.band.n_samples * report.model.sample_time_s / DAY_S
-        if report.band is not None and band_days < MIN_BAND_DAYS:
-            warnings.warn(f"the band was calibrated on only {band_days:.3g} day(s)' worth of valid fault-free "
-                          f"estimates, less than a week of operation (weekdays and a weekend): it is fragile, and on "
-                          f"days unlike those (weather, loads, schedules) fault-free estimates can leave it, i.e. "
-                          f"false alarms; give a longer record (or --validate FILE with a week or more)",
-                          TrustWarning)
         source = click.get_current_context().get_parameter_source("band_folds")
         if validate_paths and source is click.core.ParameterSource.COMMANDLINE:
             click.echo("note: with --validate the band comes from those files alone (--band-folds is not used)",
@@ -430,19 +400,8 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
         if validate_paths and refit_whole:
             click.echo("note: with --validate the training files are fitted whole already (--refit-whole is not "
                        "used)", err=True)
-        runs = [report.errors["model"]["free_run"], *report.fold_free_run]
-        if len(runs) > 1 and min(runs) > 0 and max(runs) > FOLD_SPREAD * min(runs):
-            warnings.warn(f"the held-out free-run error differs {max(runs) / min(runs):.1f}-fold between the parts "
-                          f"of the record, each predicted by a model fitted without it ({', '.join(f'{r:.3g}' for r in runs)}"
-                          f"; the first is the model kept): the model depends on which weeks it was fitted on or tested "
-                          f"on; the band pools them all, but a longer record or a simpler structure (fewer sets or "
-                          f"lags) would make it steadier", TrustWarning)
-        if report.saturation is not None and report.saturation.saturated:
-            warnings.warn(f"on the held-out fault-free data f_hat sat at the edge of its reachable range "
-                          f"{report.reachable} for {100 * report.saturation.fraction_at_limit:.1f} % of the valid "
-                          "time: raise injection_gain or the relay levels", TrustWarning)
     model = report.model
-    model.save(out, extra={"config": cfg.raw, "trust": report.trust_dict()})
+    save_fit(out, cfg, report)
     _echo_warnings(caught)
     span = float(model.variables[model.output].hi - model.variables[model.output].lo)
     click.echo(f"fitted {model.n_rules} rules on {report.n_train_rows:,} rows ({report.n_segments} segment(s)) in "

@@ -12,7 +12,7 @@ import numpy as np
 from .config import check_training_data, load_config
 from .tables import read_table
 
-__all__ = ["fit_files", "tuned_config", "report_lines"]
+__all__ = ["fit_files", "fit_warnings", "save_fit", "tuned_config", "report_lines"]
 
 
 def _segments(cfg, model, paths, extra, spans=None):
@@ -139,7 +139,85 @@ def fit_files(config_path, data_paths, validate_paths=(), options=None, progress
     report = fit_for_estimation(model, segs, estimator_for, validation, opt, progress)
     if report.tuning is not None:
         cfg = tuned_config(cfg, report.tuning)
+    import warnings
+
+    from ..trust import TrustWarning
+
+    for message in fit_warnings(report):
+        warnings.warn(message, TrustWarning, stacklevel=2)
     return cfg, report
+
+
+def save_fit(path, cfg, report):
+    """Write the fitted model of ``report`` with its configuration ``cfg`` and trust record (the channel
+    check, the validity rule's floor, the band) to ``path`` (.npz), as ``incipient fit --out`` does: the
+    file ``spec_from_model_file``, ``incipient estimate`` and ``incipient monitor start`` read.  Returns the
+    path."""
+    return report.model.save(path, extra={"config": cfg.raw, "trust": report.trust_dict()})
+
+
+#: the fit warns when the band was calibrated on fewer days of valid estimates (a week of operation)
+MIN_BAND_DAYS = 7.0
+#: ... when the held-out free-run errors of the band's folds differ by more than this factor
+FOLD_SPREAD = 5.0
+#: ... and when one part's own quantile of fault-free |f_hat| exceeds the band's half-width this many times
+LOUD_PART = 2.0
+
+
+def fit_warnings(report):
+    """What in a :class:`~incipient.trust.fitting.FitReport` makes its model or band fragile, one sentence
+    each (``fit_files`` issues them as :class:`~incipient.trust.TrustWarning`): a fuzzy model no better than
+    the ARX yardstick in free run; a band at least half of the range f̂ can reach; a tuned estimator that errs
+    by more than half of ``expected_max`` on the surrogate; a band from less than :data:`MIN_BAND_DAYS` of
+    valid estimates; folds whose free-run errors differ more than :data:`FOLD_SPREAD`-fold; a part of the
+    record whose own fault-free f̂ is :data:`LOUD_PART` times the band or more (the pooled band hides it); f̂
+    at its limit on the held-out data."""
+    from ..units import DAY_S
+
+    out = []
+    e = report.errors
+    if e["model"]["free_run"] >= e["arx"]["free_run"]:
+        out.append(f"the fuzzy model free-runs no better than a linear ARX model of the same lags on the held-out "
+                   f"data ({e['model']['free_run']:.4g} against {e['arx']['free_run']:.4g}): its partitions buy "
+                   "nothing here; consider fewer sets, other lags or more output sets")
+    band = report.band
+    if band is not None and report.reachable is not None and \
+            band.half_width >= 0.5 * (report.reachable[1] - report.reachable[0]) / 2:
+        out.append(f"the band (+-{band.half_width:.4g}) is at least half of the range f_hat can reach "
+                   f"{report.reachable}: few faults can leave it; raise injection_gain or improve the model")
+    if report.tuning is not None and report.tuning.error > 0.5:
+        out.append(f"even the tuned estimator errs by {100 * report.tuning.error:.0f} % of expected_max "
+                   f"({report.tuning.expected_max:g}) on the surrogate plant: this model cannot size faults of that "
+                   "size; improve the model (partitions, lags, data) before trusting its estimates")
+    # the days' worth of valid estimates (a record valid a third of the time gives a third of its days)
+    band_days = 0.0 if band is None else band.n_samples * report.model.sample_time_s / DAY_S
+    if band is not None and band_days < MIN_BAND_DAYS:
+        out.append(f"the band was calibrated on only {band_days:.3g} day(s)' worth of valid fault-free estimates, "
+                   "less than a week of operation (weekdays and a weekend): it is fragile, and on days unlike those "
+                   "(weather, loads, schedules) fault-free estimates can leave it, i.e. false alarms; give a longer "
+                   "record (or --validate FILE with a week or more)")
+    runs = [e["model"]["free_run"], *report.fold_free_run]
+    if len(runs) > 1 and min(runs) > 0 and max(runs) > FOLD_SPREAD * min(runs):
+        out.append(f"the held-out free-run error differs {max(runs) / min(runs):.1f}-fold between the parts of the "
+                   f"record, each predicted by a model fitted without it ({', '.join(f'{r:.3g}' for r in runs)}; the "
+                   "first is the model kept): the model depends on which weeks it was fitted on or tested on; the "
+                   "band pools them all, but a longer record or a simpler structure (fewer sets or lags) would make "
+                   "it steadier")
+    if band is not None and band.half_width > 0 and len(band.part_quantiles) > 1:
+        loud = [k for k, q in enumerate(band.part_quantiles) if q >= LOUD_PART * band.half_width]
+        if loud:
+            qs = ", ".join(f"{q:.3g}" for q in band.part_quantiles)
+            out.append(f"on {len(loud)} of the {len(band.part_quantiles)} parts of the record the fault-free f_hat "
+                       f"alone reached {max(band.part_quantiles[k] for k in loud) / band.half_width:.1f} times the "
+                       f"band (+-{band.half_width:.4g}; {100 * band.level:.0f} % quantiles of |f_hat| per part: {qs}, "
+                       "the held-out part of the model kept first): the pooled band hides a stretch where the model "
+                       "goes far wrong, and estimates in such a stretch will leave the band with no fault (look at "
+                       "that part's data; a simpler structure, such as fewer output lags, or a longer record)")
+    if report.saturation is not None and report.saturation.saturated:
+        out.append(f"on the held-out fault-free data f_hat sat at the edge of its reachable range {report.reachable} "
+                   f"for {100 * report.saturation.fraction_at_limit:.1f} % of the valid time: raise injection_gain or "
+                   "the relay levels")
+    return out
 
 
 def report_lines(report, output_span, terms=None):

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .._validate import finite_array, in_range, positive
+from .._validate import finite_array, positive
 from ..kernels import frm as K
 from .fuzzy_sets import FuzzyVariable, triangular_memberships
 from .slot import fault_channel_index
@@ -113,6 +113,7 @@ class FuzzyRelationalModel:
         self.antecedents = tuple((str(v), int(l)) for v, l in self.antecedents)
         names = [v for v, _ in self.antecedents]
         self.input_names = tuple(dict.fromkeys(v for v in names if v != self.output))
+        self._check()  # at construction: a bad structure or setting is named where it was given
 
     # ------------------------------------------------------------------ structure
     def _check(self):
@@ -132,9 +133,9 @@ class FuzzyRelationalModel:
             raise ValueError(f"composition must be one of {sorted(_COMPOSITIONS)}, got {self.composition!r}")
         if self.defuzzification not in _DEFUZZ:
             raise ValueError(f"defuzzification must be one of {sorted(_DEFUZZ)}, got {self.defuzzification!r}")
-        lam = in_range("forgetting", self.forgetting, 0.0, 1.0)
-        if lam == 0.0:
-            raise ValueError("forgetting must lie in (0, 1], got 0")
+        lam = float(self.forgetting)
+        if not 0.0 < lam <= 1.0:
+            raise ValueError(f"forgetting must lie in (0, 1], got {self.forgetting!r}")
         positive("initial_covariance", self.initial_covariance)
         if self.trace_max is not None:
             positive("trace_max", self.trace_max)
@@ -188,6 +189,9 @@ class FuzzyRelationalModel:
 
     # ------------------------------------------------------------------ data
     def _series(self, data, name):
+        if not hasattr(data, "keys"):
+            raise TypeError(f"data must be a mapping of columns by name (a DataFrame or a dict of arrays), got "
+                            f"{type(data).__name__}")
         if name not in data:
             raise ValueError(f"data has no column {name!r} (columns: {list(data.keys())})")
         return finite_array(f"column {name!r}", np.asarray(data[name], dtype=float))
@@ -467,7 +471,7 @@ class FuzzyRelationalModel:
 
     def channel_index(self, name):
         """Index of the fault channel ``name`` (an input name or 'output')."""
-        return fault_channel_index(self.input_names, name)
+        return fault_channel_index(self.input_names, name, self.output)
 
     def estimator_kernel(self):
         args = self._kernel_args()

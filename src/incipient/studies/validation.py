@@ -274,7 +274,7 @@ def _thin(cols, every):
 
 
 def _plant(name, s, work):
-    from ..io.fit import fit_files
+    from ..io.fit import fit_files, save_fit
     from ..plants import validation as V
     from ..trust.saturation import reachable_range
 
@@ -296,9 +296,8 @@ def _plant(name, s, work):
             row["verdict"] = "not met: the fit refused the model, no estimate"
             return row, None
     row["warnings"] = sorted({str(w.message) for w in caught})
-    model = report.model
     model_path = d / "model.npz"
-    model.save(model_path, extra={"config": cfg.raw, "trust": report.trust_dict()})
+    save_fit(model_path, cfg, report)
     e = report.errors
     row.update(truth_column=cfg.truth_column, fit_ls_free_run=e["least_squares"]["free_run"],
                fit_refined_free_run=e.get("refined", {}).get("free_run", math.nan),
