@@ -63,6 +63,49 @@ def test_gate_all_true_is_bit_identical_and_false_holds_the_estimate():
         est.update(r.y, u, s0, gate[:-1])
 
 
+def _random_walk_frm(run_off_above=None):
+    """An FRM of y(k) = y(k-1) on y, u in [0, 1] (two sets each; the consequent universe [-1, 2]); with
+    ``run_off_above``, the rules at y's upper set output the universe's top, 2 (a model that runs off)."""
+    from incipient.models import FuzzyRelationalModel
+    from incipient.models.fuzzy_sets import FuzzyVariable
+
+    v = {"u": FuzzyVariable(0.0, 1.0, (0.0, 1.0)), "y": FuzzyVariable(0.0, 1.0, (0.0, 1.0))}
+    m = FuzzyRelationalModel("y", (("u", 1), ("y", 1)), v, sample_time_s=10.0)
+    rng = np.random.default_rng(0)
+    m.fit({"u": rng.uniform(0, 1, 400), "y": rng.uniform(0, 1, 400)})
+    top = 1.0 if run_off_above else 2.0 / 3.0  # normalised consequent: -1 + 3 w_top
+    theta = np.array([[2 / 3, 1 / 3], [1 - top, top], [2 / 3, 1 / 3], [1 - top, top]])  # rules (u, y): y fastest
+    return m.set_confidences(theta)
+
+
+def test_a_model_that_runs_off_its_output_range_holds_the_estimate_and_is_re_anchored():
+    """A model whose free run leaves the output's range far behind (rules at the consequent universe's end,
+    as a closed-loop fit can give) is held there, not integrated, and its output lags take the measurement;
+    the same model where it stays in range runs as before.  In the monitor those samples are not valid."""
+    from incipient.monitor import FaultMonitor, MonitorSpec, MonitorWarning
+    from incipient.learning import OnlineLearning
+
+    est_ok = SlidingModeFaultEstimator(_random_walk_frm(), mode="single-rate", fine_step_s=10.0)
+    est_off = SlidingModeFaultEstimator(_random_walk_frm(True), mode="single-rate", fine_step_s=10.0)
+    n = 500
+    y = np.full(n, 0.8)
+    u = np.full((n, 1), 0.5)
+    s_ok = est_ok.initial_state(0.8, u[0])
+    out_ok, _ = est_ok.update(y, u, s_ok)
+    assert not out_ok["run_off"].any()
+    s_off = est_off.initial_state(0.8, u[0])
+    out, s_end = est_off.update(y, u, s_off)
+    assert out["run_off"].all() and (out["y_hat"] > 1.5).all()
+    assert np.all(out["f_hat"] == 0.0)  # held from the start: nothing integrated
+    assert np.all(s_end.model[:, -1] == 0.8)  # re-anchored on the measurement
+    spec = MonitorSpec(OnlineLearning(est_off, None))
+    mon = FaultMonitor(spec)
+    with pytest.warns(MonitorWarning, match=r"the model's output ran off far outside the range \[0, 1\] of 'y' on "
+                                            r"500 sample\(s\)"):
+        r, _ = mon.update({"t_s": np.arange(n) * 10.0, "y": y, "u": u[:, 0]}, mon.start())
+    assert not r.valid.any()
+
+
 # ---------------------------------------------------------------- local gains and the channel check
 def test_local_gains_have_the_coil_physics_signs(coil_model, coil_train):
     g_air, fb = coil_model.local_gains(coil_train, "m_air")

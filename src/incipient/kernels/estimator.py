@@ -160,7 +160,7 @@ def run_hammerstein_estimator(
     y, exog, m, params, mem, gate,
     model_b, model_a, model_z, q_scale, q_divisor, u_lo, u_hi, channel,
     rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-    out_yhat, out_e, out_s, out_nu, out_fhat,
+    out_yhat, out_e, out_s, out_nu, out_fhat, out_off,
 ):
     """Estimator loop around a Hammerstein model q(u) -> b(z)/a(z) (Eq. 27-28) in the model slot.
 
@@ -185,6 +185,9 @@ def run_hammerstein_estimator(
         flag a constant (the same speed as a loop without it).
     out_* : ndarray, shape (K * m,)
         Written with yhat, e, S, nu, fhat per fine step.
+    out_off : ndarray of bool, shape (K,)
+        Where the model ran off its output's range (:func:`~incipient.kernels.frm.run_frm_estimator`): a
+        Hammerstein model's output is a stable filter of a bounded input and never does, so it stays False.
     """
     c1, c2, inv_dt, relay, fhat_scale, g_n, kind = load_settings(params)
     e_prev, started, nu_prev, aaf_out = load_memory(mem)

@@ -385,9 +385,9 @@ def frm_simulate(exog, y_meas, feedback, hist, ante_var, ante_lag, ante_lo, ante
 def run_frm_estimator(
     y, exog, m, params, mem, gate,
     ante_var, ante_lag, ante_lo, ante_hi, bp, bp_off, strides, R, centres, areas, rw, composition, defuzz,
-    hist, y_lo, y_hi, channel,
+    hist, y_lo, y_hi, ok_lo, ok_hi, channel,
     rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z,
-    out_yhat, out_e, out_s, out_nu, out_fhat,
+    out_yhat, out_e, out_s, out_nu, out_fhat, out_off,
 ):
     """FRSMO (Eq. 10): the estimator loop of Fig. 4 with the fuzzy relational model in the model slot.
 
@@ -396,6 +396,11 @@ def run_frm_estimator(
     channel (``params[P_GAIN_KIND]`` 1) it multiplies it by (1 + v) instead (:func:`~.estimator.inject`).  Shapes (and
     ``gate``, the per-sample validity that holds the estimate) as in
     :func:`incipient.kernels.estimator.run_hammerstein_estimator`; ``hist`` is the model state.
+
+    A model output outside [``ok_lo``, ``ok_hi``] (far outside the output's declared range: the model has
+    run off in free run, e.g. into rules whose outputs sit at the consequent universe's ends) holds the
+    estimate at that sample, as a False ``gate`` does, and re-anchors the model: every output lag of its
+    history takes the measured output of the sample.  ``out_off[k]`` (K,) says where that happened.
     """
     c1, c2, inv_dt, relay, fhat_scale, g_n, kind = load_settings(params)
     e_prev, started, nu_prev, aaf_out = load_memory(mem)
@@ -419,11 +424,16 @@ def run_frm_estimator(
         if channel >= 0:
             row[channel] = inject(row[channel], v, kind)
         _push(hist, row, yhat_d)
+        off = yhat_d < ok_lo or yhat_d > ok_hi
+        out_off[k] = off
+        if off:  # run off: re-anchor the output lags on the measurement, hold the estimate
+            for l in range(hist.shape[0]):
+                hist[l, hist.shape[1] - 1] = y[k * m]
         if channel < 0:
             yhat_d = inject(yhat_d, v, kind)
-        act = 1.0
-        if gate is not None:  # None: compiled with act the constant 1.0 (the plain loop)
-            act = 1.0 if gate[k] else 0.0
+        act = 0.0 if off else 1.0
+        if gate is not None and not gate[k]:
+            act = 0.0
         e_prev, started, nu_prev, aaf_out = observer_period(
             y, k * m, m, yhat_d, e_prev, started, nu_prev, aaf_out, act, c1, c2, inv_dt, relay, fhat_scale,
             rf_b, rf_a, rf_z, aaf_b, aaf_a, aaf_z, fef_b, fef_a, fef_z, out_yhat, out_e, out_s, out_nu, out_fhat,

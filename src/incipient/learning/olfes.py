@@ -301,6 +301,7 @@ class OnlineLearning:
         if exog.shape[0] != n:
             raise ValueError(f"exog must have one row per value of y ({n}), got {exog.shape[0]}")
         f_hat, e, y_hat = np.empty(n), np.empty(n), np.empty(n)
+        run_off = np.zeros(n, dtype=bool)
         stage = np.empty(n, dtype="<U2")
         updates = []
         model = state.model
@@ -317,6 +318,7 @@ class OnlineLearning:
             out, est_state = est.update(y[i:j], exog[i:j], est_state, None if gate is None else gate[i:j])
             e[i:j] = out["e"]
             y_hat[i:j] = out["y_hat"]
+            run_off[i:j] = out["run_off"]
             stage[i:j] = kind
             if kind == "FE":
                 f_hat[i:j] = out["f_hat"]
@@ -351,7 +353,7 @@ class OnlineLearning:
                     buf_y, buf_exog = ((tail_y,), (tail_exog,)) if self.learn else ((), ())
                 pos = 0
         new = LearningState(model, kind, pos, mi_done, held, tail_y, tail_exog, buf_y, buf_exog, recent)
-        return {"f_hat": f_hat, "stage": stage, "e": e, "y_hat": y_hat}, est_state, new, updates
+        return {"f_hat": f_hat, "stage": stage, "e": e, "y_hat": y_hat, "run_off": run_off}, est_state, new, updates
 
     def run(self, y, exog, fault=None, progress=None, t0_s=0.0, chunk_s=DAY_S):
         """Run over a whole record at the model sample time from the start of monitoring: ``y`` (N,),

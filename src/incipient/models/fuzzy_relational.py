@@ -53,6 +53,11 @@ _COMPOSITIONS = {"sum-product": K.SUM_PRODUCT, "max-min": K.MAX_MIN, "max-produc
 _DEFUZZ = {"height": K.HEIGHT, "cog": K.CENTRE_OF_GRAVITY}
 
 
+#: the estimator treats a model output further than this many spans outside the output's declared range as
+#: a model that has run off in free run (the consequent universe reaches one span beyond each end)
+RUN_OFF_MARGIN = 0.5
+
+
 @dataclass(eq=False)
 class FuzzyRelationalModel:
     """MISO fuzzy relational model.
@@ -474,8 +479,13 @@ class FuzzyRelationalModel:
         return fault_channel_index(self.input_names, name, self.output)
 
     def estimator_kernel(self):
+        """The compiled estimator loop and its model arguments; the model's output is plausible within
+        :data:`RUN_OFF_MARGIN` spans of the output's declared range (beyond, the loop holds the estimate and
+        re-anchors the model's output lags on the measurement)."""
         args = self._kernel_args()
-        return K.run_frm_estimator, args[:-2], args[-2:]
+        v = self.variables[self.output]
+        margin = RUN_OFF_MARGIN * (v.hi - v.lo)
+        return K.run_frm_estimator, args[:-2], (*args[-2:], float(v.lo - margin), float(v.hi + margin))
 
     # ------------------------------------------------------------------ persistence
     def save(self, path, extra=None):

@@ -252,7 +252,8 @@ class FaultMonitor:
             breaks = breaks[breaks != 0]
         bounds = [0, *breaks.tolist(), len(t)]
         parts, updates, events = [], [], []
-        n_filled = n_restarts = 0
+        n_filled = n_restarts = n_off = 0
+        first_off = None
         for a, b in zip(bounds[:-1], bounds[1:]):
             if a == b:
                 continue
@@ -284,10 +285,18 @@ class FaultMonitor:
                 gate &= ~filled
             out, est_state, lstate, ups = learning.update(seg[:, 0], exog, est_state, lstate, gate=gate)
             out = dict(out)
+            off = out.pop("run_off")
             if trust is None:
-                out["valid"] = np.ones(len(seg_t), dtype=bool)
+                out["valid"] = ~off
             else:
-                out["valid"] = gate & (seg_t >= settled_from)
+                out["valid"] = gate & (seg_t >= settled_from) & ~off
+                if off.any():  # after the model was re-anchored the estimator settles as after a restart
+                    since = np.maximum.accumulate(np.where(off, seg_t, -np.inf)) + trust.settle_restart_s
+                    out["valid"] &= seg_t >= since
+                    settled_from = max(settled_from, float(since[-1]))
+            if off.any():
+                n_off += int(off.sum())
+                first_off = first_off if first_off is not None else float(seg_t[np.argmax(off)])
             n_valid += int(out["valid"].sum())
             where = np.flatnonzero(out["valid"])
             if where.size:
@@ -296,6 +305,14 @@ class FaultMonitor:
             parts.append((seg_t, seg, seg_truth, filled, out))
             last_row = seg[-1].copy()
             f_last = float(out["f_hat"][-1])
+        if n_off:
+            var = spec.model.variables[spec.output] if hasattr(spec.model, "variables") else None
+            rng = "" if var is None else f" [{var.lo:g}, {var.hi:g}]"
+            warnings.warn(f"the model's output ran off far outside the range{rng} of {spec.output!r} on {n_off} "
+                          f"sample(s) (first at {utc_text(first_off)}): the estimate was held there (not valid) and "
+                          "the model's output lags re-anchored on the measurement; a model that does this free-runs "
+                          "poorly on these data (the fit's held-out free-run error, and its warnings, say how "
+                          "poorly)", MonitorWarning, stacklevel=3)
         result = MonitorResult.from_parts(parts, truth is not None, updates, events, self._describe, dropped, trust)
         alarm = state.alarm
         if spec.alarm is not None:

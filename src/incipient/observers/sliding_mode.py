@@ -417,12 +417,13 @@ class SlidingModeFaultEstimator:
         kernel, model_arrays, model_scalars = self._kernel()
         n = y.shape[0]
         y_hat, e, sv, nu, f_hat = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        off = np.zeros(exog.shape[0], dtype=np.bool_)
         kernel(
             y, exog, s.m, s.params, new.mem, gate, *model_arrays, new.model, *model_scalars, s.channel,
             s.rf.b, s.rf.a, new.rf, s.aaf.b, s.aaf.a, new.aaf, s.fef.b, s.fef.a, new.fef,
-            y_hat, e, sv, nu, f_hat,
+            y_hat, e, sv, nu, f_hat, off,
         )
-        out = {"y_hat": y_hat, "e": e, "s": sv, "nu": nu, "f_hat": f_hat}
+        out = {"y_hat": y_hat, "e": e, "s": sv, "nu": nu, "f_hat": f_hat, "run_off": off}
         return out, EstimatorState(new.model, new.rf, new.aaf, new.fef, new.mem, state.t_s + n * s.dt)
 
     def run(self, y, exog, fault=None, t0_s=0.0, state=None):
