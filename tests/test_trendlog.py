@@ -460,7 +460,8 @@ def test_identical_duplicates_are_dropped_and_conflicting_ones_refused_or_the_la
     path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y": [20.0, 21.0, 22.0, 21.0], "u": [0.1, 0.2, 0.3, 0.2]})
     log, messages = _read(path, _raw())
     assert log.values["y"].tolist() == [20.0, 21.0, 22.0] and log.duplicates == 2  # one repeat in each column
-    assert "log.csv: 2 repeated reading(s) (a point at one time with the same value again) counted once" in messages
+    assert "log.csv: 2 repeated reading(s) (a point at one time with the same value again, or with a missing cell " \
+        "beside its reading) counted once" in messages
     path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y": [20.0, 21.0, 22.0, 25.0], "u": [0.1, 0.2, 0.3, 0.2]},
                 "c.csv")
     with pytest.raises(ValueError, match=r"point 'y' \(column 'y'\) has two different readings at "
@@ -475,6 +476,17 @@ def test_identical_duplicates_are_dropped_and_conflicting_ones_refused_or_the_la
     with pytest.raises(ValueError, match=r"\(rows 1 and 3: 21 and 25 in the model's unit; '69.8' and '77.0' in the "
                                          r"file\)"):
         _read(path, raw)
+
+
+def test_an_error_cell_beside_a_reading_of_the_same_time_loses_to_the_reading(tmp_path):
+    """A day exported twice, once with '#VALUE!' where the other export has the reading: the reading stays
+    (it is no conflict: one of the two is no reading), whichever comes first; two error cells stay missing."""
+    stamps = _minutes("2017-09-20 13:00", 3)
+    path = _csv(tmp_path, {"Time": stamps + stamps[:2], "y": ["20", "#VALUE!", "22", "20", "21"],
+                           "u": ["0.1", "0.2", "0.3", "#VALUE!", "0.2"]}, "twice.csv")
+    log, messages = _read(path, _raw())
+    assert log.values["y"].tolist() == [20.0, 21.0, 22.0] and log.values["u"].tolist() == [0.1, 0.2, 0.3]
+    assert log.duplicates == 4 and any("repeated reading(s)" in m for m in messages)
 
 
 def test_a_cov_point_holds_its_last_reading_up_to_the_hold_limit(tmp_path):

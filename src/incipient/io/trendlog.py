@@ -9,9 +9,9 @@ What a configuration with a ``[reading]`` table (or a column with a ``role``, ``
 - **time**: :mod:`.clock` (formats, zones, the repeated autumn hour); rows need not be sorted, except across the autumn change (read in the order of the rows);
 - **cells**: :mod:`.cells` (error text and stale or fault flags missing and counted, status words 1/0,
   units in cells);
-- **duplicates**: a point read twice at one time with the same value keeps one row (counted); with two
-  different values it is an error naming the point and the time, or with ``duplicates = "last"`` the
-  later row of the file wins;
+- **duplicates**: a point read twice at one time with the same value, or with an error cell beside its
+  reading, keeps one row, the reading (counted); with two different values it is an error naming the point
+  and the time, or with ``duplicates = "last"`` the file's later row with a reading wins;
 - **units**: converted from the file's ``unit`` to the ``model_unit`` by pint, once, here (:mod:`.quantities`);
   the file's unit is the column's ``unit``, or the one its cells carry (``55.2 °F``), its header carries
   (``SA-T (°F)``, ``SA-T [%]``: the point is then matched by the name before the bracket too) or a units
@@ -373,24 +373,32 @@ def _point_list(available, most=20):
 
 
 def _dedupe(t_ns, v, rows, name, point, rule, zone, cells=None):
-    """Sort one point's readings by time; drop identical repeats; conflicting ones by ``rule`` (an error
-    quoting the ``cells`` as the file has them, when given, beside the values in the model's unit)."""
+    """Sort one point's readings by time; of the rows at one time keep one: a reading over a missing cell
+    (an export's error cell where another export of that time has the value), identical readings once;
+    different readings by ``rule``: an error quoting the ``cells`` as the file has them (when given) beside
+    the values in the model's unit, or with 'last' the file's later row."""
     order = np.argsort(t_ns, kind="stable")
     t_ns, v, rows = t_ns[order], v[order], rows[order]
     same = np.flatnonzero(t_ns[1:] == t_ns[:-1])
     if same.size == 0:
         return t_ns, v, rows, 0
-    a, b = v[same], v[same + 1]
-    conflict = ~((a == b) | (np.isnan(a) & np.isnan(b)))
-    if conflict.any() and rule == "error":
+    starts = np.flatnonzero(np.r_[True, t_ns[1:] != t_ns[:-1]])
+    ends = np.r_[starts[1:], len(t_ns)]
+    idx = np.arange(len(t_ns))
+    finite = np.isfinite(v)
+    lo, hi = np.fmin.reduceat(v, starts), np.fmax.reduceat(v, starts)
+    conflict_group = np.isfinite(lo) & (lo != hi)  # an all-missing group's min and max are NaN: no conflict
+    if conflict_group.any() and rule == "error":
         import pandas as pd
 
-        i = same[int(np.argmax(conflict))]
+        g = int(np.argmax(conflict_group))
+        read = idx[starts[g]:ends[g]][finite[starts[g]:ends[g]]]  # the group's rows with a reading
+        i, i2 = int(read[0]), int(read[v[read] != v[read[0]]][0])  # its first reading, and one that differs
         when = pd.Timestamp(int(t_ns[i]), tz="UTC").tz_convert(zone)
         written = ""
         if cells is not None:
             c = np.asarray(cells, dtype=object)[order]
-            written = f" in the model's unit; {str(c[i]).strip()!r} and {str(c[i + 1]).strip()!r} in the file"
+            written = f" in the model's unit; {str(c[i]).strip()!r} and {str(c[i2]).strip()!r} in the file"
         try:  # in the hour the clocks go back, the order of the rows tells its two passes apart
             when.tz_localize(None).tz_localize(zone, ambiguous="raise")
             advice = "set [reading] duplicates = \"last\" to keep the later row"
@@ -400,10 +408,11 @@ def _dedupe(t_ns, v, rows, name, point, rule, zone, cells=None):
                       "(not sorted by the wall-clock stamp, nor newest first); duplicates = \"last\" would lose "
                       "one pass")
         raise ValueError(f"point {point!r} (column {name!r}) has two different readings at {when} (rows {rows[i]} "
-                         f"and {rows[i + 1]}: {v[i]:g} and {v[i + 1]:g}{written}); {advice}")
-    drop = np.zeros(len(t_ns), dtype=bool)
-    drop[same] = True  # of equal times, the later row of the file stays (sorting was stable)
-    return t_ns[~drop], v[~drop], rows[~drop], int(drop.sum())
+                         f"and {rows[i2]}: {v[i]:g} and {v[i2]:g}{written}); {advice}")
+    # of equal times, the file's last row with a reading stays (sorting was stable), else its last row
+    last_read = np.maximum.reduceat(np.where(finite, idx, -1), starts)
+    keep = np.where(last_read >= 0, last_read, ends - 1)
+    return t_ns[keep], v[keep], rows[keep], int(len(t_ns) - len(keep))
 
 
 def _long_unit_column(df, header, reading, source):
@@ -666,7 +675,8 @@ def _report(log, columns, fitting):
                           f"({what})", TrendLogWarning, stacklevel=3)
     if log.duplicates:
         warnings.warn(f"{log.source}: {log.duplicates:,} repeated reading(s) (a point at one time with the same "
-                      "value again) counted once", TrendLogWarning, stacklevel=3)
+                      "value again, or with a missing cell beside its reading) counted once", TrendLogWarning,
+                      stacklevel=3)
     s = log.summary()
     if s["bridged_gaps"] or s["long_gaps"] or s["edge_samples"]:
         edge = (f"; {s['edge_samples']} incomplete sample(s) at the start or end of the file left out"
