@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ import pytest
 from incipient.fleet import FleetManifest, ManifestError, read_summary, simulate_fleet, update_fleet
 from incipient.fleet.plan import plan_batches
 from incipient.fleet.tasks import UnitTask
-from incipient.monitor import FaultMonitor
+from incipient.monitor import FaultMonitor, MonitorWarning
 from incipient.monitor.store import load_unit, read_history
 from incipient.monitor.unit import spec_from_model_file
 
@@ -67,7 +68,9 @@ def _reference(sim, unit_id):
     df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
     entry = FleetManifest.load(sim.manifest).unit(unit_id)
     monitor = FaultMonitor(spec_from_model_file(entry.model))
-    result, state = monitor.update({c: df[c].to_numpy() for c in df.columns}, monitor.start())
+    with warnings.catch_warnings():  # what the data make the monitor say (a fleet keeps it in the outcome)
+        warnings.simplefilter("ignore", MonitorWarning)
+        result, state = monitor.update({c: df[c].to_numpy() for c in df.columns}, monitor.start())
     return result, state, len(df)
 
 

@@ -106,6 +106,29 @@ def test_a_model_that_runs_off_its_output_range_holds_the_estimate_and_is_re_anc
     assert not r.valid.any()
 
 
+def test_valid_samples_beyond_the_range_the_fit_saw_are_said_once_per_column():
+    """The fit keeps each model column's range over its fault-free data; valid samples beyond it (by more than
+    2 % of the declared range) are said, once per column and update, not refused (a fault can take the plant
+    there); within the margin nothing is said."""
+    from incipient.learning import OnlineLearning
+    from incipient.monitor import FaultMonitor, MonitorSpec, MonitorWarning
+
+    model = _random_walk_frm()
+    model.saved_extra_ = {"trust": {"trained_ranges": {"y": [0.2, 0.6], "u": [0.3, 0.7]}}}
+    mon = FaultMonitor(MonitorSpec(OnlineLearning(SlidingModeFaultEstimator(model, mode="single-rate",
+                                                                            fine_step_s=10.0), None)))
+    n = 300
+    t = np.arange(n) * 10.0
+    y = np.where(t < 1500.0, 0.5, 0.8)
+    with pytest.warns(MonitorWarning) as caught:
+        mon.update({"t_s": t, "y": y, "u": np.full(n, 0.5)}, mon.start())
+    said = [str(w.message) for w in caught if "beyond the range the fit's fault-free data covered" in str(w.message)]
+    assert len(said) == 1 and said[0].startswith("column 'y': valid samples lie beyond") and "[0.2, 0.6]" in said[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mon.update({"t_s": t, "y": np.full(n, 0.61), "u": np.full(n, 0.71)}, mon.start())  # within 2 %
+
+
 # ---------------------------------------------------------------- local gains and the channel check
 def test_local_gains_have_the_coil_physics_signs(coil_model, coil_train):
     g_air, fb = coil_model.local_gains(coil_train, "m_air")
@@ -406,6 +429,11 @@ def test_fit_reports_held_out_errors_channel_and_band(coil_fit):
     assert 0.3 < coil_fit.valid_fraction <= 1.0
     assert not coil_fit.saturation.saturated
     assert rep["rows"]["validation"] == round(0.25 * (rep["rows"]["train"] + rep["rows"]["validation"]))
+    m = coil_fit.model
+    assert set(rep["trained_ranges"]) == {m.output, *m.input_names}
+    for c, (lo, hi) in rep["trained_ranges"].items():  # the data's own range, inside the declared one's margin
+        v = m.variables[c]
+        assert v.lo - 0.1 * (v.hi - v.lo) <= lo < hi <= v.hi + 0.1 * (v.hi - v.lo), (c, lo, hi)
 
 
 def test_band_folds_are_disjoint_blocks_whose_models_never_saw_them():

@@ -27,6 +27,8 @@ class DataOrderError(ValueError):
 #: SQUEEZED_MIN_ROWS rows, is said (a valve logged 0-1 read by a model of 0-100 %: silently 1 % open)
 SQUEEZED_FRACTION = 0.02
 SQUEEZED_MIN_ROWS = 100
+#: valid samples further than this share of a column's declared range beyond the fault-free data's range are said
+TRAINED_MARGIN = 0.02
 #: an update of at least this many rows, most of them further apart than the gap rule bridges, is refused
 SPACING_MIN_ROWS = 10
 
@@ -52,6 +54,8 @@ class FaultMonitor:
             raise TypeError(f"spec must be a MonitorSpec, got {type(spec).__name__}")
         self.spec = spec
         self._describe = spec.describe()
+        trust = (getattr(spec.model, "saved_extra_", None) or {}).get("trust") or {}
+        self._trained = {c: tuple(r) for c, r in (trust.get("trained_ranges") or {}).items()}
 
     def start(self):
         """The state of a unit that has seen nothing yet."""
@@ -254,6 +258,7 @@ class FaultMonitor:
         parts, updates, events = [], [], []
         n_filled = n_restarts = n_off = 0
         first_off = None
+        beyond = set()
         for a, b in zip(bounds[:-1], bounds[1:]):
             if a == b:
                 continue
@@ -298,6 +303,7 @@ class FaultMonitor:
                 n_off += int(off.sum())
                 first_off = first_off if first_off is not None else float(seg_t[np.argmax(off)])
             n_valid += int(out["valid"].sum())
+            beyond |= self._beyond_training(seg, out["valid"])
             where = np.flatnonzero(out["valid"])
             if where.size:
                 f_valid = float(out["f_hat"][where[-1]])
@@ -313,6 +319,13 @@ class FaultMonitor:
                           "the model's output lags re-anchored on the measurement; a model that does this free-runs "
                           "poorly on these data (the fit's held-out free-run error, and its warnings, say how "
                           "poorly)", MonitorWarning, stacklevel=3)
+        for c in sorted(beyond):  # one message per column (a record read in blocks says it once): no counts
+            lo, hi = self._trained[c]
+            warnings.warn(f"column {c!r}: valid samples lie beyond the range the fit's fault-free data covered "
+                          f"([{lo:.4g}, {hi:.4g}], by more than {100 * TRAINED_MARGIN:g} % of the column's range): the "
+                          "model extrapolates there, and its estimates may not hold (a season or an operation the "
+                          "training record did not show, or the fault itself moving the plant)", MonitorWarning,
+                          stacklevel=3)
         result = MonitorResult.from_parts(parts, truth is not None, updates, events, self._describe, dropped, trust)
         alarm = state.alarm
         if spec.alarm is not None:
@@ -324,6 +337,24 @@ class FaultMonitor:
                            state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1,
                            settled_from, state.n_valid + n_valid, alarm, f_hat_valid=f_valid)
         return result, new
+
+    def _beyond_training(self, seg, valid):
+        """The model's columns (of ``seg``: output, inputs, ...) with valid samples beyond the fault-free data's
+        range by more than :data:`TRAINED_MARGIN` of the column's declared range."""
+        out = set()
+        if not self._trained or not valid.any():
+            return out
+        spec = self.spec
+        for j, c in enumerate((spec.output, *spec.inputs)):
+            if c not in self._trained:
+                continue
+            var = spec.model.variables[c]
+            m = TRAINED_MARGIN * (var.hi - var.lo)
+            lo, hi = self._trained[c]
+            v = seg[valid, j]
+            if v.min() < lo - m or v.max() > hi + m:
+                out.add(c)
+        return out
 
     @staticmethod
     def _bridge(seg, t, truth, steps, left, dt):

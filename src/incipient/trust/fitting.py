@@ -35,7 +35,8 @@ from .saturation import reachable_range, saturation_report
 from .tuning import tune_estimator
 from .validity import ValidityRule, record_validity, settling_times
 
-__all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record", "FIT_PHASES"]
+__all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record", "FIT_PHASES",
+           "trained_ranges"]
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,7 @@ class FitReport:
     fold_free_run: list = field(default_factory=list)
     refit_whole: bool = False
     notes: list = field(default_factory=list)
+    trained_ranges: dict = field(default_factory=dict)
 
     def trust_dict(self):
         return {
@@ -133,7 +135,21 @@ class FitReport:
             "rows": {"train": self.n_train_rows, "validation": self.n_validation_rows, "segments": self.n_segments},
             "fold_free_run": list(self.fold_free_run),
             "refit_whole": self.refit_whole,
+            "trained_ranges": {k: list(v) for k, v in self.trained_ranges.items()},
         }
+
+
+def trained_ranges(model, segments):
+    """{column: (min, max)} of the model's output and inputs over the fault-free record ``segments`` (the
+    training and held-out rows): the operating range the data showed the model, which the monitor compares
+    its data with (``incipient.monitor``: values beyond it are said, not refused)."""
+    out = {}
+    for c in (model.output, *model.input_names):
+        v = np.concatenate([np.asarray(s[c], dtype=float) for s in segments])
+        v = v[np.isfinite(v)]
+        if v.size:
+            out[c] = (float(v.min()), float(v.max()))
+    return out
 
 
 def split_segments(segments, fraction, min_rows):
@@ -258,7 +274,7 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     errors["model"] = errors[key]
     report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept, start=start_name,
                   n_train_rows=sum(_length(s) for s in train), n_validation_rows=sum(_length(s) for s in held),
-                  n_segments=len(segments), notes=notes)
+                  n_segments=len(segments), notes=notes, trained_ranges=trained_ranges(model, segments))
     refit = opt.refit_whole and validation is None and bool(held)
     all_masks = (lambda: condition_masks(segments, opt.conditions, L)) if opt.conditions else (lambda: None)
 
