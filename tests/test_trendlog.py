@@ -145,6 +145,18 @@ def test_the_repeated_autumn_hour_in_a_long_export_sorted_by_point(tmp_path):
     assert np.array_equal(log.values["u"], order / 240.0)
 
 
+def test_a_wide_file_given_to_a_long_format_model_says_it_looks_wide(tmp_path):
+    raw = _raw(format="long", points={"y": "Y", "u": "U"})
+    wide = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 3), "Y": [20.0] * 3, "U": [0.5] * 3}, "wide.csv")
+    with pytest.raises(ValueError, match=r"needs the point column 'point'.*the file looks wide, one column per "
+                                         r"point \(its header names the model's points\)"):
+        _read(wide, raw)
+    other = _csv(tmp_path, {"Time": ["a"], "name": ["Y"], "val": [1.0]}, "other.csv")
+    with pytest.raises(ValueError, match=r"needs the point column 'point'") as err:
+        _read(other, raw)
+    assert "looks wide" not in str(err.value)
+
+
 def test_the_spring_change_loses_no_sample_and_a_stamp_in_the_skipped_hour_is_an_error(tmp_path):
     stamps = ["3/12/2017 1:58", "3/12/2017 1:59", "3/12/2017 3:00", "3/12/2017 3:01"]  # 02:00-02:59 do not exist
     log, _ = _read(_csv(tmp_path, {"Time": stamps, "y": [20.0] * 4, "u": [0.5] * 4}), _raw())

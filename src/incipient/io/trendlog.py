@@ -540,8 +540,12 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     if reading["format"] == "long":
         for key in ("point_column", "value_column"):
             if match_name(reading[key]) not in header:
+                points = {match_name(str(p)) for p in (resolved or {}).values()} | {match_name(c) for c in required}
+                wide = (" - the file looks wide, one column per point (its header names the model's points): the "
+                        "model's [reading] format is 'long'; export this site's logs in that shape, or fit a model "
+                        "with format = 'wide' for them" if points & set(header) else "")
                 raise ValueError(f"{source}: a long trend log needs the {key.split('_')[0]} column "
-                                 f"{reading[key]!r} (set [reading] {key}; columns: {list(df.columns)})")
+                                 f"{reading[key]!r} (set [reading] {key}; columns: {list(df.columns)}){wide}")
         names = df[header[match_name(reading["point_column"])]].map(match_name).to_numpy()
         available = {}
         for p in df[header[match_name(reading["point_column"])]].drop_duplicates():
