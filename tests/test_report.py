@@ -496,3 +496,11 @@ def test_a_figures_time_axis_counts_from_the_units_local_midnight():
     origin, since = time_axis(t0)
     assert (t0 - origin) / 3600 == 5.0 and since == " since 2025-10-27 00:00 UTC"
     assert time_axis(3600.0, "America/Chicago") == (0.0, "")  # a simulated record's seconds: no date
+
+
+def test_a_share_short_of_all_is_never_written_as_all():
+    """48.81 of 49 valid days is 99.6 %, not 100 %; a share above none is not 0 %."""
+    from incipient.report.unit import _pct
+
+    assert [_pct(v) for v in (1.0, 48.81 / 49, 0.99996, 0.0, 0.0004, 0.954, None)] == \
+        ["100 %", "99.6 %", ">99.9 %", "0 %", "<0.1 %", "95 %", "–"]

@@ -331,7 +331,17 @@ def _bound(value):
 
 
 def _pct(value):
-    return "–" if value is None else f"{100 * value:.0f} %"
+    """A share as a whole percent, except that a share short of all (or above none) is never rounded to
+    100 % (or 0 %): 99.6 % of the samples is not all of them."""
+    if value is None:
+        return "–"
+    p = 100 * value
+    text = f"{p:.0f}"
+    if text == "100" and p < 100:
+        text = f"{p:.1f}" if p < 99.95 else ">99.9"
+    elif text == "0" and p > 0:
+        text = f"{p:.1f}" if p >= 0.05 else "<0.1"
+    return f"{text} %"
 
 
 def render_html(report):
