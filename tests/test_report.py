@@ -504,3 +504,10 @@ def test_a_share_short_of_all_is_never_written_as_all():
 
     assert [_pct(v) for v in (1.0, 48.81 / 49, 0.99996, 0.0, 0.0004, 0.954, None)] == \
         ["100 %", "99.6 %", ">99.9 %", "0 %", "<0.1 %", "95 %", "–"]
+
+
+def test_messages_give_a_trend_log_units_local_time_first():
+    from incipient.units import time_text
+
+    assert time_text(1763618400, "America/Chicago") == "2025-11-20 00:00:00 CST (2025-11-20 06:00:00 UTC, 1763618400 s)"
+    assert time_text(1763618400) == "2025-11-20 06:00:00 UTC (1763618400 s)"

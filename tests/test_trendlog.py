@@ -693,7 +693,8 @@ def test_fit_and_estimate_on_the_example_trend_log_through_the_cli(tmp_path):
                                str(example / "ahu1_points.toml"), "--out", str(tmp_path / "twice.npz"), "--no-refine"])
     assert res.exit_code != 0 and not (tmp_path / "twice.npz").exists()
     assert re.search(r"the data files '.*a\.csv' and '.*b\.csv' hold the same readings at [\d,]+ sample times "
-                     r"\(2017-07-04 10:00:00 UTC .* to 2017-07-05 00:02:00 UTC .*\): those rows would be used twice",
+                     r"\(2017-07-04 06:00:00 EDT \(2017-07-04 10:00:00 UTC, .* to 2017-07-04 20:02:00 EDT "
+                     r"\(2017-07-05 00:02:00 UTC, .*\): those rows would be used twice",
                      res.output), res.output
     # another record of the same hours (another unit, another seed) holds other readings: a valid held-out part
     res = runner.invoke(main, ["fit", "--data", str(train), "--validate", str(test), "--config",

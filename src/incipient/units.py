@@ -86,6 +86,21 @@ def local_day_index(t_s, time_zone):
     return days, length[first], day_of_quarter[at]
 
 
+def time_text(t_s, time_zone=None):
+    """:func:`utc_text`, led by the local time where ``time_zone`` names a zone other than UTC (a trend-log
+    unit's): '2025-11-20 00:00:00 CST (2025-11-20 06:00:00 UTC, 1763618400 s)'."""
+    if time_zone in (None, "UTC"):
+        return utc_text(t_s)
+    import datetime as _dt
+    from zoneinfo import ZoneInfo
+
+    try:
+        local = _dt.datetime.fromtimestamp(float(t_s), ZoneInfo(time_zone)).strftime("%Y-%m-%d %H:%M:%S %Z")
+    except (OverflowError, OSError, ValueError):
+        return utc_text(t_s)
+    return f"{local} ({utc_text(t_s).replace(' UTC (', ' UTC, ')}"
+
+
 def utc_text(t_s):
     """'2017-08-03 04:00:00 UTC (1501732800 s)' for ``t_s`` seconds since 1970-01-01 UTC (messages name
     times this way: the date for a person, the number as it is in the data)."""

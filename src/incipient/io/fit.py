@@ -56,14 +56,14 @@ ABSOLUTE_FROM_S = 1e8
 SAME_ROWS_FRACTION = 0.5
 
 
-def _check_overlaps(spans, trend_log):
+def _check_overlaps(spans, trend_log, time_zone=None):
     """An error when two data files (training or held-out) hold the same readings: at the sample times they
     share, the same values of every model column (output and inputs) on most of them (the same export given
     twice, or two exports that overlap; two units held at one set point may share the output, not all).  Their
     rows would be trained on twice, or held out in one file and trained on in the other.  Files of two units,
     or two simulations, over the same hours hold other readings and pass; so do files that share only their
-    boundary sample (daily exports with both midnights)."""
-    from ..units import utc_text
+    boundary sample (daily exports with both midnights); times in ``time_zone`` (a trend log's) and UTC."""
+    from ..units import time_text
 
     for i, (pa, ta, ya) in enumerate(spans):
         for pb, tb, yb in spans[i + 1:]:
@@ -73,7 +73,8 @@ def _check_overlaps(spans, trend_log):
             same = np.all(ya[ia] == yb[ib], axis=1)
             if np.count_nonzero(same) > 1 and same.mean() > SAME_ROWS_FRACTION:
                 t0, t1 = float(common[same][0]), float(common[same][-1])
-                when = f"{utc_text(t0)} to {utc_text(t1)}" if trend_log else f"t_s = {t0:g} to {t1:g} s"
+                when = (f"{time_text(t0, time_zone)} to {time_text(t1, time_zone)}" if trend_log else
+                        f"t_s = {t0:g} to {t1:g} s")
                 raise ValueError(f"the data files {str(pa)!r} and {str(pb)!r} hold the same readings at "
                                  f"{int(same.sum()):,} sample times ({when}): those rows would be used twice (or held "
                                  "out in one file and trained on in the other); give each period once")
@@ -134,7 +135,10 @@ def fit_files(config_path, data_paths, validate_paths=(), options=None, progress
     whole = {c: np.concatenate([s[c] for s in segs]) for c in segs[0]}
     check_training_data(cfg, model, whole)
     validation = _segments(cfg, model, validate_paths, extra, spans) if validate_paths else None
-    _check_overlaps(spans, cfg.reads_trend_log)
+    from .trendlog import reading_settings
+
+    _check_overlaps(spans, cfg.reads_trend_log,
+                    str(reading_settings(cfg.raw)["time_zone"]) if cfg.reads_trend_log else None)
     estimator_for = cfg.estimator if cfg.has_fault else None
     report = fit_for_estimation(model, segs, estimator_for, validation, opt, progress)
     if report.tuning is not None:

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..io.tables import time_seconds
-from ..units import utc_text
+from ..units import time_text
 from .alarms import scan_alarms
 from .result import MonitorResult
 from .spec import MonitorSpec
@@ -56,6 +56,14 @@ class FaultMonitor:
         self._describe = spec.describe()
         trust = (getattr(spec.model, "saved_extra_", None) or {}).get("trust") or {}
         self._trained = {c: tuple(r) for c, r in (trust.get("trained_ranges") or {}).items()}
+        from ..io.trendlog import reading_settings, uses_trend_log
+
+        cfg = spec.config or {}
+        self._zone = str(reading_settings(cfg)["time_zone"]) if uses_trend_log(cfg) else None  # a trend log's unit
+
+    def _when(self, t_s):
+        """A time for a message: the unit's local time first where its trend logs name a zone, then UTC."""
+        return time_text(t_s, self._zone)
 
     def start(self):
         """The state of a unit that has seen nothing yet."""
@@ -95,7 +103,7 @@ class FaultMonitor:
         (wrong units?).  (Within the range's margin the model clips them, as it did in training.)"""
 
         def at(i):
-            return f"row {i}" if t is None or not np.isfinite(t[i]) else f"row {i} ({utc_text(t[i])})"
+            return f"row {i}" if t is None or not np.isfinite(t[i]) else f"row {i} ({self._when(t[i])})"
 
         from ..io.config import FAR_OUTSIDE, far_outside
 
@@ -152,8 +160,8 @@ class FaultMonitor:
                     f"that repeats the last sample seen with the same values is skipped by itself)" if k < len(t) else
                     "; every row lies at or before that (this file, or a later one, was given already?)")
             raise DataOrderError(
-                f"the data start at {utc_text(t[0])}, but this unit has already seen samples up to "
-                f"{utc_text(seen)}: "
+                f"the data start at {self._when(t[0])}, but this unit has already seen samples up to "
+                f"{self._when(seen)}: "
                 f"overlapping or earlier data are refused (nothing was changed){tail}")
         return t
 
@@ -315,7 +323,7 @@ class FaultMonitor:
             var = spec.model.variables[spec.output] if hasattr(spec.model, "variables") else None
             rng = "" if var is None else f" [{var.lo:g}, {var.hi:g}]"
             warnings.warn(f"the model's output ran off far outside the range{rng} of {spec.output!r} on {n_off} "
-                          f"sample(s) (first at {utc_text(first_off)}): the estimate was held there (not valid) and "
+                          f"sample(s) (first at {self._when(first_off)}): the estimate was held there (not valid) and "
                           "the model's output lags re-anchored on the measurement; a model that does this free-runs "
                           "poorly on these data (the fit's held-out free-run error, and its warnings, say how "
                           "poorly)", MonitorWarning, stacklevel=3)
