@@ -434,11 +434,11 @@ def test_monitor_overrides_that_undo_the_fit_time_channel_check_are_said(unit):
     assert spec.trust is not None and spec.trust.band is None and spec.trust.rule.channel == "output"
 
 
-def test_a_forecast_leaves_out_f_hat_at_its_limit_and_takes_its_side_from_the_last_week(unit):
-    """Three weeks with f_hat pinned at the estimator's lower limit (a model trapped in free run), then ten
-    days rising from 0 to 60 % of the alarm's level: the default limit is the positive alarm level (the last week's side, not the
-    window's mean), and the pinned days do not enter the trend (with them, a line through -limit and the rise
-    would call the limit reached)."""
+def test_a_forecasts_default_limit_takes_its_side_from_the_last_week(unit):
+    """Three weeks with f_hat at the estimator's lower limit, valid (the window's mean is negative), then ten
+    days rising from 0 to 60 % of the alarm's level: the default limit is the positive alarm level, the side
+    of the last week, not of the window's mean.  Where such weeks come from a model run off in free run they
+    are not valid (test_trust), and then the trend is the rise alone."""
     from incipient.monitor.forecast import unit_forecast
     from incipient.monitor.unit import spec_from_model_file
     from incipient.trust.saturation import reachable_range
@@ -453,11 +453,11 @@ def test_a_forecast_leaves_out_f_hat_at_its_limit_and_takes_its_side_from_the_la
     assert 0 < level < hi and lo < -level
     rate = 0.06 * level
     f = np.where(rise, rate * (t - 21 * DAY) / DAY, lo)
-    valid = np.ones(t.size, bool)
-    fc = unit_forecast(spec, t, f, valid)
+    fc = unit_forecast(spec, t, f, np.ones(t.size, bool))
+    assert fc.limit == pytest.approx(level) and fc.n_days == 28, fc
+    fc = unit_forecast(spec, t, f, rise)  # the pinned weeks not valid: the rise alone
     assert fc.limit == pytest.approx(level) and fc.n_days == 10, fc
     assert fc.status == "crossing" and fc.slope_per_day == pytest.approx(rate, rel=0.05), fc
-
 
 def test_monitor_update_and_show_say_when_f_hat_sits_at_its_limit(unit, tmp_path):
     """With an injection gain so small that f_hat's reach is a tenth of the fault, the estimate sits at its

@@ -181,17 +181,17 @@ def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAU
 
 def unit_forecast(spec, t_s, f_hat, valid, limit=None, window_days=DEFAULT_WINDOW_DAYS, level=DEFAULT_LEVEL):
     """The :class:`Forecast` for a unit (``spec`` a :class:`~incipient.monitor.MonitorSpec`) over its
-    history arrays toward ``limit``.  Samples where f̂ sits at the edge of the range it can reach
-    (:func:`~incipient.trust.saturation.at_limit`: the estimator's limit, not the fault's size) do not enter
-    the trend.  Without a limit: the f̂ at which the unit's alarm is raised (its threshold plus the band's
-    half-width), on the side of the mean of the last :data:`SIDE_DAYS` days' valid samples (negative when it
-    is below zero); ``None`` when there is neither a limit nor an alarm; 'out of reach' when the limit lies
-    beyond the range f̂ can reach with the unit's estimator."""
-    from ..trust.saturation import at_limit, reachable_range
+    history arrays toward ``limit``.  Without a limit: the f̂ at which the unit's alarm is raised (its
+    threshold plus the band's half-width), on the side of the mean of the last :data:`SIDE_DAYS` days' valid
+    samples (negative when it is below zero); ``None`` when there is neither a limit nor an alarm; 'out of
+    reach' when the limit lies beyond the range f̂ can reach with the unit's estimator.  Samples where f̂
+    sits at the edge of that range stay in the trend: there the fault is at least that large (a model that
+    has run off in free run, which can pin f̂ at an edge for weeks, makes its samples not valid)."""
+    from ..trust.saturation import reachable_range
 
     reach = reachable_range(spec.estimator)
     f_hat = np.asarray(f_hat, dtype=float)
-    valid = np.asarray(valid, dtype=bool) & ~at_limit(f_hat, reach)
+    valid = np.asarray(valid, dtype=bool)
     if limit is None:
         if spec.alarm is None:
             return None
