@@ -95,7 +95,7 @@ def test_a_model_that_runs_off_its_output_range_holds_the_estimate_and_is_re_anc
     assert not out_ok["run_off"].any()
     s_off = est_off.initial_state(0.8, u[0])
     out, s_end = est_off.update(y, u, s_off)
-    assert out["run_off"].all() and (out["y_hat"] > 1.5).all()
+    assert out["run_off"].all() and (out["y_hat"] > 1.25).all()
     assert np.all(out["f_hat"] == 0.0)  # held from the start: nothing integrated
     assert np.all(s_end.model[:, -1] == 0.8)  # re-anchored on the measurement
     spec = MonitorSpec(OnlineLearning(est_off, None))
@@ -127,6 +127,18 @@ def test_valid_samples_beyond_the_range_the_fit_saw_are_said_once_per_column():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         mon.update({"t_s": t, "y": np.full(n, 0.61), "u": np.full(n, 0.71)}, mon.start())  # within 2 %
+
+
+def test_the_range_the_fit_saw_is_taken_where_the_validity_conditions_hold():
+    """A fan's speed while it runs (49-96 %), not the zeros while it is off: night cycles at 40 % lie beyond."""
+    from incipient.trust.fitting import trained_ranges
+
+    model = _random_walk_frm()
+    seg = {"u": np.r_[np.zeros(5), np.linspace(0.49, 0.96, 10)], "y": np.linspace(0.2, 0.6, 15),
+           "fan": np.r_[np.zeros(5), np.ones(10)]}
+    assert trained_ranges(model, [seg])["u"] == (0.0, 0.96)
+    got = trained_ranges(model, [seg], (Condition.parse("fan >= 0.5"),))
+    assert got["u"] == (0.49, 0.96) and got["y"][0] > 0.2
 
 
 # ---------------------------------------------------------------- local gains and the channel check

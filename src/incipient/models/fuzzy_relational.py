@@ -53,9 +53,10 @@ _COMPOSITIONS = {"sum-product": K.SUM_PRODUCT, "max-min": K.MAX_MIN, "max-produc
 _DEFUZZ = {"height": K.HEIGHT, "cog": K.CENTRE_OF_GRAVITY}
 
 
-#: the estimator treats a model output further than this many spans outside the output's declared range as
-#: a model that has run off in free run (the consequent universe reaches one span beyond each end)
-RUN_OFF_MARGIN = 0.5
+#: the estimator treats a model output further than this share of the output's declared range outside it as a
+#: model that has run off in free run (the consequent universe reaches one span beyond each end; on the
+#: validation plants' records a fitted model's output went at most 0.11 of the range outside it)
+RUN_OFF_MARGIN = 0.25
 
 
 @dataclass(eq=False)
@@ -480,7 +481,7 @@ class FuzzyRelationalModel:
 
     def estimator_kernel(self):
         """The compiled estimator loop and its model arguments; the model's output is plausible within
-        :data:`RUN_OFF_MARGIN` spans of the output's declared range (beyond, the loop holds the estimate and
+        :data:`RUN_OFF_MARGIN` of the output's declared range beyond its ends (beyond, the loop holds the estimate and
         re-anchors the model's output lags on the measurement)."""
         args = self._kernel_args()
         v = self.variables[self.output]

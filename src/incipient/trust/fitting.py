@@ -139,13 +139,20 @@ class FitReport:
         }
 
 
-def trained_ranges(model, segments):
+def trained_ranges(model, segments, conditions=()):
     """{column: (min, max)} of the model's output and inputs over the fault-free record ``segments`` (the
-    training and held-out rows): the operating range the data showed the model, which the monitor compares
-    its data with (``incipient.monitor``: values beyond it are said, not refused)."""
+    training and held-out rows), on the rows where every validity condition holds (a fan's speed while it
+    runs, not the zeros while it is off): the operating range the data showed the model where it
+    estimates, which the monitor compares its valid samples with (values beyond it are said, not refused)."""
+    keep = []
+    for s in segments:
+        m = np.ones(_length(s), dtype=bool)
+        for c in conditions:
+            m &= c.holds(np.asarray(s[c.column], dtype=float))
+        keep.append(m)
     out = {}
     for c in (model.output, *model.input_names):
-        v = np.concatenate([np.asarray(s[c], dtype=float) for s in segments])
+        v = np.concatenate([np.asarray(s[c], dtype=float)[k] for s, k in zip(segments, keep)])
         v = v[np.isfinite(v)]
         if v.size:
             out[c] = (float(v.min()), float(v.max()))
@@ -201,8 +208,11 @@ def run_on_record(estimator, rule, record, t0_s=0.0):
     state = estimator.initial_state(y[0], exog[0], t0_s)
     out, _ = estimator.update(y, exog, state, parts["gate"])
     t = t0_s + np.arange(y.size) * model.sample_time_s
-    settle, _ = settling_times(estimator, rule)
-    valid = parts["gate"] & (t >= t0_s + settle)
+    settle, restart = settling_times(estimator, rule)
+    off = out["run_off"]  # the monitor's rule: where the model ran off, held, then settling as after a restart
+    valid = parts["gate"] & (t >= t0_s + settle) & ~off
+    if off.any():
+        valid &= t >= np.maximum.accumulate(np.where(off, t, -np.inf)) + restart
     return t, out["f_hat"], valid, parts["gate"]
 
 
@@ -274,7 +284,8 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     errors["model"] = errors[key]
     report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept, start=start_name,
                   n_train_rows=sum(_length(s) for s in train), n_validation_rows=sum(_length(s) for s in held),
-                  n_segments=len(segments), notes=notes, trained_ranges=trained_ranges(model, segments))
+                  n_segments=len(segments), notes=notes,
+                  trained_ranges=trained_ranges(model, segments, opt.conditions))
     refit = opt.refit_whole and validation is None and bool(held)
     all_masks = (lambda: condition_masks(segments, opt.conditions, L)) if opt.conditions else (lambda: None)
 
