@@ -77,6 +77,11 @@ def test_the_report_from_a_real_unit_shows_its_events_forecast_and_checks(unit, 
     parts = trust["band"]["part_quantiles"]
     assert len(parts) == 4 and "pooled over 4 parts of the training record" in html
     assert ", ".join(f"{x:.3g}" for x in parts) in html
+    # what the fit warned of (a band from 4.6 days of valid estimates) is kept with the model and shown
+    from markupsafe import escape
+
+    assert any("calibrated on only" in w for w in trust["warnings"]), trust["warnings"]
+    assert "what the fit warned of" in html and all(str(escape(w)) in html for w in trust["warnings"])
     assert f"threshold ±{u.spec.alarm.threshold:.4g} (band x 1)" in html
     assert "1/(3600s+1)^2" in html and "none (fault estimation only)" in html
     # without --limit: the alarm's level, reached already

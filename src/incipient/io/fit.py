@@ -157,7 +157,8 @@ def save_fit(path, cfg, report):
     check, the validity rule's floor, the band) to ``path`` (.npz), as ``incipient fit --out`` does: the
     file ``spec_from_model_file``, ``incipient estimate`` and ``incipient monitor start`` read.  Returns the
     path."""
-    return report.model.save(path, extra={"config": cfg.raw, "trust": report.trust_dict()})
+    trust = {**report.trust_dict(), "warnings": fit_warnings(report)}  # the report shows what the fit warned of
+    return report.model.save(path, extra={"config": cfg.raw, "trust": trust})
 
 
 #: the fit warns when the band was calibrated on fewer days of valid estimates (a week of operation)

@@ -271,7 +271,7 @@ def _quality(trust, spec):
             "valid_fraction": trust.get("valid_fraction"), "rows": trust.get("rows"),
             "reachable": trust.get("reachable"), "refined_kept": (trust.get("refinement") or {}).get("kept"),
             "band_in_use": spec.trust is not None and spec.trust.band is not None, "n_rules": spec.model.n_rules,
-            "output": spec.output, "refit_whole": refit}
+            "output": spec.output, "refit_whole": refit, "warnings": list(trust.get("warnings") or [])}
 
 
 def _settings(spec, forecast):
