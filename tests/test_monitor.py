@@ -181,6 +181,12 @@ def test_times_in_milliseconds_are_refused_not_estimated_as_a_restart_per_row(co
     _, s = mon.update(df.iloc[:5], mon.start())  # a few rows after a long gap are a restart, not refused
     r, s2 = mon.update(df.iloc[5 + 4000:5 + 4003], s)
     assert s2.n_restarts == 1 and len(r) == 3
+    # rows at the unit's spacing, most of them dropped for a missing value: gaps, not a wrong time unit
+    sparse = df.iloc[DAY_ROWS:2 * DAY_ROWS].copy()
+    sparse.loc[sparse.index[np.arange(len(sparse)) % 60 != 0], "t_ao_degc"] = np.nan
+    with pytest.warns(MonitorWarning, match=r"row\(s\) with a missing or non-finite value dropped"):
+        r, s3 = mon.update(sparse, s2)
+    assert s3.n_restarts > s2.n_restarts and len(r) == len(sparse) // 60
 
 
 def test_restart_with_f_hat_held_starts_at_the_held_value(coil):

@@ -351,6 +351,9 @@ def test_saving_a_units_state_without_its_history_parts_is_refused(unit, tmp_pat
     with pytest.raises(ValueError, match=rf"cannot be read as a unit file.*holds {u.parts} history part"):
         save_unit(copy, u.spec, u.state)
     assert copy.read_bytes() == b"not a unit file"
+    copy.write_bytes(b"")  # an empty file (np.load: EOFError) too
+    with pytest.raises(ValueError, match=r"cannot be read as a unit file"):
+        save_unit(copy, u.spec, u.state)
 
 
 def test_a_trend_log_units_report_counts_its_own_local_days_and_shows_local_times():

@@ -100,8 +100,8 @@ def test_a_model_that_runs_off_its_output_range_holds_the_estimate_and_is_re_anc
     assert np.all(s_end.model[:, -1] == 0.8)  # re-anchored on the measurement
     spec = MonitorSpec(OnlineLearning(est_off, None))
     mon = FaultMonitor(spec)
-    with pytest.warns(MonitorWarning, match=r"the model's output ran off far outside the range \[0, 1\] of 'y' on "
-                                            r"500 sample\(s\)"):
+    with pytest.warns(MonitorWarning, match=r"the model's output ran off far outside the range \[0, 1\] of 'y' \(by "
+                                            r"more than a quarter of it\) on some samples"):
         r, _ = mon.update({"t_s": np.arange(n) * 10.0, "y": y, "u": u[:, 0]}, mon.start())
     assert not r.valid.any()
 

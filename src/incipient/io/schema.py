@@ -144,8 +144,9 @@ class Reading(_Strict):
                                                                  "'1.250,5'; any other dot is refused)")
     duplicates: Literal["error", "last"] = Field(default="error",
                                                  description="two different readings of a point at one time: an "
-                                                             "error naming it, or the last row wins (identical "
-                                                             "repeats are always dropped)")
+                                                             "error naming it, or the last row with a reading "
+                                                             "wins (identical repeats, and an error cell beside a "
+                                                             "reading, are always one reading)")
     points: dict[str, str] = Field(default={}, description="the export's point name per role or model column "
                                                            "(normally from --points FILE; kept with the model)")
 

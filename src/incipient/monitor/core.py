@@ -183,6 +183,7 @@ class FaultMonitor:
             if n == 0:
                 return MonitorResult.empty(truth is not None, self._describe), state
         t = self._times(t, n, state)
+        self._check_spacing(t, dt)  # on the rows as given: rows dropped for a missing value are gaps, not this
         ok = np.isfinite(data).all(axis=1)
         dropped = {}
         if not ok.all():
@@ -199,17 +200,16 @@ class FaultMonitor:
                 return MonitorResult.empty(truth is not None, self._describe), \
                     state.replace(n_dropped=state.n_dropped + n)
         steps = self._grid_steps(t, state, dt)
-        self._check_spacing(t, steps, dt)
         return self._run(data, t, truth, steps, state, n - data.shape[0], dropped)
 
-    def _check_spacing(self, t, steps, dt):
+    def _check_spacing(self, t, dt):
         """Refuse rows most of which lie further apart than the gap rule bridges: every such row would restart
         the estimator, and nothing would be estimated (times in milliseconds, or a log far coarser than the
         model's sample time)."""
         max_fill = int(np.floor(self.spec.max_gap_s / dt + 1e-9))
         if len(t) < SPACING_MIN_ROWS:
             return
-        far = steps[1:] > 1 + max_fill
+        far = np.diff(t) > (1 + max_fill + 0.5) * dt
         if far.mean() > 0.5:
             gap = float(np.median(np.diff(t)))
             raise ValueError(f"{int(far.sum())} of {len(t) - 1} rows lie further from the row before than the gap "
@@ -265,7 +265,6 @@ class FaultMonitor:
         bounds = [0, *breaks.tolist(), len(t)]
         parts, updates, events = [], [], []
         n_filled = n_restarts = n_off = 0
-        first_off = None
         beyond = set()
         for a, b in zip(bounds[:-1], bounds[1:]):
             if a == b:
@@ -307,9 +306,7 @@ class FaultMonitor:
                     since = np.maximum.accumulate(np.where(off, seg_t, -np.inf)) + trust.settle_restart_s
                     out["valid"] &= seg_t >= since
                     settled_from = max(settled_from, float(since[-1]))
-            if off.any():
-                n_off += int(off.sum())
-                first_off = first_off if first_off is not None else float(seg_t[np.argmax(off)])
+            n_off += int(off.sum())
             n_valid += int(out["valid"].sum())
             beyond |= self._beyond_training(seg, out["valid"])
             where = np.flatnonzero(out["valid"])
@@ -322,11 +319,12 @@ class FaultMonitor:
         if n_off:
             var = spec.model.variables[spec.output] if hasattr(spec.model, "variables") else None
             rng = "" if var is None else f" [{var.lo:g}, {var.hi:g}]"
-            warnings.warn(f"the model's output ran off far outside the range{rng} of {spec.output!r} on {n_off} "
-                          f"sample(s) (first at {self._when(first_off)}): the estimate was held there (not valid) and "
-                          "the model's output lags re-anchored on the measurement; a model that does this free-runs "
-                          "poorly on these data (the fit's held-out free-run error, and its warnings, say how "
-                          "poorly)", MonitorWarning, stacklevel=3)
+            # no count or time in the text: a record read in blocks says it once (the history's valid flags tell)
+            warnings.warn(f"the model's output ran off far outside the range{rng} of {spec.output!r} (by more than a "
+                          "quarter of it) on some samples: the estimate was held there (not valid) and the model's "
+                          "output lags re-anchored on the measurement; a model that does this free-runs poorly on "
+                          "these data (the fit's held-out free-run error, and its warnings, say how poorly)",
+                          MonitorWarning, stacklevel=3)
         for c in sorted(beyond):  # one message per column (a record read in blocks says it once): no counts
             lo, hi = self._trained[c]
             warnings.warn(f"column {c!r}: valid samples lie beyond the range the fit's fault-free data covered "

@@ -191,7 +191,7 @@ def _stored_parts(path):
     try:
         with np.load(path, allow_pickle=False) as f:
             return int(json.loads(str(f["state"]))["parts"]), True
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile):
+    except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile):
         hist = history_dir(path)
         return (len(list(hist.glob("part-*.parquet"))) if hist.is_dir() else 0), False
 

@@ -116,7 +116,7 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                          f"the one fitted ({fitted['fault_channel']!r}, {fitted['fault_kind']})")
                       + ": its sign was not checked on the training data and the estimates carry no band (fit with "
                       "a [fault] table for this channel, or with --tune, to get both)", UserWarning, stacklevel=2)
-    if trust is not None and trust.band is None and (model.saved_extra_.get("trust") or {}).get("band"):
+    if checked and trust is not None and trust.band is None and (model.saved_extra_.get("trust") or {}).get("band"):
         warnings.warn("the band stored with the model was calibrated for other estimator settings: estimates "
                       "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
     from .alarms import alarm_spec

@@ -393,7 +393,8 @@ class SlidingModeFaultEstimator:
         term, AaF and FEF are held, so neither the injection nor f_hat moves.  ``None``: every sample.
 
         Returns ``(outputs, new_state)`` where ``outputs`` is a dict of arrays (y_hat, e, s, nu, f_hat), one
-        value per fine step.  ``state`` is not modified.  Calling ``update`` on consecutive chunks gives
+        value per fine step, and ``run_off``, one per model sample: where the model's output ran off far outside
+        its range (an FRM's loop then holds the estimate there and re-anchors the model on the measurement).  ``state`` is not modified.  Calling ``update`` on consecutive chunks gives
         the same numbers as one call on the whole record (bit for bit: it is the same compiled loop).
         """
         s = self._setup

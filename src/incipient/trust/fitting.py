@@ -285,7 +285,7 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept, start=start_name,
                   n_train_rows=sum(_length(s) for s in train), n_validation_rows=sum(_length(s) for s in held),
                   n_segments=len(segments), notes=notes,
-                  trained_ranges=trained_ranges(model, segments, opt.conditions))
+                  trained_ranges=trained_ranges(model, [*segments, *(validation or [])], opt.conditions))
     refit = opt.refit_whole and validation is None and bool(held)
     all_masks = (lambda: condition_masks(segments, opt.conditions, L)) if opt.conditions else (lambda: None)
 
