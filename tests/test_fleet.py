@@ -274,7 +274,7 @@ def test_fleet_end_to_end_daily_exact_and_idempotent(sim, client, tmp_path):
                for o in r2.outcomes)
     for o in r2.outcomes:  # two runs of daily files equal one in-process update, bit for bit
         ref, ref_state, n = _reference(sim, o.unit)
-        assert o.samples == n and o.f_hat == ref_state.f_hat
+        assert o.samples == n and o.f_hat == ref_state.f_hat_valid  # the last valid sample's, as monitor show
         unit = load_unit(out / "units" / f"{o.unit}.state")
         hist = read_history(out / "units" / f"{o.unit}.state", unit.parts)
         assert unit.parts == 3 and len(hist) == n

@@ -265,7 +265,9 @@ def test_the_band_is_dropped_when_the_estimator_or_its_channel_changes(unit):
             warnings.simplefilter("always")
             spec = spec_from_model_file(model, overrides=change)
         assert spec.trust.band is None and spec.alarm is None, change
-        assert any("calibrated for other estimator settings" in str(w.message) for w in caught)
+        said = "calibrated for other estimator settings" if "fef_tau_s" in change else \
+            "not the one fitted ('u', offset)"  # another kind: an unchecked channel, said as such
+        assert any(said in str(w.message) for w in caught), [str(w.message) for w in caught]
     assert fitted_fef["den"] != [7200.0 ** 2, 2 * 7200.0, 1.0]  # the fitted FEF was another one
 
 
