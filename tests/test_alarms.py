@@ -100,6 +100,25 @@ def test_negative_faults_alarm_on_the_upper_bound_and_without_a_band_on_f_hat():
     assert [(e["kind"], e["sign"]) for e in events] == [("raised", 1), ("cleared", 1), ("raised", -1)]
 
 
+def test_a_one_sided_fault_alarms_on_its_side_only():
+    """A fault that can only be positive ([fault] direction = 'positive': a share lost): a negative excursion
+    of f_hat raises nothing, the positive one after it does; a negative-only rule the other way round."""
+    from dataclasses import replace
+
+    t, f, lo, hi = _series(120, lambda t: np.where(t < 48 * HOUR, -0.2, 0.2))
+    both, _ = _scan(RULE, t, f, lo, hi)
+    assert [(e["kind"], e["sign"]) for e in both] == [("raised", -1), ("cleared", -1), ("raised", 1)]
+    positive, state = _scan(replace(RULE, side=1), t, f, lo, hi)
+    assert [(e["kind"], e["sign"]) for e in positive] == [("raised", 1)] and state.active == 1
+    first = t[np.argmax(lo > 0.05)]  # no negative alarm to clear first: raised 12 h after the bound crossed
+    assert positive[0]["since_t_s"] == first and positive[0]["t_s"] == first + 12 * HOUR - DT < both[2]["t_s"]
+    negative, _ = _scan(replace(RULE, side=-1), t, f, lo, hi)
+    assert [(e["kind"], e["sign"]) for e in negative] == [("raised", -1), ("cleared", -1)]
+    with pytest.raises(ValueError, match="alarm side must be"):
+        replace(RULE, side=2)
+    assert AlarmSpec.from_dict({k: v for k, v in RULE.to_dict().items() if k != "side"}).side == 0  # older files
+
+
 def test_pieces_give_the_events_and_state_of_one_scan():
     rng = np.random.default_rng(7)
     t = np.arange(int(30 * DAY / DT)) * DT

@@ -521,3 +521,32 @@ def test_messages_give_a_trend_log_units_local_time_first():
 
     assert time_text(1763618400, "America/Chicago") == "2025-11-20 00:00:00 CST (2025-11-20 06:00:00 UTC, 1763618400 s)"
     assert time_text(1763618400) == "2025-11-20 06:00:00 UTC (1763618400 s)"
+
+
+def test_a_fault_of_one_direction_alarms_and_forecasts_on_that_side(unit, tmp_path):
+    """[fault] direction = 'negative' (or 'positive'): the unit's alarm rule is one-sided and the default
+    forecast limit lies on that side whatever the recent estimates' sign; a direction that is none of the
+    three is refused by the configuration's check."""
+    import copy
+
+    from incipient.io.schema import ConfigError, validate_config
+    from incipient.models import FuzzyRelationalModel
+    from incipient.monitor.forecast import unit_forecast
+    from incipient.monitor.unit import spec_from_model_file
+
+    tmp, _ = unit
+    model = FuzzyRelationalModel.load(tmp / "hamm.npz")
+    assert spec_from_model_file(tmp / "hamm.npz").alarm.side == 0
+    extra = copy.deepcopy(model.saved_extra_)
+    extra["config"]["fault"]["direction"] = "negative"
+    model.save(tmp_path / "neg.npz", extra=extra)
+    spec = spec_from_model_file(tmp_path / "neg.npz")
+    assert spec.alarm.side == -1
+    dt = spec.sample_time_s
+    t = np.arange(int(10 * DAY / dt)) * dt
+    fc = unit_forecast(spec, t, 0.001 * t / DAY, np.ones(t.size, bool))  # rising positive: still the negative side
+    assert fc.limit == pytest.approx(-spec.alarm.f_hat_level(spec.trust.band.half_width))
+    bad = copy.deepcopy(extra["config"])
+    bad["fault"]["direction"] = "up"
+    with pytest.raises(ConfigError, match="direction"):
+        validate_config(bad, "c.toml")

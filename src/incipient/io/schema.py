@@ -215,6 +215,10 @@ class Fault(_Strict):
     time_scale_s: float | None = Field(default=None, gt=0.0, description="how fast the fault grows: the time to "
                                                                          "reach expected_max, s (fit --tune; "
                                                                          "default: the held-out record's length)")
+    direction: Literal["both", "positive", "negative"] = Field(
+        default="both", description="the sign a fault of this kind can take: 'positive' for a share lost or a leak "
+                                    "(f >= 0), 'negative', or 'both'; alarms are then raised on that side only, and "
+                                    "the default forecast limit lies on it")
 
     @field_validator("gain", "injection_gain")
     @classmethod

@@ -8,9 +8,10 @@ __all__ = ["alarm_scan"]
 
 
 @njit(cache=True)
-def alarm_scan(t_s, f_hat, lo, hi, valid, threshold, clear, need_raise, need_clear, counts, times, ev_index, ev_kind,
-               ev_sign, ev_since):
+def alarm_scan(t_s, f_hat, lo, hi, valid, threshold, clear, need_raise, need_clear, side, counts, times, ev_index,
+               ev_kind, ev_sign, ev_since):
     """The alarm rule over the samples (module docstring): the bounds ``lo``/``hi`` (NaN: f̂ is used);
+    ``side`` +1 or -1 raises alarms for faults of that sign only, 0 for either;
     ``counts`` = [active, pending_sign, pending_n, clearing_n] and ``times`` = [pending_since,
     clearing_since, raised_at], updated in place.  Writes each event's sample index, kind (0 raised, 1
     cleared), sign and the start of the run that confirmed it; returns the number of events."""
@@ -23,6 +24,8 @@ def alarm_scan(t_s, f_hat, lo, hi, valid, threshold, clear, need_raise, need_cle
         neg = -(hi[i] if hi[i] == hi[i] else f_hat[i])  # and as a negative one, sign turned
         if active == 0:
             s = 1 if pos > threshold else (-1 if neg > threshold else 0)
+            if side != 0 and s != side:  # a fault that cannot take this sign
+                s = 0
             if s == 0:
                 psign, pn = 0, 0
                 continue

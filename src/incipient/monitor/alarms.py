@@ -24,7 +24,7 @@ from .._validate import non_negative
 from ..units import HOUR_S
 
 __all__ = ["AlarmSpec", "AlarmState", "alarm_spec", "scan_alarms", "EVENT_COLUMNS", "DEFAULT_THRESHOLD_FACTOR",
-           "DEFAULT_CLEAR_RATIO", "DEFAULT_PERSISTENCE_S"]
+           "DEFAULT_CLEAR_RATIO", "DEFAULT_PERSISTENCE_S", "SIDES"]
 
 #: without a threshold given, the threshold is this many band half-widths: the bound nearest zero must sit
 #: a whole band clear of zero, i.e. f̂ beyond twice the half-width (the smallest detectable fault)
@@ -37,6 +37,8 @@ DEFAULT_PERSISTENCE_S = 12 * HOUR_S
 EVENT_COLUMNS = ("t_s", "kind", "sign", "bound", "level", "since_t_s")
 
 _KINDS = ("raised", "cleared")
+#: a ``[fault] direction`` as the alarm's side
+SIDES = {"both": 0, "positive": 1, "negative": -1}
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,9 @@ class AlarmSpec:
         Valid time (s) the raise or the clear condition must hold without a break.
     basis : str
         How the threshold was chosen (for the report): ``"given"`` or ``"band x FACTOR"``.
+    side : int
+        The sign of fault an alarm is raised for: +1 or -1 (a fault that can only grow one way, ``[fault]
+        direction``), 0 (default) either.
     """
 
     threshold: float
@@ -60,6 +65,7 @@ class AlarmSpec:
     persistence_s: float = DEFAULT_PERSISTENCE_S
     clear_s: float = DEFAULT_PERSISTENCE_S
     basis: str = "given"
+    side: int = 0
 
     def __post_init__(self):
         if not (math.isfinite(self.threshold) and self.threshold > 0):
@@ -69,6 +75,8 @@ class AlarmSpec:
                              f"got {self.clear!r}")
         non_negative("alarm persistence_s", self.persistence_s)
         non_negative("alarm clear_s", self.clear_s)
+        if self.side not in (-1, 0, 1):
+            raise ValueError(f"alarm side must be +1, -1 or 0 (either), got {self.side!r}")
 
     def samples(self, sample_time_s):
         """(samples to raise, samples to clear): at least one each."""
@@ -90,7 +98,7 @@ class AlarmSpec:
 
 
 def alarm_spec(band=None, threshold=None, clear=None, persistence_s=DEFAULT_PERSISTENCE_S, clear_s=None,
-               factor=DEFAULT_THRESHOLD_FACTOR, reach=None):
+               factor=DEFAULT_THRESHOLD_FACTOR, reach=None, side=0):
     """The :class:`AlarmSpec` a unit is started with, or ``None`` (no alarm) when neither a ``threshold``
     nor a ``band`` (:class:`~incipient.trust.FaultBand`) to derive one from is given.
 
@@ -98,7 +106,8 @@ def alarm_spec(band=None, threshold=None, clear=None, persistence_s=DEFAULT_PERS
     persistence time.  ``reach``: the largest |f̂| short of the estimator's limit (where f̂ stops meaning the
     fault's size); a default threshold that would need f̂ beyond it (threshold + half-width > reach) is
     lowered, where reach > half-width, to (reach - half-width) / 2: the alarm is then raised with f̂ halfway
-    between the band's half-width (the smallest detectable fault) and the limit."""
+    between the band's half-width (the smallest detectable fault) and the limit.  ``side``: +1 or -1 to raise
+    alarms for faults of that sign only (:data:`SIDES` of a ``[fault] direction``), 0 for either."""
     if threshold is None:
         if band is None:
             return None
@@ -115,7 +124,7 @@ def alarm_spec(band=None, threshold=None, clear=None, persistence_s=DEFAULT_PERS
         basis = "given"
     clear = DEFAULT_CLEAR_RATIO * threshold if clear is None else clear
     return AlarmSpec(float(threshold), float(clear), float(persistence_s),
-                     float(persistence_s if clear_s is None else clear_s), basis)
+                     float(persistence_s if clear_s is None else clear_s), basis, int(side))
 
 
 @dataclass(frozen=True)
@@ -165,7 +174,8 @@ def scan_alarms(spec, sample_time_s, t_s, f_hat, f_hat_lo, f_hat_hi, valid, stat
     ev_index, ev_kind, ev_sign = (np.empty(room, dtype=np.int64) for _ in range(3))
     ev_since = np.empty(room)
     n_ev = alarm_scan(t_s, f, lo, hi, np.ascontiguousarray(valid, dtype=np.bool_), float(spec.threshold),
-                 float(spec.clear), need_raise, need_clear, counts, times, ev_index, ev_kind, ev_sign, ev_since)
+                      float(spec.clear), need_raise, need_clear, int(spec.side), counts, times, ev_index, ev_kind,
+                      ev_sign, ev_since)
     events = []
     for k in range(n_ev):
         i, kind, sign = int(ev_index[k]), int(ev_kind[k]), int(ev_sign[k])

@@ -182,8 +182,8 @@ def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAU
 def unit_forecast(spec, t_s, f_hat, valid, limit=None, window_days=DEFAULT_WINDOW_DAYS, level=DEFAULT_LEVEL):
     """The :class:`Forecast` for a unit (``spec`` a :class:`~incipient.monitor.MonitorSpec`) over its
     history arrays toward ``limit``.  Without a limit: the f̂ at which the unit's alarm is raised (its
-    threshold plus the band's half-width), on the side of the mean of the last :data:`SIDE_DAYS` days' valid
-    samples (negative when it is below zero); ``None`` when there is neither a limit nor an alarm; 'out of
+    threshold plus the band's half-width), on the alarm's side where the fault can take one sign only, else
+    on the side of the mean of the last :data:`SIDE_DAYS` days' valid samples (negative when it is below zero); ``None`` when there is neither a limit nor an alarm; 'out of
     reach' when the limit lies beyond the range f̂ can reach with the unit's estimator.  Samples where f̂
     sits at the edge of that range stay in the trend: there the fault is at least that large (a model that
     has run off in free run, which can pin f̂ at an edge for weeks, makes its samples not valid)."""
@@ -199,6 +199,8 @@ def unit_forecast(spec, t_s, f_hat, valid, limit=None, window_days=DEFAULT_WINDO
         t = np.asarray(t_s, dtype=float)
         recent = valid & (t > t[-1] - min(SIDE_DAYS, window_days) * DAY_S) if t.size else np.zeros(0, bool)
         side = -1.0 if recent.any() and float(np.mean(f_hat[recent])) < 0 else 1.0
+        if spec.alarm.side:  # a fault that can only take one sign ([fault] direction)
+            side = float(spec.alarm.side)
         limit = side * spec.alarm.f_hat_level(None if band is None else band.half_width)
     if not reach[0] <= limit <= reach[1]:
         return Forecast("out of reach", float(limit), window_days=window_days, level=level,

@@ -119,18 +119,19 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     if checked and trust is not None and trust.band is None and (model.saved_extra_.get("trust") or {}).get("band"):
         warnings.warn("the band stored with the model was calibrated for other estimator settings: estimates "
                       "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
-    from .alarms import alarm_spec
+    from .alarms import SIDES, alarm_spec
 
     from ..trust.saturation import reachable_range
 
     lo, hi = reachable_range(est)
     band = None if trust is None else trust.band
     given = {k: v for k, v in (alarm or {}).items() if v is not None}
-    alarm_rule = alarm_spec(band, **given, reach=alarm_reach(est))
+    side = SIDES[(raw.get("fault") or {}).get("direction") or "both"]
+    alarm_rule = alarm_spec(band, **given, reach=alarm_reach(est), side=side)
     if alarm_rule is not None and warn_alarm:
         level = alarm_rule.f_hat_level(None if band is None else band.half_width)
         unlowered = None if band is None or "threshold" in given else \
-            alarm_spec(band, **{k: v for k, v in given.items() if k != "clear"})
+            alarm_spec(band, **{k: v for k, v in given.items() if k != "clear"}, side=side)
         if unlowered is not None and alarm_rule.threshold < unlowered.threshold:
             warnings.warn(f"the default alarm threshold, {unlowered.threshold:.4g} from the band (+-{band.half_width:.4g}), "
                           f"would need f_hat beyond {unlowered.f_hat_level(band.half_width):.4g}, at the edge of its "
