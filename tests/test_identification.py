@@ -3,7 +3,6 @@ import pytest
 
 from incipient.blocks.excitation import random_steps
 from incipient.experiments.identification import (excitation_record, frm_hammerstein, two_tank_frm)
-from incipient.models import FuzzyVariable
 from incipient.plants import TwoTankPlant
 
 

@@ -611,7 +611,7 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                f"{spec.estimator.fault_channel!r}; "
                + ("fault estimation only" if sched is None else f"OLFES {sched.name or online}"))
     click.echo("  alarm: " + ("none (the model has no band: give --alarm-threshold)" if spec.alarm is None else
-                              _alarm_rule_text(spec.alarm.to_dict())))
+                              _alarm_rule_text(spec.alarm)))
     band = None if spec.trust is None else spec.trust.band
     if spec.alarm is not None and band is not None:
         from .monitor.unit import alarm_reach
@@ -620,11 +620,11 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
         terms = _fault_terms(spec)
         user = f" ({terms.format(need)})" if terms.named else ""
         if need > alarm_reach(spec.estimator):
-            click.echo(f"  so f_hat would have to stay beyond +-{need:.4g}{user}, which it cannot reach short of its "
+            click.echo(f"  so f_hat would have to stay beyond {spec.alarm.signed(need)}{user}, which it cannot reach short of its "
                        f"limit ({alarm_reach(spec.estimator):.4g}): this alarm cannot be raised; give a lower "
                        "--alarm-threshold")
         else:
-            click.echo(f"  so f_hat must stay beyond +-{need:.4g}{user} (the threshold plus the band's half-width, "
+            click.echo(f"  so f_hat must stay beyond {spec.alarm.signed(need)}{user} (the threshold plus the band's half-width, "
                        f"{band.half_width:.4g}) to raise it; a smaller fault can show outside the band without an "
                        "alarm (--alarm-threshold sets the level)")
 
@@ -641,10 +641,12 @@ def _start(model_path, out_path, online, force, max_gap_s, points, overrides, al
     return spec, path
 
 
-def _alarm_rule_text(rule):
-    return (f"raised when the band's bound nearest zero stays beyond +-{rule['threshold']:.4g} for "
-            f"{rule['persistence_s'] / 3600:g} valid h, cleared within +-{rule['clear']:.4g} for "
-            f"{rule['clear_s'] / 3600:g} valid h (threshold: {rule['basis']})")
+def _alarm_rule_text(a):
+    """One line on an AlarmSpec: its side, levels and times."""
+    side = {1: " (a positive fault only)", -1: " (a negative fault only)", 0: ""}[a.side]
+    return (f"raised when the band's bound nearest zero stays beyond {a.signed(a.threshold)}{side} for "
+            f"{a.persistence_s / 3600:g} valid h, cleared within +-{a.clear:.4g} for "
+            f"{a.clear_s / 3600:g} valid h (threshold: {a.basis})")
 
 
 @monitor.command("update")
@@ -768,13 +770,13 @@ def _echo_alarm(alarm, when=None, band_half_width=None):
         now = f"not active; beyond the threshold for {alarm['pending_s'] / 3600:.1f} valid h (confirming)"
     else:
         now = "not active"
-    if not alarm["active"] and band_half_width is not None:  # outside the band is not yet an alarm: say the level
-        from .monitor.alarms import AlarmSpec
+    from .monitor.alarms import AlarmSpec
 
-        level = AlarmSpec.from_dict(alarm["rule"]).f_hat_level(band_half_width)
-        now += f" (raised once f_hat stays beyond +-{level:.4g})"
+    rule = AlarmSpec.from_dict(alarm["rule"])
+    if not alarm["active"] and band_half_width is not None:  # outside the band is not yet an alarm: say the level
+        now += f" (raised once f_hat stays beyond {rule.signed(rule.f_hat_level(band_half_width))})"
     click.echo(f"  alarm             {now}")
-    click.echo(f"    rule            {_alarm_rule_text(alarm['rule'])}")
+    click.echo(f"    rule            {_alarm_rule_text(rule)}")
     events = alarm.get("events", [])
     for e in events[-5:]:
         click.echo(f"    {e['kind']:<8} {when(e['t_s'])}  bound {e['bound']:.4g} (level {e['level']:.4g})")

@@ -120,11 +120,13 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
     if alarm is None:
         echo("  alarm            none (the model has no band and the manifest no alarm threshold)")
     else:
-        rule = alarm["rule"]
+        from ..monitor.alarms import AlarmSpec
+
+        rule = AlarmSpec.from_dict(alarm["rule"])
         now = "not active" if not alarm["active"] else \
             f"ACTIVE ({'positive' if alarm['active'] > 0 else 'negative'} fault) since {when(alarm['raised_at_t_s'])}"
-        echo(f"  alarm            {now}; raised beyond +-{rule['threshold']:.4g} for "
-             f"{rule['persistence_s'] / 3600:g} valid h (threshold: {rule['basis']})")
+        echo(f"  alarm            {now}; raised beyond {rule.signed(rule.threshold)} for "
+             f"{rule.persistence_s / 3600:g} valid h (threshold: {rule.basis})")
     echo(f"  state            {path} ({state['history_parts']} history part(s))")
     return outcome
 

@@ -89,6 +89,12 @@ class AlarmSpec:
         """The f̂ at which the bound reaches the threshold (threshold + the band's half-width)."""
         return self.threshold + (band_half_width or 0.0)
 
+    def signed(self, value, plus_minus="+-"):
+        """``value`` as a level on the rule's side: ``+v`` or ``-v`` for a one-sided rule, ``+-v`` (or
+        ``plus_minus`` v) for either side."""
+        mark = {1: "+", -1: "-", 0: plus_minus}[self.side]
+        return f"{mark}{value:.4g}"
+
     def to_dict(self):
         return asdict(self)
 

@@ -141,7 +141,7 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                           "range)", UserWarning, stacklevel=2)
         reach = alarm_reach(est)
         if level > reach:  # the edge the status line and the report use: beyond it f_hat is the limit, not the fault
-            warnings.warn(f"this alarm can never be raised: it needs f_hat beyond +-{level:.4g} (the threshold plus "
+            warnings.warn(f"this alarm can never be raised: it needs f_hat beyond {alarm_rule.signed(level)} (the threshold plus "
                           f"the band), but f_hat cannot reach beyond +-{reach:.4g} short of its limit (its range is "
                           f"[{lo:.4g}, {hi:.4g}] with these settings); give a lower --alarm-threshold or a larger "
                           "--injection-gain", UserWarning, stacklevel=2)

@@ -297,7 +297,9 @@ def _settings(spec, forecast):
                                  f"conditions: {cond}"))
     a = spec.alarm
     rows.append(("alarm", "none (no band and no threshold given)" if a is None else
-                 f"threshold ±{a.threshold:.4g} ({a.basis}) on the band's bound nearest zero for "
+                 f"threshold {a.signed(a.threshold, '±')} ({a.basis}"
+                 + {1: "; a positive fault only", -1: "; a negative fault only", 0: ""}[a.side]
+                 + ") on the band's bound nearest zero for "
                  f"{a.persistence_s / 3600:g} valid h; cleared within ±{a.clear:.4g} for {a.clear_s / 3600:g} valid h"))
     if forecast is not None:
         rows.append(("forecast", f"limit {forecast.limit:.4g}; straight line through the daily means of the valid "
