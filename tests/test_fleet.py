@@ -405,7 +405,7 @@ points = "maps/wrong.csv"
     show_command(out, unit="plain", as_json=True, echo=lines.append)
     rule = json.loads(lines[0])["state"]["alarm"]["rule"]
     assert rule == {"threshold": 0.02, "clear": 0.01, "persistence_s": 6 * 3600.0, "clear_s": 6 * 3600.0,
-                    "basis": "given"}
+                    "basis": "given", "side": 0}
     assert load_unit(out / "units" / "mapped.state").spec.alarm.persistence_s == 6 * 3600.0  # the defaults' table
     lines = []
     show_command(out, unit="plain", echo=lines.append)

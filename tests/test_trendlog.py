@@ -476,9 +476,14 @@ def test_identical_duplicates_are_dropped_and_conflicting_ones_refused_or_the_la
         "beside its reading) counted once" in messages
     path = _csv(tmp_path, {"Time": stamps + stamps[1:2], "y": [20.0, 21.0, 22.0, 25.0], "u": [0.1, 0.2, 0.3, 0.2]},
                 "c.csv")
-    with pytest.raises(ValueError, match=r"point 'y' \(column 'y'\) has two different readings at "
+    with pytest.raises(ValueError, match=r"c.csv: point 'y' \(column 'y'\) has two different readings at "
                                          r"2017-09-20 13:01:00-04:00 \(rows 1 and 3: 21 and 25\)"):
         _read(path, _raw())
+    # read as UTC, a building's repeated autumn hour looks like this too: the zone is named as a cause first
+    with pytest.raises(ValueError, match=r"the stamps are read as UTC: if they are a building's local clock "
+                                         r"times.*set \[reading\] time_zone.*if they are UTC, set \[reading\] "
+                                         r"duplicates"):
+        _read(path, _raw(time_zone="UTC"))
     log, _ = _read(path, _raw(duplicates="last"))
     assert log.values["y"].tolist() == [20.0, 25.0, 22.0]
     raw = _raw()  # a converted column: the readings as the file has them, beside the model's values

@@ -615,7 +615,7 @@ def test_fit_warnings_name_a_loud_part_the_pooled_band_hides():
         band = FaultBand(0.038, 0.05, 0.0253, 0.95, 1.5, 0.0, 14 * 8640, 14 * 86400.0, 0.95, parts)
         return SimpleNamespace(errors={"model": {"free_run": 1.0}, "arx": {"free_run": 2.0}}, band=band,
                                reachable=(-0.5, 0.5), tuning=None, model=SimpleNamespace(sample_time_s=10.0),
-                               fold_free_run=(1.1, 1.2, 1.0), saturation=None)
+                               fold_free_run=(1.1, 1.2, 1.0), saturation=None, surrogate=None)
 
     said = fit_warnings(report((0.0215, 0.428, 0.0217, 0.0454)))
     assert len(said) == 1 and "on 1 of the 4 parts of the record the fault-free f_hat alone reached 11.3 times the band" \
@@ -624,6 +624,13 @@ def test_fit_warnings_name_a_loud_part_the_pooled_band_hides():
     short = report((0.02, 0.03))
     short.band = FaultBand(0.038, 0.05, 0.0253, 0.95, 1.5, 0.0, 2 * 8640, 2 * 86400.0, 0.95, (0.02, 0.03))
     assert any("calibrated on only 2 day(s)" in m for m in fit_warnings(short))
+    # without --tune, configured settings that err by more than 15 % of expected_max on the surrogate are said
+    quiet = report((0.0215, 0.07, 0.0217, 0.0454))
+    quiet.surrogate = {"error": 0.14, "score": 0.14, "expected_max": 0.3}
+    assert fit_warnings(quiet) == []
+    quiet.surrogate = {"error": 0.21, "score": 0.21, "expected_max": 0.3}
+    said = fit_warnings(quiet)
+    assert len(said) == 1 and "an RMS error of 21 % of it" in said[0] and "fit --tune" in said[0]
 
 
 def test_fit_without_a_fault_channel_still_reports_errors(coil_train):

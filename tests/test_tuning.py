@@ -132,6 +132,12 @@ def test_cli_tune_beats_the_default_settings(records, tmp_path):
         assert r.exit_code == 0, r.output
         if flags:
             assert "tuned on a surrogate plant" in r.output and "injection_gain" in r.output
+        else:  # the configured settings are scored on the same surrogate, and warned of when they err much
+            m = re.search(r"the configured settings on a surrogate plant \(ramps to \+-0.1 on the held-out "
+                          r"records\): error ([0-9.]+) % of expected_max", r.output)
+            assert m, r.output
+            warned = "with the configured estimator settings, f_hat sizes fault ramps" in r.output
+            assert warned == (float(m.group(1)) > 15.0), r.output
         est = tmp_path / f"{name}.csv"
         r = runner.invoke(main, ["estimate", "--model", str(model), "--data", str(records["test"]), "--out", str(est)])
         assert r.exit_code == 0, r.output
@@ -169,3 +175,8 @@ def test_gain_fault_candidates_keep_the_multiplier_positive():
         assert gains and all(abs(g) * 0.5 <= 0.9 + 1e-12 for g in gains), (em, gains)
     with pytest.raises(ValueError, match="gain"):
         dataclasses.replace(est, injection_gain=3.0)
+
+
+def test_fit_files_names_an_unknown_option(records):
+    with pytest.raises(ValueError, match=r"fit options: unknown \['band_fold'\]; known are tune and .*'band_folds'"):
+        fit_files(V.example_config(PLANT), [records["train"]], options={"band_fold": 2})

@@ -352,6 +352,11 @@ def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, dai
                    "included; the held-out errors and the band then estimate how it does on unseen data.  Not "
                    "used with --validate.  Off by default: on the validation plants it helped on some and hurt on "
                    "others (VALIDATION.md).")
+@click.option("--bias-map/--no-bias-map", default=True, show_default=True,
+              help="Fit a map of the spurious f_hat on the slow operating point to the band's fault-free runs, kept "
+                   "only where it lowers the spurious f_hat of parts of the record it was not fitted on; the "
+                   "monitor then reports f_hat less the map's correction, and the band is calibrated on that "
+                   "(docs/trust.md).  Needs --band-folds > 1 and no --validate.")
 @click.option("--tune", is_flag=True, default=False, show_default=True,
               help="Choose the injection gain, FEF, AaF, sliding surface and relay on a surrogate plant (the "
                    "fitted model with synthetic faults up to [fault] expected_max, on the held-out data); "
@@ -360,8 +365,8 @@ def _simulate_trend_log(design, fault_name, days, seed, out_path, plot_path, dai
               help="The unit's mapping file (.toml or .csv): role or model column -> the trend log's point name; "
                    "kept with the model (docs/trend-logs.md).  Default: none (the points are named like the "
                    "columns or their roles).")
-def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, band_folds, refit_whole, tune,
-        points_path):
+def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, refine, band_folds, refit_whole,
+        bias_map, tune, points_path):
     """Identify a fuzzy relational model from data files and check it on held-out data.
 
     Batch least squares (Eq. 4), a linear ARX yardstick, free-run refinement (from the least-squares
@@ -388,7 +393,8 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
 
                 cfg, report = fit_files(config_path, data_paths, validate_paths,
                                         {"validation_fraction": validation_fraction, "refine": refine,
-                                         "band_folds": band_folds, "refit_whole": refit_whole, "tune": tune},
+                                         "band_folds": band_folds, "refit_whole": refit_whole, "tune": tune,
+                                         "bias_map": bias_map},
                                         progress, points=points_path)
         except ValueError as err:  # FaultChannelError among them
             _echo_warnings(caught)
@@ -429,8 +435,8 @@ def _echo_warnings(caught):
               help="Data to estimate on, .csv or .parquet, with the columns the model was fitted on (a true-fault "
                    "column is optional).")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default="estimates.csv", show_default=True,
-              help="Estimates per sample (.csv or .parquet): t_s, f_hat, stage, residual, y, y_hat, filled "
-                   "[, fault]; a PNG beside it.")
+              help="Estimates per sample (.csv or .parquet): t_s, f_hat, stage, residual (y - y_hat), y, "
+                   "filled, valid, f_hat_lo, f_hat_hi, at_limit [, fault]; a PNG beside it.")
 @click.option("--online", "online", default=None,
               help="On-line learning (OLFES) schedule: once-only, weekly, two-week, or MI_DAYS,FE_DAYS. "
                    "Default: none (fault estimation only, the model is not changed).")
@@ -730,7 +736,8 @@ def monitor_show(state_path, as_json):
         click.echo(f"  WARNING: f_hat is at the edge of its reachable range [{reach[0]:.4g}, {reach[1]:.4g}]: the "
                    "estimator's limit, not the fault's size")
     if _fault_terms(unit.spec).named:
-        click.echo(f"  fault             {_fault_terms(unit.spec).format(f_hat)}")
+        click.echo("  fault             " + ("no valid estimate yet" if s["f_hat_last_valid"] is None else
+                                          _fault_terms(unit.spec).format(f_hat)))
     click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "
                "stages done)")
     click.echo(f"  samples seen      {s['samples']:,} ({s['days_seen']:.2f} days)")
@@ -743,10 +750,17 @@ def monitor_show(state_path, as_json):
     trust = s["spec"].get("trust")
     if s["valid_fraction"] is not None:
         click.echo(f"  valid             {100 * s['valid_fraction']:.0f} % of the samples")
+    if s.get("beyond_trained") and s["valid_samples"]:
+        click.echo("  extrapolated      valid samples beyond the range the fit's fault-free data covered (the model "
+                   "extrapolates there): " + ", ".join(f"{c} {k:,} ({100 * k / s['valid_samples']:.1f} % of the valid)"
+                                                       for c, k in s["beyond_trained"].items()))
     if trust and trust.get("band"):
         h = trust["band"]["half_width"]
         verdict = "a fault: outside the band" if abs(f_hat) > h else "inside the band: no fault detectable"
         click.echo(f"  band              +-{h:.4g} (calibrated on fault-free data): {verdict}")
+        if trust.get("bias_map"):
+            click.echo(f"  bias map          f_hat is the estimator's less the model's error mapped at fit (it "
+                       f"lowered the spurious f_hat by {100 * trust['bias_map']['gain']:.0f} % on unseen data)")
     band_hw = trust["band"]["half_width"] if trust and trust.get("band") else None
     _echo_alarm(s.get("alarm"), when, band_hw)
     if s.get("forecast") is not None:
@@ -1008,7 +1022,9 @@ def reproduce(study, out_dir, smoke):
                    "expected_max), or with the configurations' settings as written.")
 @click.option("--refit-whole", is_flag=True, default=False, show_default=True,
               help="Fit as 'fit --refit-whole' does (the kept model refitted on the whole training record).")
-def validate(plants, days, train_days, out_dir, smoke, tune, refit_whole):
+@click.option("--bias-map/--no-bias-map", default=True, show_default=True,
+              help="Fit as 'fit --bias-map' does (the fit may keep a map of the spurious f_hat), or without it.")
+def validate(plants, days, train_days, out_dir, smoke, tune, refit_whole, bias_map):
     """The validation study: each validation plant fitted with its example configuration on a fault-free
     record, then estimated (FE alone and OLFES two-week) on a faulty record and on its fault-free twin; RMSE
     against the truth, valid time, band, band coverage on the twin, saturation, against the project's validation
@@ -1023,7 +1039,8 @@ def validate(plants, days, train_days, out_dir, smoke, tune, refit_whole):
                                  param_hint="--plant")
     base = {**ValidationSettings().to_dict(), **(SMOKE if smoke else {})}
     base.update({k: v for k, v in (("days", days), ("train_days", train_days)) if v is not None})
-    settings = ValidationSettings(**{**base, "plants": tuple(plants) or None, "tune": tune, "refit_whole": refit_whole})
+    settings = ValidationSettings(**{**base, "plants": tuple(plants) or None, "tune": tune, "refit_whole": refit_whole,
+                                     "bias_map": bias_map})
     result = run_validation(settings, progress=lambda name: click.echo(f"{name} ...", err=True))
     paths = result.save(out_dir)
     png = plot_validation(result, Path(out_dir) / "validation.png")

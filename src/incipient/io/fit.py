@@ -127,6 +127,15 @@ def fit_files(config_path, data_paths, validate_paths=(), options=None, progress
     extra = tuple(dict.fromkeys(c.column for c in conditions))
     opts = dict(options or {})
     tune = _tune_spec(cfg) if opts.pop("tune", False) else None
+    if tune is None and "settings_check" not in opts and cfg.has_fault and \
+            cfg.raw["fault"].get("expected_max") is not None:  # score the configured settings for it
+        opts["settings_check"] = _tune_spec(cfg)
+    from dataclasses import fields
+
+    unknown = sorted(set(opts) - {f.name for f in fields(FitOptions)})
+    if unknown:
+        raise ValueError(f"fit options: unknown {unknown}; known are tune and "
+                         f"{sorted(f.name for f in fields(FitOptions) if f.name != 'tune')}")
     opt = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"],
                      settle_start_multiple=v["settle_start_multiple"],
                      settle_restart_multiple=v["settle_restart_multiple"], conditions=conditions, tune=tune, **opts)
@@ -167,13 +176,16 @@ MIN_BAND_DAYS = 7.0
 FOLD_SPREAD = 5.0
 #: ... and when one part's own quantile of fault-free |f_hat| exceeds the band's half-width this many times
 LOUD_PART = 2.0
+#: ... when, without --tune, the configured settings' surrogate error exceeds this share of expected_max
+SURROGATE_ERROR = 0.15
 
 
 def fit_warnings(report):
     """What in a :class:`~incipient.trust.fitting.FitReport` makes its model or band fragile, one sentence
     each (``fit_files`` issues them as :class:`~incipient.trust.TrustWarning`): a fuzzy model no better than
-    the ARX yardstick in free run; a band at least half of the range f̂ can reach; a tuned estimator that errs
-    by more than half of ``expected_max`` on the surrogate; a band from less than :data:`MIN_BAND_DAYS` of
+    the ARX yardstick in free run; a band at least half of the range f̂ can reach; configured (untuned)
+    settings that err by more than :data:`SURROGATE_ERROR` of ``expected_max`` on the surrogate, or tuned ones by
+    more than half of it; a band from less than :data:`MIN_BAND_DAYS` of
     valid estimates; folds whose free-run errors differ more than :data:`FOLD_SPREAD`-fold; a part of the
     record whose own fault-free f̂ is :data:`LOUD_PART` times the band or more (the pooled band hides it); f̂
     at its limit on the held-out data."""
@@ -190,6 +202,13 @@ def fit_warnings(report):
             band.half_width >= 0.5 * (report.reachable[1] - report.reachable[0]) / 2:
         out.append(f"the band (+-{band.half_width:.4g}) is at least half of the range f_hat can reach "
                    f"{report.reachable}: few faults can leave it; raise injection_gain or improve the model")
+    sur = report.surrogate
+    if sur is not None and sur["error"] > SURROGATE_ERROR:
+        out.append(f"with the configured estimator settings, f_hat sizes fault ramps to expected_max "
+                   f"({sur['expected_max']:g}) on a surrogate plant (the model with synthetic faults) with an RMS "
+                   f"error of {100 * sur['error']:.0f} % of it; on real data the error is larger (the surrogate "
+                   "shares the model's response to the fault): fit --tune chooses the injection gain, filters and "
+                   "surface for expected_max (settings you give are kept)")
     if report.tuning is not None and report.tuning.error > 0.5:
         out.append(f"even the tuned estimator errs by {100 * report.tuning.error:.0f} % of expected_max "
                    f"({report.tuning.expected_max:g}) on the surrogate plant: this model cannot size faults of that "
@@ -257,6 +276,11 @@ def report_lines(report, output_span, terms=None):
                      f"{100 * t.error:.1f} % of expected_max (score with the saturation penalty {100 * t.score:.1f} %; "
                      f"configured settings {100 * t.start_score:.1f} %)")
         lines += [f"    {r}" for r in t.reasons]
+    elif report.surrogate is not None:
+        sur = report.surrogate
+        lines.append(f"  the configured settings on a surrogate plant (ramps to +-{sur['expected_max']:g} on the "
+                     f"held-out records): error {100 * sur['error']:.1f} % of expected_max (fit --tune searches "
+                     "for better ones)")
     if report.reachable is not None:
         lines.append(f"  f_hat can reach [{report.reachable[0]:.4g}, {report.reachable[1]:.4g}]"
                      f"{user(report.reachable[1])}")
@@ -278,5 +302,11 @@ def report_lines(report, output_span, terms=None):
                          + ", ".join(f"{q:.3g}" for q in b.part_quantiles)
                          + (f"; their free-run RMSE {e['model']['free_run']:.3g}, "
                             + ", ".join(f"{r:.3g}" for r in report.fold_free_run) if report.fold_free_run else ""))
+    if report.bias_map is not None:
+        m = report.bias_map
+        lines.append(f"  bias map kept: f_hat is reported less a map of the model's error on the slow operating point "
+                     f"(inputs {', '.join(m.columns)} low-passed over {m.tau_s / 3600:.3g} h); on parts of the record "
+                     f"it was not fitted on it lowered the spurious f_hat by {100 * m.gain:.0f} %, and the band is "
+                     "calibrated on f_hat so corrected")
     lines += [f"  note: {n}" for n in report.notes]
     return lines

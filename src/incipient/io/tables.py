@@ -42,6 +42,11 @@ def time_seconds(values, name):
     zone-aware column in UTC, a zone-free one taken as UTC); anything else is an error naming the column."""
     import numpy as np
 
+    tz = getattr(getattr(values, "dtype", None), "tz", None)  # a zone-aware pandas column (or index)
+    if tz is not None:
+        import pandas as pd
+
+        values = pd.Series(values).dt.tz_convert("UTC").dt.tz_localize(None).to_numpy()
     a = np.asarray(values)
     if np.issubdtype(a.dtype, np.datetime64):
         return a.astype("datetime64[ns]").astype(np.int64) / 1e9

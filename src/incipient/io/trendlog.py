@@ -402,6 +402,10 @@ def _dedupe(t_ns, v, rows, name, point, rule, zone, cells=None):
         try:  # in the hour the clocks go back, the order of the rows tells its two passes apart
             when.tz_localize(None).tz_localize(zone, ambiguous="raise")
             advice = "set [reading] duplicates = \"last\" to keep the later row"
+            if str(zone).upper() in ("UTC", "ETC/UTC", "GMT", "ETC/GMT", "Z"):
+                advice = (f"the stamps are read as {zone}: if they are a building's local clock times, the hour "
+                          "its clocks go back comes twice, so set [reading] time_zone (monitor start "
+                          "--time-zone) to its zone; if they are UTC, " + advice)
         except Exception:  # noqa: BLE001 - pandas' AmbiguousTimeError (its module varies with the version)
             advice = ("this is the hour the clocks go back, which comes twice: its stamps are told apart by the "
                       "order of the rows, so the file's rows must be in the order they were logged, oldest first "
@@ -599,8 +603,11 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
             v = convert(v, unit, col["model_unit"], name, col.get("density_kg_m3"))
         converted = unit is not None and col.get("model_unit") is not None
         logged[name] = np.unique(t_all[rows][_written(raw_values)])  # cells with something in them
-        t, v, rows, n_dup = _dedupe(t_all[rows], v, rows + row0, name, available[key], reading["duplicates"], zone,
-                                    raw_values if converted else None)
+        try:
+            t, v, rows, n_dup = _dedupe(t_all[rows], v, rows + row0, name, available[key], reading["duplicates"],
+                                        zone, raw_values if converted else None)
+        except ValueError as err:
+            raise ValueError(f"{source}: {err}") from None
         dropped += n_dup
         series[name], cells[name] = (t, v), counts
     _check_interval(logged, required, columns, found, dt, source)

@@ -59,7 +59,9 @@ class FaultMonitor:
         from ..io.trendlog import reading_settings, uses_trend_log
 
         cfg = spec.config or {}
-        self._zone = str(reading_settings(cfg)["time_zone"]) if uses_trend_log(cfg) else None  # a trend log's unit
+        log = uses_trend_log(cfg)
+        self._zone = str(reading_settings(cfg)["time_zone"]) if log else None  # a trend log's unit
+        self._log_time = str(reading_settings(cfg)["time_column"]) if log else None
 
     def _when(self, t_s):
         """A time for a message: the unit's local time first where its trend logs name a zone, then UTC."""
@@ -87,6 +89,13 @@ class FaultMonitor:
         t = None
         if spec.time_column in cols:
             t = time_seconds(table[spec.time_column], spec.time_column)
+        elif self._log_time is not None and self._log_time in cols:  # a trend log's file passed in as read
+            raise ValueError(f"the data hold the trend log's time column {self._log_time!r}, but the monitor takes "
+                             f"its times from column {spec.time_column!r} (seconds or datetimes since 1970 UTC); "
+                             "without it the rows would be taken as consecutive samples and the dates lost. Read "
+                             "the file as the unit does (incipient.monitor.unit.update_unit, or "
+                             "incipient.io.trendlog.read_trend_log(...).table()), or give the times as "
+                             f"{spec.time_column!r}")
         self._check_ranges(names[:1 + len(spec.inputs)], data, t)
         truth = None
         if spec.truth_column is not None:
@@ -255,7 +264,10 @@ class FaultMonitor:
         n_in = len(spec.inputs)
         max_fill = int(np.floor(spec.max_gap_s / dt + 1e-9))
         est_state, lstate = state.estimator, state.learning
-        last_row, f_last, f_valid = state.last_row, state.f_hat, state.f_hat_valid
+        last_row, f_valid = state.last_row, state.f_hat_valid
+        f_last = state.f_hat if state.f_hat_model is None else state.f_hat_model  # the estimator's own
+        bmap = None if trust is None else trust.bias_map
+        bias_z, bias_held, f_out = state.bias_z, state.bias_held, state.f_hat
         settled_from = state.settled_from_s
         n_valid = 0
         # split the rows into segments at the long gaps; bridge the short ones
@@ -265,7 +277,7 @@ class FaultMonitor:
         bounds = [0, *breaks.tolist(), len(t)]
         parts, updates, events = [], [], []
         n_filled = n_restarts = n_off = 0
-        beyond = set()
+        beyond = {}
         for a, b in zip(bounds[:-1], bounds[1:]):
             if a == b:
                 continue
@@ -284,6 +296,7 @@ class FaultMonitor:
                     n_restarts += 1
                     lstate = _restart_learning(lstate)
                     f0 = f_last
+                bias_z = None  # the map's filters start again at the first row, as the estimator does
                 est = learning.estimator if lstate.model is learning.estimator.model else \
                     learning.estimator.with_model(lstate.model)
                 est_state = est.initial_state(seg[0, 0], seg[0, 1:1 + n_in], seg_t[0], f_hat0=f0)
@@ -306,16 +319,23 @@ class FaultMonitor:
                     since = np.maximum.accumulate(np.where(off, seg_t, -np.inf)) + trust.settle_restart_s
                     out["valid"] &= seg_t >= since
                     settled_from = max(settled_from, float(since[-1]))
+            if bmap is not None:  # the reported f_hat: the estimator's less the map's correction
+                held = gate & (out["stage"] == "FE")  # held where the estimator holds f_hat
+                b, bias_z, bias_held = bmap.correction(exog, dt, held, bias_z, bias_held)
+                out["f_hat_model"] = out["f_hat"]
+                out["f_hat"] = out["f_hat"] - b
             n_off += int(off.sum())
             n_valid += int(out["valid"].sum())
-            beyond |= self._beyond_training(seg, out["valid"])
+            for c, k in self._beyond_training(seg, out["valid"]).items():
+                beyond[c] = beyond.get(c, 0) + k
             where = np.flatnonzero(out["valid"])
             if where.size:
                 f_valid = float(out["f_hat"][where[-1]])
             updates += ups
             parts.append((seg_t, seg, seg_truth, filled, out))
             last_row = seg[-1].copy()
-            f_last = float(out["f_hat"][-1])
+            f_last = float(out.get("f_hat_model", out["f_hat"])[-1])
+            f_out = float(out["f_hat"][-1])
         if n_off:
             var = spec.model.variables[spec.output] if hasattr(spec.model, "variables") else None
             rng = "" if var is None else f" [{var.lo:g}, {var.hi:g}]"
@@ -338,16 +358,19 @@ class FaultMonitor:
             raised, alarm = scan_alarms(spec.alarm, dt, result.t_s, result.f_hat, result.f_hat_lo, result.f_hat_hi,
                                         result.valid, state.alarm)
             result = replace(result, alarms=raised)
-        new = MonitorState(est_state, lstate, float(result.t_s[-1] + dt), last_row, f_last,
+        new = MonitorState(est_state, lstate, float(result.t_s[-1] + dt), last_row, f_out,
                            state.n_samples + len(result.t_s), state.n_filled + n_filled,
                            state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1,
-                           settled_from, state.n_valid + n_valid, alarm, f_hat_valid=f_valid)
+                           settled_from, state.n_valid + n_valid, alarm, f_hat_valid=f_valid, bias_z=bias_z,
+                           bias_held=bias_held, f_hat_model=None if bmap is None else f_last,
+                           beyond_trained={c: state.beyond_trained.get(c, 0) + beyond.get(c, 0)
+                                           for c in sorted({*state.beyond_trained, *beyond})})
         return result, new
 
     def _beyond_training(self, seg, valid):
-        """The model's columns (of ``seg``: output, inputs, ...) with valid samples beyond the fault-free data's
-        range by more than :data:`TRAINED_MARGIN` of the column's declared range."""
-        out = set()
+        """{column: valid samples} of the model's columns (of ``seg``: output, inputs, ...) with valid samples
+        beyond the fault-free data's range by more than :data:`TRAINED_MARGIN` of the column's declared range."""
+        out = {}
         if not self._trained or not valid.any():
             return out
         spec = self.spec
@@ -359,7 +382,7 @@ class FaultMonitor:
             lo, hi = self._trained[c]
             v = seg[valid, j]
             if v.min() < lo - m or v.max() > hi + m:
-                out.add(c)
+                out[c] = int(((v < lo - m) | (v > hi + m)).sum())
         return out
 
     @staticmethod

@@ -23,8 +23,9 @@ class MonitorResult(TimeSeriesResult):
     Attributes
     ----------
     t_s, f_hat, stage, residual, y, y_hat, filled : arrays
-        Time (s), fault estimate (held through MI stages), stage ('MI'/'FE'), output error y - ŷ, measured
-        and reconstructed model output, whether the sample was bridged by interpolation.
+        Time (s), fault estimate (held through MI stages; less the bias map's correction where the fit kept
+        one, :mod:`incipient.trust.bias_map`), stage ('MI'/'FE'), output error y - ŷ, measured and
+        reconstructed model output, whether the sample was bridged by interpolation.
     valid : array of bool
         Whether the sample is valid for fault estimation (the fault input has authority, the training
         covered the operating point, the configured conditions hold and the estimator has settled); f̂ is
@@ -32,7 +33,8 @@ class MonitorResult(TimeSeriesResult):
     f_hat_lo, f_hat_hi : arrays
         The band around f̂ calibrated on fault-free data (NaN without one).
     at_limit : array of bool
-        f̂ within 5 % of the edge of the range it can reach (the estimator's limit, not the fault's size).
+        The estimator's f̂ (before a bias map) within 5 % of the edge of the range it can reach (the
+        estimator's limit, not the fault's size).
     fault : array or None
         The true fault, when the data carried it (NaN on bridged samples); ``None`` otherwise.
     updates : list of dict
@@ -87,9 +89,10 @@ class MonitorResult(TimeSeriesResult):
 
         f_hat = cat(lambda p: p[4]["f_hat"])
         lo = hi = limit = None
-        if trust is not None:
-            lo, hi = trust.bounds(f_hat)
-            limit = trust.at_limit(f_hat)
+        if trust is not None:  # the estimator's own f_hat (before a bias map) says where it is at its limit
+            own = cat(lambda p: p[4].get("f_hat_model", p[4]["f_hat"]))
+            lo, hi = trust.bounds(f_hat, own)
+            limit = trust.at_limit(own)
         return cls(
             t_s=cat(lambda p: p[0]), f_hat=f_hat, stage=cat(lambda p: p[4]["stage"]),
             residual=cat(lambda p: p[4]["e"]), y=cat(lambda p: p[1][:, 0]), y_hat=cat(lambda p: p[4]["y_hat"]),

@@ -1,6 +1,6 @@
 """The changing half of a fault monitor: everything it carries from one update to the next, as a value."""
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -44,6 +44,17 @@ class MonitorState:
         f̂ at the last valid sample (the headline estimate; None before the first valid sample).  ``f_hat``
         is the estimator's output at the last sample, which moves on a little where samples are not valid
         (the integration is held, the filters settle).
+    bias_z : ndarray or None
+        With a bias map (:mod:`incipient.trust.bias_map`): its features' filter state after the last sample
+        (None before the first sample and after a restart: the filters start at the next row).
+    bias_held : float
+        The map's correction at the last sample where the estimator's gate was open (held where it is not).
+    f_hat_model : float or None
+        The estimator's own f̂ at the last sample, before the bias map (None: ``f_hat``, there being no map);
+        a restart holds it.
+    beyond_trained : dict
+        Per model column, the valid samples so far that lay beyond the range the fit's fault-free data
+        covered (by more than the monitor's ``TRAINED_MARGIN``): where the model extrapolated.
     """
 
     estimator: object
@@ -61,6 +72,10 @@ class MonitorState:
     alarm: AlarmState = AlarmState()
     cov_last: dict | None = None
     f_hat_valid: float | None = None
+    bias_z: np.ndarray | None = None
+    bias_held: float = 0.0
+    f_hat_model: float | None = None
+    beyond_trained: dict = field(default_factory=dict)
 
     @property
     def stage(self):
@@ -83,4 +98,5 @@ class MonitorState:
                 "dropped_rows": int(self.n_dropped), "updates": int(self.seq), "valid_samples": int(self.n_valid),
                 "valid_fraction": float(self.n_valid / self.n_samples) if self.n_samples else None,
                 "alarm_state": self.alarm.to_dict(),
-                "f_hat_last_valid": None if self.f_hat_valid is None else float(self.f_hat_valid)}
+                "f_hat_last_valid": None if self.f_hat_valid is None else float(self.f_hat_valid),
+                "beyond_trained": dict(self.beyond_trained)}

@@ -172,7 +172,9 @@ class UnitReport:
                 "covered_fraction": len(self.t_s) * dt / span, "filled_samples": int(s["filled_samples"]),
                 "restarts": int(s["restarts"]), "dropped_rows": int(s["dropped_rows"]),
                 "valid_fraction": float(self.valid.mean()), "days_with_data": int(days.size),
-                "days_mostly_valid": int((frac >= 0.5).sum())}
+                "days_mostly_valid": int((frac >= 0.5).sum()),
+                "beyond_trained": {c: (int(k), k / max(1, int(self.valid.sum())))
+                                   for c, k in (s.get("beyond_trained") or {}).items()}}
 
     def to_dataframe(self):
         """The history the report shows, one row per sample."""
@@ -295,6 +297,11 @@ def _settings(spec, forecast):
         cond = ", ".join(spec.trust.rule.to_dict().get("conditions") or []) or "none"
         rows.append(("validity", f"authority, coverage (min {spec.trust.rule.min_coverage:g}), settling; "
                                  f"conditions: {cond}"))
+        m = spec.trust.bias_map
+        if m is not None:
+            rows.append(("bias map", f"f̂ less the model's error mapped on {', '.join(m.columns)} (low-passed over "
+                                     f"{m.tau_s / 3600:.3g} h), fitted on fault-free data at fit: it lowered the "
+                                     f"spurious f̂ of data it was not fitted on by {100 * m.gain:.0f} %"))
     a = spec.alarm
     rows.append(("alarm", "none (no band and no threshold given)" if a is None else
                  f"threshold {a.signed(a.threshold, '±')} ({a.basis}"

@@ -28,6 +28,8 @@ as written.  Metrics (all over the valid samples from ``skip_days`` on):
 - ``twin_days_inside``: share of the twin's days (with valid samples) whose mean f_hat lies inside the band;
 - ``last_week_detected``: share of the faulty run's valid samples of the last 7 days with the band
   excluding zero on the fault's side (f_hat_lo > 0 for a positive fault);
+- ``bias_map_gain``: the share by which the bias map the fit kept lowered the spurious f_hat of parts of the
+  training record it was not fitted on (NaN: no map kept; ``bias_map_note`` says why);
 - the fit's held-out free-run RMSE of least squares, of the refined model, of the ARX start (refined) when
   it was tried, of the model kept (and which start it came from) and of the ARX yardstick; the settings
   ``--tune`` chose and its surrogate score.
@@ -68,8 +70,9 @@ class ValidationSettings:
     """What the study runs: ``days`` of test record (and of its twin), ``train_days`` of fault-free
     training record, the seeds, the OLFES schedule, the days skipped before scoring, the plants (None:
     all), the samples kept per plotted series (every ``plot_every``-th), whether the fit chooses the
-    estimator's settings (``tune``, as ``fit --tune``; default True) and whether the kept model is refitted on
-    the whole training record (``refit_whole``, as ``fit --refit-whole``; default False)."""
+    estimator's settings (``tune``, as ``fit --tune``; default True), whether the kept model is refitted on
+    the whole training record (``refit_whole``, as ``fit --refit-whole``; default False) and whether the fit
+    may keep a bias map (``bias_map``, as ``fit --bias-map``; default True)."""
 
     days: float = 56.0
     train_days: float = 28.0
@@ -81,6 +84,7 @@ class ValidationSettings:
     plot_every: int = 10
     tune: bool = True
     refit_whole: bool = False
+    bias_map: bool = True
 
     def to_dict(self):
         return asdict(self)
@@ -289,7 +293,8 @@ def _plant(name, s, work):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            cfg, report = fit_files(config, [train], options={"tune": s.tune, "refit_whole": s.refit_whole})
+            cfg, report = fit_files(config, [train], options={"tune": s.tune, "refit_whole": s.refit_whole,
+                                                             "bias_map": s.bias_map})
         except ValueError as err:  # the fault-channel check among them
             row["status"] = f"fit refused: {type(err).__name__}: {' '.join(str(err).split())}"
             row["warnings"] = sorted({str(w.message) for w in caught})
@@ -312,7 +317,9 @@ def _plant(name, s, work):
                channel_weak=math.nan if report.channel is None else float(report.channel.fraction_weak),
                band_half_width=math.nan if report.band is None else float(report.band.half_width),
                band_fit_coverage=math.nan if report.band is None else float(report.band.coverage),
-               fit_valid_fraction=math.nan if report.valid_fraction is None else float(report.valid_fraction))
+               fit_valid_fraction=math.nan if report.valid_fraction is None else float(report.valid_fraction),
+               bias_map_gain=math.nan if report.bias_map is None else float(report.bias_map.gain),
+               bias_map_note=next((n for n in report.notes if n.startswith("bias map")), ""))
     runs, notes = {}, []
     for label, path, sched in (("fe", test, None), ("twin", twin, None), ("olfes", test, s.schedule),
                                ("olfes_twin", twin, s.schedule)):

@@ -32,8 +32,9 @@ from .band import calibrate_band
 from .channel import check_fault_channel
 from .folds import _length, _take, fold_runs, refit_like
 from .saturation import reachable_range, saturation_report
-from .tuning import tune_estimator
-from .validity import ValidityRule, record_validity, settling_times
+from .tuning import surrogate_error, tune_estimator
+from .bias_map import judge_bias_map
+from .validity import ValidityRule, record_validity, settling_times, time_constants_s
 
 __all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record", "FIT_PHASES",
            "trained_ranges"]
@@ -69,6 +70,13 @@ class FitOptions:
         (False)
     tune : a :class:`~.tuning.TuneSpec` to choose the estimator's settings on held-out data (None: as
         configured)
+    bias_map : fit a map of the spurious f_hat on the slow operating point to the band's fault-free runs and
+        keep it where it lowers the spurious f_hat of parts of the record it was not fitted on
+        (:mod:`.bias_map`); the band is then calibrated on the corrected f_hat.  Needs the band's folds
+        (``band_folds`` > 1, no separate validation record) (True)
+    settings_check : without ``tune``, a :class:`~.tuning.TuneSpec` whose ``expected_max`` the configured
+        settings are scored for on the same surrogate plant (:func:`~.tuning.surrogate_error`; the report's
+        ``surrogate``) (None: not scored)
     """
 
     validation_fraction: float = 0.25
@@ -86,6 +94,8 @@ class FitOptions:
     conditions: tuple = ()
     refit_whole: bool = False
     tune: object = None
+    bias_map: bool = True
+    settings_check: object = None
 
     def __post_init__(self):
         in_range("validation_fraction", self.validation_fraction, 0.0, 0.9)
@@ -118,6 +128,8 @@ class FitReport:
     refit_whole: bool = False
     notes: list = field(default_factory=list)
     trained_ranges: dict = field(default_factory=dict)
+    bias_map: object = None
+    surrogate: dict | None = None
 
     def trust_dict(self):
         return {
@@ -136,6 +148,8 @@ class FitReport:
             "fold_free_run": list(self.fold_free_run),
             "refit_whole": self.refit_whole,
             "trained_ranges": {k: list(v) for k, v in self.trained_ranges.items()},
+            "bias_map": None if self.bias_map is None else self.bias_map.to_dict(),
+            "surrogate": self.surrogate,
         }
 
 
@@ -322,6 +336,8 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
                 raise ValueError("--tune needs a single-rate estimator")
             estimator, tuning = tune_estimator(estimator, rule, held, opt.tune)
             report["tuning"] = tuning
+        elif opt.settings_check is not None and held and estimator.substeps == 1:
+            report["surrogate"] = surrogate_error(estimator, rule, held, opt.settings_check)
         rng = reachable_range(estimator)
         report.update(channel=channel, rule=rule, reachable=rng, estimator=estimator)
         step(FIT_PHASES[5])
@@ -331,6 +347,7 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
             valid = np.concatenate([r[2] for r in runs])
             report["valid_fraction"] = float(valid.mean())
             band_runs = [r[:3] for r in runs]
+            band_records = list(held)
             band_parts = [0] * len(band_runs)  # the held-out part (its segments' blocks) is part 0
             if opt.band_folds > 1 and validation is None:
                 def check(m, tr):  # a fold's model with the channel reversed is another estimator: left out
@@ -342,10 +359,16 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
                     template, segments, estimator, rule, opt, start_name, kept, run_on_record,
                     (lambda tr: condition_masks(tr, opt.conditions, L)) if opt.conditions else None,
                     lambda m, h: free_run_rmse(m, h, condition_masks(h, opt.conditions, L)), check)
-                band_runs += more
+                band_runs += [r[:3] for r in more]
+                band_records += [r[3] for r in more]
                 band_parts += folds
                 notes += fold_notes
                 report["fold_free_run"] = scores
+                if opt.bias_map:  # its features are the inputs only, so a fault on the output is not one
+                    bmap, band_runs, said = judge_bias_map(model, time_constants_s(estimator.fef), band_runs,
+                                                           band_records, band_parts, opt.band_level)
+                    report["bias_map"] = bmap
+                    notes.append(said)
             try:
                 report["band"] = calibrate_band(band_runs, opt.band_level, opt.band_factor, band_parts)
             except ValueError as err:

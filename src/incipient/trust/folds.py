@@ -89,9 +89,9 @@ def fold_runs(template, segments, estimator, rule, opt, start, refined, run, ref
     by :func:`refit_like` (``refit_masks(train)``: the refinement's masks, None: every sample counts).
     ``check(model, train)`` may refuse a fold's model (raising ``ValueError``, e.g. the fault channel's
     check: a fold whose channel came out reversed would measure another estimator's error).  Returns
-    (runs, folds, scores, notes): a list of (t_s, f_hat, valid) per block and the fold of each (1, 2, ...);
+    (runs, folds, scores, notes): a list of (t_s, f_hat, valid, record) per block and the fold of each (1, 2, ...);
     per fold that ran ``score(model, held)`` (e.g. the held-out free-run error; empty without ``score``);
-    what was left out and why."""
+    what was left out and why.  Each run also carries its held-out record: (t_s, f_hat, valid, record)."""
     runs, folds, scores, notes = [], [], [], []
     n = fold_count(opt.validation_fraction, opt.band_folds)
     if n < opt.band_folds:
@@ -114,6 +114,6 @@ def fold_runs(template, segments, estimator, rule, opt, start, refined, run, ref
             scores.append(float(score(model, held)))
         est = estimator.with_model(model)
         for h in held:
-            runs.append(tuple(run(est, rule, h)[:3]))
+            runs.append((*run(est, rule, h)[:3], h))
             folds.append(j)
     return runs, folds, scores, notes

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .band import FaultBand
+from .bias_map import BiasMap
 from .saturation import at_limit, limit_sides, reachable_range
 from .validity import ValidityRule, settling_times, validity_with_history
 
@@ -16,18 +17,20 @@ __all__ = ["EstimateTrust"]
 class EstimateTrust:
     """The validity rule, the band calibrated on fault-free data (None when it was not, or was for other
     estimator settings) and f_hat's reachable range; settling times in seconds (after a start, after a
-    restart with f_hat held)."""
+    restart with f_hat held); the bias map the band was calibrated with (:mod:`.bias_map`; None: f_hat
+    as the estimator gives it).  The map stands and falls with the band: both are the fitted settings'."""
 
     rule: ValidityRule
     band: FaultBand | None
     reachable: tuple
     settle_start_s: float
     settle_restart_s: float
+    bias_map: BiasMap | None = None
 
     @classmethod
-    def for_estimator(cls, estimator, rule, band=None):
+    def for_estimator(cls, estimator, rule, band=None, bias_map=None):
         start, restart = settling_times(estimator, rule)
-        return cls(rule, band, reachable_range(estimator), start, restart)
+        return cls(rule, band, reachable_range(estimator), start, restart, None if band is None else bias_map)
 
     @classmethod
     def from_fit(cls, trust, estimator):
@@ -48,17 +51,18 @@ class EstimateTrust:
         stored = trust.get("reachable")
         if band is not None and (stored is None or not np.allclose(stored, reachable_range(estimator))):
             band = None
-        return cls.for_estimator(estimator, rule, band)
+        return cls.for_estimator(estimator, rule, band, _bias_map(trust))
 
     def to_dict(self):
         return {"rule": self.rule.to_dict(), "band": None if self.band is None else self.band.to_dict(),
-                "reachable": list(self.reachable)}
+                "reachable": list(self.reachable),
+                "bias_map": None if self.bias_map is None else self.bias_map.to_dict()}
 
     @classmethod
     def from_dict(cls, d, estimator):
         rule = ValidityRule.from_dict(d["rule"])
         band = None if d.get("band") is None else FaultBand.from_dict(d["band"])
-        return cls.for_estimator(estimator, rule, band)
+        return cls.for_estimator(estimator, rule, band, _bias_map(d))
 
     def gate(self, model, y, exog, prefix_y, prefix_exog, extra):
         """The estimator's gate over rows ``y`` (N,), ``exog`` (N, n_inputs) after the lag history
@@ -69,16 +73,21 @@ class EstimateTrust:
     def at_limit(self, f_hat):
         return at_limit(f_hat, self.reachable)
 
-    def bounds(self, f_hat):
-        """(f_hat_lo, f_hat_hi): f_hat -+ the band's half-width, NaN without a band.  Where f_hat sits at an
-        edge of its reachable range (:meth:`at_limit`) the band is open on that side (+-inf): the estimate is
-        the estimator's limit there, so the fault is at least f_hat_lo (at the upper edge) and nothing bounds
-        it above."""
+    def bounds(self, f_hat, f_hat_model=None):
+        """(f_hat_lo, f_hat_hi): f_hat -+ the band's half-width, NaN without a band.  Where the estimator's
+        own f_hat (``f_hat_model``, before the bias map; default ``f_hat``) sits at an edge of its reachable
+        range (:meth:`at_limit`) the band is open on that side (+-inf): the estimate is the estimator's limit
+        there, so the fault is at least f_hat_lo (at the upper edge) and nothing bounds it above."""
         if self.band is None:
             nan = np.full(len(f_hat), np.nan)
             return nan, nan
         lo, hi = self.band.bounds(f_hat)
-        low, high = limit_sides(f_hat, self.reachable)
+        low, high = limit_sides(f_hat if f_hat_model is None else f_hat_model, self.reachable)
         lo[low] = -np.inf
         hi[high] = np.inf
         return lo, hi
+
+
+def _bias_map(d):
+    m = (d or {}).get("bias_map")  # absent in models and units written before the map
+    return None if m is None else BiasMap.from_dict(m)

@@ -44,7 +44,7 @@ from ..units import HOUR_S
 from .saturation import at_limit, reachable_range
 from .validity import record_validity, settling_times
 
-__all__ = ["TuneSpec", "TuneReport", "tune_estimator", "apply_fault", "TUNABLE"]
+__all__ = ["TuneSpec", "TuneReport", "tune_estimator", "surrogate_error", "apply_fault", "TUNABLE"]
 
 #: the settings --tune may choose, named as in the configuration ([fault] injection_gain, [estimator] ...)
 TUNABLE = ("injection_gain", "fef_tau_s", "aaf_tau_s", "c1", "relay")
@@ -307,6 +307,23 @@ def _round(value):
     if isinstance(value, list):
         return [_round(v) for v in value]
     return float(f"{value:.6g}")
+
+
+def surrogate_error(estimator, rule, records, spec):
+    """The configured settings' score on the surrogate plant, without a search (what plain ``incipient fit``
+    reports when ``[fault] expected_max`` is given): {'error': the RMS error of f_hat as a share of
+    ``expected_max`` over the three scenarios' valid samples once the estimator has settled, 'score': with
+    the saturation penalty, 'expected_max'}; None when the held-out records are too short to settle in."""
+    model = estimator.model
+    eval_from_s = settling_times(estimator, rule)[0]
+    shortest_s = min(len(np.asarray(r[model.output])) for r in records) * model.sample_time_s
+    if not records or eval_from_s >= 0.8 * shortest_s:
+        return None
+    score, rmse = _score(estimator, rule, _cases(model, estimator, rule, records, spec), spec.expected_max,
+                         eval_from_s)
+    if not np.isfinite(score):
+        return None
+    return {"error": float(rmse["error"]), "score": float(score), "expected_max": float(spec.expected_max)}
 
 
 def tune_estimator(estimator, rule, records, spec, progress=None):

@@ -1,0 +1,255 @@
+"""The bias map: a correction of f_hat fitted on fault-free data, judged on parts it did not see, carried
+exactly by the monitor's state."""
+
+import math
+
+import numpy as np
+import pytest
+
+from incipient.trust.bias_map import MIN_GAIN, BiasMap, judge_bias_map, map_features
+
+DAY = 86_400.0
+
+
+class _Var:
+    def __init__(self, lo, hi):
+        self.lo, self.hi = lo, hi
+
+
+class _Model:
+    """What the map needs of a model: input names, their ranges, the sample time."""
+    input_names = ("a", "b")
+    variables = {"a": _Var(0.0, 1.0), "b": _Var(-10.0, 10.0)}
+    sample_time_s = 60.0
+
+
+def test_features_continue_exactly_from_their_state_and_the_correction_is_held_where_the_gate_is_shut():
+    rng = np.random.default_rng(0)
+    exog = np.column_stack([rng.uniform(0, 1, 500), rng.uniform(-10, 10, 500)])
+    m = BiasMap(("a", "b"), (0.0, -10.0), (1.0, 10.0), 1800.0, (0.1, 0.5, -0.2, 0.3, 0.05))
+    whole, z_end = m.features(exog, 60.0)
+    first, z = m.features(exog[:123], 60.0)
+    second, z2 = m.features(exog[123:], 60.0, z)
+    np.testing.assert_array_equal(np.vstack([first, second]), whole)
+    np.testing.assert_array_equal(z2, z_end)
+    assert whole[0, 1] == pytest.approx(exog[0, 0]) and whole[0, 3] == pytest.approx(0.5 + exog[0, 1] / 20)
+    gate = rng.uniform(size=500) > 0.3
+    gate[:5] = False
+    b, _, last = m.correction(exog, 60.0, gate, held=0.7)
+    free = whole @ np.asarray(m.coef)
+    assert np.all(b[:5] == 0.7)  # before the first open gate: the value carried in
+    np.testing.assert_allclose(b[gate], free[gate], rtol=0, atol=1e-14)
+    shut = np.flatnonzero(~gate[5:]) + 5
+    np.testing.assert_array_equal(b[shut], b[shut - 1])  # held from the sample before
+    b1, z, h = m.correction(exog[:200], 60.0, gate[:200], held=0.7)
+    b2, _, h2 = m.correction(exog[200:], 60.0, gate[200:], z, h)
+    np.testing.assert_array_equal(np.concatenate([b1, b2]), b)
+    assert h2 == last == b[-1]
+    assert BiasMap.from_dict(m.to_dict()) == m
+
+
+def _records(seed, n_parts=4, n=3000, signal=1.0):
+    """Fault-free runs whose f_hat is ``signal`` x a function of the slow input 'a', plus noise."""
+    rng = np.random.default_rng(seed)
+    runs, records, parts = [], [], []
+    for p in range(n_parts):
+        a = np.clip(0.5 + 0.4 * np.sin(np.arange(n) * 2 * math.pi / (n / 2.3) + p) + 0.02 * rng.standard_normal(n), 0, 1)
+        b = rng.uniform(-10, 10, n)
+        z, _ = map_features(np.column_stack([a, b]), (0, -10), (1, 10), math.exp(-60.0 / 3600.0))
+        f = signal * (0.3 * z[:, 1] - 0.4 * z[:, 2]) + 0.01 * rng.standard_normal(n)
+        runs.append((np.arange(n) * 60.0, f, np.ones(n, bool)))
+        records.append({"a": a, "b": b})
+        parts.append(p)
+    return runs, records, parts
+
+
+def test_a_map_that_explains_the_spurious_f_hat_is_kept_and_the_runs_corrected_out_of_part():
+    runs, records, parts = _records(1)
+    bmap, corrected, note = judge_bias_map(_Model(), 3600.0, runs, records, parts)
+    assert bmap is not None and note.startswith("bias map: kept")
+    assert bmap.gain > 0.5 and len(bmap.part_quantiles) == 4
+    for (_, f, _), (_, g, _) in zip(runs, corrected):
+        assert np.quantile(np.abs(g), 0.95) < 0.5 * np.quantile(np.abs(f), 0.95)
+
+
+def test_a_map_of_noise_is_not_kept_and_the_runs_are_left_as_they_were():
+    runs, records, parts = _records(2, signal=0.0)
+    bmap, corrected, note = judge_bias_map(_Model(), 3600.0, runs, records, parts)
+    assert bmap is None and note.startswith("bias map: not kept")
+    assert f"does not lower it by {100 * MIN_GAIN:g} % or more" in note
+    assert corrected is runs
+
+
+def test_a_map_that_helps_the_loud_part_but_hurts_a_quiet_one_is_not_kept():
+    runs, records, parts = _records(3, signal=0.0)
+    for k in (2, 3):  # two loud parts whose f_hat follows 'a' alike; the other two are noise
+        t, f, v = runs[k]
+        runs[k] = (t, f + 2.0 * (records[k]["a"] - 0.5), v)
+    bmap, _, note = judge_bias_map(_Model(), 3600.0, runs, records, parts)
+    assert bmap is None and "raises one part's" in note and "% lower" in note
+
+
+def test_one_part_alone_is_not_judged():
+    runs, records, parts = _records(4, n_parts=1)
+    bmap, corrected, note = judge_bias_map(_Model(), 3600.0, runs, records, parts)
+    assert bmap is None and corrected is runs and "not tried" in note
+
+
+@pytest.fixture(scope="module")
+def coil_spec():
+    """A coil unit's spec with a validity rule, a band and a bias map (coefficients made up: the monitor's
+    arithmetic, not the fit, is under test here)."""
+    from incipient.io import load_config
+    from incipient.monitor import MonitorSpec
+    from incipient.plants.coil import AirFlowSchedule, CoolingCoilSubsystem
+    from incipient.trust import EstimateTrust, FaultBand, ValidityRule
+    from pathlib import Path
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "examples" / "coil_model.toml")
+    df = CoolingCoilSubsystem("D1").simulate(6 * DAY, air_flow=AirFlowSchedule(0.6, 1.05), seed=11).to_dataframe()
+    model = cfg.model()
+    model.fit({c: df[c].to_numpy() for c in (model.output, *model.input_names)})
+    model.saved_extra_ = {"config": cfg.raw}
+    est = cfg.estimator(model)
+    rule = ValidityRule(est.fault_channel, float(np.sign(est.injection_gain)), None, 0.2)
+    band = FaultBand(0.05, 0.02, 0.033, 0.95, 1.5, 0.0, 1000, 3 * DAY, 0.96)
+    names = model.input_names
+    bmap = BiasMap(tuple(names), tuple(model.variables[c].lo for c in names),
+                   tuple(model.variables[c].hi for c in names), 3600.0,
+                   (0.02,) + tuple(0.05 * (-1) ** k for k in range(2 * len(names))))
+    with_map = MonitorSpec.fe_only(est, truth_column=None, trust=EstimateTrust.for_estimator(est, rule, band, bmap))
+    without = MonitorSpec.fe_only(est, truth_column=None, trust=EstimateTrust.for_estimator(est, rule, band))
+    return with_map, without, df[["t_s", *names, model.output]], bmap
+
+
+def test_the_monitor_reports_f_hat_less_the_map_and_resumes_it_exactly(coil_spec, tmp_path):
+    from incipient.monitor import FaultMonitor
+    from incipient.monitor.store import load_unit, save_unit
+
+    spec, plain, df, bmap = coil_spec
+    mon = FaultMonitor(spec)
+    whole, final = mon.update(df, mon.start())
+    ref, _ = FaultMonitor(plain).update(df, FaultMonitor(plain).start())
+    np.testing.assert_array_equal(whole.valid, ref.valid)  # the map changes what is said, not what is valid
+    np.testing.assert_array_equal(whole.at_limit, ref.at_limit)  # judged on the estimator's own f_hat
+    b = bmap.correction(df[list(spec.inputs)].to_numpy(), spec.sample_time_s)[0]
+    v = whole.valid
+    assert v.mean() > 0.3
+    np.testing.assert_allclose(ref.f_hat[v] - whole.f_hat[v], b[v], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(whole.f_hat_hi - whole.f_hat, 0.05)
+    parts, state = [], mon.start()
+    for a, z in ((0, 1000), (1000, 1001), (1001, 5000), (5000, len(df))):
+        r, state = mon.update(df.iloc[a:z], state)
+        save_unit(tmp_path / "u.state", spec, state)
+        unit = load_unit(tmp_path / "u.state")
+        mon, state = FaultMonitor(unit.spec), unit.state
+        assert unit.spec.trust.bias_map == bmap
+        parts.append(r)
+    for col in ("f_hat", "f_hat_lo", "valid", "at_limit"):
+        np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col), col)
+    assert state.f_hat == final.f_hat == whole.f_hat[-1] and state.f_hat_model == ref.f_hat[-1]
+    np.testing.assert_array_equal(state.bias_z, final.bias_z)
+
+
+def test_the_unit_counts_where_the_model_extrapolated_and_keeps_the_count(coil_spec, tmp_path):
+    """Valid samples beyond the range the fit's fault-free data covered are counted per column, carried by
+    the state (saved and loaded) and summed over updates."""
+    from dataclasses import replace
+
+    from incipient.monitor import FaultMonitor, MonitorWarning
+    from incipient.monitor.store import load_unit, save_unit
+
+    spec, _, df, _ = coil_spec
+    y = spec.output
+    model = spec.model
+    lo, hi = float(df[y].min()), float(df[y].max())
+    narrow = lo + 0.8 * (hi - lo)  # the fit 'saw' the output only up to 80 % of what these data reach
+    model = replace_trained(model, {y: [lo, narrow]})
+    spec = spec.replace(learning=replace(spec.learning, estimator=spec.learning.estimator.with_model(model)))
+    mon = FaultMonitor(spec)
+    with pytest.warns(MonitorWarning, match="beyond the range the fit's fault-free data covered"):
+        whole, final = mon.update(df, mon.start())
+    var = model.variables[y]
+    expect = int((whole.valid & (whole.y > narrow + 0.02 * (var.hi - var.lo))).sum())
+    assert expect > 0 and final.beyond_trained == {y: expect}
+    with pytest.warns(MonitorWarning):
+        _, s1 = mon.update(df.iloc[:3000], mon.start())
+        save_unit(tmp_path / "u.state", spec, s1)
+        s1 = load_unit(tmp_path / "u.state").state
+        _, s2 = mon.update(df.iloc[3000:], s1)
+    assert s2.beyond_trained == final.beyond_trained
+    assert s2.summary(spec.sample_time_s)["beyond_trained"] == {y: expect}
+
+
+def replace_trained(model, ranges):
+    import copy
+
+    m = copy.deepcopy(model)
+    m.saved_extra_ = {**(m.saved_extra_ or {}), "trust": {"trained_ranges": ranges}}
+    return m
+
+
+def test_a_trend_logs_time_column_given_to_the_monitor_as_read_is_refused(coil_spec):
+    """A trend log's rows passed to FaultMonitor.update as read from the file (their time column 'time',
+    not 't_s') would be taken as consecutive samples, the dates lost: refused, naming both columns."""
+    import pandas as pd
+
+    from incipient.monitor import FaultMonitor
+
+    spec, _, df, _ = coil_spec
+    spec = spec.replace(config={"reading": {"time_column": "time", "time_zone": "America/New_York"}})
+    rows = df.iloc[:100].drop(columns="t_s").assign(time=pd.date_range("2024-01-01", periods=100, freq="10s"))
+    mon = FaultMonitor(spec)
+    with pytest.raises(ValueError, match="the trend log's time column 'time'.*column 't_s'"):
+        mon.update(rows, mon.start())
+
+
+def test_zone_aware_datetimes_are_seconds_since_1970_utc():
+    import pandas as pd
+
+    from incipient.io.tables import time_seconds
+
+    local = pd.Series(pd.date_range("2023-11-05 00:00", periods=4, freq="h", tz="America/New_York"))
+    expect = local.dt.tz_convert("UTC").dt.tz_localize(None).astype("datetime64[ns]").astype("int64") / 1e9
+    np.testing.assert_array_equal(time_seconds(local, "t_s"), expect.to_numpy())
+    assert np.diff(time_seconds(local, "t_s")).tolist() == [3600.0] * 3  # across the clocks going back
+    np.testing.assert_array_equal(time_seconds(pd.DatetimeIndex(local), "t_s"), expect.to_numpy())
+
+
+def test_the_map_stands_and_falls_with_the_band(coil_spec):
+    """A fit's trust record with a map gives the monitor the map with the band; settings whose reachable range
+    differs drop the band, and the map with it."""
+    from incipient.trust import EstimateTrust
+
+    spec, _, _, bmap = coil_spec
+    est = spec.estimator
+    d = spec.trust.to_dict()
+    assert d["bias_map"] == bmap.to_dict()
+    kept = EstimateTrust.from_fit(d, est)
+    assert kept.band is not None and kept.bias_map == bmap
+    moved = EstimateTrust.from_fit({**d, "reachable": [-9.0, 9.0]}, est)
+    assert moved.band is None and moved.bias_map is None
+    old = EstimateTrust.from_fit({k: v for k, v in d.items() if k != "bias_map"}, est)  # a model from before
+    assert old.band is not None and old.bias_map is None
+
+
+def test_the_fit_says_what_it_decided_of_the_map():
+    """The fit judges a map on the band's folds and says so in its notes (kept or not, with the numbers);
+    without folds it is not tried."""
+    from incipient.presets import coil as C
+    from incipient.trust.fitting import FitOptions, fit_for_estimation
+
+    sub, rec = C.training_record(days=3, seed=3)
+    y, exog, _ = C.model_inputs(rec, sub.design)
+    data = {"u": exog[:, 0], "m_air": exog[:, 1], "t_ao": y}
+
+    def est(model):
+        return C.coil_estimator(model, mode="single-rate")
+
+    rep = fit_for_estimation(C.coil_frm(), [data], estimator_for=est, options=FitOptions(refine=False))
+    notes = [n for n in rep.notes if n.startswith("bias map:")]
+    assert len(notes) == 1 and "out-of-part 95 % quantile of |f_hat|" in notes[0]
+    assert (rep.bias_map is not None) == notes[0].startswith("bias map: kept")
+    assert rep.trust_dict()["bias_map"] == (None if rep.bias_map is None else rep.bias_map.to_dict())
+    one = fit_for_estimation(C.coil_frm(), [data], estimator_for=est, options=FitOptions(refine=False, band_folds=1))
+    assert one.bias_map is None and not any(n.startswith("bias map") for n in one.notes)
