@@ -252,4 +252,76 @@ def test_the_fit_says_what_it_decided_of_the_map():
     assert (rep.bias_map is not None) == notes[0].startswith("bias map: kept")
     assert rep.trust_dict()["bias_map"] == (None if rep.bias_map is None else rep.bias_map.to_dict())
     one = fit_for_estimation(C.coil_frm(), [data], estimator_for=est, options=FitOptions(refine=False, band_folds=1))
-    assert one.bias_map is None and not any(n.startswith("bias map") for n in one.notes)
+    assert one.bias_map is None and [n for n in one.notes if n.startswith("bias map")] == \
+        ["bias map: not tried (it is judged on the band's folds: --band-folds > 1 and no --validate files)"]
+    off = fit_for_estimation(C.coil_frm(), [data], estimator_for=est, options=FitOptions(refine=False, bias_map=False))
+    assert off.bias_map is None and not any(n.startswith("bias map") for n in off.notes)
+    assert off.band == rep.band or rep.bias_map is not None  # without a kept map the band is the same
+
+
+def test_with_a_gap_and_on_line_learning_the_map_resumes_exactly_and_stops_once_a_model_is_learned(coil_spec,
+                                                                                                  tmp_path):
+    """A day cut out (the estimator restarts, the map's filters start again) and OLFES with every MI update
+    accepted: updates in blocks, saved and loaded between them, give the numbers of one update; before the
+    first accepted update (the schedule starts with MI: the first) f_hat is the estimator's own."""
+    from incipient.monitor import FaultMonitor, MonitorSpec, schedule_from_text
+    from incipient.monitor.store import load_unit, save_unit
+
+    spec, plain, df, _ = coil_spec
+    t = df["t_s"].to_numpy()
+    data = df[(t < 2 * DAY) | (t > 3 * DAY)].reset_index(drop=True)
+    sched = schedule_from_text("0.5,1")
+    on = MonitorSpec.with_schedule(spec.estimator, sched, truth_column=None, trust=spec.trust, mi_accept="always")
+    off = MonitorSpec.with_schedule(spec.estimator, sched, truth_column=None, trust=plain.trust, mi_accept="always")
+    mon = FaultMonitor(on)
+    whole, final = mon.update(data, mon.start())
+    ref, _ = FaultMonitor(off).update(data, FaultMonitor(off).start())
+    assert len(whole.events) == 1 and whole.updates and all(u["accepted"] for u in whole.updates)
+    first_fe_after_mi = np.flatnonzero((whole.stage[:-1] == "MI") & (whole.stage[1:] == "FE"))[0] + 1
+    np.testing.assert_array_equal(whole.f_hat[first_fe_after_mi:], ref.f_hat[first_fe_after_mi:])
+    gap_row = int(np.searchsorted(data["t_s"].to_numpy(), 3 * DAY))
+    cuts = [0, 777, gap_row, gap_row + 1, gap_row + 5000, len(data) - 3000, len(data)]
+    state, parts, m = mon.start(), [], mon
+    for a, z in zip(cuts[:-1], cuts[1:]):
+        r, state = m.update(data.iloc[a:z], state)
+        save_unit(tmp_path / "u.state", m.spec, state)
+        u = load_unit(tmp_path / "u.state")
+        m, state = FaultMonitor(u.spec), u.state
+        parts.append(r)
+    for col in ("f_hat", "f_hat_lo", "valid", "at_limit", "stage"):
+        np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col), col)
+
+
+def test_a_state_whose_map_filter_does_not_fit_the_map_is_refused(coil_spec, tmp_path):
+    import json
+
+    from incipient.monitor import FaultMonitor
+    from incipient.monitor.store import StateFileError, load_unit, save_unit
+
+    spec, _, df, _ = coil_spec
+    mon = FaultMonitor(spec)
+    _, state = mon.update(df.iloc[:500], mon.start())
+    save_unit(tmp_path / "u.state", spec, state.replace(bias_z=np.zeros(5)))
+    with pytest.raises(StateFileError, match="the bias map's filter state has 5 value"):
+        load_unit(tmp_path / "u.state")
+    assert json.loads(str(np.load(tmp_path / "u.state")["state"]))["bias"]["z"] == [0.0] * 5
+
+
+def test_monitor_show_says_the_map_and_where_the_model_extrapolated(coil_spec, tmp_path):
+    from click.testing import CliRunner
+
+    from incipient.cli import main
+    from incipient.monitor import FaultMonitor
+    from incipient.monitor.store import save_unit
+
+    spec, _, df, _ = coil_spec
+    mon = FaultMonitor(spec)
+    _, state = mon.update(df.iloc[:5000], mon.start())
+    state = state.replace(beyond_trained={spec.output: 120})
+    save_unit(tmp_path / "u.state", spec, state)
+    r = CliRunner().invoke(main, ["monitor", "show", str(tmp_path / "u.state")])
+    assert r.exit_code == 0, r.output
+    assert "bias map          f_hat is the estimator's less the model's error mapped at fit" in r.output
+    share = 100 * 120 / state.n_valid
+    assert "extrapolated      valid samples beyond the range the fit's fault-free data covered" in r.output
+    assert f"{spec.output} 120 ({share:.1f} % of the valid)" in r.output

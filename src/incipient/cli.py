@@ -727,12 +727,12 @@ def monitor_show(state_path, as_json):
     f_hat = s["f_hat"] if s["f_hat_last_valid"] is None else s["f_hat_last_valid"]
     now = f"{s['f_hat']:.6g}"
     held = " (no valid sample yet)" if s["f_hat_last_valid"] is None else (
-        " (last valid sample" + ("" if now == f"{f_hat:.6g}" else f"; the estimator's output now {now}") + ")")
+        " (last valid sample" + ("" if now == f"{f_hat:.6g}" else f"; at the last sample {now}") + ")")
     click.echo(f"  f_hat             {f_hat:.6g}{held}")
     from .trust.saturation import at_limit, reachable_range
 
     reach = reachable_range(unit.spec.estimator)
-    if s["f_hat_last_valid"] is not None and bool(at_limit(f_hat, reach)):
+    if s["f_hat_last_valid"] is not None and bool(at_limit(s["f_hat_last_valid_model"], reach)):  # the estimator's own
         click.echo(f"  WARNING: f_hat is at the edge of its reachable range [{reach[0]:.4g}, {reach[1]:.4g}]: the "
                    "estimator's limit, not the fault's size")
     if _fault_terms(unit.spec).named:

@@ -292,7 +292,8 @@ class OnlineLearning:
         bool, optional: where False the estimator holds f̂ (:meth:`SlidingModeFaultEstimator.update`).
 
         Returns ``(out, est_state, state, updates)``: ``out`` holds per sample ``f_hat`` (held during MI),
-        ``stage``, ``e`` (output error) and ``y_hat``; ``updates`` lists what each MI stage completed here
+        ``stage``, ``e`` (output error), ``y_hat``, ``run_off`` and ``learned`` (the model in use is one an
+        accepted MI update learned, not the estimator's own); ``updates`` lists what each MI stage completed here
         did.  Nothing passed in is changed.  Consecutive calls give exactly the numbers of one call over the
         whole record (stages are counted in samples; an MI stage learns when its last sample arrives).
         """
@@ -302,6 +303,7 @@ class OnlineLearning:
             raise ValueError(f"exog must have one row per value of y ({n}), got {exog.shape[0]}")
         f_hat, e, y_hat = np.empty(n), np.empty(n), np.empty(n)
         run_off = np.zeros(n, dtype=bool)
+        learned = np.zeros(n, dtype=bool)  # whether the model in use is a learned one (an MI update accepted)
         stage = np.empty(n, dtype="<U2")
         updates = []
         model = state.model
@@ -319,6 +321,7 @@ class OnlineLearning:
             e[i:j] = out["e"]
             y_hat[i:j] = out["y_hat"]
             run_off[i:j] = out["run_off"]
+            learned[i:j] = _learned(model, self.estimator.model)
             stage[i:j] = kind
             if kind == "FE":
                 f_hat[i:j] = out["f_hat"]
@@ -353,7 +356,8 @@ class OnlineLearning:
                     buf_y, buf_exog = ((tail_y,), (tail_exog,)) if self.learn else ((), ())
                 pos = 0
         new = LearningState(model, kind, pos, mi_done, held, tail_y, tail_exog, buf_y, buf_exog, recent)
-        return {"f_hat": f_hat, "stage": stage, "e": e, "y_hat": y_hat, "run_off": run_off}, est_state, new, updates
+        return ({"f_hat": f_hat, "stage": stage, "e": e, "y_hat": y_hat, "run_off": run_off, "learned": learned},
+                est_state, new, updates)
 
     def run(self, y, exog, fault=None, progress=None, t0_s=0.0, chunk_s=DAY_S):
         """Run over a whole record at the model sample time from the start of monitoring: ``y`` (N,),
@@ -516,3 +520,12 @@ def _tie(model, delta, excitation, column):
     mean = (d * e[..., None]).sum(axis=axes, keepdims=True) / np.where(total > 0, total, 1.0)[..., None]
     tied = np.broadcast_to(mean, d.shape).reshape(delta.shape).copy()
     return tied, np.broadcast_to(total, e.shape).reshape(-1).copy()
+
+
+def _learned(model, fitted):
+    """Whether ``model`` is one an MI update learned, not ``fitted`` (by its confidences, not by identity:
+    a unit saved and loaded holds an equal copy)."""
+    if model is fitted:
+        return False
+    a, b = getattr(model, "R_", None), getattr(fitted, "R_", None)
+    return a is None or b is None or a.shape != b.shape or not np.array_equal(a, b)

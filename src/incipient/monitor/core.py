@@ -268,6 +268,7 @@ class FaultMonitor:
         f_last = state.f_hat if state.f_hat_model is None else state.f_hat_model  # the estimator's own
         bmap = None if trust is None else trust.bias_map
         bias_z, bias_held, f_out = state.bias_z, state.bias_held, state.f_hat
+        f_valid_model = state.f_hat_valid_model
         settled_from = state.settled_from_s
         n_valid = 0
         # split the rows into segments at the long gaps; bridge the short ones
@@ -301,16 +302,9 @@ class FaultMonitor:
                     learning.estimator.with_model(lstate.model)
                 est_state = est.initial_state(seg[0, 0], seg[0, 1:1 + n_in], seg_t[0], f_hat0=f0)
             exog = np.ascontiguousarray(seg[:, 1:1 + n_in])
-            gate = None
-            if trust is not None:
-                extra = {c: seg[:, 1 + n_in + k] for k, c in enumerate(spec.extra_columns)}
-                extra.update({c: seg[:, j] for j, c in enumerate((spec.output, *spec.inputs)) if c in trust.rule.columns})
-                gate = trust.gate(lstate.model, seg[:, 0], exog, lstate.tail_y, lstate.tail_exog, extra)
-                # a bridged row is made up (a status interpolated halfway passes '>= 0.5'): f_hat is held there
-                gate &= ~filled
-            out, est_state, lstate, ups = learning.update(seg[:, 0], exog, est_state, lstate, gate=gate)
-            out = dict(out)
+            out, gate, est_state, lstate, ups = self._learn(seg, exog, filled, est_state, lstate)
             off = out.pop("run_off")
+            learned = out.pop("learned")
             if trust is None:
                 out["valid"] = ~off
             else:
@@ -320,10 +314,12 @@ class FaultMonitor:
                     out["valid"] &= seg_t >= since
                     settled_from = max(settled_from, float(since[-1]))
             if bmap is not None:  # the reported f_hat: the estimator's less the map's correction
-                held = gate & (out["stage"] == "FE")  # held where the estimator holds f_hat
+                held = gate & ~off & (out["stage"] == "FE")  # held where the estimator holds f_hat
                 b, bias_z, bias_held = bmap.correction(exog, dt, held, bias_z, bias_held)
+                # the map is the fitted model's error: once an MI update is accepted it no longer applies
                 out["f_hat_model"] = out["f_hat"]
-                out["f_hat"] = out["f_hat"] - b
+                out["f_hat"] = np.where(learned, out["f_hat"], out["f_hat"] - b)
+                out["without_map"] = learned
             n_off += int(off.sum())
             n_valid += int(out["valid"].sum())
             for c, k in self._beyond_training(seg, out["valid"]).items():
@@ -331,6 +327,7 @@ class FaultMonitor:
             where = np.flatnonzero(out["valid"])
             if where.size:
                 f_valid = float(out["f_hat"][where[-1]])
+                f_valid_model = float(out.get("f_hat_model", out["f_hat"])[where[-1]])
             updates += ups
             parts.append((seg_t, seg, seg_truth, filled, out))
             last_row = seg[-1].copy()
@@ -363,9 +360,47 @@ class FaultMonitor:
                            state.n_restarts + n_restarts, state.n_dropped + n_dropped, state.seq + 1,
                            settled_from, state.n_valid + n_valid, alarm, f_hat_valid=f_valid, bias_z=bias_z,
                            bias_held=bias_held, f_hat_model=None if bmap is None else f_last,
+                           f_hat_valid_model=None if bmap is None else f_valid_model,
                            beyond_trained={c: state.beyond_trained.get(c, 0) + beyond.get(c, 0)
                                            for c in sorted({*state.beyond_trained, *beyond})})
         return result, new
+
+    def _learn(self, seg, exog, filled, est_state, lstate):
+        """The learning policy's update over one segment's rows (bridged included), gated by the validity of
+        the model in use: the gate depends on the model (its local gains, its rules' coverage), so where an
+        MI stage ends inside the rows, and its update may change the model, the rows after it are gated with
+        the model it leaves (as an update starting there would be).  Returns (out, gate, est_state, lstate,
+        updates); ``gate`` None without a validity rule."""
+        spec, trust, learning = self.spec, self.spec.trust, self.spec.learning
+        n_in = len(spec.inputs)
+        n = len(seg)
+        outs, gates, updates = [], [], []
+        i = 0
+        while i < n:
+            j = n
+            if trust is not None and learning.schedule is not None:
+                mi = learning._stage_length("MI")
+                fe = learning._stage_length("FE")
+                if lstate.stage == "MI":
+                    j = min(n, i + mi - lstate.pos)
+                elif fe is not None:
+                    j = min(n, i + fe - lstate.pos + mi)
+            gate = None
+            if trust is not None:
+                rows = seg[i:j]
+                extra = {c: rows[:, 1 + n_in + k] for k, c in enumerate(spec.extra_columns)}
+                extra.update({c: rows[:, k] for k, c in enumerate((spec.output, *spec.inputs))
+                              if c in trust.rule.columns})
+                gate = trust.gate(lstate.model, rows[:, 0], exog[i:j], lstate.tail_y, lstate.tail_exog, extra)
+                # a bridged row is made up (a status interpolated halfway passes '>= 0.5'): f_hat is held there
+                gate &= ~filled[i:j]
+                gates.append(gate)
+            out, est_state, lstate, ups = learning.update(seg[i:j, 0], exog[i:j], est_state, lstate, gate=gate)
+            outs.append(out)
+            updates += ups
+            i = j
+        out = outs[0] if len(outs) == 1 else {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
+        return dict(out), (None if trust is None else np.concatenate(gates)), est_state, lstate, updates
 
     def _beyond_training(self, seg, valid):
         """{column: valid samples} of the model's columns (of ``seg``: output, inputs, ...) with valid samples

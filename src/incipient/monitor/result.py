@@ -91,7 +91,8 @@ class MonitorResult(TimeSeriesResult):
         lo = hi = limit = None
         if trust is not None:  # the estimator's own f_hat (before a bias map) says where it is at its limit
             own = cat(lambda p: p[4].get("f_hat_model", p[4]["f_hat"]))
-            lo, hi = trust.bounds(f_hat, own)
+            plain = cat(lambda p: p[4].get("without_map", np.zeros(len(p[0]), bool)))
+            lo, hi = trust.bounds(f_hat, own, plain)
             limit = trust.at_limit(own)
         return cls(
             t_s=cat(lambda p: p[0]), f_hat=f_hat, stage=cat(lambda p: p[4]["stage"]),

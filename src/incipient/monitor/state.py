@@ -42,8 +42,8 @@ class MonitorState:
         after a missing one), held into the next file as one file would hold it.
     f_hat_valid : float or None
         f̂ at the last valid sample (the headline estimate; None before the first valid sample).  ``f_hat``
-        is the estimator's output at the last sample, which moves on a little where samples are not valid
-        (the integration is held, the filters settle).
+        is the reported f̂ at the last sample, which moves on a little where samples are not valid (the
+        integration is held, the filters settle).
     bias_z : ndarray or None
         With a bias map (:mod:`incipient.trust.bias_map`): its features' filter state after the last sample
         (None before the first sample and after a restart: the filters start at the next row).
@@ -52,6 +52,8 @@ class MonitorState:
     f_hat_model : float or None
         The estimator's own f̂ at the last sample, before the bias map (None: ``f_hat``, there being no map);
         a restart holds it.
+    f_hat_valid_model : float or None
+        The estimator's own f̂ at the last valid sample, before the bias map (None: ``f_hat_valid``).
     beyond_trained : dict
         Per model column, the valid samples so far that lay beyond the range the fit's fault-free data
         covered (by more than the monitor's ``TRAINED_MARGIN``): where the model extrapolated.
@@ -75,6 +77,7 @@ class MonitorState:
     bias_z: np.ndarray | None = None
     bias_held: float = 0.0
     f_hat_model: float | None = None
+    f_hat_valid_model: float | None = None
     beyond_trained: dict = field(default_factory=dict)
 
     @property
@@ -99,4 +102,6 @@ class MonitorState:
                 "valid_fraction": float(self.n_valid / self.n_samples) if self.n_samples else None,
                 "alarm_state": self.alarm.to_dict(),
                 "f_hat_last_valid": None if self.f_hat_valid is None else float(self.f_hat_valid),
+                "f_hat_last_valid_model": float(self.f_hat_valid if self.f_hat_valid_model is None
+                                                else self.f_hat_valid_model) if self.f_hat_valid is not None else None,
                 "beyond_trained": dict(self.beyond_trained)}

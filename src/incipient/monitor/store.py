@@ -155,7 +155,8 @@ def save_unit(path, spec, state, parts=None):
             "n_valid": state.n_valid, "alarm": state.alarm.to_dict(), "cov_last": state.cov_last,
             "f_hat_valid": state.f_hat_valid,
             "bias": {"z": None if state.bias_z is None else [float(v) for v in state.bias_z],
-                     "held": float(state.bias_held), "f_hat_model": state.f_hat_model},
+                     "held": float(state.bias_held), "f_hat_model": state.f_hat_model,
+                     "f_hat_valid_model": state.f_hat_valid_model},
             "beyond_trained": {c: int(k) for c, k in state.beyond_trained.items()},
             "learned_counts": [ls.model.n_clipped_, ls.model.n_samples_] if learned else None,
             "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
@@ -297,16 +298,17 @@ def load_unit(path):
 
 
 def _bias_state(meta, spec, where):
-    """(bias_z, bias_held, f_hat_model) of a state (absent in files written before the bias map: none)."""
+    """(bias_z, bias_held, f_hat_model, f_hat_valid_model) of a state (absent in files written before the
+    bias map: none)."""
     b = meta.get("bias") or {}
     z = b.get("z")
     bmap = None if spec.trust is None else spec.trust.bias_map
     if z is not None and (bmap is None or len(z) != len(bmap.columns)):
         raise StateFileError(f"{where}: the bias map's filter state has {len(z)} value(s), but the unit's "
                              f"{'map has ' + str(len(bmap.columns)) + ' input(s)' if bmap else 'spec has no map'}")
-    fm = b.get("f_hat_model")
+    fm, fv = b.get("f_hat_model"), b.get("f_hat_valid_model")
     return (None if z is None else np.asarray(z, dtype=float), float(b.get("held", 0.0)),
-            None if fm is None else float(fm))
+            None if fm is None else float(fm), None if fv is None else float(fv))
 
 
 def _f_hat_valid(meta):

@@ -117,8 +117,11 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                       + ": its sign was not checked on the training data and the estimates carry no band (fit with "
                       "a [fault] table for this channel, or with --tune, to get both)", UserWarning, stacklevel=2)
     if checked and trust is not None and trust.band is None and (model.saved_extra_.get("trust") or {}).get("band"):
+        also = " and no bias map (it was fitted with the band)" if (model.saved_extra_.get("trust") or {}).get(
+            "bias_map") else ""
         warnings.warn("the band stored with the model was calibrated for other estimator settings: estimates "
-                      "carry no band (fit again with these settings to calibrate one)", UserWarning, stacklevel=2)
+                      f"carry no band{also} (fit again with these settings to calibrate one)", UserWarning,
+                      stacklevel=2)
     from .alarms import SIDES, alarm_spec
 
     from ..trust.saturation import reachable_range

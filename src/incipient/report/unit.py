@@ -173,7 +173,7 @@ class UnitReport:
                 "restarts": int(s["restarts"]), "dropped_rows": int(s["dropped_rows"]),
                 "valid_fraction": float(self.valid.mean()), "days_with_data": int(days.size),
                 "days_mostly_valid": int((frac >= 0.5).sum()),
-                "beyond_trained": {c: (int(k), k / max(1, int(self.valid.sum())))
+                "beyond_trained": {c: (int(k), k / max(1, int(s.get("valid_samples") or 0)))
                                    for c, k in (s.get("beyond_trained") or {}).items()}}
 
     def to_dataframe(self):

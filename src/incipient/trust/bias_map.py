@@ -6,10 +6,13 @@ weather) it is not noise, and the same operating point gives the same spurious f
 bias map predicts it from the model's inputs as the estimator sees them, slowly:
 
     x_i(n)  = (u_i(n) - lo_i) / (hi_i - lo_i)                 (each input on its declared range)
-    z_i(n)  = a z_i(n-1) + (1 - a) x_i(n),  a = exp(-T / tau)  (low-passed with the FEF's time constant)
-    b(n)    = c_0 + sum_i (c_i z_i(n) + d_i z_i(n)^2)          (least squares on fault-free f_hat)
+    z_i(n)  = a z_i(n-1) + (1 - a) x_i(n),  a = exp(-T / tau)  (tau: the FEF's mean delay, order x fef_tau_s)
+    b(n)    = c_0 + sum_i (c_i z~_i(n) + d_i z~_i(n)^2)        (least squares on fault-free f_hat)
 
-and the monitor reports f_hat - b.  The output is not a feature: a sensor fault moves it, and the map would
+with z~_i the z_i clipped to the range they had in the samples the map was fitted on (the squares do not
+extrapolate), and the monitor reports f_hat - b.  After an on-line learning (MI) update is accepted the
+model is no longer the one whose error the map describes: from then on f_hat is reported as the
+estimator gives it, with the band calibrated without the map.  The output is not a feature: a sensor fault moves it, and the map would
 take the fault for model error.  The filters start at a record's first sample (as the estimator starts
 from rest there) and run through samples that are not valid; where the estimator holds f_hat (its gate is
 closed) the correction is held too.
@@ -26,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BiasMap", "map_features", "fit_bias_map", "judge_bias_map", "MIN_GAIN", "MIN_SAMPLES"]
+__all__ = ["BiasMap", "map_features", "fit_bias_map", "judge_bias_map", "MIN_GAIN", "MAX_PART_LOSS", "MIN_SAMPLES",
+           "SAMPLES_PER_COEFFICIENT"]
 
 #: the map is kept only if it lowers the pooled out-of-part band quantile of |f_hat| by at least this share
 MIN_GAIN = 0.05
@@ -50,6 +54,8 @@ class BiasMap:
     coef: tuple
     gain: float = 0.0
     part_quantiles: tuple = ()
+    z_lo: tuple = ()
+    z_hi: tuple = ()
 
     def pole(self, sample_time_s):
         """a = exp(-T / tau), the filters' discrete pole (computed once per update, not per sample)."""
@@ -57,8 +63,11 @@ class BiasMap:
 
     def features(self, exog, sample_time_s, z0=None):
         """(features (N, 1 + 2 n), filter state after the last row) over ``exog`` (N, n inputs), the
-        filters continuing from ``z0`` (None: starting at the first row)."""
-        return map_features(exog, self.lo, self.hi, self.pole(sample_time_s), z0)
+        filters continuing from ``z0`` (None: starting at the first row); each z_i clipped to the range
+        it had in the valid samples the map was fitted on (``z_lo``, ``z_hi``: no extrapolation of the
+        squares), the filter state itself not."""
+        clip = (self.z_lo, self.z_hi) if self.z_lo else None
+        return map_features(exog, self.lo, self.hi, self.pole(sample_time_s), z0, clip)
 
     def correction(self, exog, sample_time_s, gate=None, z0=None, held=None):
         """(b per row, filter state after the last row, b at the last open gate): the map's prediction over
@@ -77,18 +86,20 @@ class BiasMap:
 
     def to_dict(self):
         return {"columns": list(self.columns), "lo": list(self.lo), "hi": list(self.hi), "tau_s": self.tau_s,
-                "coef": list(self.coef), "gain": self.gain, "part_quantiles": [list(p) for p in self.part_quantiles]}
+                "coef": list(self.coef), "gain": self.gain, "part_quantiles": [list(p) for p in self.part_quantiles],
+                "z_lo": list(self.z_lo), "z_hi": list(self.z_hi)}
 
     @classmethod
     def from_dict(cls, d):
         return cls(tuple(d["columns"]), tuple(d["lo"]), tuple(d["hi"]), float(d["tau_s"]), tuple(d["coef"]),
-                   float(d.get("gain", 0.0)), tuple(tuple(p) for p in d.get("part_quantiles", ())))
+                   float(d.get("gain", 0.0)), tuple(tuple(p) for p in d.get("part_quantiles", ())),
+                   tuple(d.get("z_lo", ())), tuple(d.get("z_hi", ())))
 
 
-def map_features(exog, lo, hi, a, z0=None):
+def map_features(exog, lo, hi, a, z0=None, clip=None):
     """Features of :class:`BiasMap` (constant, then z_i and z_i^2 per input) over ``exog`` (N, n), inputs
-    normalised on [lo, hi] and low-passed with pole ``a`` from state ``z0`` (None: the first row).
-    Returns (features, last filter state)."""
+    normalised on [lo, hi] and low-passed with pole ``a`` from state ``z0`` (None: the first row), z_i
+    clipped to ``clip`` = (z_lo, z_hi) when given.  Returns (features, last filter state: not clipped)."""
     from scipy.signal import lfilter
 
     exog = np.asarray(exog, dtype=float)
@@ -98,22 +109,41 @@ def map_features(exog, lo, hi, a, z0=None):
         return np.zeros((0, 1 + 2 * k)), None if z0 is None else np.asarray(z0, dtype=float)
     start = x[0] if z0 is None else np.asarray(z0, dtype=float)
     z, _ = lfilter([1.0 - a], [1.0, -a], x, axis=0, zi=(a * start)[None, :])
+    last = z[-1].copy()
+    if clip is not None:
+        z = np.clip(z, np.asarray(clip[0], dtype=float), np.asarray(clip[1], dtype=float))
     feats = np.empty((n, 1 + 2 * k))
     feats[:, 0] = 1.0
     feats[:, 1::2] = z
     feats[:, 2::2] = z * z
-    return feats, z[-1].copy()
+    return feats, last
+
+
+#: least-squares samples per coefficient the map needs
+SAMPLES_PER_COEFFICIENT = 10
 
 
 def fit_bias_map(model, tau_s, runs, features):
     """Least squares of f_hat on the features over the valid samples of ``runs`` ((t_s, f_hat, valid) per
-    record, with ``features`` (N, 1 + 2 n) per record); the coefficients, or None without samples."""
+    record, with ``features`` (N, 1 + 2 n) per record, unclipped); (coefficients, z_lo, z_hi: each z_i's
+    range over those samples), or None with fewer than :data:`SAMPLES_PER_COEFFICIENT` samples per
+    coefficient."""
     X = np.concatenate([f[np.asarray(r[2], bool)] for r, f in zip(runs, features)])
     y = np.concatenate([np.asarray(r[1], float)[np.asarray(r[2], bool)] for r in runs])
-    if y.size < X.shape[1] * 10:
+    if y.size < X.shape[1] * SAMPLES_PER_COEFFICIENT:
         return None
     coef, *_ = np.linalg.lstsq(X, y, rcond=None)
-    return tuple(float(c) for c in coef)
+    z = X[:, 1::2]
+    return tuple(float(c) for c in coef), tuple(float(v) for v in z.min(axis=0)), tuple(float(v) for v in z.max(axis=0))
+
+
+def _clipped(feats, z_lo, z_hi):
+    """Features with each z_i clipped to [z_lo, z_hi] (and the squares of the clipped z_i)."""
+    z = np.clip(feats[:, 1::2], np.asarray(z_lo), np.asarray(z_hi))
+    out = feats.copy()
+    out[:, 1::2] = z
+    out[:, 2::2] = z * z
+    return out
 
 
 def record_features(model, tau_s, record):
@@ -143,12 +173,13 @@ def judge_bias_map(model, tau_s, runs, records, parts, level=0.95):
     for p in usable:
         mine = [i for i, q in enumerate(parts) if q == p]
         rest = [i for i, q in enumerate(parts) if q != p and q in usable]
-        coef = fit_bias_map(model, tau_s, [runs[i] for i in rest], [feats[i] for i in rest])
-        if coef is None:
+        fitted = fit_bias_map(model, tau_s, [runs[i] for i in rest], [feats[i] for i in rest])
+        if fitted is None:
             return None, runs, "bias map: not tried (too few valid samples to fit it without each part)"
+        coef, z_lo, z_hi = fitted
         for i in mine:
             t, f, v = runs[i][:3]
-            corrected[i] = (t, np.asarray(f, float) - feats[i] @ np.asarray(coef), v)
+            corrected[i] = (t, np.asarray(f, float) - _clipped(feats[i], z_lo, z_hi) @ np.asarray(coef), v)
         fb = np.concatenate([np.asarray(runs[i][1], float)[np.asarray(runs[i][2], bool)] for i in mine])
         fa = np.concatenate([np.asarray(corrected[i][1], float)[np.asarray(corrected[i][2], bool)] for i in mine])
         before.append(fb)
@@ -166,10 +197,11 @@ def judge_bias_map(model, tau_s, runs, records, parts, level=0.95):
         why = (f"does not lower it by {100 * MIN_GAIN:g} % or more" if gain < MIN_GAIN else
                f"raises one part's by {100 * worst:.0f} % (more than {100 * MAX_PART_LOSS:g} %)")
         return None, runs, f"bias map: not kept, it {why} ({said})"
-    coef = fit_bias_map(model, tau_s, [runs[i] for i, q in enumerate(parts) if q in usable],
-                        [feats[i] for i, q in enumerate(parts) if q in usable])
+    coef, z_lo, z_hi = fit_bias_map(model, tau_s, [runs[i] for i, q in enumerate(parts) if q in usable],
+                                    [feats[i] for i, q in enumerate(parts) if q in usable])
     names = tuple(model.input_names)
     bmap = BiasMap(names, tuple(float(model.variables[c].lo) for c in names),
-                   tuple(float(model.variables[c].hi) for c in names), float(tau_s), coef, float(gain), per_part)
+                   tuple(float(model.variables[c].hi) for c in names), float(tau_s), coef, float(gain), per_part,
+                   z_lo, z_hi)
     out = [corrected[i] if parts[i] in usable else runs[i] for i in range(len(runs))]
     return bmap, out, f"bias map: kept ({said})"

@@ -129,6 +129,7 @@ class FitReport:
     notes: list = field(default_factory=list)
     trained_ranges: dict = field(default_factory=dict)
     bias_map: object = None
+    band_without_map: object = None
     surrogate: dict | None = None
 
     def trust_dict(self):
@@ -149,6 +150,7 @@ class FitReport:
             "refit_whole": self.refit_whole,
             "trained_ranges": {k: list(v) for k, v in self.trained_ranges.items()},
             "bias_map": None if self.bias_map is None else self.bias_map.to_dict(),
+            "band_without_map": None if self.band_without_map is None else self.band_without_map.to_dict(),
             "surrogate": self.surrogate,
         }
 
@@ -365,14 +367,24 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
                 notes += fold_notes
                 report["fold_free_run"] = scores
                 if opt.bias_map:  # its features are the inputs only, so a fault on the output is not one
+                    plain_runs = band_runs
                     bmap, band_runs, said = judge_bias_map(model, time_constants_s(estimator.fef), band_runs,
                                                            band_records, band_parts, opt.band_level)
                     report["bias_map"] = bmap
                     notes.append(said)
+                    if bmap is not None:  # the band an estimate carries once a learned model is in use
+                        report["band_without_map"] = calibrate_band(plain_runs, opt.band_level, opt.band_factor,
+                                                                    band_parts)
+            elif opt.bias_map:
+                notes.append("bias map: not tried (it is judged on the band's folds: --band-folds > 1 and no "
+                             "--validate files)")
             try:
                 report["band"] = calibrate_band(band_runs, opt.band_level, opt.band_factor, band_parts)
             except ValueError as err:
                 notes.append(f"no band: {err}")
+                if report.get("bias_map") is not None:
+                    report["bias_map"] = report["band_without_map"] = None
+                    notes.append("bias map: dropped with the band (it was fitted with it)")
             report["saturation"] = saturation_report(f, valid, rng)
     except BaseException:  # the fit fails: the kept model's check said what it found
         if refit:

@@ -26,11 +26,14 @@ class EstimateTrust:
     settle_start_s: float
     settle_restart_s: float
     bias_map: BiasMap | None = None
+    band_without_map: FaultBand | None = None
 
     @classmethod
-    def for_estimator(cls, estimator, rule, band=None, bias_map=None):
+    def for_estimator(cls, estimator, rule, band=None, bias_map=None, band_without_map=None):
         start, restart = settling_times(estimator, rule)
-        return cls(rule, band, reachable_range(estimator), start, restart, None if band is None else bias_map)
+        keep = band is not None and bias_map is not None
+        return cls(rule, band, reachable_range(estimator), start, restart, bias_map if keep else None,
+                   (band_without_map or band) if keep else None)
 
     @classmethod
     def from_fit(cls, trust, estimator):
@@ -51,18 +54,19 @@ class EstimateTrust:
         stored = trust.get("reachable")
         if band is not None and (stored is None or not np.allclose(stored, reachable_range(estimator))):
             band = None
-        return cls.for_estimator(estimator, rule, band, _bias_map(trust))
+        return cls.for_estimator(estimator, rule, band, _bias_map(trust), _band_without_map(trust))
 
     def to_dict(self):
         return {"rule": self.rule.to_dict(), "band": None if self.band is None else self.band.to_dict(),
                 "reachable": list(self.reachable),
-                "bias_map": None if self.bias_map is None else self.bias_map.to_dict()}
+                "bias_map": None if self.bias_map is None else self.bias_map.to_dict(),
+                "band_without_map": None if self.band_without_map is None else self.band_without_map.to_dict()}
 
     @classmethod
     def from_dict(cls, d, estimator):
         rule = ValidityRule.from_dict(d["rule"])
         band = None if d.get("band") is None else FaultBand.from_dict(d["band"])
-        return cls.for_estimator(estimator, rule, band, _bias_map(d))
+        return cls.for_estimator(estimator, rule, band, _bias_map(d), _band_without_map(d))
 
     def gate(self, model, y, exog, prefix_y, prefix_exog, extra):
         """The estimator's gate over rows ``y`` (N,), ``exog`` (N, n_inputs) after the lag history
@@ -73,15 +77,21 @@ class EstimateTrust:
     def at_limit(self, f_hat):
         return at_limit(f_hat, self.reachable)
 
-    def bounds(self, f_hat, f_hat_model=None):
+    def bounds(self, f_hat, f_hat_model=None, without_map=None):
         """(f_hat_lo, f_hat_hi): f_hat -+ the band's half-width, NaN without a band.  Where the estimator's
         own f_hat (``f_hat_model``, before the bias map; default ``f_hat``) sits at an edge of its reachable
         range (:meth:`at_limit`) the band is open on that side (+-inf): the estimate is the estimator's limit
-        there, so the fault is at least f_hat_lo (at the upper edge) and nothing bounds it above."""
+        there, so the fault is at least f_hat_lo (at the upper edge) and nothing bounds it above.  Where
+        ``without_map`` (samples where the bias map is not applied: a learned model in use) the half-width
+        is the band calibrated without the map."""
         if self.band is None:
             nan = np.full(len(f_hat), np.nan)
             return nan, nan
-        lo, hi = self.band.bounds(f_hat)
+        f = np.asarray(f_hat, dtype=float)
+        half = self.band.half_width
+        if without_map is not None and self.band_without_map is not None and np.any(without_map):
+            half = np.where(without_map, self.band_without_map.half_width, half)
+        lo, hi = f - half, f + half
         low, high = limit_sides(f_hat if f_hat_model is None else f_hat_model, self.reachable)
         lo[low] = -np.inf
         hi[high] = np.inf
@@ -91,3 +101,8 @@ class EstimateTrust:
 def _bias_map(d):
     m = (d or {}).get("bias_map")  # absent in models and units written before the map
     return None if m is None else BiasMap.from_dict(m)
+
+
+def _band_without_map(d):
+    b = (d or {}).get("band_without_map")
+    return None if b is None else FaultBand.from_dict(b)
