@@ -325,3 +325,22 @@ def test_monitor_show_says_the_map_and_where_the_model_extrapolated(coil_spec, t
     share = 100 * 120 / state.n_valid
     assert "extrapolated      valid samples beyond the range the fit's fault-free data covered" in r.output
     assert f"{spec.output} 120 ({share:.1f} % of the valid)" in r.output
+
+
+def test_where_the_map_does_not_apply_the_band_is_the_one_calibrated_without_it(coil_spec):
+    from dataclasses import replace
+
+    from incipient.trust import EstimateTrust, FaultBand
+
+    spec, _, _, bmap = coil_spec
+    wide = FaultBand(0.08, 0.03, 0.053, 0.95, 1.5, 0.0, 1000, 3 * DAY, 0.96)
+    trust = EstimateTrust.for_estimator(spec.estimator, spec.trust.rule, spec.trust.band, bmap, wide)
+    f = np.zeros(4)
+    lo, hi = trust.bounds(f, f, np.array([False, True, False, True]))
+    np.testing.assert_allclose(hi, [0.05, 0.08, 0.05, 0.08])
+    np.testing.assert_allclose(lo, -hi)
+    again = EstimateTrust.from_dict(trust.to_dict(), spec.estimator)
+    assert again.band_without_map == wide and again.bias_map == bmap
+    assert EstimateTrust.for_estimator(spec.estimator, spec.trust.rule, spec.trust.band, None, wide).band_without_map \
+        is None  # no map, no second band
+    assert replace(trust, band_without_map=None).bounds(f, f, np.ones(4, bool))[1].tolist() == [0.05] * 4
