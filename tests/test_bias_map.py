@@ -322,9 +322,10 @@ def test_monitor_show_says_the_map_and_where_the_model_extrapolated(coil_spec, t
     r = CliRunner().invoke(main, ["monitor", "show", str(tmp_path / "u.state")])
     assert r.exit_code == 0, r.output
     assert "bias map          f_hat is the estimator's less the model's error mapped at fit" in r.output
-    share = 100 * 120 / state.n_valid
+    from incipient.report.unit import _pct
+
     assert "extrapolated      valid samples beyond the range the fit's fault-free data covered" in r.output
-    assert f"{spec.output} 120 ({share:.1f} % of the valid)" in r.output
+    assert f"{spec.output} 120 ({_pct(120 / state.n_valid)} of the valid)" in r.output
 
 
 def test_where_the_map_does_not_apply_the_band_is_the_one_calibrated_without_it(coil_spec):

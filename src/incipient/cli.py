@@ -751,8 +751,10 @@ def monitor_show(state_path, as_json):
     if s["valid_fraction"] is not None:
         click.echo(f"  valid             {100 * s['valid_fraction']:.0f} % of the samples")
     if s.get("beyond_trained") and s["valid_samples"]:
+        from .report.unit import _pct
+
         click.echo("  extrapolated      valid samples beyond the range the fit's fault-free data covered (the model "
-                   "extrapolates there): " + ", ".join(f"{c} {k:,} ({100 * k / s['valid_samples']:.1f} % of the valid)"
+                   "extrapolates there): " + ", ".join(f"{c} {k:,} ({_pct(k / s['valid_samples'])} of the valid)"
                                                        for c, k in s["beyond_trained"].items()))
     if trust and trust.get("band"):
         h = trust["band"]["half_width"]
