@@ -72,17 +72,23 @@ class BiasMap:
     def correction(self, exog, sample_time_s, gate=None, z0=None, held=None):
         """(b per row, filter state after the last row, b at the last open gate): the map's prediction over
         ``exog``, held where ``gate`` is False (from ``held``, the value carried from earlier rows, before
-        the first open gate; 0 when None)."""
-        feats, z = self.features(exog, sample_time_s, z0)
-        b = np.full(feats.shape[0], float(self.coef[0]))
-        for j in range(1, feats.shape[1]):  # term by term, not a matrix product: a row's value does not depend
-            b += float(self.coef[j]) * feats[:, j]  # on how many rows came with it (exact resumption)
-        if gate is not None:
-            gate = np.asarray(gate, dtype=bool)
-            idx = np.maximum.accumulate(np.where(gate, np.arange(b.size), -1))
-            b = np.where(idx >= 0, b[np.maximum(idx, 0)], 0.0 if held is None else float(held))
-        last = (0.0 if held is None else float(held)) if b.size == 0 else float(b[-1])
-        return b, z, last
+        the first open gate; 0 when None).  Compiled (:mod:`.bias_kernel`); a row's value does not depend on
+        how many rows came with it (exact resumption)."""
+        from .bias_kernel import bias_apply
+
+        exog = np.asarray(exog, dtype=float)
+        zs, z = _lowpass(exog, self.lo, self.hi, self.pole(sample_time_s), z0)
+        n = exog.shape[0]
+        gate = np.ones(n, dtype=np.bool_) if gate is None else np.ascontiguousarray(gate, dtype=np.bool_)
+        start = 0.0 if held is None else float(held)
+        if n == 0:
+            return np.zeros(0), z, start
+        clip = bool(self.z_lo)
+        k = exog.shape[1]
+        lo = np.asarray(self.z_lo if clip else np.zeros(k), dtype=float)
+        hi = np.asarray(self.z_hi if clip else np.zeros(k), dtype=float)
+        b, last = bias_apply(zs, lo, hi, clip, np.asarray(self.coef, dtype=float), gate, start)
+        return b, z, float(last)
 
     def to_dict(self):
         return {"columns": list(self.columns), "lo": list(self.lo), "hi": list(self.hi), "tau_s": self.tau_s,
@@ -96,20 +102,30 @@ class BiasMap:
                    tuple(d.get("z_lo", ())), tuple(d.get("z_hi", ())))
 
 
+def _lowpass(exog, lo, hi, a, z0):
+    """(z (N, k), the filter state after the last row): the inputs normalised on [lo, hi] and low-passed
+    with pole ``a`` from ``z0`` (None: the first row's value), by the compiled filter."""
+    from .bias_kernel import lowpass_inputs
+
+    exog = np.ascontiguousarray(exog, dtype=float)
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    span = hi - lo
+    if exog.shape[0] == 0:
+        return np.zeros((0, exog.shape[1])), None if z0 is None else np.asarray(z0, dtype=float).copy()
+    z = ((exog[0] - lo) / span).copy() if z0 is None else np.array(z0, dtype=float)
+    zs = lowpass_inputs(exog, lo, span, float(a), z)
+    return zs, z
+
+
 def map_features(exog, lo, hi, a, z0=None, clip=None):
     """Features of :class:`BiasMap` (constant, then z_i and z_i^2 per input) over ``exog`` (N, n), inputs
     normalised on [lo, hi] and low-passed with pole ``a`` from state ``z0`` (None: the first row), z_i
     clipped to ``clip`` = (z_lo, z_hi) when given.  Returns (features, last filter state: not clipped)."""
-    from scipy.signal import lfilter
-
     exog = np.asarray(exog, dtype=float)
     n, k = exog.shape
-    x = (exog - np.asarray(lo, dtype=float)) / (np.asarray(hi, dtype=float) - np.asarray(lo, dtype=float))
+    z, last = _lowpass(exog, lo, hi, a, z0)
     if n == 0:
-        return np.zeros((0, 1 + 2 * k)), None if z0 is None else np.asarray(z0, dtype=float)
-    start = x[0] if z0 is None else np.asarray(z0, dtype=float)
-    z, _ = lfilter([1.0 - a], [1.0, -a], x, axis=0, zi=(a * start)[None, :])
-    last = z[-1].copy()
+        return np.zeros((0, 1 + 2 * k)), last
     if clip is not None:
         z = np.clip(z, np.asarray(clip[0], dtype=float), np.asarray(clip[1], dtype=float))
     feats = np.empty((n, 1 + 2 * k))
