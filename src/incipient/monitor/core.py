@@ -385,6 +385,7 @@ class FaultMonitor:
                     j = min(n, i + mi - lstate.pos)
                 elif fe is not None:
                     j = min(n, i + fe - lstate.pos + mi)
+                j = max(j, i + 1)
             gate = None
             if trust is not None:
                 rows = seg[i:j]

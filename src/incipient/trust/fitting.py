@@ -373,8 +373,12 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
                     report["bias_map"] = bmap
                     notes.append(said)
                     if bmap is not None:  # the band an estimate carries once a learned model is in use
-                        report["band_without_map"] = calibrate_band(plain_runs, opt.band_level, opt.band_factor,
-                                                                    band_parts)
+                        try:
+                            report["band_without_map"] = calibrate_band(plain_runs, opt.band_level,
+                                                                        opt.band_factor, band_parts)
+                        except ValueError as err:
+                            report["bias_map"], band_runs = None, plain_runs
+                            notes.append(f"bias map: dropped, no band without it to fall back on ({err})")
             elif opt.bias_map:
                 notes.append("bias map: not tried (it is judged on the band's folds: --band-folds > 1 and no "
                              "--validate files)")

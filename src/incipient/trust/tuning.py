@@ -315,9 +315,11 @@ def surrogate_error(estimator, rule, records, spec):
     ``expected_max`` over the three scenarios' valid samples once the estimator has settled, 'score': with
     the saturation penalty, 'expected_max'}; None when the held-out records are too short to settle in."""
     model = estimator.model
+    if not records:
+        return None
     eval_from_s = settling_times(estimator, rule)[0]
     shortest_s = min(len(np.asarray(r[model.output])) for r in records) * model.sample_time_s
-    if not records or eval_from_s >= 0.8 * shortest_s:
+    if eval_from_s >= 0.8 * shortest_s:
         return None
     score, rmse = _score(estimator, rule, _cases(model, estimator, rule, records, spec), spec.expected_max,
                          eval_from_s)
