@@ -98,6 +98,11 @@ def test_a_model_that_runs_off_its_output_range_holds_the_estimate_and_is_re_anc
     assert out["run_off"].all() and (out["y_hat"] > 1.25).all()
     assert np.all(out["f_hat"] == 0.0)  # held from the start: nothing integrated
     assert np.all(s_end.model[:, -1] == 0.8)  # re-anchored on the measurement
+    # the batch results say it too (per fine step, per model sample), not only the monitor
+    assert est_off.run(y, u).run_off.all() and not est_ok.run(y, u).run_off.any()
+    ran = OnlineLearning(est_off, None).run(y, u)
+    assert ran.run_off.shape == (n,) and ran.run_off.all()
+    assert not OnlineLearning(est_ok, None).run(y, u).run_off.any()
     spec = MonitorSpec(OnlineLearning(est_off, None))
     mon = FaultMonitor(spec)
     with pytest.warns(MonitorWarning, match=r"the model's output ran off far outside the range \[0, 1\] of 'y' \(by "

@@ -285,6 +285,9 @@ class EstimationResult(TimeSeriesResult):
     nu : switching term
     y, y_hat : measured and reconstructed model output
     settings : the estimator settings that produced it
+    run_off : per fine step, whether the model's own output had run off far outside the output's range at
+        that model sample (the estimator held f̂ and re-anchored the model there); all False when not known
+        (read back from a file: not written by :meth:`save`)
     """
 
     t_s: np.ndarray
@@ -296,5 +299,10 @@ class EstimationResult(TimeSeriesResult):
     y: np.ndarray
     y_hat: np.ndarray
     settings: dict = field(default_factory=dict)
+    run_off: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     COLUMNS = ("t_s", "fault", "f_hat", "e", "s", "nu", "y", "y_hat")
+
+    def __post_init__(self):
+        if self.run_off is None:
+            object.__setattr__(self, "run_off", np.zeros(len(self.t_s), dtype=bool))

@@ -169,7 +169,9 @@ class LearningState:
 class OlfesResult(TimeSeriesResult):
     """One OLFES run: per model sample the time, true fault (NaN where unknown), f̂, stage ('MI'/'FE') and
     output error; per MI stage what the update did (``updates``); ``model`` the model after the run (not
-    written by :meth:`save`: save the model itself)."""
+    written by :meth:`save`: save the model itself); ``run_off`` per model sample, where the model's own
+    output ran off far outside the output's range and the estimator held f̂ and re-anchored it (all False
+    when not known, e.g. read back from a file: not written by :meth:`save`)."""
 
     t_s: np.ndarray
     fault: np.ndarray
@@ -179,8 +181,13 @@ class OlfesResult(TimeSeriesResult):
     updates: list = field(default_factory=list)
     settings: dict = field(default_factory=dict)
     model: object = field(default=None, repr=False, compare=False)
+    run_off: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     COLUMNS = ("t_s", "fault", "f_hat", "stage", "e")
+
+    def __post_init__(self):
+        if self.run_off is None:
+            object.__setattr__(self, "run_off", np.zeros(len(self.t_s), dtype=bool))
 
     def _metadata(self):
         return {"settings": self.settings, "updates": self.updates}
@@ -384,9 +391,9 @@ class OnlineLearning:
             updates += ups
             if progress is not None:
                 progress((b - a) * dt)
-        cat = {k: np.concatenate([p[k] for p in parts]) for k in ("f_hat", "stage", "e")}
+        cat = {k: np.concatenate([p[k] for p in parts]) for k in ("f_hat", "stage", "e", "run_off")}
         return OlfesResult(t0_s + np.arange(n) * dt, f_true, cat["f_hat"], cat["stage"], cat["e"], updates,
-                           self.settings(), model=state.model)
+                           self.settings(), model=state.model, run_off=cat["run_off"])
 
     def _identify(self, model, y, exog, held, first, start_s):
         """One MI stage: regularised GRLS on the stage's rows (with their lag prefix) with the fault input

@@ -444,5 +444,5 @@ class SlidingModeFaultEstimator:
             raise ValueError(f"fault must have one value per fine step ({y.shape[0]}), got {f_true.shape[0]}")
         return EstimationResult(
             t_s=t, fault=f_true, f_hat=out["f_hat"], e=out["e"], s=out["s"], nu=out["nu"], y=y,
-            y_hat=out["y_hat"], settings=self.settings(),
+            y_hat=out["y_hat"], settings=self.settings(), run_off=np.repeat(out["run_off"], m),
         )
