@@ -12,8 +12,8 @@ bias map predicts it from the model's inputs as the estimator sees them, slowly:
 with z~_i the z_i clipped to the range they had in the samples the map was fitted on (the squares do not
 extrapolate), and the monitor reports f_hat - b.  After an on-line learning (MI) update is accepted the
 model is no longer the one whose error the map describes: from then on f_hat is reported as the
-estimator gives it, with the band calibrated without the map.  The output is not a feature: a sensor fault moves it, and the map would
-take the fault for model error.  The filters start at a record's first sample (as the estimator starts
+estimator gives it, with the band calibrated without the map.  The output is not a feature: a sensor
+fault moves it, and the map would take the fault for model error.  The filters start at a record's first sample (as the estimator starts
 from rest there) and run through samples that are not valid; where the estimator holds f_hat (its gate is
 closed) the correction is held too.
 
@@ -43,9 +43,10 @@ MIN_SAMPLES = 100
 @dataclass(frozen=True)
 class BiasMap:
     """A fitted bias map (module docstring).  ``columns``: the model inputs, in order; ``lo``, ``hi``:
-    their declared ranges; ``tau_s``: the features' filter time constant (the FEF's); ``coef``: c_0, then
-    (c_i, d_i) per input; ``gain``: the share by which it lowered the out-of-part quantile of |f_hat| at
-    fit; ``part_quantiles``: per part, (before, after)."""
+    their declared ranges; ``tau_s``: the features' filter time constant (the FEF's mean delay);
+    ``coef``: c_0, then (c_i, d_i) per input; ``gain``: the share by which it lowered the out-of-part
+    quantile of |f_hat| at fit; ``part_quantiles``: per part, (before, after); ``z_lo``, ``z_hi``: each
+    low-passed input's range over the samples it was fitted on, to which it is clipped (empty: no clip)."""
 
     columns: tuple
     lo: tuple
