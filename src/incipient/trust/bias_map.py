@@ -62,14 +62,6 @@ class BiasMap:
         """a = exp(-T / tau), the filters' discrete pole (computed once per update, not per sample)."""
         return math.exp(-float(sample_time_s) / self.tau_s)
 
-    def features(self, exog, sample_time_s, z0=None):
-        """(features (N, 1 + 2 n), filter state after the last row) over ``exog`` (N, n inputs), the
-        filters continuing from ``z0`` (None: starting at the first row); each z_i clipped to the range
-        it had in the valid samples the map was fitted on (``z_lo``, ``z_hi``: no extrapolation of the
-        squares), the filter state itself not."""
-        clip = (self.z_lo, self.z_hi) if self.z_lo else None
-        return map_features(exog, self.lo, self.hi, self.pole(sample_time_s), z0, clip)
-
     def correction(self, exog, sample_time_s, gate=None, z0=None, held=None):
         """(b per row, filter state after the last row, b at the last open gate): the map's prediction over
         ``exog``, held where ``gate`` is False (from ``held``, the value carried from earlier rows, before
@@ -118,17 +110,15 @@ def _lowpass(exog, lo, hi, a, z0):
     return zs, z
 
 
-def map_features(exog, lo, hi, a, z0=None, clip=None):
-    """Features of :class:`BiasMap` (constant, then z_i and z_i^2 per input) over ``exog`` (N, n), inputs
-    normalised on [lo, hi] and low-passed with pole ``a`` from state ``z0`` (None: the first row), z_i
-    clipped to ``clip`` = (z_lo, z_hi) when given.  Returns (features, last filter state: not clipped)."""
+def map_features(exog, lo, hi, a, z0=None):
+    """The least-squares regressors of :class:`BiasMap` (constant, then z_i and z_i^2 per input) over
+    ``exog`` (N, n), inputs normalised on [lo, hi] and low-passed with pole ``a`` from state ``z0`` (None:
+    the first row), not clipped.  Returns (features, last filter state)."""
     exog = np.asarray(exog, dtype=float)
     n, k = exog.shape
     z, last = _lowpass(exog, lo, hi, a, z0)
     if n == 0:
         return np.zeros((0, 1 + 2 * k)), last
-    if clip is not None:
-        z = np.clip(z, np.asarray(clip[0], dtype=float), np.asarray(clip[1], dtype=float))
     feats = np.empty((n, 1 + 2 * k))
     feats[:, 0] = 1.0
     feats[:, 1::2] = z
@@ -140,7 +130,7 @@ def map_features(exog, lo, hi, a, z0=None, clip=None):
 SAMPLES_PER_COEFFICIENT = 10
 
 
-def fit_bias_map(model, tau_s, runs, features):
+def fit_bias_map(runs, features):
     """Least squares of f_hat on the features over the valid samples of ``runs`` ((t_s, f_hat, valid) per
     record, with ``features`` (N, 1 + 2 n) per record, unclipped); (coefficients, z_lo, z_hi: each z_i's
     range over those samples), or None with fewer than :data:`SAMPLES_PER_COEFFICIENT` samples per
@@ -154,21 +144,13 @@ def fit_bias_map(model, tau_s, runs, features):
     return tuple(float(c) for c in coef), tuple(float(v) for v in z.min(axis=0)), tuple(float(v) for v in z.max(axis=0))
 
 
-def _clipped(feats, z_lo, z_hi):
-    """Features with each z_i clipped to [z_lo, z_hi] (and the squares of the clipped z_i)."""
-    z = np.clip(feats[:, 1::2], np.asarray(z_lo), np.asarray(z_hi))
-    out = feats.copy()
-    out[:, 1::2] = z
-    out[:, 2::2] = z * z
-    return out
-
-
-def record_features(model, tau_s, record):
-    """The map's features over one record (a mapping of the model's columns), filters from its first row."""
-    exog = np.column_stack([np.asarray(record[c], dtype=float) for c in model.input_names])
-    lo = [model.variables[c].lo for c in model.input_names]
-    hi = [model.variables[c].hi for c in model.input_names]
-    return map_features(exog, lo, hi, math.exp(-model.sample_time_s / tau_s))[0]
+def _map(model, tau_s, fitted, gain=0.0, part_quantiles=()):
+    """The :class:`BiasMap` of ``model``'s inputs with ``fitted`` = (coef, z_lo, z_hi) of :func:`fit_bias_map`."""
+    names = tuple(model.input_names)
+    coef, z_lo, z_hi = fitted
+    return BiasMap(names, tuple(float(model.variables[c].lo) for c in names),
+                   tuple(float(model.variables[c].hi) for c in names), float(tau_s), coef, float(gain),
+                   part_quantiles, z_lo, z_hi)
 
 
 def judge_bias_map(model, tau_s, runs, records, parts, level=0.95):
@@ -179,7 +161,11 @@ def judge_bias_map(model, tau_s, runs, records, parts, level=0.95):
 
     Returns (BiasMap or None, corrected runs (the out-of-part corrections; the runs unchanged when no map
     is kept), a note saying what was decided)."""
-    feats = [record_features(model, tau_s, r) for r in records]
+    exogs = [np.column_stack([np.asarray(r[c], dtype=float) for c in model.input_names]) for r in records]
+    dt = model.sample_time_s
+    lo = [model.variables[c].lo for c in model.input_names]
+    hi = [model.variables[c].hi for c in model.input_names]
+    feats = [map_features(x, lo, hi, math.exp(-dt / tau_s))[0] for x in exogs]  # the regressors, unclipped
     labels = sorted(set(parts), key=list(parts).index)
     usable = [p for p in labels
               if sum(int(np.asarray(r[2], bool).sum()) for r, q in zip(runs, parts) if q == p) >= MIN_SAMPLES]
@@ -190,13 +176,13 @@ def judge_bias_map(model, tau_s, runs, records, parts, level=0.95):
     for p in usable:
         mine = [i for i, q in enumerate(parts) if q == p]
         rest = [i for i, q in enumerate(parts) if q != p and q in usable]
-        fitted = fit_bias_map(model, tau_s, [runs[i] for i in rest], [feats[i] for i in rest])
+        fitted = fit_bias_map([runs[i] for i in rest], [feats[i] for i in rest])
         if fitted is None:
             return None, runs, "bias map: not tried (too few valid samples to fit it without each part)"
-        coef, z_lo, z_hi = fitted
+        other = _map(model, tau_s, fitted)  # corrects the part as the monitor would (the same kernel)
         for i in mine:
             t, f, v = runs[i][:3]
-            corrected[i] = (t, np.asarray(f, float) - _clipped(feats[i], z_lo, z_hi) @ np.asarray(coef), v)
+            corrected[i] = (t, np.asarray(f, float) - other.correction(exogs[i], dt)[0], v)
         fb = np.concatenate([np.asarray(runs[i][1], float)[np.asarray(runs[i][2], bool)] for i in mine])
         fa = np.concatenate([np.asarray(corrected[i][1], float)[np.asarray(corrected[i][2], bool)] for i in mine])
         before.append(fb)
@@ -214,11 +200,8 @@ def judge_bias_map(model, tau_s, runs, records, parts, level=0.95):
         why = (f"does not lower it by {100 * MIN_GAIN:g} % or more" if gain < MIN_GAIN else
                f"raises one part's by {100 * worst:.0f} % (more than {100 * MAX_PART_LOSS:g} %)")
         return None, runs, f"bias map: not kept, it {why} ({said})"
-    coef, z_lo, z_hi = fit_bias_map(model, tau_s, [runs[i] for i, q in enumerate(parts) if q in usable],
-                                    [feats[i] for i, q in enumerate(parts) if q in usable])
-    names = tuple(model.input_names)
-    bmap = BiasMap(names, tuple(float(model.variables[c].lo) for c in names),
-                   tuple(float(model.variables[c].hi) for c in names), float(tau_s), coef, float(gain), per_part,
-                   z_lo, z_hi)
+    fitted = fit_bias_map([runs[i] for i, q in enumerate(parts) if q in usable],
+                          [feats[i] for i, q in enumerate(parts) if q in usable])
+    bmap = _map(model, tau_s, fitted, gain, per_part)
     out = [corrected[i] if parts[i] in usable else runs[i] for i in range(len(runs))]
     return bmap, out, f"bias map: kept ({said})"
