@@ -275,6 +275,16 @@ class OnlineLearning:
         mi, fe = self.schedule.lengths(self.estimator.model.sample_time_s)
         return mi if kind == "MI" else fe
 
+    def rows_to_model_change(self, state):
+        """Rows from ``state`` to the end of the next MI stage, after which an update may change the model
+        (None: the model never changes any more, no schedule or a once-only schedule past its MI stage)."""
+        mi, fe = self._stage_length("MI"), self._stage_length("FE")
+        if mi is None or not self.learn:
+            return None
+        if state.stage == "MI":
+            return mi - state.pos
+        return None if fe is None else fe - state.pos + mi
+
     def hold_samples(self):
         """How many of the last f̂ of an FE stage the held value is the median of (at least 1), or 0 when no
         MI stage follows an FE stage (no schedule, or once-only) and nothing needs to be kept."""

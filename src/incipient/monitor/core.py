@@ -378,14 +378,9 @@ class FaultMonitor:
         i = 0
         while i < n:
             j = n
-            if trust is not None and learning.schedule is not None:
-                mi = learning._stage_length("MI")
-                fe = learning._stage_length("FE")
-                if lstate.stage == "MI":
-                    j = min(n, i + mi - lstate.pos)
-                elif fe is not None:
-                    j = min(n, i + fe - lstate.pos + mi)
-                j = max(j, i + 1)
+            change = None if trust is None else learning.rows_to_model_change(lstate)
+            if change is not None:
+                j = min(n, i + max(1, change))
             gate = None
             if trust is not None:
                 rows = seg[i:j]
