@@ -90,10 +90,12 @@ class MonitorResult(TimeSeriesResult):
         f_hat = cat(lambda p: p[4]["f_hat"])
         lo = hi = limit = None
         if trust is not None:  # the estimator's own f_hat (before a bias map) says where it is at its limit
-            own = cat(lambda p: p[4].get("f_hat_model", p[4]["f_hat"]))
-            plain = cat(lambda p: p[4].get("without_map", np.zeros(len(p[0]), bool)))
+            own = plain = None
+            if trust.bias_map is not None:
+                own = cat(lambda p: p[4]["f_hat_model"])
+                plain = cat(lambda p: p[4]["without_map"])
             lo, hi = trust.bounds(f_hat, own, plain)
-            limit = trust.at_limit(own)
+            limit = trust.at_limit(f_hat if own is None else own)
         return cls(
             t_s=cat(lambda p: p[0]), f_hat=f_hat, stage=cat(lambda p: p[4]["stage"]),
             residual=cat(lambda p: p[4]["e"]), y=cat(lambda p: p[1][:, 0]), y_hat=cat(lambda p: p[4]["y_hat"]),
