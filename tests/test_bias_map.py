@@ -137,6 +137,10 @@ def test_the_monitor_reports_f_hat_less_the_map_and_resumes_it_exactly(coil_spec
     assert v.mean() > 0.3
     np.testing.assert_allclose(ref.f_hat[v] - whole.f_hat[v], b[v], rtol=0, atol=1e-12)
     np.testing.assert_allclose(whole.f_hat_hi - whole.f_hat, 0.05)
+    # the audit column: the estimator's own f_hat, the correction applied being f_hat_model - f_hat
+    np.testing.assert_array_equal(whole.f_hat_model, ref.f_hat)
+    assert ref.f_hat_model is None and "f_hat_model" not in ref.columns()
+    assert list(whole.columns())[:3] == ["t_s", "f_hat", "f_hat_model"]
     parts, state = [], mon.start()
     for a, z in ((0, 1000), (1000, 1001), (1001, 5000), (5000, len(df))):
         r, state = mon.update(df.iloc[a:z], state)
@@ -145,7 +149,7 @@ def test_the_monitor_reports_f_hat_less_the_map_and_resumes_it_exactly(coil_spec
         mon, state = FaultMonitor(unit.spec), unit.state
         assert unit.spec.trust.bias_map == bmap
         parts.append(r)
-    for col in ("f_hat", "f_hat_lo", "valid", "at_limit"):
+    for col in ("f_hat", "f_hat_lo", "valid", "at_limit", "f_hat_model"):
         np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col), col)
     assert state.f_hat == final.f_hat == whole.f_hat[-1] and state.f_hat_model == ref.f_hat[-1]
     np.testing.assert_array_equal(state.bias_z, final.bias_z)
@@ -288,8 +292,11 @@ def test_with_a_gap_and_on_line_learning_the_map_resumes_exactly_and_stops_once_
         u = load_unit(tmp_path / "u.state")
         m, state = FaultMonitor(u.spec), u.state
         parts.append(r)
-    for col in ("f_hat", "f_hat_lo", "valid", "at_limit", "stage"):
+    for col in ("f_hat", "f_hat_lo", "valid", "at_limit", "stage", "f_hat_model"):
         np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col), col)
+    # once a model is learned the map no longer applies: the audit column is the reported f_hat itself
+    np.testing.assert_array_equal(whole.f_hat_model[first_fe_after_mi:], whole.f_hat[first_fe_after_mi:])
+    np.testing.assert_array_equal(whole.f_hat_model, ref.f_hat)  # the map changes what is said, not the estimator
 
 
 def test_a_state_whose_map_filter_does_not_fit_the_map_is_refused(coil_spec, tmp_path):
@@ -345,3 +352,31 @@ def test_where_the_map_does_not_apply_the_band_is_the_one_calibrated_without_it(
     assert EstimateTrust.for_estimator(spec.estimator, spec.trust.rule, spec.trust.band, None, wide).band_without_map \
         is None  # no map, no second band
     assert replace(trust, band_without_map=None).bounds(f, f, np.ones(4, bool))[1].tolist() == [0.05] * 4
+
+
+def test_the_history_and_the_estimates_file_keep_the_estimators_own_f_hat_beside_the_reported_one(coil_spec,
+                                                                                                   tmp_path):
+    """With a map, a unit's history and ``--out`` file carry ``f_hat_model`` (the audit of the correction);
+    without one they do not."""
+    import pandas as pd
+
+    from incipient.monitor import FaultMonitor
+    from incipient.monitor.store import read_history
+    from incipient.monitor.unit import start_unit, update_unit
+
+    spec, plain, df, _ = coil_spec
+    data = tmp_path / "d.parquet"
+    df.iloc[:6000].to_parquet(data)
+    whole, _ = FaultMonitor(spec).update(df.iloc[:6000], FaultMonitor(spec).start())
+    for s, name in ((spec, "map"), (plain, "plain")):
+        unit = start_unit(s, tmp_path / f"{name}.state")
+        update_unit(unit, data, out_path=tmp_path / f"{name}-out.parquet")
+        hist = read_history(unit, 1)
+        out = pd.read_parquet(tmp_path / f"{name}-out.parquet")
+        if s is spec:
+            np.testing.assert_array_equal(hist["f_hat_model"].to_numpy(), whole.f_hat_model)
+            np.testing.assert_array_equal(out["f_hat_model"].to_numpy(), whole.f_hat_model)
+            assert list(out.columns)[:3] == ["t_s", "f_hat", "f_hat_model"]
+            assert (hist["f_hat_model"] != hist["f_hat"]).any()
+        else:
+            assert "f_hat_model" not in hist.columns and "f_hat_model" not in out.columns

@@ -13,6 +13,9 @@ ESTIMATE_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "y_hat", "filled",
                     "at_limit", "fault")
 #: columns that files written before the validity flag lack (read back as all valid, no band, not at limit)
 _LATER_COLUMNS = ("valid", "f_hat_lo", "f_hat_hi", "at_limit")
+#: the estimator's own f̂ before the bias map's correction: a column only where the fit kept a map (written
+#: after ``f_hat``; the correction applied is ``f_hat_model - f_hat``)
+MAP_COLUMN = "f_hat_model"
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,6 +40,10 @@ class MonitorResult(TimeSeriesResult):
         estimator's limit, not the fault's size).
     fault : array or None
         The true fault, when the data carried it (NaN on bridged samples); ``None`` otherwise.
+    f_hat_model : array or None
+        Where the fit kept a bias map: the estimator's own f̂ before the map's correction (the correction
+        applied is ``f_hat_model - f_hat``; equal to ``f_hat`` once an MI update has been accepted, where the
+        map no longer applies); ``None`` without a map.
     updates : list of dict
         One entry per MI stage completed in this update.
     events : list of dict
@@ -61,6 +68,7 @@ class MonitorResult(TimeSeriesResult):
     f_hat_lo: np.ndarray | None = None
     f_hat_hi: np.ndarray | None = None
     at_limit: np.ndarray | None = None
+    f_hat_model: np.ndarray | None = None
     updates: list = field(default_factory=list)
     events: list = field(default_factory=list)
     alarms: list = field(default_factory=list)
@@ -88,9 +96,9 @@ class MonitorResult(TimeSeriesResult):
             return np.concatenate([get(p) for p in parts])
 
         f_hat = cat(lambda p: p[4]["f_hat"])
-        lo = hi = limit = None
+        lo = hi = limit = own = None
         if trust is not None:  # the estimator's own f_hat (before a bias map) says where it is at its limit
-            own = plain = None
+            plain = None
             if trust.bias_map is not None:
                 own = cat(lambda p: p[4]["f_hat_model"])
                 plain = cat(lambda p: p[4]["without_map"])
@@ -100,8 +108,8 @@ class MonitorResult(TimeSeriesResult):
             t_s=cat(lambda p: p[0]), f_hat=f_hat, stage=cat(lambda p: p[4]["stage"]),
             residual=cat(lambda p: p[4]["e"]), y=cat(lambda p: p[1][:, 0]), y_hat=cat(lambda p: p[4]["y_hat"]),
             filled=cat(lambda p: p[3]), valid=cat(lambda p: p[4]["valid"]), f_hat_lo=lo, f_hat_hi=hi,
-            at_limit=limit, fault=cat(lambda p: p[2]) if with_truth else None, updates=updates, events=events,
-            spec=spec, dropped=dropped)
+            at_limit=limit, fault=cat(lambda p: p[2]) if with_truth else None, f_hat_model=own,
+            updates=updates, events=events, spec=spec, dropped=dropped)
 
     def __len__(self):
         return len(self.t_s)
@@ -113,8 +121,15 @@ class MonitorResult(TimeSeriesResult):
     COLUMNS = tuple(c for c in ESTIMATE_COLUMNS[:-1] if c not in _LATER_COLUMNS)  # required in a file
 
     def columns(self):
-        """name -> array, in :data:`ESTIMATE_COLUMNS` order (``fault`` only with the truth)."""
-        return {c: getattr(self, c) for c in ESTIMATE_COLUMNS if c != "fault" or self.has_truth}
+        """name -> array, in :data:`ESTIMATE_COLUMNS` order (``fault`` only with the truth), with
+        :data:`MAP_COLUMN` after ``f_hat`` where there is a bias map."""
+        out = {}
+        for c in ESTIMATE_COLUMNS:
+            if c != "fault" or self.has_truth:
+                out[c] = getattr(self, c)
+            if c == "f_hat" and self.f_hat_model is not None:
+                out[MAP_COLUMN] = self.f_hat_model
+        return out
 
     def _columns(self):
         return self.columns()
@@ -127,6 +142,7 @@ class MonitorResult(TimeSeriesResult):
     def _from_table(cls, df, meta):
         return cls(**{c: df[c].to_numpy() for c in ESTIMATE_COLUMNS[:-1] if c in df.columns},
                    fault=df["fault"].to_numpy(dtype=float) if "fault" in df.columns else None,
+                   f_hat_model=df[MAP_COLUMN].to_numpy(dtype=float) if MAP_COLUMN in df.columns else None,
                    updates=list(meta.get("updates", [])), events=list(meta.get("events", [])),
                    alarms=list(meta.get("alarms", [])),
                    dropped=dict(meta.get("dropped", {})), spec=dict(meta.get("spec", {})))

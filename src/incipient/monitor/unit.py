@@ -318,12 +318,13 @@ def _remove_stale_temporaries(*finals):
 
 
 #: columns of an estimates file (``--out``); the history keeps every column of :class:`MonitorResult`
-OUT_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "filled", "valid", "f_hat_lo", "f_hat_hi", "at_limit", "fault")
+OUT_COLUMNS = ("t_s", "f_hat", "f_hat_model", "stage", "residual", "y", "filled", "valid", "f_hat_lo", "f_hat_hi", "at_limit", "fault")
 
 
 def _arrow(result, history):
     """The result as an Arrow table: history rows carry every column and always ``fault`` (NaN when
-    unknown); an estimates file carries :data:`OUT_COLUMNS` (``fault`` only with the truth)."""
+    unknown); an estimates file carries :data:`OUT_COLUMNS` (``fault`` only with the truth, ``f_hat_model``
+    only with a bias map)."""
     import pyarrow as pa
 
     cols = result.columns()
