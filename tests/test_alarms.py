@@ -199,6 +199,7 @@ def test_a_units_alarm_events_are_saved_with_its_state_and_shown(hammerstein_uni
     r = _cli("monitor", "start", "--model", model_path, "--out", unit, "--alarm-threshold", "0.02",
              "--alarm-persistence-h", "6")
     assert "beyond +-0.02 for 6 valid h" in r.stdout
+    assert "raised when f̂ itself (the unit has no band) stays beyond" in r.stdout  # what it compares, said right
     for f in files:
         _cli("monitor", "update", unit, "--data", f)
     spec = spec_from_model_file(model_path, None, alarm={"threshold": 0.02, "persistence_s": 6 * HOUR})
@@ -247,9 +248,12 @@ def test_monitor_show_says_what_an_alarm_not_yet_active_needs(capsys):
 
     rule = {"threshold": 0.13, "clear": 0.065, "persistence_s": 12 * HOUR, "clear_s": 12 * HOUR, "basis": "band x 1"}
     _echo_alarm({"active": 0, "pending_s": 0, "rule": rule, "events": []}, None, 0.13)
-    assert "alarm             not active (raised once f_hat stays beyond +-0.26)" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "alarm             not active (raised once f_hat stays beyond +-0.26)" in out
+    assert "rule            raised when the band's bound nearest zero stays beyond" in out
     _echo_alarm({"active": 1, "raised_at_t_s": DAY, "pending_s": 0, "rule": rule, "events": []}, None, 0.13)
     out = capsys.readouterr().out
     assert "ACTIVE (positive fault) since day 1.00" in out and "raised once" not in out
     _echo_alarm({"active": 0, "pending_s": 0, "rule": rule, "events": []})  # no band: the rule's line alone
-    assert "alarm             not active\n" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "alarm             not active\n" in out and "raised when f̂ itself (the unit has no band)" in out

@@ -380,3 +380,26 @@ def test_the_history_and_the_estimates_file_keep_the_estimators_own_f_hat_beside
             assert (hist["f_hat_model"] != hist["f_hat"]).any()
         else:
             assert "f_hat_model" not in hist.columns and "f_hat_model" not in out.columns
+
+
+def test_monitor_show_says_f_hat_outside_the_band_on_the_side_the_fault_cannot_take_is_no_fault(coil_spec,
+                                                                                              tmp_path):
+    """A share lost ([fault] direction = 'positive') read at -0.2 with a band of +-0.05: the model's error."""
+    from click.testing import CliRunner
+
+    from incipient.cli import main
+    from incipient.monitor import FaultMonitor
+    from incipient.monitor.store import save_unit
+
+    spec, _, df, _ = coil_spec
+    mon = FaultMonitor(spec)
+    _, state = mon.update(df.iloc[:5000], mon.start())
+    for direction, verdict in (("positive", "outside the band on the side a fault of this kind cannot take "
+                                            "(positive only): the model's error there, not a fault"),
+                               ("negative", "a fault: outside the band"), ("both", "a fault: outside the band")):
+        raw = spec.model.saved_extra_["config"]
+        one = spec.replace(config={**raw, "fault": {**raw["fault"], "direction": direction}})
+        save_unit(tmp_path / "u.state", one, state.replace(f_hat_valid=-0.2, f_hat_valid_model=-0.2))
+        r = CliRunner().invoke(main, ["monitor", "show", str(tmp_path / "u.state")])
+        assert r.exit_code == 0, r.output
+        assert f"band              +-0.05 (calibrated on fault-free data): {verdict}\n" in r.output, direction

@@ -81,6 +81,16 @@ def test_no_trend_falling_beyond_and_too_few_days_are_stated_not_numbers():
     few = forecast_crossing(t, f, valid, 0.15, DT)
     assert few.status == "too few days" and few.n_days == 3 and not few.has_number
     assert forecast_crossing(t[:0], f[:0], valid[:0], 0.15, DT).status == "too few days"
+    assert few.sentence() == "limit 0.15: too few days of valid data for a trend (3 with at least 25 % of their " \
+        "samples valid, need 5)"
+    # valid every day, but only while (say) a heater runs: the sentence says why no day counts
+    t, f, valid = _record(30, 0.002, 7)
+    rare = np.mod(t, DAY) < 0.07 * DAY
+    short = forecast_crossing(t, f, rare, 0.15, DT)
+    assert short.status == "too few days" and short.n_days == 0 and short.days_with_valid == 28
+    assert short.best_day_fraction == pytest.approx(0.07, abs=0.005)
+    assert short.sentence().endswith("28 days have valid samples, but at most 7.0 % of a day's: the estimate is "
+                                     "valid too rarely here for a daily trend")
     with pytest.raises(ValueError, match="limit"):
         forecast_crossing(t, f, valid, 0.0, DT)
     d = away.to_dict()

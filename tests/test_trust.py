@@ -235,6 +235,33 @@ def test_channel_check_typical_gain_ignores_rounding_noise():
     assert check.fraction_agree == pytest.approx(np.mean(gains == 2.0)) and check.fraction_reversed == 0.0
 
 
+def test_a_model_that_does_not_settle_on_most_samples_is_refused_for_that_not_for_its_sign():
+    """An integrating plant's model (output lags summing to one or more) has no steady-state gain on most
+    samples: the error says so with the shares, instead of blaming the sign; a sign that fails where the
+    gain is defined is still said as the sign."""
+    n = 1000
+    gains = np.full(n, np.nan)  # 70 % undefined
+    gains[:50] = 2.0  # 5 % agree
+    gains[50:300] = 0.0  # 25 % near zero
+
+    class Model:
+        max_lag = 1
+
+        def local_gains(self, data, channel):
+            return gains, np.zeros_like(gains)
+
+    with pytest.raises(FaultChannelError, match=r"undefined on 70 % of the training samples.*integrating plant.*"
+                                                 r"agrees on only 5 % \(reversed on 0 %, near zero on 25 %, undefined "
+                                                 r"on 70 %"):
+        check_fault_channel(Model(), {"u": gains}, "u", injection_gain=1.0)
+    gains[:] = np.nan
+    gains[:40] = 2.0
+    gains[40:400] = -2.0  # reversed on 36 %: the sign
+    with pytest.raises(FaultChannelError, match=r"injection's sign.*reversed on 36 %, near zero on 0 %, undefined on "
+                                                 r"60 %"):
+        check_fault_channel(Model(), {"u": gains}, "u", injection_gain=1.0)
+
+
 def test_channel_check_passes_the_right_sign_and_refuses_the_wrong_one(coil_model, coil_train):
     ok = check_fault_channel(coil_model, coil_train, "m_air", injection_gain=2.0)
     assert ok.fraction_agree > 0.9 and ok.typical_gain > 0
@@ -547,6 +574,34 @@ def test_the_band_is_open_where_f_hat_sits_at_its_limit(coil_fit):
     assert h["f_hat_hi"] == np.inf and h["f_hat_lo"] == pytest.approx(hi_r - hw) and h["detected"]
 
 
+def test_a_band_on_the_side_a_one_sided_fault_cannot_take_is_the_models_error_not_a_fault():
+    """A share lost ([fault] direction = 'positive') whose band lies wholly below zero: no fault detected,
+    and the verdict says why; either side can be a fault where the direction is 'both'."""
+    from incipient.monitor.result import band_verdict, trust_headline
+    from incipient.monitor.unit import fault_side
+
+    f = np.array([0.1, -0.15])
+    ok, lim = np.ones(2, bool), np.zeros(2, bool)
+    lo, hi = f - 0.1, f + 0.1
+    assert fault_side({"fault": {"direction": "positive"}}) == 1 and fault_side({}) == 0
+    assert fault_side({"fault": {"direction": "negative"}}) == -1 and fault_side(None) == 0
+    both = trust_headline(f, ok, lim, lo, hi)
+    assert both["detected"] and not both["wrong_side"]
+    assert band_verdict(both) == "a fault: the band excludes zero"
+    pos = trust_headline(f, ok, lim, lo, hi, side=1)
+    assert pos["detected"] is False and pos["wrong_side"]
+    assert band_verdict(pos).startswith("no fault detected: the band lies below zero") and "model's error" in \
+        band_verdict(pos)
+    neg = trust_headline(f, ok, lim, lo, hi, side=-1)  # a negative fault's band below zero is a fault
+    assert neg["detected"] and not neg["wrong_side"]
+    up = trust_headline(-f, ok, lim, -hi, -lo, side=-1)
+    assert up["wrong_side"] and "above zero" in band_verdict(up)
+    inside = trust_headline(np.array([0.05]), ok[:1], lim[:1], np.array([-0.05]), np.array([0.15]), side=1)
+    assert inside["detected"] is False and not inside["wrong_side"]
+    assert band_verdict(inside) == "no fault detectable: the band holds zero"
+    assert band_verdict(trust_headline(f, ok, lim, np.full(2, np.nan), np.full(2, np.nan), side=1)) is None
+
+
 def test_an_open_band_is_drawn_to_the_edge_of_the_plot(tmp_path):
     import matplotlib.pyplot as plt
 
@@ -752,3 +807,10 @@ def test_refit_whole_keeps_the_model_before_it_when_the_refits_channel_is_refuse
     plain = F.fit_for_estimation(C.coil_frm(), [coil_train], estimator_for=_single_rate,
                                  options=FitOptions(refine=True, refine_evaluations=3, band_folds=1))
     assert np.array_equal(rep.model.R_, plain.model.R_)  # the model fitted without the held-out part, kept
+
+
+def test_a_yardstick_whose_free_run_ran_away_is_said_to_have_diverged():
+    from incipient.io.fit import _diverged
+
+    assert "diverged" in _diverged(3.504e5, 60.0) and "diverged" in _diverged(float("nan"), 60.0)
+    assert _diverged(0.5, 60.0) == "" and _diverged(60.0, 60.0) == "" and _diverged(1e9, 0.0) == ""

@@ -503,15 +503,17 @@ def _bound(value):
 
 def _trust_lines(f_hat, cols, spec):
     """The estimate's headline with its validity, band and saturation (see ``trust_headline``)."""
-    from .monitor.result import trust_headline
+    from .monitor.result import band_verdict, trust_headline
+    from .monitor.unit import fault_side
 
-    h = trust_headline(f_hat, cols["valid"], cols["at_limit"], cols["f_hat_lo"], cols["f_hat_hi"])
+    h = trust_headline(f_hat, cols["valid"], cols["at_limit"], cols["f_hat_lo"], cols["f_hat_hi"],
+                       side=fault_side(spec.config))
     if h["f_hat"] is None:
         return [f"  final estimate f_hat = {f_hat[-1]:.4g}; WARNING: no sample was valid for fault estimation "
                 "(no authority of the fault input, outside the trained region, or still settling)"]
     lines = [f"  final estimate f_hat = {h['f_hat']:.4g} (last valid sample)"]
     if h["f_hat_lo"] is not None:
-        verdict = "a fault: the band excludes zero" if h["detected"] else "no fault detectable: the band holds zero"
+        verdict = band_verdict(h)
         lines[0] += f", band [{_bound(h['f_hat_lo'])}, {_bound(h['f_hat_hi'])}]: {verdict}"
     if _fault_terms(spec).named:
         lines.insert(0, f"  {_fault_terms(spec).format(h['f_hat'])} (last valid estimate)")
@@ -616,9 +618,9 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
     click.echo(f"started {path}: {spec.output} from {', '.join(spec.inputs)}, fault on "
                f"{spec.estimator.fault_channel!r}; "
                + ("fault estimation only" if sched is None else f"OLFES {sched.name or online}"))
-    click.echo("  alarm: " + ("none (the model has no band: give --alarm-threshold)" if spec.alarm is None else
-                              _alarm_rule_text(spec.alarm)))
     band = None if spec.trust is None else spec.trust.band
+    click.echo("  alarm: " + ("none (the model has no band: give --alarm-threshold)" if spec.alarm is None else
+                              _alarm_rule_text(spec.alarm, band is not None)))
     if spec.alarm is not None and band is not None:
         from .monitor.unit import alarm_reach
 
@@ -647,10 +649,13 @@ def _start(model_path, out_path, online, force, max_gap_s, points, overrides, al
     return spec, path
 
 
-def _alarm_rule_text(a):
-    """One line on an AlarmSpec: its side, levels and times."""
+def _alarm_rule_text(a, has_band):
+    """One line on an AlarmSpec: what it compares (``has_band``: the unit has a band), its side, levels and
+    times."""
+    from .monitor.alarms import compared_text
+
     side = {1: " (a positive fault only)", -1: " (a negative fault only)", 0: ""}[a.side]
-    return (f"raised when the band's bound nearest zero stays beyond {a.signed(a.threshold)}{side} for "
+    return (f"raised when {compared_text(has_band)} stays beyond {a.signed(a.threshold)}{side} for "
             f"{a.persistence_s / 3600:g} valid h, cleared within +-{a.clear:.4g} for "
             f"{a.clear_s / 3600:g} valid h (threshold: {a.basis})")
 
@@ -758,7 +763,14 @@ def monitor_show(state_path, as_json):
                                                        for c, k in s["beyond_trained"].items()))
     if trust and trust.get("band"):
         h = trust["band"]["half_width"]
+        from .monitor.unit import fault_side
+
+        side = fault_side(unit.spec.config)  # the [fault] direction's sign
         verdict = "a fault: outside the band" if abs(f_hat) > h else "inside the band: no fault detectable"
+        if abs(f_hat) > h and side and f_hat * side < 0:
+            kind = "positive" if side > 0 else "negative"
+            verdict = (f"outside the band on the side a fault of this kind cannot take ({kind} only): the model's "
+                       "error there, not a fault")
         click.echo(f"  band              +-{h:.4g} (calibrated on fault-free data): {verdict}")
         if trust.get("bias_map"):
             click.echo(f"  bias map          f_hat is the estimator's less the model's error mapped at fit (it "
@@ -792,7 +804,7 @@ def _echo_alarm(alarm, when=None, band_half_width=None):
     if not alarm["active"] and band_half_width is not None:  # outside the band is not yet an alarm: say the level
         now += f" (raised once f_hat stays beyond {rule.signed(rule.f_hat_level(band_half_width))})"
     click.echo(f"  alarm             {now}")
-    click.echo(f"    rule            {_alarm_rule_text(rule)}")
+    click.echo(f"    rule            {_alarm_rule_text(rule, band_half_width is not None)}")
     events = alarm.get("events", [])
     for e in events[-5:]:
         click.echo(f"    {e['kind']:<8} {when(e['t_s'])}  bound {e['bound']:.4g} (level {e['level']:.4g})")

@@ -244,6 +244,13 @@ def fit_warnings(report):
     return out
 
 
+def _diverged(rmse, output_span):
+    """A note for a free-run error larger than the output's whole range: the model's simulation ran away."""
+    if output_span > 0 and not rmse <= output_span:
+        return " (diverged: its free run leaves the output's range; a one-step error says little of it)"
+    return ""
+
+
 def report_lines(report, output_span, terms=None):
     """The fit's headline, line by line, for a terminal; ``terms`` (:class:`~incipient.faults.FaultTerms`)
     adds the reachable range and the band in the user's terms (a gain fault in percent)."""
@@ -256,7 +263,7 @@ def report_lines(report, output_span, terms=None):
     lines = [f"  on {where} ({report.n_validation_rows:,} rows): free-run RMSE {e['model']['free_run']:.4g}"
              f"{pct(e['model']['free_run'])}, one-step {e['model']['one_step']:.4g}",
              f"    least squares alone: free-run {e['least_squares']['free_run']:.4g}; linear ARX of the same lags: "
-             f"free-run {e['arx']['free_run']:.4g}"]
+             f"free-run {e['arx']['free_run']:.4g}{_diverged(e['arx']['free_run'], output_span)}"]
     tried = [(k, label) for k, label in (("refined", "least squares refined"), ("arx_start", "ARX start"),
                                          ("arx_start_refined", "ARX start refined")) if k in e]
     if tried:

@@ -41,6 +41,12 @@ _KINDS = ("raised", "cleared")
 SIDES = {"both": 0, "positive": 1, "negative": -1}
 
 
+def compared_text(has_band):
+    """What an alarm rule compares with its threshold, in words: the band's bound nearest zero, or f̂
+    itself where the unit has no band (:func:`scan_alarms`)."""
+    return "the band's bound nearest zero" if has_band else "f̂ itself (the unit has no band)"
+
+
 @dataclass(frozen=True)
 class AlarmSpec:
     """An alarm rule in fault units (those of f̂).

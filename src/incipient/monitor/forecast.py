@@ -62,6 +62,9 @@ class Forecast:
     last_mean: float = math.nan
     current: float = math.nan
     reach: tuple | None = None
+    days_with_valid: int = 0
+    best_day_fraction: float = math.nan
+    min_day_fraction: float = DEFAULT_MIN_DAY_FRACTION
 
     @property
     def has_number(self):
@@ -94,7 +97,15 @@ class Forecast:
                     "(raise the injection gain, or lower the alarm threshold)")
         if self.status == "away":
             return f"{lim}: not approaching — f̂ moves away from it ({self.slope_per_day:+{fmt}} per day)"
-        return f"{lim}: too few days of valid data for a trend ({self.n_days}, need {MIN_DAYS})"
+        text = (f"{lim}: too few days of valid data for a trend ({self.n_days} with at least "
+                f"{100 * self.min_day_fraction:g} % of their samples valid, need {MIN_DAYS})")
+        if self.days_with_valid > self.n_days and math.isfinite(self.best_day_fraction) \
+                and self.best_day_fraction < self.min_day_fraction:
+            # every day has valid samples, but none enough: a unit valid only while, say, its heater runs
+            text += (f"; {self.days_with_valid} days have valid samples, but at most "
+                     f"{100 * self.best_day_fraction:.1f} % of a day's: the estimate is valid too rarely here for a "
+                     "daily trend")
+        return text
 
     def to_dict(self):
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -106,10 +117,18 @@ def daily_means(t_s, f_hat, valid, sample_time_s, min_day_fraction=DEFAULT_MIN_D
     ``min_day_fraction`` of a day's samples valid.  Days are counted from t = 0 (``t_s // 86400``), or, with
     a ``time_zone``, are that zone's local days (a unit's occupied day is then one day; a day of 23 or 25
     hours at a clock change counts its own samples)."""
+    mid, means, share = _daily(t_s, f_hat, valid, sample_time_s, time_zone)
+    keep = share >= min_day_fraction
+    return mid[keep], means[keep]
+
+
+def _daily(t_s, f_hat, valid, sample_time_s, time_zone=None):
+    """(day midpoints, daily means of f̂ over the valid samples, each day's valid share of its samples)
+    over the days with a valid sample (:func:`daily_means`)."""
     t = np.asarray(t_s, dtype=float)
     v = np.asarray(valid, dtype=bool) & np.isfinite(np.asarray(f_hat, dtype=float))
     if not v.any():
-        return np.zeros(0), np.zeros(0)
+        return np.zeros(0), np.zeros(0), np.zeros(0)
     if time_zone is None:
         day = np.floor(t[v] / DAY_S).astype(np.int64)
         days, idx, counts = np.unique(day, return_inverse=True, return_counts=True)
@@ -121,8 +140,8 @@ def daily_means(t_s, f_hat, valid, sample_time_s, min_day_fraction=DEFAULT_MIN_D
         counts = np.bincount(idx, minlength=start.size)
         mid = (start + 0.5 * seconds) / DAY_S
     sums = np.bincount(idx, weights=np.asarray(f_hat, dtype=float)[v], minlength=mid.size)
-    keep = counts >= min_day_fraction * seconds / sample_time_s
-    return mid[keep], sums[keep] / counts[keep]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return mid, sums / counts, counts / (seconds / sample_time_s)
 
 
 def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAULT_WINDOW_DAYS,
@@ -143,9 +162,12 @@ def forecast_crossing(t_s, f_hat, valid, limit, sample_time_s, window_days=DEFAU
         return Forecast("too few days", **base)
     as_of = float(t[-1])
     keep = t > as_of - window_days * DAY_S
-    x, y = daily_means(t[keep], np.asarray(f_hat)[keep], np.asarray(valid)[keep], sample_time_s, min_day_fraction,
-                       time_zone)
-    base.update(as_of_t_s=as_of, n_days=int(x.size), last_mean=float(y[-1]) if y.size else math.nan)
+    mid, means, share = _daily(t[keep], np.asarray(f_hat)[keep], np.asarray(valid)[keep], sample_time_s, time_zone)
+    enough = share >= min_day_fraction
+    x, y = mid[enough], means[enough]
+    base.update(as_of_t_s=as_of, n_days=int(x.size), last_mean=float(y[-1]) if y.size else math.nan,
+                days_with_valid=int(mid.size), best_day_fraction=float(share.max()) if share.size else math.nan,
+                min_day_fraction=float(min_day_fraction))
     if x.size < MIN_DAYS:
         return Forecast("too few days", **base)
     side = math.copysign(1.0, limit)

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..results import TimeSeriesResult
 
-__all__ = ["MonitorResult", "ESTIMATE_COLUMNS", "trust_headline"]
+__all__ = ["MonitorResult", "ESTIMATE_COLUMNS", "trust_headline", "band_verdict"]
 
 #: the per-sample columns, in file order (``fault`` only when the data carried the truth)
 ESTIMATE_COLUMNS = ("t_s", "f_hat", "stage", "residual", "y", "y_hat", "filled", "valid", "f_hat_lo", "f_hat_hi",
@@ -170,25 +170,42 @@ class MonitorResult(TimeSeriesResult):
         return cls._from_table(df, meta)
 
 
-def trust_headline(f_hat, valid, at_limit, f_hat_lo, f_hat_hi, max_fraction=None):
+def trust_headline(f_hat, valid, at_limit, f_hat_lo, f_hat_hi, max_fraction=None, side=0):
     """What the estimates say and how far to trust them: the last valid f̂ and its band, whether the band
     excludes zero (a fault is detected), the valid-time fraction and whether f̂ sat at its reachable
     range's edge for more than ``max_fraction`` of the valid time (default
-    :data:`~incipient.trust.saturation.SATURATION_MAX_FRACTION`).  A dict (None where not known)."""
+    :data:`~incipient.trust.saturation.SATURATION_MAX_FRACTION`).  ``side``: the sign the fault can take
+    (+1, -1; 0 either: a ``[fault] direction``); a band wholly on the other side is no fault detected but
+    the model's error (``wrong_side``).  A dict (None where not known); :func:`band_verdict` says it."""
     if max_fraction is None:
         from ..trust.saturation import SATURATION_MAX_FRACTION as max_fraction
     valid = np.asarray(valid, dtype=bool)
     n_valid = int(valid.sum())
     out = {"valid_fraction": float(valid.mean()) if valid.size else None, "f_hat": None, "f_hat_lo": None,
-           "f_hat_hi": None, "detected": None, "at_limit_fraction": None, "saturated": False}
+           "f_hat_hi": None, "detected": None, "wrong_side": False, "side": int(side), "at_limit_fraction": None,
+           "saturated": False}
     if not n_valid:
         return out
     k = int(np.flatnonzero(valid)[-1])
     out["f_hat"] = float(f_hat[k])
     if not np.isnan(f_hat_lo[k]):  # NaN: no band; +-inf: open on the side where f_hat is at its limit
         out["f_hat_lo"], out["f_hat_hi"] = float(f_hat_lo[k]), float(f_hat_hi[k])
-        out["detected"] = bool(f_hat_lo[k] > 0.0 or f_hat_hi[k] < 0.0)
+        excluded = 1 if f_hat_lo[k] > 0.0 else -1 if f_hat_hi[k] < 0.0 else 0
+        out["wrong_side"] = bool(side and excluded == -side)
+        out["detected"] = bool(excluded and not out["wrong_side"])
     frac = float(np.asarray(at_limit, dtype=bool)[valid].mean())
     out["at_limit_fraction"] = frac
     out["saturated"] = frac > max_fraction
     return out
+
+
+def band_verdict(headline):
+    """What the band of a :func:`trust_headline` says, in words (None without a band)."""
+    h = headline
+    if h["f_hat_lo"] is None:
+        return None
+    if h["wrong_side"]:
+        where, sign = ("below", "positive") if h["side"] > 0 else ("above", "negative")
+        return (f"no fault detected: the band lies {where} zero, which a fault of this kind ({sign} only, [fault] "
+                "direction) cannot: the model's error there, not a fault")
+    return "a fault: the band excludes zero" if h["detected"] else "no fault detectable: the band holds zero"

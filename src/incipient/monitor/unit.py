@@ -122,14 +122,14 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
         warnings.warn("the band stored with the model was calibrated for other estimator settings: estimates "
                       f"carry no band{also} (fit again with these settings to calibrate one)", UserWarning,
                       stacklevel=2)
-    from .alarms import SIDES, alarm_spec
+    from .alarms import alarm_spec
 
     from ..trust.saturation import reachable_range
 
     lo, hi = reachable_range(est)
     band = None if trust is None else trust.band
     given = {k: v for k, v in (alarm or {}).items() if v is not None}
-    side = SIDES[(raw.get("fault") or {}).get("direction") or "both"]
+    side = fault_side(raw)
     alarm_rule = alarm_spec(band, **given, reach=alarm_reach(est), side=side)
     if alarm_rule is not None and warn_alarm:
         level = alarm_rule.f_hat_level(None if band is None else band.half_width)
@@ -150,6 +150,13 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                           "--injection-gain", UserWarning, stacklevel=2)
     return MonitorSpec.with_schedule(est, schedule, truth_column=cfg.truth_column, max_gap_s=max_gap_s, config=raw,
                                      trust=trust, alarm=alarm_rule, **guards)
+
+
+def fault_side(config):
+    """The sign a fault can take by the model's configuration (its ``[fault] direction``): +1, -1, 0 either."""
+    from .alarms import SIDES
+
+    return SIDES[((config or {}).get("fault") or {}).get("direction") or "both"]
 
 
 def unit_time_zone(spec):

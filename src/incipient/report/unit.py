@@ -87,6 +87,13 @@ class UnitReport:
         return self.summary.get("alarm")
 
     @property
+    def alarm_compares(self):
+        """What the alarm compares with its threshold, in words (:func:`~incipient.monitor.alarms.compared_text`)."""
+        from ..monitor.alarms import compared_text
+
+        return compared_text(bool(((self.summary.get("spec") or {}).get("trust") or {}).get("band")))
+
+    @property
     def sizes(self):
         """What the unit can see: ``smallest`` (the band's half-width, the smallest fault told from none) and
         ``alarm`` (the |f̂| the alarm rule needs: its threshold plus the half-width; None without a rule),
@@ -203,9 +210,9 @@ def build_unit_report(state_path, limit=None, window_days=DEFAULT_WINDOW_DAYS, l
     fault size the forecast is for (default: the alarm's level, see
     :func:`~incipient.monitor.forecast.unit_forecast`)."""
     from ..monitor.forecast import unit_forecast
-    from ..monitor.result import trust_headline
+    from ..monitor.result import band_verdict, trust_headline
     from ..monitor.store import load_unit
-    from ..monitor.unit import unit_summary, unit_time_zone
+    from ..monitor.unit import fault_side, unit_summary, unit_time_zone
 
     path = Path(state_path)
     unit = load_unit(path)
@@ -215,7 +222,9 @@ def build_unit_report(state_path, limit=None, window_days=DEFAULT_WINDOW_DAYS, l
     spec = unit.spec
     summary = unit_summary(unit, path)
     fault = h["fault"] if np.isfinite(h["fault"]).any() else None
-    headline = trust_headline(h["f_hat"], h["valid"], h["at_limit"], h["f_hat_lo"], h["f_hat_hi"])
+    headline = trust_headline(h["f_hat"], h["valid"], h["at_limit"], h["f_hat_lo"], h["f_hat_hi"],
+                              side=fault_side(spec.config))
+    headline["verdict"] = band_verdict(headline)
     forecast = unit_forecast(spec, h["t_s"], h["f_hat"], h["valid"], limit, window_days, level)
     extra = getattr(spec.model, "saved_extra_", None) or {}
     config = spec.config or {}
@@ -278,6 +287,8 @@ def _quality(trust, spec):
 
 def _settings(spec, forecast):
     """The settings behind the estimates and the report, as (label, value) text."""
+    from ..monitor.alarms import compared_text
+
     est = spec.estimator.to_dict()
     sw = est["switching"]
     switching = ", ".join(f"{k} {v:g}" for k, v in sw.items() if isinstance(v, (int, float)))
@@ -306,7 +317,7 @@ def _settings(spec, forecast):
     rows.append(("alarm", "none (no band and no threshold given)" if a is None else
                  f"threshold {a.signed(a.threshold, '±')} ({a.basis}"
                  + {1: "; a positive fault only", -1: "; a negative fault only", 0: ""}[a.side]
-                 + ") on the band's bound nearest zero for "
+                 + f") on {compared_text(spec.trust is not None and spec.trust.band is not None)} for "
                  f"{a.persistence_s / 3600:g} valid h; cleared within ±{a.clear:.4g} for {a.clear_s / 3600:g} valid h"))
     if forecast is not None:
         rows.append(("forecast", f"limit {forecast.limit:.4g}; straight line through the daily means of the valid "

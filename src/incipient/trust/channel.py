@@ -129,12 +129,25 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
                          float(weak.sum() / n), float(rev.sum() / n), float((~finite).sum() / n),
                          float(weak_fraction), int(n))
     if check.fraction_reversed >= check.fraction_agree or check.fraction_agree < min_agree:
+        shares = (f"reversed on {100 * check.fraction_reversed:.0f} %, near zero on "
+                  f"{100 * check.fraction_weak:.0f} %, undefined on {100 * check.fraction_unstable:.0f} %")
+        if check.fraction_reversed < check.fraction_agree and check.fraction_unstable >= check.fraction_weak:
+            # too few samples agree, mostly for want of a steady-state gain at all: the sign is not what failed
+            raise FaultChannelError(
+                f"the fault channel {channel!r}: the model's steady-state gain from that input to the output is "
+                f"undefined on {100 * check.fraction_unstable:.0f} % of the training samples, where the model's "
+                "output lags sum to one or more (the model does not settle: an integrating plant, such as a tank "
+                "or a store with small losses, or a model that did not identify the losses); its sign agrees on "
+                f"only {100 * check.fraction_agree:.0f} % ({shares}; median gain {check.median_gain:.3g} per unit). "
+                "The validity rule judges the fault input's authority by that gain, so it cannot judge this model, "
+                "and it does not judge integrating plants. Where the plant does settle, a longer or more varied "
+                "fault-free record lets the fit identify its losses; [validity] conditions that hold where the "
+                "input acts (e.g. a heater on) judge only those samples (docs/trust.md, point 5)")
         raise FaultChannelError(
             f"the fault channel {channel!r}: the injection's sign ({sign:+.0f}: [fault] injection_sign, or the sign "
             f"of injection_gain) needs the model output to {'rise' if sign > 0 else 'fall'} as that input rises, but "
             f"the identified gain has that sign on only {100 * check.fraction_agree:.0f} % of the "
-            f"training samples (median gain {check.median_gain:.3g} per unit; reversed on "
-            f"{100 * check.fraction_reversed:.0f} %, near zero on {100 * check.fraction_weak:.0f} %). Check that sign, "
+            f"training samples (median gain {check.median_gain:.3g} per unit; {shares}). Check that sign, "
             "or the data: neither closed-loop data whose controller cancels the fault input's "
             "effect nor data in which that input does not move identify it. In closed loop an actuator's offset "
             "shows in the command: a model of the command (output = the command, the fault on the output with "
