@@ -218,6 +218,16 @@ def test_zone_aware_datetimes_are_seconds_since_1970_utc():
     np.testing.assert_array_equal(time_seconds(local, "t_s"), expect.to_numpy())
     assert np.diff(time_seconds(local, "t_s")).tolist() == [3600.0] * 3  # across the clocks going back
     np.testing.assert_array_equal(time_seconds(pd.DatetimeIndex(local), "t_s"), expect.to_numpy())
+    # pyarrow-backed columns, zone-aware or not, read the same
+    np.testing.assert_array_equal(time_seconds(local.astype("timestamp[us, tz=UTC][pyarrow]"), "t_s"),
+                                  expect.to_numpy())
+    naive = local.dt.tz_convert("UTC").dt.tz_localize(None)
+    np.testing.assert_array_equal(time_seconds(naive.astype("timestamp[us][pyarrow]"), "t_s"), expect.to_numpy())
+    # a missing time is named as one, with its row (it had read as -9.2e9 s: an order error)
+    for col in (local.copy(), naive.copy()):
+        col.iloc[2] = pd.NaT
+        with pytest.raises(ValueError, match=r"column 't_s' has 1 missing time\(s\), the first at row 2"):
+            time_seconds(col, "t_s")
 
 
 def test_the_map_stands_and_falls_with_the_band(coil_spec):
@@ -297,6 +307,70 @@ def test_with_a_gap_and_on_line_learning_the_map_resumes_exactly_and_stops_once_
     # once a model is learned the map no longer applies: the audit column is the reported f_hat itself
     np.testing.assert_array_equal(whole.f_hat_model[first_fe_after_mi:], whole.f_hat[first_fe_after_mi:])
     np.testing.assert_array_equal(whole.f_hat_model, ref.f_hat)  # the map changes what is said, not the estimator
+
+
+def test_with_a_gap_and_every_mi_update_refused_the_map_applies_throughout_and_resumes_exactly(coil_spec, tmp_path):
+    """OLFES whose MI updates are all refused keeps the fitted model: the map's correction is live in every
+    FE stage; updates cut at the gap and at (and just after) every stage end, saved and loaded between them,
+    give the numbers of one update, the map's filter state included."""
+    from incipient.monitor import FaultMonitor, MonitorSpec, schedule_from_text
+    from incipient.monitor.store import load_unit, save_unit
+
+    spec, _, df, _ = coil_spec
+    t = df["t_s"].to_numpy()
+    data = df[(t < 2 * DAY) | (t > 3 * DAY)].reset_index(drop=True)
+    on = MonitorSpec.with_schedule(spec.estimator, schedule_from_text("0.5,1"), truth_column=None, trust=spec.trust,
+                                   mi_accept="two-fold", mi_accept_margin=0.99)
+    mon = FaultMonitor(on)
+    whole, final = mon.update(data, mon.start())
+    assert whole.updates and not any(u["accepted"] for u in whole.updates)
+    fe = whole.stage == "FE"
+    assert np.mean(whole.f_hat_model[fe] != whole.f_hat[fe]) > 0.9  # the map corrects the FE stages
+    ends = np.flatnonzero(whole.stage[:-1] != whole.stage[1:]) + 1
+    gap_row = int(np.searchsorted(data["t_s"].to_numpy(), 3 * DAY))
+    cuts = sorted({0, 777, gap_row, gap_row + 1, *ends.tolist(), *(ends + 1).tolist(), len(data)})
+    state, parts, m = mon.start(), [], mon
+    for a, z in zip(cuts[:-1], cuts[1:]):
+        r, state = m.update(data.iloc[a:z], state)
+        save_unit(tmp_path / "u.state", m.spec, state)
+        u = load_unit(tmp_path / "u.state")
+        m, state = FaultMonitor(u.spec), u.state
+        parts.append(r)
+    for col in ("f_hat", "f_hat_lo", "f_hat_hi", "valid", "at_limit", "stage", "f_hat_model"):
+        np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col), col)
+    assert state.f_hat == final.f_hat and state.f_hat_model == final.f_hat_model
+    assert state.bias_held == final.bias_held
+    np.testing.assert_array_equal(state.bias_z, final.bias_z)
+
+
+def test_once_a_model_is_learned_monitor_show_gives_the_band_without_the_map(coil_spec, tmp_path):
+    """After an accepted MI update the estimates carry the band calibrated without the map: monitor show and
+    the unit's summary say that band, and that the map is not applied."""
+    from dataclasses import replace
+
+    from click.testing import CliRunner
+
+    from incipient.cli import main
+    from incipient.monitor import FaultMonitor, MonitorSpec, schedule_from_text
+    from incipient.monitor.store import load_unit, save_unit
+    from incipient.monitor.unit import unit_summary
+    from incipient.trust import FaultBand
+
+    spec, _, df, _ = coil_spec
+    wide = FaultBand(0.5, 0.2, 0.33, 0.95, 1.5, 0.0, 1000, 3 * DAY, 0.96)
+    on = MonitorSpec.with_schedule(spec.estimator, schedule_from_text("0.5,1"), truth_column=None,
+                                   trust=replace(spec.trust, band_without_map=wide), mi_accept="always")
+    for rows, learned, half in ((3000, False, 0.05), (len(df), True, 0.5)):  # in the first MI stage; after it
+        mon = FaultMonitor(on)
+        r, state = mon.update(df.iloc[:rows], mon.start())
+        assert r.f_hat_hi[-1] - r.f_hat[-1] == pytest.approx(half)
+        save_unit(tmp_path / "u.state", on, state)
+        s = unit_summary(load_unit(tmp_path / "u.state"), tmp_path / "u.state", metrics=False)
+        assert s["model_learned"] is learned and s["band_in_use"] == {"half_width": half, "bias_map": not learned}
+        out = CliRunner().invoke(main, ["monitor", "show", str(tmp_path / "u.state")]).output
+        assert f"band              +-{half:.4g} (calibrated on fault-free data)" in out
+        assert ("bias map          not applied: the model in use is one an MI update learned" in out) is learned
+        assert ("f_hat is the estimator's less the model's error" in out) is not learned
 
 
 def test_a_state_whose_map_filter_does_not_fit_the_map_is_refused(coil_spec, tmp_path):

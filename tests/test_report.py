@@ -548,8 +548,9 @@ def test_a_fault_of_one_direction_alarms_and_forecasts_on_that_side(unit, tmp_pa
     assert fc.limit == pytest.approx(-spec.alarm.f_hat_level(spec.trust.band.half_width))
     from incipient.cli import _alarm_rule_text
 
-    text = _alarm_rule_text(spec.alarm)  # the rule as monitor start and show say it: its one side, no "+-"
+    text = _alarm_rule_text(spec.alarm, True)  # the rule as monitor start and show say it: its one side, no "+-"
     assert f"beyond -{spec.alarm.threshold:.4g} (a negative fault only)" in text
+    assert spec.alarm.side_text == " (a negative fault only)" and spec_from_model_file(tmp / "hamm.npz").alarm.side_text == ""
     assert "+-" not in text.split("cleared")[0]
     assert spec_from_model_file(tmp / "hamm.npz").alarm.signed(0.25) == "+-0.25"
     bad = copy.deepcopy(extra["config"])

@@ -435,8 +435,9 @@ def _echo_warnings(caught):
               help="Data to estimate on, .csv or .parquet, with the columns the model was fitted on (a true-fault "
                    "column is optional).")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False), default="estimates.csv", show_default=True,
-              help="Estimates per sample (.csv or .parquet): t_s, f_hat, stage, residual (y - y_hat), y, "
-                   "filled, valid, f_hat_lo, f_hat_hi, at_limit [, fault]; a PNG beside it.")
+              help="Estimates per sample (.csv or .parquet): t_s, f_hat [, f_hat_model: the estimator's own "
+                   "f_hat where the fit kept a bias map], stage, residual (y - y_hat), y, filled, valid, f_hat_lo, "
+                   "f_hat_hi, at_limit [, fault]; a PNG beside it.")
 @click.option("--online", "online", default=None,
               help="On-line learning (OLFES) schedule: once-only, weekly, two-week, or MI_DAYS,FE_DAYS. "
                    "Default: none (fault estimation only, the model is not changed).")
@@ -654,8 +655,7 @@ def _alarm_rule_text(a, has_band):
     times."""
     from .monitor.alarms import compared_text
 
-    side = {1: " (a positive fault only)", -1: " (a negative fault only)", 0: ""}[a.side]
-    return (f"raised when {compared_text(has_band)} stays beyond {a.signed(a.threshold)}{side} for "
+    return (f"raised when {compared_text(has_band)} stays beyond {a.signed(a.threshold)}{a.side_text} for "
             f"{a.persistence_s / 3600:g} valid h, cleared within +-{a.clear:.4g} for "
             f"{a.clear_s / 3600:g} valid h (threshold: {a.basis})")
 
@@ -761,8 +761,9 @@ def monitor_show(state_path, as_json):
         click.echo("  extrapolated      valid samples beyond the range the fit's fault-free data covered (the model "
                    "extrapolates there): " + ", ".join(f"{c} {k:,} ({_pct(k / s['valid_samples'])} of the valid)"
                                                        for c, k in s["beyond_trained"].items()))
-    if trust and trust.get("band"):
-        h = trust["band"]["half_width"]
+    band_now = s.get("band_in_use")  # the band the estimates carry now (without the map once a model is learned)
+    if band_now:
+        h = band_now["half_width"]
         from .monitor.unit import fault_side
 
         side = fault_side(unit.spec.config)  # the [fault] direction's sign
@@ -772,10 +773,13 @@ def monitor_show(state_path, as_json):
             verdict = (f"outside the band on the side a fault of this kind cannot take ({kind} only): the model's "
                        "error there, not a fault")
         click.echo(f"  band              +-{h:.4g} (calibrated on fault-free data): {verdict}")
-        if trust.get("bias_map"):
+        if trust.get("bias_map") and not band_now["bias_map"]:
+            click.echo("  bias map          not applied: the model in use is one an MI update learned (f_hat is "
+                       "the estimator's own; the band is the one the fit calibrated without the map)")
+        if band_now["bias_map"]:
             click.echo(f"  bias map          f_hat is the estimator's less the model's error mapped at fit (it "
                        f"lowered the spurious f_hat by {100 * trust['bias_map']['gain']:.0f} % on unseen data)")
-    band_hw = trust["band"]["half_width"] if trust and trust.get("band") else None
+    band_hw = band_now["half_width"] if band_now else None
     _echo_alarm(s.get("alarm"), when, band_hw)
     if s.get("forecast") is not None:
         click.echo(f"  forecast          {s['forecast']['sentence']} (trend of the daily means of the last "

@@ -125,7 +125,7 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
         rule = AlarmSpec.from_dict(alarm["rule"])
         now = "not active" if not alarm["active"] else \
             f"ACTIVE ({'positive' if alarm['active'] > 0 else 'negative'} fault) since {when(alarm['raised_at_t_s'])}"
-        echo(f"  alarm            {now}; raised beyond {rule.signed(rule.threshold)} for "
+        echo(f"  alarm            {now}; raised beyond {rule.signed(rule.threshold)}{rule.side_text} for "
              f"{rule.persistence_s / 3600:g} valid h (threshold: {rule.basis})")
     echo(f"  state            {path} ({state['history_parts']} history part(s))")
     return outcome

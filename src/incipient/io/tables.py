@@ -42,13 +42,23 @@ def time_seconds(values, name):
     zone-aware column in UTC, a zone-free one taken as UTC); anything else is an error naming the column."""
     import numpy as np
 
-    tz = getattr(getattr(values, "dtype", None), "tz", None)  # a zone-aware pandas column (or index)
+    dtype = getattr(values, "dtype", None)
+    # a zone-aware pandas column (or index), numpy- or pyarrow-backed
+    tz = getattr(dtype, "tz", None) or getattr(getattr(dtype, "pyarrow_dtype", None), "tz", None)
     if tz is not None:
         import pandas as pd
 
-        values = pd.Series(values).dt.tz_convert("UTC").dt.tz_localize(None).to_numpy()
+        values = pd.to_datetime(pd.Series(values)).dt.tz_convert("UTC").dt.tz_localize(None).to_numpy()
+    elif getattr(getattr(dtype, "pyarrow_dtype", None), "unit", None) is not None:  # a zone-free pyarrow timestamp
+        import pandas as pd
+
+        values = pd.to_datetime(pd.Series(values)).to_numpy()
     a = np.asarray(values)
     if np.issubdtype(a.dtype, np.datetime64):
+        missing = np.isnat(a)
+        if missing.any():  # NaT would read as -9.2e9 s, an order error far from its cause
+            raise ValueError(f"column {name!r} has {int(missing.sum())} missing time(s), the first at row "
+                             f"{int(np.argmax(missing))}: every row needs its time")
         return a.astype("datetime64[ns]").astype(np.int64) / 1e9
     try:
         return a.astype(float)

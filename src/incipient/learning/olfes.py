@@ -338,7 +338,7 @@ class OnlineLearning:
             e[i:j] = out["e"]
             y_hat[i:j] = out["y_hat"]
             run_off[i:j] = out["run_off"]
-            learned[i:j] = _learned(model, self.estimator.model)
+            learned[i:j] = model_learned(model, self.estimator.model)
             stage[i:j] = kind
             if kind == "FE":
                 f_hat[i:j] = out["f_hat"]
@@ -539,7 +539,7 @@ def _tie(model, delta, excitation, column):
     return tied, np.broadcast_to(total, e.shape).reshape(-1).copy()
 
 
-def _learned(model, fitted):
+def model_learned(model, fitted):
     """Whether ``model`` is one an MI update learned, not ``fitted`` (by its confidences, not by identity:
     a unit saved and loaded holds an equal copy)."""
     if model is fitted:

@@ -101,6 +101,11 @@ class AlarmSpec:
         mark = {1: "+", -1: "-", 0: plus_minus}[self.side]
         return f"{mark}{value:.4g}"
 
+    @property
+    def side_text(self):
+        """The rule's side in words, for a line of text: ' (a positive fault only)', or '' for either."""
+        return {1: " (a positive fault only)", -1: " (a negative fault only)", 0: ""}[self.side]
+
     def to_dict(self):
         return asdict(self)
 

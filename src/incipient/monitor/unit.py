@@ -152,6 +152,17 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
                                      trust=trust, alarm=alarm_rule, **guards)
 
 
+def _band_in_use(spec, learned):
+    """The band the unit's estimates carry now (a dict, or None): the fit's, or, once a learned model is in
+    use, the one the fit calibrated without the bias map (``EstimateTrust.bounds``)."""
+    trust = spec.trust
+    if trust is None or trust.band is None:
+        return None
+    band = trust.band_without_map if learned and trust.bias_map is not None and trust.band_without_map is not None \
+        else trust.band
+    return {"half_width": float(band.half_width), "bias_map": bool(trust.bias_map is not None and not learned)}
+
+
 def fault_side(config):
     """The sign a fault can take by the model's configuration (its ``[fault] direction``): +1, -1, 0 either."""
     from .alarms import SIDES
@@ -434,6 +445,11 @@ def unit_summary(unit, path, metrics=True):
     out["days_seen"] = out["time_seen_s"] / DAY_S
     out["history_parts"] = unit.parts
     out["alarm"] = None if spec.alarm is None else alarm_status(spec.alarm, state.alarm, spec.sample_time_s)
+    from ..learning.olfes import model_learned
+
+    # a model an MI update learned is in use: the bias map no longer applies, the band is the one without it
+    out["model_learned"] = bool(model_learned(state.learning.model, spec.model))
+    out["band_in_use"] = _band_in_use(spec, out["model_learned"])
     if not metrics:
         return out
     if out["alarm"] is not None:

@@ -100,7 +100,9 @@ class UnitReport:
         each with its text in the user's terms (``*_text``, None where the configuration does not name the
         fault), and ``alarm_reachable`` (False when f̂ cannot reach that level short of its limit).  None
         without a band."""
-        band = ((self.summary.get("spec") or {}).get("trust") or {}).get("band")
+        band = self.summary.get("band_in_use")  # without the map's band once a learned model is in use
+        if band is None and "band_in_use" not in self.summary:  # a summary from before it was given
+            band = ((self.summary.get("spec") or {}).get("trust") or {}).get("band")
         if not band:
             return None
         from ..monitor.alarms import AlarmSpec
@@ -234,7 +236,8 @@ def build_unit_report(state_path, limit=None, window_days=DEFAULT_WINDOW_DAYS, l
     unit_text = "fraction" if terms.kind == "gain" else str(terms.unit or "")
     return UnitReport(path.name.removesuffix(".state"), str(path), h["t_s"], h["f_hat"], h["f_hat_lo"],
                       h["f_hat_hi"], h["valid"], fault, summary, headline, forecast, _quality(extra.get("trust"), spec),
-                      _settings(spec, forecast), unit_text, terms, unit_time_zone(spec))
+                      _settings(spec, forecast, summary.get("model_learned", False)), unit_text, terms,
+                      unit_time_zone(spec))
 
 
 def _history(path, parts):
@@ -285,8 +288,9 @@ def _quality(trust, spec):
             "output": spec.output, "refit_whole": refit, "warnings": list(trust.get("warnings") or [])}
 
 
-def _settings(spec, forecast):
-    """The settings behind the estimates and the report, as (label, value) text."""
+def _settings(spec, forecast, learned=False):
+    """The settings behind the estimates and the report, as (label, value) text (``learned``: the model in use
+    is one an MI update learned, where the bias map no longer applies)."""
     from ..monitor.alarms import compared_text
 
     est = spec.estimator.to_dict()
@@ -309,7 +313,10 @@ def _settings(spec, forecast):
         rows.append(("validity", f"authority, coverage (min {spec.trust.rule.min_coverage:g}), settling; "
                                  f"conditions: {cond}"))
         m = spec.trust.bias_map
-        if m is not None:
+        if m is not None and learned:
+            rows.append(("bias map", "not applied: the model in use is one an MI update learned (f̂ is the "
+                                     "estimator's own, with the band the fit calibrated without the map)"))
+        elif m is not None:
             rows.append(("bias map", f"f̂ less the model's error mapped on {', '.join(m.columns)} (low-passed over "
                                      f"{m.tau_s / 3600:.3g} h), fitted on fault-free data at fit: it lowered the "
                                      f"spurious f̂ of data it was not fitted on by {100 * m.gain:.0f} %"))
