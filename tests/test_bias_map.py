@@ -273,13 +273,28 @@ def test_the_fit_says_what_it_decided_of_the_map():
     assert off.band == rep.band or rep.bias_map is not None  # without a kept map the band is the same
 
 
+def _in_blocks(mon, data, cuts, tmp_path):
+    """Updates of ``mon`` over the rows of ``data`` between ``cuts``, the unit saved and loaded between them:
+    (results, final state)."""
+    from incipient.monitor import FaultMonitor
+    from incipient.monitor.store import load_unit, save_unit
+
+    state, parts, m = mon.start(), [], mon
+    for a, z in zip(cuts[:-1], cuts[1:]):
+        r, state = m.update(data.iloc[a:z], state)
+        save_unit(tmp_path / "u.state", m.spec, state)
+        u = load_unit(tmp_path / "u.state")
+        m, state = FaultMonitor(u.spec), u.state
+        parts.append(r)
+    return parts, state
+
+
 def test_with_a_gap_and_on_line_learning_the_map_resumes_exactly_and_stops_once_a_model_is_learned(coil_spec,
                                                                                                   tmp_path):
     """A day cut out (the estimator restarts, the map's filters start again) and OLFES with every MI update
     accepted: updates in blocks, saved and loaded between them, give the numbers of one update; before the
     first accepted update (the schedule starts with MI: the first) f_hat is the estimator's own."""
     from incipient.monitor import FaultMonitor, MonitorSpec, schedule_from_text
-    from incipient.monitor.store import load_unit, save_unit
 
     spec, plain, df, _ = coil_spec
     t = df["t_s"].to_numpy()
@@ -295,13 +310,7 @@ def test_with_a_gap_and_on_line_learning_the_map_resumes_exactly_and_stops_once_
     np.testing.assert_array_equal(whole.f_hat[first_fe_after_mi:], ref.f_hat[first_fe_after_mi:])
     gap_row = int(np.searchsorted(data["t_s"].to_numpy(), 3 * DAY))
     cuts = [0, 777, gap_row, gap_row + 1, gap_row + 5000, len(data) - 3000, len(data)]
-    state, parts, m = mon.start(), [], mon
-    for a, z in zip(cuts[:-1], cuts[1:]):
-        r, state = m.update(data.iloc[a:z], state)
-        save_unit(tmp_path / "u.state", m.spec, state)
-        u = load_unit(tmp_path / "u.state")
-        m, state = FaultMonitor(u.spec), u.state
-        parts.append(r)
+    parts, state = _in_blocks(mon, data, cuts, tmp_path)
     for col in ("f_hat", "f_hat_lo", "valid", "at_limit", "stage", "f_hat_model"):
         np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col), col)
     # once a model is learned the map no longer applies: the audit column is the reported f_hat itself
@@ -314,7 +323,6 @@ def test_with_a_gap_and_every_mi_update_refused_the_map_applies_throughout_and_r
     FE stage; updates cut at the gap and at (and just after) every stage end, saved and loaded between them,
     give the numbers of one update, the map's filter state included."""
     from incipient.monitor import FaultMonitor, MonitorSpec, schedule_from_text
-    from incipient.monitor.store import load_unit, save_unit
 
     spec, _, df, _ = coil_spec
     t = df["t_s"].to_numpy()
@@ -329,13 +337,7 @@ def test_with_a_gap_and_every_mi_update_refused_the_map_applies_throughout_and_r
     ends = np.flatnonzero(whole.stage[:-1] != whole.stage[1:]) + 1
     gap_row = int(np.searchsorted(data["t_s"].to_numpy(), 3 * DAY))
     cuts = sorted({0, 777, gap_row, gap_row + 1, *ends.tolist(), *(ends + 1).tolist(), len(data)})
-    state, parts, m = mon.start(), [], mon
-    for a, z in zip(cuts[:-1], cuts[1:]):
-        r, state = m.update(data.iloc[a:z], state)
-        save_unit(tmp_path / "u.state", m.spec, state)
-        u = load_unit(tmp_path / "u.state")
-        m, state = FaultMonitor(u.spec), u.state
-        parts.append(r)
+    parts, state = _in_blocks(mon, data, cuts, tmp_path)
     for col in ("f_hat", "f_hat_lo", "f_hat_hi", "valid", "at_limit", "stage", "f_hat_model"):
         np.testing.assert_array_equal(np.concatenate([getattr(p, col) for p in parts]), getattr(whole, col), col)
     assert state.f_hat == final.f_hat and state.f_hat_model == final.f_hat_model
