@@ -254,3 +254,15 @@ def test_a_model_fitted_without_a_fault_channel_gets_one_at_monitor_start(tmp_pa
     assert unit.spec.estimator.to_dict() == reference.estimator.to_dict()
     assert unit.spec.trust is not None and unit.spec.trust.band is None
     assert unit.spec.trust.rule.authority_floor is None
+    # the direction comes at start too: stored with the unit, its alarm one-sided; a bad one is refused by name
+    r = _cli("monitor", "start", "--model", path, "--out", tmp_path / "b.state", *args, "--fault-direction",
+             "positive", "--alarm-threshold", "0.1")
+    assert "(a positive fault only)" in r.stdout
+    b = load_unit(tmp_path / "b.state")
+    assert b.spec.alarm.side == 1 and b.spec.config["fault"]["direction"] == "positive"
+    r = _cli("monitor", "start", "--model", path, "--out", tmp_path / "c.state", *args, "--fault-direction", "up",
+             check=False)
+    assert r.returncode != 0 and "--fault-direction" in r.stderr and not (tmp_path / "c.state").exists()
+    r = _cli("monitor", "start", "--model", path, "--out", tmp_path / "c.state", "--fault-direction", "positive",
+             check=False)
+    assert r.returncode != 0 and "--fault-column" in r.stderr + r.stdout

@@ -575,6 +575,10 @@ def monitor():
               help="D of x = x_0 + D f (or x_0 (1 + D f)).  Default: the model's [fault] gain (1).")
 @click.option("--fault-kind", type=click.Choice(["offset", "gain"]), default=None,
               help="How the fault enters its channel.  Default: the model's [fault] kind (offset).")
+@click.option("--fault-direction", type=click.Choice(["both", "positive", "negative"]), default=None,
+              help="The sign the fault can take ('positive' for a share lost or a leak): alarms on that side only, "
+                   "the forecast's limit on it, and f_hat outside the band on the other side said as the model's "
+                   "error.  Default: the model's [fault] direction (both).")
 @click.option("--max-gap-s", type=float, default=60.0, show_default=True,
               help="Gaps up to this long are bridged by interpolation; longer ones restart the estimator with "
                    "f_hat held.  A model that reads trend logs uses its [reading] max_gap_s instead.")
@@ -590,12 +594,12 @@ def monitor():
 @_export_reading_options("this unit's exports'")
 @click.option("--force", is_flag=True, help="Overwrite an existing unit (its history is cleared).")
 def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, injection_gain, points_path,
-                  fault_column, fault_gain, fault_kind, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h,
+                  fault_column, fault_gain, fault_kind, fault_direction, max_gap_s, alarm_threshold, alarm_clear, alarm_persistence_h,
                   alarm_clear_h, time_column, time_zone, time_format, encoding, delimiter, decimal, force):
     """Create a unit to monitor from a fitted model (with its alarm rule: docs/report.md).
 
     A model fitted without a [fault] table gets its fault channel here (--fault-column, --fault-gain,
-    --fault-kind, --injection-gain); it then has no fit-time channel check and no band."""
+    --fault-kind, --fault-direction, --injection-gain); it then has no fit-time channel check and no band."""
     import warnings
 
     if not str(out_path).endswith(".state"):
@@ -607,7 +611,7 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
         spec, path = _start(model_path, out_path, online, force, max_gap_s, points_path,
                             {"c1": c1, "c2": c2, "aaf_tau_s": aaf_tau_s, "fef_tau_s": fef_tau_s,
                              "injection_gain": injection_gain, "fault_column": fault_column, "fault_gain": fault_gain,
-                             "fault_kind": fault_kind},
+                             "fault_kind": fault_kind, "fault_direction": fault_direction},
                             {"threshold": alarm_threshold, "clear": alarm_clear,
                              "persistence_s": alarm_persistence_h * 3600.0,
                              "clear_s": None if alarm_clear_h is None else alarm_clear_h * 3600.0},

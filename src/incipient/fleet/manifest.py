@@ -71,10 +71,11 @@ _GLOB = re.compile(r"[*?\[]")
 
 
 def _estimator_keys():
-    """The numeric estimator overrides (the fault channel's name and kind are set at fit or monitor start)."""
+    """The numeric estimator overrides (the fault channel's name, kind and direction are set at fit or monitor
+    start)."""
     from ..monitor.unit import ESTIMATOR_OVERRIDES
 
-    return tuple(sorted(k for k in ESTIMATOR_OVERRIDES if k not in ("fault_column", "fault_kind")))
+    return tuple(sorted(k for k in ESTIMATOR_OVERRIDES if k not in ("fault_column", "fault_kind", "fault_direction")))
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,8 @@ BATCH_ROWS = 65_536
 ESTIMATOR_OVERRIDES = {"c1": ("estimator", "c1"), "c2": ("estimator", "c2"),
                        "aaf_tau_s": ("estimator", "aaf_tau_s"), "fef_tau_s": ("estimator", "fef_tau_s"),
                        "injection_gain": ("fault", "injection_gain"), "fault_column": ("fault", "column"),
-                       "fault_gain": ("fault", "gain"), "fault_kind": ("fault", "kind")}
+                       "fault_gain": ("fault", "gain"), "fault_kind": ("fault", "kind"),
+                       "fault_direction": ("fault", "direction")}
 
 
 def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DEFAULT_MAX_GAP_S, alarm=None,
@@ -50,7 +51,8 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     raw = _deep_copy(model.saved_extra_["config"])
     fitted_with_fault = raw.get("fault") is not None
     given = {k for k, v in (overrides or {}).items() if v is not None}
-    if not fitted_with_fault and given & {"injection_gain", "fault_gain", "fault_kind"} and "fault_column" not in given:
+    if not fitted_with_fault and given & {"injection_gain", "fault_gain", "fault_kind", "fault_direction"} and \
+            "fault_column" not in given:
         raise ValueError(f"{model_path} was fitted without a [fault] table: name the fault channel with "
                          "--fault-column (an input column or 'output')")
     fitted = ModelConfig.from_dict(_deep_copy(raw)).estimator(model).to_dict() if fitted_with_fault else None
