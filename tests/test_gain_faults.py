@@ -157,7 +157,8 @@ def test_gain_channel_on_an_input_at_zero_has_no_authority(heating_coil):
     assert parts["authority"][~shut].mean() > 0.8
     # where the input never leaves zero the fit-time check refuses the channel
     still = {**data, "valve_command": np.zeros_like(data["valve_command"])}
-    with pytest.raises(FaultChannelError, match="valve_command"):
+    with pytest.raises(FaultChannelError, match=r"'valve_command': the input has the injection's sign of effect on "
+                                                 r"only 0 %.*at zero or without effect"):
         check_fault_channel(model, still, "valve_command", 0.5, kind="gain")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # an offset at a shut valve still has its effect: no refusal

@@ -260,6 +260,11 @@ def test_a_model_that_does_not_settle_on_most_samples_is_refused_for_that_not_fo
     with pytest.raises(FaultChannelError, match=r"injection's sign.*reversed on 36 %, near zero on 0 %, undefined on "
                                                  r"60 %"):
         check_fault_channel(Model(), {"u": gains}, "u", injection_gain=1.0)
+    gains[:] = 0.0  # a heater off most of the time: the right sign where it acts, too seldom
+    gains[:60] = 2.0
+    with pytest.raises(FaultChannelError, match=r"sign of effect on only 6 % of the training samples, fewer than the "
+                                                 r"10 % needed \(reversed on 0 %, near zero on 94 %.*'heater_on >= 0.5'"):
+        check_fault_channel(Model(), {"u": gains}, "u", injection_gain=1.0)
 
 
 def test_channel_check_passes_the_right_sign_and_refuses_the_wrong_one(coil_model, coil_train):
@@ -814,3 +819,56 @@ def test_a_yardstick_whose_free_run_ran_away_is_said_to_have_diverged():
 
     assert "diverged" in _diverged(3.504e5, 60.0) and "diverged" in _diverged(float("nan"), 60.0)
     assert _diverged(0.5, 60.0) == "" and _diverged(60.0, 60.0) == "" and _diverged(1e9, 0.0) == ""
+
+
+def _integrating_tank(n=20_000, seed=3):
+    """A hot-water store heated by u (held for 40 samples) that loses heat only to its draws, which are rare:
+    between draws it integrates, and a model fitted on it does not settle there (output lag sum >= 1)."""
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.random(n // 40), 40)
+    d = np.repeat(rng.random(n // 25) * (rng.random(n // 25) < 0.3), 25)
+    T = np.empty(n)
+    T[0] = 45.0
+    for k in range(1, n):
+        T[k] = min(max(T[k - 1] + 0.08 * u[k - 1] - 0.12 * d[k - 1] * (T[k - 1] - 12.0) / 30.0, 20.0), 70.0)
+    T = T + 0.02 * rng.standard_normal(n)
+    from incipient.io import ModelConfig
+
+    raw = {"sample_time_s": 60.0, "output": "T",
+           "antecedents": [{"column": "u", "lag": 1}, {"column": "d", "lag": 1}, {"column": "T", "lag": 1}],
+           "columns": {"u": {"range": [0.0, 1.0], "sets": 2}, "d": {"range": [0.0, 1.0], "sets": 2},
+                       "T": {"range": [20.0, 70.0], "sets": 5}}}
+    data = {"u": u, "d": d, "T": T}
+    return ModelConfig.from_dict(raw).model().fit(data), data
+
+
+def test_an_integrating_plants_samples_without_a_steady_state_gain_are_judged_by_the_inputs_one_step_effect():
+    """[validity] integrating: where the model does not settle (no steady-state gain) the heater's authority is
+    the sign of its one-step effect, in the fit's channel check and in the per-sample validity; off, those
+    samples have none (and a rule stored before the setting reads as off)."""
+    from incipient.trust.channel import TrustWarning, channel_gain
+    from incipient.trust.validity import sample_validity
+
+    model, data = _integrating_tank()
+    terms = model.local_terms(data, "u")
+    open_loop = terms.feedback >= 1.0
+    assert 0.05 < open_loop.mean() < 0.5 and np.isnan(terms.gain[open_loop]).all()
+    assert (terms.direct[open_loop] > 0).mean() > 0.99  # heating raises the temperature at once
+    g = channel_gain(terms, integrating=True)
+    assert np.isposinf(g[open_loop & (terms.direct > 0)]).all()
+    np.testing.assert_array_equal(g[~open_loop], terms.gain[~open_loop])
+    assert channel_gain(terms) is terms.gain
+    with pytest.warns(TrustWarning):
+        off = check_fault_channel(model, data, "u", 0.5, kind="gain")
+    with pytest.warns(TrustWarning, match=r"unstable 0 %"):  # the heater off: near zero
+        on = check_fault_channel(model, data, "u", 0.5, kind="gain", integrating=True)
+    assert off.fraction_unstable == pytest.approx(open_loop.mean()) and on.fraction_unstable == 0.0
+    assert on.fraction_agree == pytest.approx(off.fraction_agree + off.fraction_unstable, abs=0.01)
+    assert on.typical_gain == off.typical_gain and np.isfinite(on.median_gain)
+    rule = ValidityRule("u", 1.0, off.authority_floor, 0.0, fault_kind="gain")
+    assert ValidityRule.from_dict({k: v for k, v in rule.to_dict().items() if k != "integrating"}) == rule
+    with_it = ValidityRule("u", 1.0, on.authority_floor, 0.0, fault_kind="gain", integrating=True)
+    a_off = sample_validity(model, rule, data, model.max_lag)["authority"]
+    a_on = sample_validity(model, with_it, data, model.max_lag)["authority"]
+    assert not a_off[open_loop].any() and a_on[open_loop].mean() > 0.95
+    np.testing.assert_array_equal(a_on[~open_loop], a_off[~open_loop])

@@ -117,7 +117,7 @@ def fit_coil_model(path, design="D1", days=TRAIN_DAYS, seed=TRAIN_SEED, per_desi
     segments = cfg.segments(table, model)
     check_training_data(cfg, model, {c: np.concatenate([s[c] for s in segments]) for c in segments[0]})
     v = cfg.validity  # the options `incipient fit` takes from the configuration (io.fit.fit_files)
-    options = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"],
+    options = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"], integrating=v["integrating"],
                          settle_start_multiple=v["settle_start_multiple"],
                          settle_restart_multiple=v["settle_restart_multiple"], conditions=cfg.validity_conditions(),
                          band_folds=1)

@@ -136,7 +136,7 @@ def fit_files(config_path, data_paths, validate_paths=(), options=None, progress
     if unknown:
         raise ValueError(f"fit options: unknown {unknown}; known are tune and "
                          f"{sorted(f.name for f in fields(FitOptions) if f.name != 'tune')}")
-    opt = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"],
+    opt = FitOptions(min_coverage=v["min_coverage"], weak_fraction=v["weak_fraction"], integrating=v["integrating"],
                      settle_start_multiple=v["settle_start_multiple"],
                      settle_restart_multiple=v["settle_restart_multiple"], conditions=conditions, tune=tune, **opts)
     spans = []

@@ -277,6 +277,9 @@ class Validity(_Strict):
                                                                          "rules the training excited")
     weak_fraction: float = Field(default=0.1, ge=0.0, lt=1.0, description="no authority below this share of the "
                                                                           "typical fault-channel gain")
+    integrating: bool = Field(default=False, description="the plant integrates (a tank, a store with small "
+                                                         "losses): where the model does not settle, the fault "
+                                                         "input's authority is the sign of its one-step effect")
     settle_start_multiple: float = Field(default=1.0, ge=0.0, description="settling after a start, in multiples "
                                                                           "of RF + AaF + FEF time constants")
     settle_restart_multiple: float = Field(default=3.0, ge=0.0, description="settling after a restart with f_hat "

@@ -41,6 +41,7 @@ class LocalTerms(NamedTuple):
     feedback: np.ndarray  #: summed sensitivity to the output's own lags
     coverage: np.ndarray  #: share of the firing strength on rules the training excited
     inside: np.ndarray  #: every antecedent inside its universe (bool)
+    direct: np.ndarray | None = None  #: summed sensitivity to the channel's own lags (the one-step effect)
 
 #: the marker and version of a saved model file (``format`` entry of the ``.npz``)
 MODEL_FORMAT = {"format": "incipient-frm", "version": 1}
@@ -399,10 +400,10 @@ class FuzzyRelationalModel:
                           rel_step * (yv.hi - yv.lo), self.unvisited_, *self._kernel_args(), g_in, fb, lost, inside)
         coverage = 1.0 - lost
         if index < 0:
-            return LocalTerms(np.ones(n - L), np.zeros(n - L), coverage, inside)
+            return LocalTerms(np.ones(n - L), np.zeros(n - L), coverage, inside, np.ones(n - L))
         with np.errstate(divide="ignore", invalid="ignore"):
             gain = np.where(fb < 1.0, g_in / (1.0 - fb), np.nan)
-        return LocalTerms(gain, fb, coverage, inside)
+        return LocalTerms(gain, fb, coverage, inside, g_in)
 
     def set_confidences(self, theta, fill_unvisited=True):
         """Replace the estimated confidences (n_rules, n_output_sets) and rebuild R_ from them (clipped to

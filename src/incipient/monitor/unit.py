@@ -111,7 +111,7 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
         v = cfg.validity
         rule = ValidityRule(est.fault_channel, float(np.sign(est.injection_gain)), None, v["min_coverage"],
                             v["settle_start_multiple"], v["settle_restart_multiple"], cfg.validity_conditions(),
-                            est.fault_kind)
+                            est.fault_kind, integrating=v["integrating"])
         trust = EstimateTrust.for_estimator(est, rule, None)
         warnings.warn(f"the fault channel {est.fault_channel!r} ({est.fault_kind}) was named at monitor start, not "
                       + ("at fit" if not fitted_with_fault else

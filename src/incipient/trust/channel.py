@@ -12,6 +12,14 @@ multiplies it by 1 + v) the quantity is the sensitivity of the output to that fa
 :func:`channel_sensitivity`: d y / d u times u for an input, y for the output.  It is d y / d f divided
 by the constant D, so its sign is the injection's to check and its size the authority; a gain channel on
 an input that sits at zero has none.
+
+An integrating plant (a tank, a store with small losses) has no steady-state gain: its model's output lags
+sum to one or more, and the gain above is undefined there.  With ``integrating=True`` (``[validity]
+integrating``, default off) such a sample's gain is taken as unbounded, with the sign of the input's
+one-step effect (the sum over its lags of d y(k) / d u(k - l)): a sustained step of the input then drives
+the output without end in that direction, and that sign is what the injection needs
+(:func:`channel_gain`).  Off, those samples have no authority, which is right for a plant that settles and
+a model that failed to identify it.
 """
 
 import warnings
@@ -19,7 +27,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["ChannelCheck", "FaultChannelError", "TrustWarning", "check_fault_channel", "channel_sensitivity"]
+__all__ = ["ChannelCheck", "FaultChannelError", "TrustWarning", "check_fault_channel", "channel_sensitivity",
+           "channel_gain"]
 
 
 class FaultChannelError(ValueError):
@@ -70,15 +79,31 @@ class ChannelCheck:
         return self.weak_fraction * self.typical_gain
 
 
-def channel_sensitivity(model, data, channel, kind="offset", gain=None):
+def channel_gain(terms, integrating=False):
+    """Per sample, the steady-state gain of :class:`~incipient.models.fuzzy_relational.LocalTerms` ``terms``;
+    with ``integrating``, where it is undefined (the output lags sum to one or more) +-inf with the sign of
+    the input's one-step effect (0 where that effect is rounding noise: no authority)."""
+    gain = terms.gain
+    if not integrating or terms.direct is None:
+        return gain
+    direct = np.asarray(terms.direct, dtype=float)
+    big = np.max(np.abs(direct[np.isfinite(direct)]), initial=0.0)
+    acts = np.abs(direct) > _ROUNDOFF * big
+    open_loop = ~np.isfinite(gain) & np.isfinite(direct) & (np.asarray(terms.feedback) >= 1.0)
+    return np.where(open_loop, np.where(acts, np.sign(direct) * np.inf, 0.0), gain)
+
+
+def channel_sensitivity(model, data, channel, kind="offset", gain=None, integrating=False):
     """Per sample of ``data`` (rows max_lag..), the model output's steady-state sensitivity to a unit
     injection on ``channel``: for ``kind='offset'`` d y / d x (:meth:`FuzzyRelationalModel.local_gains`);
     for ``kind='gain'`` (x (1 + v)) d y / d u * u on an input (u at its nearest lag in the model, the value
     the injection scales) and the output y itself on 'output' (y (1 + v)).  Multiplied by D it is
     d y / d f.  ``gain``: the model's local gains over ``data`` when already computed (e.g. by
-    :meth:`FuzzyRelationalModel.local_terms`)."""
+    :func:`channel_gain` of :meth:`FuzzyRelationalModel.local_terms`); ``integrating``: see
+    :func:`channel_gain` (+-inf where the model does not settle)."""
     if gain is None:
-        gain = model.local_gains(data, channel)[0]
+        gain = channel_gain(model.local_terms(data, channel), integrating) if integrating else \
+            model.local_gains(data, channel)[0]
     if kind == "offset":
         return gain
     if kind != "gain":
@@ -90,11 +115,14 @@ def channel_sensitivity(model, data, channel, kind="offset", gain=None):
     # times the value the injection scales
     lag = min(l for v, l in model.antecedents if v == channel)
     u = np.asarray(data[channel], dtype=float)
-    return gain * u[L - lag:u.size - lag]
+    u = u[L - lag:u.size - lag]
+    # an input at zero has no authority whatever the gain (0, weak: not an undefined or unbounded gain)
+    with np.errstate(invalid="ignore"):
+        return np.where(u == 0.0, 0.0, gain * u)
 
 
 def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1, min_agree=0.1,
-                        warn_fraction=0.1, masks=None, kind="offset"):
+                        warn_fraction=0.1, masks=None, kind="offset", integrating=False):
     """Measure the fault channel's sign and size over ``data`` (a record or list of segments).
 
     Raises :class:`FaultChannelError` when, among the samples where the input has an effect (not weak),
@@ -102,10 +130,11 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
     than ``min_agree`` (10 %) of all samples (no authority anywhere); warns (:class:`TrustWarning`) with the
     fractions when more than ``warn_fraction`` (10 %) of the samples are weak or reversed.  ``masks``: per
     segment, the samples (rows max_lag..) to judge, e.g. where the validity conditions hold (default all).
-    ``kind``: the fault channel's kind, 'offset' or 'gain' (:func:`channel_sensitivity`).  Returns a
-    :class:`ChannelCheck`."""
+    ``kind``: the fault channel's kind, 'offset' or 'gain' (:func:`channel_sensitivity`); ``integrating``:
+    an integrating plant, whose samples without a steady-state gain are judged by the sign of the input's
+    one-step effect (:func:`channel_gain`).  Returns a :class:`ChannelCheck`."""
     segs = list(data) if isinstance(data, (list, tuple)) else [data]
-    gains = [channel_sensitivity(model, s, channel, kind) for s in segs]
+    gains = [channel_sensitivity(model, s, channel, kind, integrating=integrating) for s in segs]
     if masks is not None:
         gains = [g[np.asarray(m, dtype=bool)] for g, m in zip(gains, masks)]
     gains = np.concatenate(gains)
@@ -113,25 +142,31 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
         raise FaultChannelError(f"no training sample to judge the fault channel {channel!r} on (the validity "
                                 "conditions hold nowhere in the training data)")
     sign = float(np.sign(injection_gain))
-    finite = np.isfinite(gains)
+    defined = ~np.isnan(gains)  # +-inf: an integrating plant's unbounded gain (integrating=True)
     n = gains.size
-    if not finite.any():
+    if not defined.any():
         raise FaultChannelError(f"the model's gain to the fault channel {channel!r} is undefined everywhere "
-                                "(the identified model is not stable locally)")
-    g = gains[finite]
+                                "(the identified model does not settle locally: for an integrating plant, a tank "
+                                "or a store, set [validity] integrating = true)")
+    g = gains[defined]
     size = np.abs(g)
-    moving = size[size > _ROUNDOFF * size.max()] if size.size else size
+    finite = np.isfinite(g)
+    bounded = size[finite]
+    moving = bounded[bounded > _ROUNDOFF * bounded.max()] if bounded.size else bounded
     typical = float(np.median(moving)) if moving.size else 0.0
-    weak = np.abs(g) < weak_fraction * typical if typical > 0 else np.ones(g.size, dtype=bool)
+    # without a typical gain every bounded one is noise; an unbounded one (integrating) is never weak
+    weak = size < weak_fraction * typical if typical > 0 else finite
     agree = (np.sign(g) == sign) & ~weak
     rev = (np.sign(g) == -sign) & ~weak
-    check = ChannelCheck(str(channel), sign, float(np.median(g)), typical, float(agree.sum() / n),
-                         float(weak.sum() / n), float(rev.sum() / n), float((~finite).sum() / n),
+    median = float(np.median(g[finite])) if finite.any() else float(np.sign(np.median(g)) * np.inf)
+    check = ChannelCheck(str(channel), sign, median, typical, float(agree.sum() / n),
+                         float(weak.sum() / n), float(rev.sum() / n), float((~defined).sum() / n),
                          float(weak_fraction), int(n))
     if check.fraction_reversed >= check.fraction_agree or check.fraction_agree < min_agree:
         shares = (f"reversed on {100 * check.fraction_reversed:.0f} %, near zero on "
                   f"{100 * check.fraction_weak:.0f} %, undefined on {100 * check.fraction_unstable:.0f} %")
-        if check.fraction_reversed < check.fraction_agree and check.fraction_unstable >= check.fraction_weak:
+        sign_fails = 0.0 < check.fraction_reversed >= check.fraction_agree  # more reversed than agreeing
+        if not sign_fails and check.fraction_unstable >= check.fraction_weak:
             # too few samples agree, mostly for want of a steady-state gain at all: the sign is not what failed
             raise FaultChannelError(
                 f"the fault channel {channel!r}: the model's steady-state gain from that input to the output is "
@@ -139,10 +174,20 @@ def check_fault_channel(model, data, channel, injection_gain, weak_fraction=0.1,
                 "output lags sum to one or more (the model does not settle: an integrating plant, such as a tank "
                 "or a store with small losses, or a model that did not identify the losses); its sign agrees on "
                 f"only {100 * check.fraction_agree:.0f} % ({shares}; median gain {check.median_gain:.3g} per unit). "
-                "The validity rule judges the fault input's authority by that gain, so it cannot judge this model, "
-                "and it does not judge integrating plants. Where the plant does settle, a longer or more varied "
-                "fault-free record lets the fit identify its losses; [validity] conditions that hold where the "
-                "input acts (e.g. a heater on) judge only those samples (docs/trust.md, point 5)")
+                "The validity rule judges the fault input's authority by that gain. For a plant that integrates "
+                "(its output drifts without end under a sustained input), set [validity] integrating = true: "
+                "such samples are then judged by the sign of the input's one-step effect. Where the plant does "
+                "settle, a longer or more varied fault-free record lets the fit identify its losses. [validity] "
+                "conditions that hold where the input acts (e.g. a heater on) judge only those samples "
+                "(docs/trust.md, point 5)")
+        if not sign_fails:  # the sign holds where the input acts, but too few samples do
+            raise FaultChannelError(
+                f"the fault channel {channel!r}: the input has the injection's sign of effect on only "
+                f"{100 * check.fraction_agree:.0f} % of the training samples, fewer than the "
+                f"{100 * min_agree:.0f} % needed ({shares}; median gain {check.median_gain:.3g} per unit): the "
+                "input is at zero or without effect on most of them (a heater or a pump that is off most of the "
+                "time, a valve shut). A [validity] condition that holds where it acts (e.g. 'heater_on >= 0.5') "
+                "judges only those samples (docs/trust.md, point 5)")
         raise FaultChannelError(
             f"the fault channel {channel!r}: the injection's sign ({sign:+.0f}: [fault] injection_sign, or the sign "
             f"of injection_gain) needs the model output to {'rise' if sign > 0 else 'fall'} as that input rises, but "

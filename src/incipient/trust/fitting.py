@@ -57,6 +57,8 @@ class FitOptions:
         counted back from the end), each estimated with a model fitted without it (:mod:`.folds`); 1 is the
         held-out part alone, and a separate validation record is used alone (4)
     weak_fraction : authority floor as a share of the typical fault-channel gain (0.1)
+    integrating : the plant integrates (a tank, a store): where the model does not settle, the fault
+        channel's authority is the sign of its one-step effect (False; :func:`~.channel.channel_gain`)
     min_coverage : share of firing on trained rules for a sample to count as covered (0.5)
     settle_start_multiple, settle_restart_multiple : settling, see :class:`~.validity.ValidityRule` (1, 3)
     conditions : gating conditions ('column OP number') for validity (none)
@@ -88,6 +90,7 @@ class FitOptions:
     band_factor: float = 1.5
     band_folds: int = 4
     weak_fraction: float = 0.1
+    integrating: bool = False
     min_coverage: float = 0.5
     settle_start_multiple: float = 1.0
     settle_restart_multiple: float = 3.0
@@ -317,13 +320,14 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
 
     def channel_of(m, data, masks):
         return check_fault_channel(m, data, estimator.fault_channel, estimator.injection_gain,
-                                   weak_fraction=opt.weak_fraction, masks=masks, kind=estimator.fault_kind)
+                                   weak_fraction=opt.weak_fraction, masks=masks, kind=estimator.fault_kind,
+                                   integrating=opt.integrating)
 
     def rule_of(channel):
         return ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)),
                             channel.authority_floor if estimator.fault_channel != "output" else None,
                             opt.min_coverage, opt.settle_start_multiple, opt.settle_restart_multiple, opt.conditions,
-                            estimator.fault_kind)
+                            estimator.fault_kind, integrating=opt.integrating)
 
     with warnings.catch_warnings(record=True) as train_warnings:  # said of the model kept, below
         warnings.simplefilter("always")

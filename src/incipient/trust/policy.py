@@ -48,7 +48,7 @@ class EstimateTrust:
         if other_channel:
             rule = ValidityRule(estimator.fault_channel, float(np.sign(estimator.injection_gain)), None,
                                 rule.min_coverage, rule.settle_start_multiple, rule.settle_restart_multiple,
-                                rule.conditions, estimator.fault_kind)
+                                rule.conditions, estimator.fault_kind, integrating=rule.integrating)
         # a band belongs to the fault channel and the reachable range it was calibrated with
         band = FaultBand.from_dict(trust["band"]) if trust.get("band") and not other_channel else None
         stored = trust.get("reachable")

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .._validate import in_range, non_negative
-from .channel import channel_sensitivity
+from .channel import channel_gain, channel_sensitivity
 
 __all__ = ["Condition", "ValidityRule", "sample_validity", "validity_with_history", "record_validity", "settling_times",
            "time_constants_s"]
@@ -81,6 +81,10 @@ class ValidityRule:
     fault_kind : {'offset', 'gain'}
         The fault channel's kind; authority is judged on :func:`~.channel.channel_sensitivity` of it
         (default 'offset'; a rule stored before the kind existed loads as offset).
+    integrating : bool
+        The plant integrates (a tank, a store): where the model does not settle, authority is the sign of
+        the input's one-step effect (:func:`~.channel.channel_gain`; default False, and for rules stored
+        before it).
     """
 
     channel: str
@@ -91,6 +95,7 @@ class ValidityRule:
     settle_restart_multiple: float = 3.0
     conditions: tuple = ()
     fault_kind: str = "offset"
+    integrating: bool = False
 
     def __post_init__(self):
         in_range("min_coverage", self.min_coverage, 0.0, 1.0)
@@ -146,9 +151,9 @@ def sample_validity(model, rule, data, n_prefix, extra=None):
         raise ValueError(f"sample_validity needs at least max_lag={L} rows of history, got {n_prefix}")
     cut = {k: np.asarray(v)[n_prefix - L:] for k, v in data.items()}
     terms = model.local_terms(cut, rule.channel)  # gains and coverage in one pass
-    gain = channel_sensitivity(model, cut, rule.channel, rule.fault_kind, gain=terms.gain)
-    with np.errstate(invalid="ignore"):
-        authority = np.isfinite(gain) & (np.sign(gain) == np.sign(rule.expected_sign))
+    gain = channel_sensitivity(model, cut, rule.channel, rule.fault_kind, gain=channel_gain(terms, rule.integrating))
+    with np.errstate(invalid="ignore"):  # +-inf: an integrating plant's unbounded gain (rule.integrating)
+        authority = ~np.isnan(gain) & (np.sign(gain) == np.sign(rule.expected_sign))
         if rule.authority_floor is not None:
             authority &= np.abs(gain) >= rule.authority_floor
     covered = terms.inside & (terms.coverage >= rule.min_coverage)
