@@ -332,6 +332,10 @@ def test_with_a_gap_and_every_mi_update_refused_the_map_applies_throughout_and_r
     mon = FaultMonitor(on)
     whole, final = mon.update(data, mon.start())
     assert whole.updates and not any(u["accepted"] for u in whole.updates)
+    gap = int(np.searchsorted(data["t_s"].to_numpy(), 3 * DAY))
+    (event,) = whole.events  # the restart says the f_hat reported before the gap, and the estimator's own
+    assert event["f_hat_held"] == whole.f_hat[gap - 1] and event["f_hat_held_model"] == whole.f_hat_model[gap - 1]
+    assert event["f_hat_held"] != event["f_hat_held_model"]
     fe = whole.stage == "FE"
     assert np.mean(whole.f_hat_model[fe] != whole.f_hat[fe]) > 0.9  # the map corrects the FE stages
     ends = np.flatnonzero(whole.stage[:-1] != whole.stage[1:]) + 1

@@ -342,6 +342,12 @@ def test_a_bad_unit_fails_alone(sim, client, tmp_path):
     df = read_summary(out).to_dataframe()
     assert set(df.loc[df["status"] == "failed", "unit"]) == set(errors)
     assert df.loc[df["unit"] == "no-column", "error"].iloc[0].startswith("no_u.parquet lacks column(s)")
+    # a unit that has seen nothing takes the corrected manifest's settings (nothing to keep), with its data
+    fixed = replace(bad[0], data=good.data, estimator=(("c1", 4.0),))
+    r = update_fleet(FleetManifest((fixed,), "fixed.toml"), out, client=client)
+    assert r.counts() == {"updated": 1, "up-to-date": 0, "failed": 0}, [o.error for o in r.outcomes]
+    unit = load_unit(out / "units" / "no-column.state")
+    assert unit.spec.estimator.c1 == 4.0 and unit.state.n_samples > 0
 
 
 def test_a_points_mapping_and_alarm_settings_reach_the_units(sim, client, tmp_path):
@@ -597,6 +603,21 @@ def test_a_unit_that_reads_trend_logs_is_updated_from_its_daily_exports(client, 
                         'reading = { time_zone = "America/Chicgo" }\n')
     with pytest.raises(ManifestError, match=r"unit 'west'.*reading.time_zone"):
         FleetManifest.load(manifest)
+    # an export cut off in its last line: its incomplete last sample is left out, and the next run knows the
+    # file as seen (its span is that of its complete samples), not as an overlap for ever
+    text = (tmp_path / "day2.csv").read_text().rstrip("\n")
+    (tmp_path / "day2cut.csv").write_text(text[: text.rfind("\n") + 1 + len(text[text.rfind("\n") + 1:]) // 2])
+    manifest.write_text(f'[[units]]\nid = "cut"\nmodel = "{model}"\ndata = ["day1.csv", "day2cut.csv"]\n')
+    assert update_fleet(manifest, out, client=client).counts()["updated"] == 1
+    again = update_fleet(manifest, out, client=client)
+    assert again.counts() == {"updated": 0, "up-to-date": 1, "failed": 0}, [o.error for o in again.outcomes]
+    # a file that overlaps what the unit has seen is refused, its times said in the unit's zone
+    rows.iloc[cut + 100:].to_csv(tmp_path / "late.csv", index=False)
+    manifest.write_text(f'[[units]]\nid = "cut"\nmodel = "{model}"\ndata = ["day1.csv", "day2cut.csv", '
+                        '"late.csv"]\n')
+    (failed,) = update_fleet(manifest, out, client=client).failed
+    assert "late.csv holds samples from 2017-07-" in failed.error and "but the unit has seen samples up to" in \
+        failed.error and "EDT" in failed.error
 
 
 def test_the_fleet_page_counts_ranks_links_and_renders(sim, client, tmp_path):

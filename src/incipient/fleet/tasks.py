@@ -340,8 +340,8 @@ def data_time_range(path, column="t_s"):
 
 def _time_range(path, spec):
     """(first, last) sample time of one of a unit's files: :func:`data_time_range` of a plain table, or for a
-    unit that reads trend logs the first and last sample of the file on the model's grid, read by the
-    model's [reading] rules and point mapping (the file is read twice then: here and in the update)."""
+    unit that reads trend logs the first and last complete sample of the file on the model's grid, read by
+    the model's [reading] rules and point mapping (the file is read twice then: here and in the update)."""
     from ..io.trendlog import uses_trend_log
 
     if not uses_trend_log(spec.config or {}):
@@ -361,14 +361,19 @@ def _time_range(path, spec):
     except (ValueError, OSError) as err:  # the reader's messages mostly name the file already
         name = Path(path).name
         raise DataFileError(str(err) if str(err).startswith(name) else f"{name}: {err}") from None
-    if not log.t_s.size:
-        raise DataFileError(f"{path} has no samples")
-    return float(log.t_s[0]), float(log.t_s[-1])
+    # the complete samples, which are what an update applies (an incomplete one at either end, such as a
+    # truncated last line, is left out there: counted here, it would make the file look unseen for ever)
+    t = log.t_s[log.complete]
+    if not t.size:
+        raise DataFileError(f"{path} has no complete samples (every sample lacks a value of a model column)")
+    return float(t[0]), float(t[-1])
 
 
 # ---------------------------------------------------------------------------------------------- journal
 #: a unit's trend-log files' sample-time ranges, kept beside its history (``UNIT.history/file-ranges.json``)
 RANGES_NAME = "file-ranges.json"
+#: how those ranges are taken (part of the cache's key: ranges kept by an earlier rule are read again)
+RANGES_RULE = "complete samples"
 
 
 def _time_ranges(files, spec, state_path):
@@ -385,7 +390,8 @@ def _time_ranges(files, spec, state_path):
     if not uses_trend_log(spec.config or {}):
         return [_time_range(f, spec) for f in files]  # Parquet statistics, or the time column alone
     path = history_dir(state_path) / RANGES_NAME
-    config = model_key(json.dumps([_package_version(), spec.config], sort_keys=True, default=str).encode())
+    config = model_key(json.dumps([_package_version(), RANGES_RULE, spec.config], sort_keys=True,
+                                  default=str).encode())
     try:
         cache = _read_json(path) or {}
         known = dict(cache["files"]) if isinstance(cache, dict) and cache.get("config") == config else {}
@@ -588,6 +594,12 @@ def _update(task, unit, before, wait_s):
             unit = Unit(spec, FaultMonitor(spec).start(), 0)  # what start_unit saved
         except FileExistsError:  # another attempt created it meanwhile
             unit = _load(state_path)
+    elif unit.parts == 0 and unit.state.n_samples == 0:
+        # created, but its first update failed (a wrong time format, say): it has seen nothing, so it takes the
+        # manifest's settings as they are now (a corrected manifest applies; nothing is lost)
+        spec = _spec(task)
+        start_unit(spec, state_path, force=True)
+        unit = Unit(spec, FaultMonitor(spec).start(), 0)
     else:
         _settings_notes(unit.spec, task)
     dt = unit.spec.sample_time_s
@@ -603,9 +615,12 @@ def _update(task, unit, before, wait_s):
             skipped += 1
             continue
         if now["last_t_s"] is not None and t_first < now["last_t_s"] + dt * (1 - _TOL):
-            raise DataOverlapError(f"{f} holds {t_first:g}-{t_last:g} s, but the unit has seen samples up to "
-                                   f"{now['last_t_s']:g} s: a file must be seen whole or be new (nothing of it "
-                                   "was applied)")
+            from ..monitor.unit import unit_clock
+
+            when = unit_clock(unit.spec)
+            raise DataOverlapError(f"{f} holds samples from {when(t_first)} to {when(t_last)}, but the unit has "
+                                   f"seen samples up to {when(now['last_t_s'])}: a file must be seen whole or be "
+                                   "new (nothing of it was applied)")
         try:
             now = {**now, **_pick(update_unit(state_path, f, wait_s=wait_s))}  # the zone stays the unit's
         except DataOrderError:

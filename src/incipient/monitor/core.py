@@ -292,8 +292,13 @@ class FaultMonitor:
                     settled_from = float(seg_t[0]) + (trust.settle_start_s if est_state is None else
                                                       trust.settle_restart_s)
                 if est_state is not None:
-                    events.append({"kind": "restart", "t_s": float(seg_t[0]),
-                                   "gap_s": float((steps[a] - 1) * dt), "f_hat_held": float(f_last)})
+                    # f_hat_held: the f_hat reported before the gap; with a bias map the estimator restarts from
+                    # its own (f_hat_held_model), and the map's filters start again
+                    event = {"kind": "restart", "t_s": float(seg_t[0]), "gap_s": float((steps[a] - 1) * dt),
+                             "f_hat_held": float(f_out)}
+                    if bmap is not None:
+                        event["f_hat_held_model"] = float(f_last)
+                    events.append(event)
                     n_restarts += 1
                     lstate = _restart_learning(lstate)
                     f0 = f_last
