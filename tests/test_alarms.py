@@ -147,16 +147,16 @@ def test_the_default_threshold_comes_from_the_band_and_bad_settings_are_refused(
                                                                            "band x 1")
     assert alarm_spec(None) is None and alarm_spec(None, threshold=0.1).clear == 0.05
     assert a.f_hat_level(band.half_width) == pytest.approx(0.08)
-    # f_hat reaches 0.07 short of its limit: the default would need 0.08, so it is lowered to 0.015, the alarm
-    # raised with f_hat beyond 0.055, halfway between the band (0.04) and the limit (and says so)
-    low = alarm_spec(band, reach=0.07)
-    assert low.threshold == pytest.approx(0.015) and "lowered" in low.basis
-    assert low.f_hat_level(band.half_width) == pytest.approx(0.055)
-    assert alarm_spec(band, reach=0.2).threshold == 0.04  # reachable: unchanged
-    assert alarm_spec(band, reach=0.03).threshold == 0.04  # no room at all: unchanged (start warns it never fires)
-    assert alarm_spec(band, threshold=0.06, reach=0.07).threshold == 0.06  # a given threshold is the user's
-    with pytest.raises(ValueError, match="clear level 0.02 is not below the default threshold, which is lowered"):
-        alarm_spec(band, clear=0.02, reach=0.07)
+    # f_hat reaches 0.07 short of its limit: the default would need 0.08, so no alarm is armed (one nearer the
+    # band is raised by the model's own error); a given threshold is the user's, however near
+    from incipient.monitor.alarms import default_out_of_reach
+
+    assert alarm_spec(band, reach=0.07) is None and default_out_of_reach(band, 0.07)
+    assert alarm_spec(band, clear=0.02, reach=0.07) is None and alarm_spec(band, reach=0.03) is None
+    assert alarm_spec(band, reach=0.2).threshold == 0.04 and not default_out_of_reach(band, 0.2)  # reachable
+    assert alarm_spec(band, reach=0.08).threshold == 0.04  # exactly at the reach: armed
+    assert alarm_spec(band, threshold=0.006, reach=0.07).threshold == 0.006  # a given threshold is the user's
+    assert not default_out_of_reach(None, 0.07) and not default_out_of_reach(band, None)
     with pytest.raises(ValueError, match="threshold"):
         AlarmSpec(-1.0, 0.0)
     with pytest.raises(ValueError, match="clear level"):

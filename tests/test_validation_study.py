@@ -2,6 +2,7 @@
 finite numbers (a pipeline check with tiny records; the study's numbers are in VALIDATION.md)."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -85,6 +86,7 @@ def test_alarm_outcomes_count_twin_alarms_and_time_the_faults_first():
     # a twin beyond the band a whole day raises a false alarm
     twin["f_hat_lo"] = np.full(t.size, 0.2)
     assert alarm_outcomes(SimpleNamespace(half_width=hw), 10.0, dt, fe, twin, 0.25)["alarm_x1_twin_raised"] == 1
-    # f_hat reaches no further than 0.08: the default threshold (0.05, needing 0.1) is lowered to (0.08 - hw) / 2
+    # f_hat reaches no further than 0.08: the default threshold (0.05, needing 0.1) arms no alarm; 0.25 does
     low = alarm_outcomes(SimpleNamespace(half_width=hw), 0.08, dt, fe, twin, float(fault[-1]))
-    assert low["alarm_x1_threshold"] == pytest.approx(0.015) and low["alarm_x0.25_threshold"] == 0.25 * hw
+    assert not low["alarm_x1_armed"] and math.isnan(low["alarm_x1_threshold"]) and math.isnan(low["alarm_x1_fe_day"])
+    assert low["alarm_x1_twin_raised"] == 0 and low["alarm_x0.25_armed"] and low["alarm_x0.25_threshold"] == 0.25 * hw

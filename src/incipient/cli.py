@@ -624,7 +624,7 @@ def monitor_start(model_path, out_path, online, c1, c2, aaf_tau_s, fef_tau_s, in
                f"{spec.estimator.fault_channel!r}; "
                + ("fault estimation only" if sched is None else f"OLFES {sched.name or online}"))
     band = None if spec.trust is None else spec.trust.band
-    click.echo("  alarm: " + ("none (the model has no band: give --alarm-threshold)" if spec.alarm is None else
+    click.echo("  alarm: " + (_no_alarm_text(band) if spec.alarm is None else
                               _alarm_rule_text(spec.alarm, band is not None)))
     if spec.alarm is not None and band is not None:
         from .monitor.unit import alarm_reach
@@ -652,6 +652,14 @@ def _start(model_path, out_path, online, force, max_gap_s, points, overrides, al
     except (ValueError, OSError) as err:
         raise DataError(str(err)) from None
     return spec, path
+
+
+def _no_alarm_text(band):
+    """Why a unit watches no alarm: it has no band, or its default would need f_hat beyond its reach."""
+    if band is None:
+        return "none (the model has no band: give --alarm-threshold)"
+    return ("none armed (the default threshold needs f_hat beyond what it can reach short of its limit: give "
+            "--alarm-threshold to watch anyway)")
 
 
 def _alarm_rule_text(a, has_band):
@@ -797,7 +805,9 @@ def monitor_show(state_path, as_json):
 def _echo_alarm(alarm, when=None, band_half_width=None):
     when = when or (lambda t: f"day {float(t) / 86_400.0:.2f}")
     if alarm is None:
-        click.echo("  alarm             none configured")
+        click.echo("  alarm             " + ("none configured" if band_half_width is None else
+                                           "none armed (the default threshold needs f_hat beyond what it can reach "
+                                           "short of its limit: give --alarm-threshold at monitor start)"))
         return
     if alarm["active"]:
         since = alarm["raised_at_t_s"]

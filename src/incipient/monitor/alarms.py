@@ -23,7 +23,7 @@ import numpy as np
 from .._validate import non_negative
 from ..units import HOUR_S
 
-__all__ = ["AlarmSpec", "AlarmState", "alarm_spec", "scan_alarms", "EVENT_COLUMNS", "DEFAULT_THRESHOLD_FACTOR",
+__all__ = ["AlarmSpec", "AlarmState", "alarm_spec", "default_out_of_reach", "scan_alarms", "EVENT_COLUMNS", "DEFAULT_THRESHOLD_FACTOR",
            "DEFAULT_CLEAR_RATIO", "DEFAULT_PERSISTENCE_S", "SIDES"]
 
 #: without a threshold given, the threshold is this many band half-widths: the bound nearest zero must sit
@@ -114,6 +114,12 @@ class AlarmSpec:
         return None if d is None else cls(**d)
 
 
+def default_out_of_reach(band, reach, factor=DEFAULT_THRESHOLD_FACTOR):
+    """Whether the default alarm (threshold ``factor`` x the band's half-width) would need f̂ beyond ``reach``,
+    the largest |f̂| short of the estimator's limit: then no default alarm is armed (:func:`alarm_spec`)."""
+    return band is not None and reach is not None and factor * band.half_width + band.half_width > reach
+
+
 def alarm_spec(band=None, threshold=None, clear=None, persistence_s=DEFAULT_PERSISTENCE_S, clear_s=None,
                factor=DEFAULT_THRESHOLD_FACTOR, reach=None, side=0):
     """The :class:`AlarmSpec` a unit is started with, or ``None`` (no alarm) when neither a ``threshold``
@@ -121,22 +127,19 @@ def alarm_spec(band=None, threshold=None, clear=None, persistence_s=DEFAULT_PERS
 
     Defaults: threshold = ``factor`` x the band's half-width; clear = half the threshold; clear time = the
     persistence time.  ``reach``: the largest |f̂| short of the estimator's limit (where f̂ stops meaning the
-    fault's size); a default threshold that would need f̂ beyond it (threshold + half-width > reach) is
-    lowered, where reach > half-width, to (reach - half-width) / 2: the alarm is then raised with f̂ halfway
-    between the band's half-width (the smallest detectable fault) and the limit.  ``side``: +1 or -1 to raise
-    alarms for faults of that sign only (:data:`SIDES` of a ``[fault] direction``), 0 for either."""
+    fault's size); a default threshold that would need f̂ beyond it (threshold + half-width > reach) arms
+    no alarm (None; :func:`default_out_of_reach` says so): an alarm closer to the band than the default
+    margin is raised by the model's own error where the season or the load differs from the training
+    record's (a healthy twin of the README's leaking valve raised one 3 days after the leak did).  A given
+    ``threshold`` is the user's, however near the band.  ``side``: +1 or -1 to raise alarms for faults of that
+    sign only (:data:`SIDES` of a ``[fault] direction``), 0 for either."""
     if threshold is None:
         if band is None:
             return None
         non_negative("alarm threshold factor", factor)
         threshold, basis = factor * band.half_width, f"band x {factor:g}"
-        if reach is not None and threshold + band.half_width > reach > band.half_width:
-            threshold = 0.5 * (reach - band.half_width)
-            basis = f"band x {factor:g}, lowered to halfway to f̂'s limit"
-            if clear is not None and clear >= threshold:
-                raise ValueError(f"alarm clear level {clear:g} is not below the default threshold, which is lowered "
-                                 f"to {threshold:.4g} (halfway to what f̂ can reach short of its limit, {reach:.4g}): "
-                                 "give the threshold too (--alarm-threshold)")
+        if default_out_of_reach(band, reach, factor):
+            return None
     else:
         basis = "given"
     clear = DEFAULT_CLEAR_RATIO * threshold if clear is None else clear

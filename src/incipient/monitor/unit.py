@@ -133,17 +133,18 @@ def spec_from_model_file(model_path, schedule=None, overrides=None, max_gap_s=DE
     given = {k: v for k, v in (alarm or {}).items() if v is not None}
     side = fault_side(raw)
     alarm_rule = alarm_spec(band, **given, reach=alarm_reach(est), side=side)
+    if alarm_rule is None and warn_alarm and band is not None:  # the default needs f_hat beyond its reach
+        default = alarm_spec(band, **{k: v for k, v in given.items() if k != "clear"}, side=side)
+        warnings.warn(f"no alarm is armed: the default threshold, {default.threshold:.4g} from the band "
+                      f"(+-{band.half_width:.4g}), would need f_hat beyond {default.f_hat_level(band.half_width):.4g}, "
+                      f"but f_hat cannot reach beyond +-{alarm_reach(est):.4g} short of its limit (its range is "
+                      f"[{lo:.4g}, {hi:.4g}]): the band is too wide for this estimator to tell a fault it can size "
+                      "from the model's own error with the default margin. Give --alarm-threshold to watch anyway "
+                      "(an alarm nearer the band is raised by the model's error too, where the season or the load "
+                      "differs from the training record's), or fit with a larger [fault] expected_max (--tune "
+                      "then sizes the injection for it and calibrates the band with it)", UserWarning, stacklevel=2)
     if alarm_rule is not None and warn_alarm:
         level = alarm_rule.f_hat_level(None if band is None else band.half_width)
-        unlowered = None if band is None or "threshold" in given else \
-            alarm_spec(band, **{k: v for k, v in given.items() if k != "clear"}, side=side)
-        if unlowered is not None and alarm_rule.threshold < unlowered.threshold:
-            warnings.warn(f"the default alarm threshold, {unlowered.threshold:.4g} from the band (+-{band.half_width:.4g}), "
-                          f"would need f_hat beyond {unlowered.f_hat_level(band.half_width):.4g}, at the edge of its "
-                          f"range [{lo:.4g}, {hi:.4g}] where it is the estimator's limit, not the fault's size: "
-                          f"lowered to {alarm_rule.threshold:.4g} (raised with f_hat beyond "
-                          f"{level:.4g}; give --alarm-threshold to choose, or a larger --injection-gain to widen the "
-                          "range)", UserWarning, stacklevel=2)
         reach = alarm_reach(est)
         if level > reach:  # the edge the status line and the report use: beyond it f_hat is the limit, not the fault
             warnings.warn(f"this alarm can never be raised: it needs f_hat beyond {alarm_rule.signed(level)} (the threshold plus "

@@ -321,7 +321,9 @@ def _settings(spec, forecast, learned=False):
                                      f"{m.tau_s / 3600:.3g} h), fitted on fault-free data at fit: it lowered the "
                                      f"spurious f̂ of data it was not fitted on by {100 * m.gain:.0f} %"))
     a = spec.alarm
-    rows.append(("alarm", "none (no band and no threshold given)" if a is None else
+    no_alarm = "none (no band and no threshold given)" if spec.trust is None or spec.trust.band is None else \
+        "none armed (the default threshold needs f̂ beyond what it can reach short of its limit)"
+    rows.append(("alarm", no_alarm if a is None else
                  f"threshold {a.signed(a.threshold, '±')} ({a.basis}"
                  + {1: "; a positive fault only", -1: "; a negative fault only", 0: ""}[a.side]
                  + f") on {compared_text(spec.trust is not None and spec.trust.band is not None)} for "

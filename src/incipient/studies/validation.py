@@ -223,11 +223,11 @@ ALARM_FACTORS = (0.25, 0.5, 1.0)
 
 
 def alarm_outcomes(band, reach, sample_time_s, fe, twin, final, factors=ALARM_FACTORS):
-    """What the alarm rule would have done, per threshold factor (x the ``band``'s half-width, lowered where
-    f_hat cannot reach it short of ``reach``, as ``monitor start`` does; 12 valid hours to raise): on the
-    fault-free ``twin`` how many alarms were raised, on the faulty run ``fe`` the day of the first raise on
-    the fault's side and the true fault then as a share of ``final`` (NaN: never raised), and the raises on
-    the other side.  Empty without a band."""
+    """What the alarm rule would have done, per threshold factor (x the ``band``'s half-width; 12 valid hours
+    to raise): on the fault-free ``twin`` how many alarms were raised, on the faulty run ``fe`` the day of the
+    first raise on the fault's side and the true fault then as a share of ``final`` (NaN: never raised), and
+    the raises on the other side.  A threshold that f_hat could not reach short of ``reach`` arms no alarm,
+    as at ``monitor start`` (threshold NaN, ``_armed`` False).  Empty without a band."""
     from ..monitor.alarms import AlarmState, alarm_spec, scan_alarms
 
     if band is None:
@@ -237,6 +237,11 @@ def alarm_outcomes(band, reach, sample_time_s, fe, twin, final, factors=ALARM_FA
     for k in factors:
         rule = alarm_spec(band, factor=k, reach=reach)
         key = f"alarm_x{k:g}"
+        out[f"{key}_armed"] = rule is not None
+        if rule is None:  # out of reach: no alarm armed
+            out[f"{key}_threshold"] = out[f"{key}_fe_day"] = out[f"{key}_fe_truth_pct"] = math.nan
+            out[f"{key}_fe_wrong_side"] = out[f"{key}_twin_raised"] = 0
+            continue
         ev_twin, _ = scan_alarms(rule, dt, twin["t_s"], twin["f_hat"], twin["f_hat_lo"], twin["f_hat_hi"],
                                  twin["valid"], AlarmState())
         ev_fe, _ = scan_alarms(rule, dt, fe["t_s"], fe["f_hat"], fe["f_hat_lo"], fe["f_hat_hi"], fe["valid"],
