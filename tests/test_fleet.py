@@ -655,3 +655,26 @@ def test_the_fleet_page_counts_ranks_links_and_renders(sim, client, tmp_path):
     assert [line for line in log.splitlines() if ":CONSOLE" in line or "Uncaught" in line] == []
     r = _cli("fleet", "report", tmp_path / "nothing-here", "--out", tmp_path / "x.html")
     assert r.returncode == 1 and "no fleet directory" in r.stderr and not (tmp_path / "x.html").exists()
+
+
+def test_a_unit_that_raised_and_cleared_alarms_says_so_in_the_summary_and_on_the_page(tmp_path):
+    """The summary keeps how many alarms a unit has raised so far: a healthy-looking 'no' after two false
+    alarms is not one that never raised any (fleet update's note, fleet show's table, the fleet page)."""
+    from incipient.fleet.commands import format_summary
+    from incipient.fleet.summary import SUMMARY_FILE, FleetResult
+    from incipient.fleet.tasks import UnitOutcome
+    from incipient.report import build_fleet_report
+    from incipient.report.fleet import render_fleet_html
+
+    rows = (UnitOutcome("ahu-3", "updated", f_hat=0.09, samples=100, alarm=False, alarms_raised=2),
+            UnitOutcome("ahu-2", "updated", f_hat=0.15, samples=100, alarm=True, alarms_raised=1),
+            UnitOutcome("ahu-1", "updated", f_hat=0.05, samples=100, alarm=False))
+    (tmp_path / "fleet").mkdir()
+    FleetResult(rows, {}).save(tmp_path / "fleet" / SUMMARY_FILE)
+    back = read_summary(tmp_path / "fleet")
+    assert [o.alarms_raised for o in back.ranked()] == [1, 2, 0]
+    lines = format_summary(back, tmp_path / "fleet")
+    assert any("ahu-3" in line and "2 alarm(s) raised so far" in line for line in lines)
+    assert not any("ahu-1" in line and "raised so far" in line for line in lines)
+    html = render_fleet_html(build_fleet_report(tmp_path / "fleet"))
+    assert html.count("(raised 2× before, cleared)") == 1 and "(raised 1×" not in html  # active: no note

@@ -3,7 +3,8 @@
 ``FLEET_DIR/summary.parquet`` (written atomically at the end of every ``incipient fleet update``) holds the
 columns of :data:`SUMMARY_COLUMNS`, and the run's figures (workers, timings, counts) as JSON in the file's
 metadata.  ``alarm`` is whether the unit's alarm is active (null for a unit without an alarm rule: a model
-with no band and no ``--alarm-threshold``); ``forecast_days`` the days until f̂ is expected to reach the
+with no band and no ``--alarm-threshold``); ``alarms_raised`` how many alarms the unit has raised so far,
+cleared ones included; ``forecast_days`` the days until f̂ is expected to reach the
 alarm's level (null unless a crossing is forecast) and ``forecast`` the forecast's sentence
 (:mod:`incipient.monitor.forecast`).
 """
@@ -20,7 +21,7 @@ __all__ = ["FleetResult", "SUMMARY_COLUMNS", "SUMMARY_FILE", "read_summary"]
 
 SUMMARY_FILE = "summary.parquet"
 #: the summary's columns, in file order
-SUMMARY_COLUMNS = ("rank", "unit", "status", "f_hat", "stage", "alarm", "forecast_days", "forecast", "samples",
+SUMMARY_COLUMNS = ("rank", "unit", "status", "f_hat", "stage", "alarm", "alarms_raised", "forecast_days", "forecast", "samples",
                    "days_seen",
                    "last_t_s", "time_zone", "rows_added", "files_applied", "files_skipped", "mi_stages_added",
                    "restarts_added",
@@ -78,7 +79,7 @@ class FleetResult:
         types = {"rank": "Int64", "alarm": "boolean", "forecast_days": "float64", "f_hat": "float64",
                  "last_t_s": "float64", "days_seen": "float64", "seconds": "float64", "created": "bool"}
         for c in ("samples", "rows_added", "files_applied", "files_skipped", "mi_stages_added", "restarts_added",
-                  "attempts"):
+                  "attempts", "alarms_raised"):
             types[c] = "int64"
         for c in ("unit", "status", "stage", "time_zone", "worker", "warnings", "error_type", "error"):
             types[c] = "string"

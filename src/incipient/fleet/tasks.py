@@ -87,6 +87,7 @@ class UnitOutcome:
     error: str | None = None
     error_type: str | None = None
     alarm: bool | None = None
+    alarms_raised: int = 0
     forecast_days: float | None = None
     forecast: str | None = None
 
@@ -469,19 +470,24 @@ def _pick(s):
 
 
 def _standing(state_path):
-    """(alarm active or None without an alarm rule, forecast days or None, forecast sentence or None) of the
-    unit now: the forecast toward the alarm's level (:func:`~incipient.monitor.unit.standing_forecast`,
-    from the history's last window, read column by column)."""
+    """(alarm active or None without an alarm rule, alarms raised so far, forecast days or None, forecast
+    sentence or None) of the unit now: the forecast toward the alarm's level
+    (:func:`~incipient.monitor.unit.standing_forecast`, from the history's last window, read column by
+    column); the raises counted in the unit's events table (cleared ones included: a healthy unit that
+    raised and cleared an alarm is not one that never did)."""
+    from ..monitor.store import read_events
     from ..monitor.unit import standing_forecast
 
     unit = _load(state_path)
     if unit is None or unit.spec.alarm is None:
-        return None, None, None
+        return None, 0, None, None
     active = bool(unit.state.alarm.active) if getattr(unit.state, "alarm", None) is not None else False
+    events = read_events(state_path, unit.parts)
+    raised = int((events["kind"] == "raised").sum()) if len(events) else 0
     fc = standing_forecast(state_path, unit)
     if fc is None:
-        return active, None, None
-    return active, (float(fc.days) if fc.status == "crossing" else None), fc.sentence()
+        return active, raised, None, None
+    return active, raised, (float(fc.days) if fc.status == "crossing" else None), fc.sentence()
 
 
 # ---------------------------------------------------------------------------------------------- the update
@@ -631,6 +637,7 @@ def _update(task, unit, before, wait_s):
             raise
         applied += 1
     status = "updated" if now["samples"] != (before or {"samples": 0})["samples"] else "up-to-date"
-    alarm, days, sentence = _standing(state_path)
+    alarm, raised, days, sentence = _standing(state_path)
     return UnitOutcome(task.id, status, files_applied=applied, files_skipped=skipped, created=before is None,
-                       alarm=alarm, forecast_days=days, forecast=sentence, **_counted(before, now))
+                       alarm=alarm, alarms_raised=raised, forecast_days=days, forecast=sentence,
+                       **_counted(before, now))

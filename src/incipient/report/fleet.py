@@ -69,7 +69,8 @@ def build_fleet_report(fleet_dir, pages=None):
     rows = []
     for o in result.ranked():
         d = o.to_dict()
-        row = {k: d.get(k) for k in ("unit", "status", "f_hat", "stage", "alarm", "forecast_days", "forecast",
+        row = {k: d.get(k) for k in ("unit", "status", "f_hat", "stage", "alarm", "alarms_raised", "forecast_days",
+                                     "forecast",
                                      "days_seen", "last_t_s", "time_zone", "samples", "error", "error_type")}
         if not row["samples"]:  # a unit that has never been updated has no estimate, whatever the row holds
             row.update(f_hat=None, last_t_s=None)
