@@ -229,16 +229,17 @@ def test_the_fleet_summary_carries_the_alarm_and_the_forecast(unit, tmp_path):
     from incipient.report import build_unit_report
 
     tmp, state = unit
-    active, days, sentence = _standing(state)
+    active, raised, days, sentence = _standing(state)
     rep = build_unit_report(state)
     assert active == bool(rep.alarm["active"]) and sentence == rep.forecast.sentence()
+    assert raised == sum(e["kind"] == "raised" for e in rep.events)
     assert (days is None) == (rep.forecast.status != "crossing")
     r = HammersteinPlant().simulate(12 * DAY, 0.5, dt_s=10.0, fault=actuator_fault(Ramp(-0.03 / (10 * DAY))))
     pd.DataFrame({"t_s": r.t_s + 10.0, "u": r.u, "y": r.y, "fault": r.fault}).to_parquet(tmp_path / "d.parquet")
     neg = start_unit(spec_from_model_file(tmp / "hamm.npz"), tmp_path / "neg.state")
     update_unit(neg, tmp_path / "d.parquet")
-    active, days, sentence = _standing(neg)
-    assert active is True and sentence.startswith("limit -")
+    active, raised, days, sentence = _standing(neg)
+    assert active is True and raised >= 1 and sentence.startswith("limit -")
     rows = [UnitOutcome("neg", "updated", f_hat=-0.03, alarm=active, forecast_days=days, forecast=sentence),
             UnitOutcome("quiet", "updated", f_hat=0.0)]
     df = FleetResult(rows, {}).to_dataframe()
