@@ -483,3 +483,26 @@ def test_monitor_show_says_f_hat_outside_the_band_on_the_side_the_fault_cannot_t
         r = CliRunner().invoke(main, ["monitor", "show", str(tmp_path / "u.state")])
         assert r.exit_code == 0, r.output
         assert f"band              +-0.05 (calibrated on fault-free data): {verdict}\n" in r.output, direction
+
+
+def test_the_first_mi_stage_holds_no_estimate_and_one_that_never_ends_is_said(coil_spec):
+    """Before the first MI stage of on-line learning ends nothing is estimated: its rows are not valid. Data
+    that stop every night, in stretches shorter than the stage, restart it after every gap: it never ends, and
+    the monitor says so (it had reported f_hat 0 as valid, 'no fault detectable', for a drifting sensor)."""
+    from incipient.monitor import FaultMonitor, MonitorSpec, MonitorWarning, schedule_from_text
+
+    _, plain, df, _ = coil_spec
+    on = MonitorSpec.with_schedule(plain.estimator, schedule_from_text("0.5,1"), truth_column=None,
+                                   trust=plain.trust, max_gap_s=600.0)
+    mon = FaultMonitor(on)
+    whole, state = mon.update(df, mon.start())
+    first_fe = int(np.flatnonzero(whole.stage == "FE")[0])
+    assert not whole.valid[:first_fe].any() and whole.valid[first_fe:].mean() > 0.2
+    assert state.learning.mi_done >= 1
+    t = df["t_s"].to_numpy()
+    nights = df[(t % DAY) < 8 * 3600.0].reset_index(drop=True)  # 8 h a day: the 12-h MI stage never ends
+    with pytest.warns(MonitorWarning, match=r"has not finished its first MI stage \(12 h of data without a gap "
+                                            r"longer than 600 s\): it started again after each of the 6 long gap"):
+        short, state = FaultMonitor(on).update(nights, FaultMonitor(on).start())
+    assert (short.stage == "MI").all() and not short.valid.any() and state.learning.mi_done == 0
+    assert (short.f_hat == 0.0).all()

@@ -219,9 +219,10 @@ def test_state_file_checks_format_version_and_shapes(coil, tmp_path):
         load_unit(write("v.npz", format=np.array(json.dumps({**fmt, "version": 99}))))
     # a state written before the last valid f_hat was kept: its last f_hat stands in (None before any valid)
     meta = json.loads(str(entries["state"]))
-    assert unit.state.f_hat_valid is not None and meta["f_hat_valid"] == unit.state.f_hat_valid
+    assert unit.state.f_hat_valid is None and meta["f_hat_valid"] is None  # the first MI stage: nothing valid yet
     old = {k: v for k, v in meta.items() if k != "f_hat_valid"}
-    assert load_unit(write("old.npz", state=np.array(json.dumps(old)))).state.f_hat_valid == meta["f_hat"]
+    assert load_unit(write("old.npz", state=np.array(json.dumps({**old, "n_valid": 7})))).state.f_hat_valid == \
+        meta["f_hat"]
     none = {**old, "n_valid": 0}
     assert load_unit(write("old0.npz", state=np.array(json.dumps(none)))).state.f_hat_valid is None
     with pytest.raises(StateFileError, match="'est_fef' has shape"):

@@ -872,3 +872,49 @@ def test_an_integrating_plants_samples_without_a_steady_state_gain_are_judged_by
     a_on = sample_validity(model, with_it, data, model.max_lag)["authority"]
     assert not a_off[open_loop].any() and a_on[open_loop].mean() > 0.95
     np.testing.assert_array_equal(a_on[~open_loop], a_off[~open_loop])
+
+
+def test_a_column_far_outside_its_range_where_the_plant_is_stopped_is_said_so_not_blamed_on_units():
+    """Fan-off rows (which a [validity] condition leaves out) far outside the declared range: the refusal says
+    where they lie and what to do, instead of asking about units; without the condition it asks about units."""
+    from incipient.io import ModelConfig
+    from incipient.io.config import check_training_data
+
+    rng = np.random.default_rng(0)
+    n = 2000
+    fan = (np.arange(n) % 100 < 60).astype(float)
+    u = rng.random(n)
+    y = np.where(fan > 0.5, 20.0 + 10.0 * u, 60.0)  # a stopped fan: the sensor reads the plant room
+    raw = {"sample_time_s": 60.0, "output": "y",
+           "antecedents": [{"column": "u", "lag": 1}, {"column": "y", "lag": 1}],
+           "columns": {"u": {"range": [0.0, 1.0], "sets": 2}, "y": {"range": [20.0, 30.0], "sets": 3},
+                       "fan": {"range": [0.0, 1.0], "sets": 2}},
+           "validity": {"conditions": ["fan >= 0.5"]}}
+    data = {"u": u, "y": y, "fan": fan}
+    cfg = ModelConfig.from_dict(raw)
+    with pytest.raises(ValueError, match=r"column 'y': 800 of 2,000 values \(40.0 %\) lie far outside .*800 of them "
+                                         r"lie where the \[validity\] conditions \(fan >= 0.5\) fail.*widen the range"):
+        check_training_data(cfg, cfg.model(), data)
+    bare = ModelConfig.from_dict({k: v for k, v in raw.items() if k != "validity"})
+    with pytest.raises(ValueError, match=r"column 'y': 800 of 2,000 .*are the units those of the configuration"):
+        check_training_data(bare, bare.model(), data)
+
+
+def test_held_out_parts_that_are_only_the_end_of_each_days_stretch_are_warned_about():
+    """Daily stretches (a unit that stops every night): the last quarter of each is an evening; the fit says
+    so, and not when a --validate file was given (no held-out parts of segments) or the parts are long."""
+    from types import SimpleNamespace
+
+    from incipient.io.fit import fit_warnings
+
+    def report(hours):
+        e = {"free_run": 1.0}
+        return SimpleNamespace(errors={"model": e, "arx": {"free_run": 2.0}}, band=None, reachable=None,
+                               surrogate=None, tuning=None, model=SimpleNamespace(sample_time_s=60.0),
+                               fold_free_run=[], saturation=None, held_out_hours=hours)
+
+    (w,) = fit_warnings(report([3.5] * 20))
+    assert w.startswith("the held-out data are the last 20 parts of as many segments, 3.5 h each (median)")
+    assert "--validate FILE with whole days" in w
+    assert fit_warnings(report([])) == [] and fit_warnings(report([3.5, 3.5])) == []
+    assert fit_warnings(report([24.0] * 5)) == []

@@ -491,8 +491,13 @@ def estimate(model_path, data_path, out_path, online, points_path, time_column, 
     known = np.isfinite(truth)
     if known.any():
         m = error_metrics(t[known], truth[known], f_hat[known], float(t[known][0]))
-        click.echo(f"  true fault at end {truth[known][-1]:.4g}; RMSE {m['rmse']:.4g}; mean absolute error "
-                   f"{m['mean_abs_error']:.4g}")
+        line = (f"  true fault at end {truth[known][-1]:.4g}; RMSE {m['rmse']:.4g} over every sample (held ones "
+                f"included); mean absolute error {m['mean_abs_error']:.4g}")
+        sel = known & full["valid"]
+        if sel.any() and not sel.all():
+            v = error_metrics(t[sel], truth[sel], f_hat[sel], float(t[sel][0]))
+            line += f"; RMSE {v['rmse']:.4g} over the valid samples"
+        click.echo(line)
 
 
 def _bound(value):

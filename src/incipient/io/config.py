@@ -240,18 +240,32 @@ def check_training_data(cfg, model, data):
     import warnings
 
     fault_col = cfg.raw.get("fault", {}).get("column")
+    conditions = cfg.validity_conditions()
+    gated = None  # where the [validity] conditions hold, when the data carry their columns
+    if conditions and all(c.column in data for c in conditions):
+        gated = np.ones(len(np.asarray(data[model.output])), dtype=bool)
+        for c in conditions:
+            gated &= c.holds(np.asarray(data[c.column], dtype=float))
     for name in (model.output, *model.input_names):
         v = np.asarray(data[name], dtype=float)
         var = model.variables[name]
         if np.ptp(v) == 0.0 and name != fault_col:  # a still fault column is warned about below
             raise ValueError(f"column {name!r} is constant in the training data (every value {v[0]:g}): a model "
                              "cannot be identified from it")
-        far = int(np.count_nonzero(far_outside(var, v)))
+        outside = far_outside(var, v)
+        far = int(np.count_nonzero(outside))
         if far > MAX_FAR_FRACTION * v.size:
+            hint = ("are the units those of the configuration (e.g. degC, not K or degF; a fraction, not "
+                    "percent)?")
+            if gated is not None and np.count_nonzero(outside & ~gated) > 0.5 * far:
+                # mostly rows the conditions leave out (a fan off): not the units, but the model sees them too
+                hint = (f"{np.count_nonzero(outside & ~gated):,} of them lie where the [validity] conditions "
+                        f"({', '.join(str(c) for c in conditions)}) fail, a stopped plant's values: the model is "
+                        "fitted on every row, so widen the range to cover them or leave those rows out of the "
+                        "training files")
             raise ValueError(
                 f"column {name!r}: {far:,} of {v.size:,} values ({100 * far / v.size:.1f} %) lie far outside its "
-                f"declared range [{var.lo:g}, {var.hi:g}] (the data span {np.min(v):g} to {np.max(v):g}); are the "
-                "units those of the configuration (e.g. degC, not K or degF; a fraction, not percent)?")
+                f"declared range [{var.lo:g}, {var.hi:g}] (the data span {np.min(v):g} to {np.max(v):g}); {hint}")
     if fault_col in model.variables and fault_col != model.output:
         var = model.variables[fault_col]
         spread = float(np.ptp(data[fault_col])) / (var.hi - var.lo)

@@ -178,6 +178,8 @@ FOLD_SPREAD = 5.0
 LOUD_PART = 2.0
 #: ... when, without --tune, the configured settings' surrogate error exceeds this share of expected_max
 SURROGATE_ERROR = 0.15
+#: a held-out part shorter than this (median over three or more segments) is one time of day only, h
+HELD_OUT_MIN_H = 12.0
 
 
 def fit_warnings(report):
@@ -187,8 +189,9 @@ def fit_warnings(report):
     settings that err by more than :data:`SURROGATE_ERROR` of ``expected_max`` on the surrogate, or tuned ones by
     more than half of it; a band from less than :data:`MIN_BAND_DAYS` of
     valid estimates; folds whose free-run errors differ more than :data:`FOLD_SPREAD`-fold; a part of the
-    record whose own fault-free f̂ is :data:`LOUD_PART` times the band or more (the pooled band hides it); f̂
-    at its limit on the held-out data."""
+    record whose own fault-free f̂ is :data:`LOUD_PART` times the band or more (the pooled band hides it);
+    held-out parts of three or more segments shorter than :data:`HELD_OUT_MIN_H` (median: one time of day);
+    f̂ at its limit on the held-out data."""
     from ..units import DAY_S
 
     out = []
@@ -237,6 +240,12 @@ def fit_warnings(report):
                        "the held-out part of the model kept first): the pooled band hides a stretch where the model "
                        "goes far wrong, and estimates in such a stretch will leave the band with no fault (look at "
                        "that part's data; a simpler structure, such as fewer output lags, or a longer record)")
+    hours = list(getattr(report, "held_out_hours", None) or [])
+    if len(hours) >= 3 and float(np.median(hours)) < HELD_OUT_MIN_H:
+        out.append(f"the held-out data are the last {len(hours)} parts of as many segments, {np.median(hours):.3g} h "
+                   "each (median): the end of each stretch between gaps only (the evenings of a unit that runs by "
+                   "day), so the band, the held-out errors and --tune see only that time of day; give --validate "
+                   "FILE with whole days of fault-free data")
     if report.saturation is not None and report.saturation.saturated:
         out.append(f"on the held-out fault-free data f_hat sat at the edge of its reachable range {report.reachable} "
                    f"for {100 * report.saturation.fraction_at_limit:.1f} % of the valid time: raise injection_gain or "

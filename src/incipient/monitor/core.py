@@ -307,6 +307,7 @@ class FaultMonitor:
                     learning.estimator.with_model(lstate.model)
                 est_state = est.initial_state(seg[0, 0], seg[0, 1:1 + n_in], seg_t[0], f_hat0=f0)
             exog = np.ascontiguousarray(seg[:, 1:1 + n_in])
+            first_mi = lstate.mi_done == 0 and lstate.stage == "MI"  # nothing estimated yet: f_hat held at 0
             out, gate, est_state, lstate, ups = self._learn(seg, exog, filled, est_state, lstate)
             off = out.pop("run_off")
             learned = out.pop("learned")
@@ -318,6 +319,9 @@ class FaultMonitor:
                     since = np.maximum.accumulate(np.where(off, seg_t, -np.inf)) + trust.settle_restart_s
                     out["valid"] &= seg_t >= since
                     settled_from = max(settled_from, float(since[-1]))
+            if first_mi:  # the first MI stage's rows (up to its first FE row) hold a 0 that is no estimate
+                fe_rows = np.flatnonzero(out["stage"] == "FE")
+                out["valid"][:len(seg) if fe_rows.size == 0 else int(fe_rows[0])] = False
             if bmap is not None:  # the reported f_hat: the estimator's less the map's correction
                 held = gate & ~off & (out["stage"] == "FE")  # held where the estimator holds f_hat
                 b, bias_z, bias_held = bmap.correction(exog, dt, held, bias_z, bias_held)
@@ -347,6 +351,15 @@ class FaultMonitor:
                           "output lags re-anchored on the measurement; a model that does this free-runs poorly on "
                           "these data (the fit's held-out free-run error, and its warnings, say how poorly)",
                           MonitorWarning, stacklevel=3)
+        if lstate is not None and lstate.mi_done == 0 and lstate.stage == "MI" and n_restarts and spec.schedule:
+            # the first MI stage starts again after every long gap: where no stretch between gaps is as long as
+            # the stage, it never ends, and nothing is ever estimated
+            mi_h = spec.schedule.mi_s / 3600.0
+            warnings.warn(f"on-line learning has not finished its first MI stage ({mi_h:g} h of data without a gap "
+                          f"longer than {spec.max_gap_s:g} s): it started again after each of the {n_restarts} "
+                          "long gap(s) in these rows, so nothing has been estimated yet (f_hat is held at 0, not "
+                          "valid). For data that stop every night, use an MI stage shorter than the daily stretch "
+                          "(--online MI_DAYS,FE_DAYS) or fault estimation alone", MonitorWarning, stacklevel=3)
         for c in sorted(beyond):  # one message per column (a record read in blocks says it once): no counts
             lo, hi = self._trained[c]
             warnings.warn(f"column {c!r}: valid samples lie beyond the range the fit's fault-free data covered "

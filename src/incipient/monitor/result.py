@@ -32,7 +32,8 @@ class MonitorResult(TimeSeriesResult):
     valid : array of bool
         Whether the sample is valid for fault estimation (the fault input has authority, the training
         covered the operating point, the configured conditions hold and the estimator has settled); f̂ is
-        held where the first three fail.  All True without a validity rule.
+        held where the first three fail.  Without a validity rule, True except where the model ran off.  With
+        on-line learning, False until the first MI stage ends (nothing is estimated before it).
     f_hat_lo, f_hat_hi : arrays
         The band around f̂ calibrated on fault-free data (NaN without one).
     at_limit : array of bool

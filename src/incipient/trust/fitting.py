@@ -133,6 +133,7 @@ class FitReport:
     trained_ranges: dict = field(default_factory=dict)
     bias_map: object = None
     band_without_map: object = None
+    held_out_hours: list = field(default_factory=list)  # each segment's held-out last part, h (none: --validate)
     surrogate: dict | None = None
 
     def trust_dict(self):
@@ -304,6 +305,8 @@ def fit_for_estimation(model, segments, estimator_for=None, validation=None, opt
     report = dict(model=model, errors=errors, refinement=refinement, refined_kept=kept, start=start_name,
                   n_train_rows=sum(_length(s) for s in train), n_validation_rows=sum(_length(s) for s in held),
                   n_segments=len(segments), notes=notes,
+                  held_out_hours=([] if validation is not None else
+                                  [_length(s) * model.sample_time_s / 3600.0 for s in held]),
                   trained_ranges=trained_ranges(model, [*segments, *(validation or [])], opt.conditions))
     refit = opt.refit_whole and validation is None and bool(held)
     all_masks = (lambda: condition_masks(segments, opt.conditions, L)) if opt.conditions else (lambda: None)

@@ -281,7 +281,8 @@ def _reasons(chosen, start, candidates, spec, estimator_reach, eval_from_s, shor
     for key in ("aaf_tau_s", "c1"):
         if key in candidates:
             vals = candidates[key]
-            edge = (" (the largest tried)" if chosen[key] == max(vals) and len(vals) > 1 else
+            edge = (" (the configured value: none of those tried scored better)" if chosen[key] not in vals else
+                    " (the largest tried)" if chosen[key] == max(vals) and len(vals) > 1 else
                     " (the smallest tried)" if chosen[key] == min(vals) and len(vals) > 1 else "")
             lines.append(f"{key} {chosen[key]:.4g} of {[round(v, 4) for v in vals]}{edge}")
     if "relay" in candidates:
