@@ -223,7 +223,7 @@ def test_monitor_cli_errors(units, tmp_path):
     _cli("monitor", "update", unit, "--data", tmp_path / "d0.parquet")
     r = _cli("monitor", "update", unit, "--data", tmp_path / "d2.parquet")
     assert "1 restart(s) after gaps" in r.stdout and "the longest gap: 24 h without data" in r.stdout, r.stdout
-    assert "a file skipped?" in r.stdout
+    assert "a file skipped?" in r.stdout and "(day 2.00)" in r.stdout and "1970" not in r.stdout  # the record's days
     r = _cli("monitor", "update", unit, "--data", tmp_path / "d1.parquet", check=False)
     assert r.returncode == 1 and "every row lies at or before that" in r.stderr, r.stderr
 

@@ -717,14 +717,19 @@ def monitor_update(state_path, data_path, out_path, wait_s):
                    f"{100 * u['at_limit_fraction']:.1f} % of this update's valid time: the estimator's limit, not "
                    "the fault's size (a model far off in free run, or a fault beyond expected_max)")
     if u["restarts"]:
+        from .io.fit import ABSOLUTE_FROM_S
         from .monitor.store import load_unit
-        from .monitor.unit import unit_time_zone
+        from .monitor.unit import unit_clock, unit_time_zone
         from .units import time_text
 
         longest = max(u["restarts"], key=lambda e: e["gap_s"])
-        zone = unit_time_zone(load_unit(state_path).spec)
+        spec = load_unit(state_path).spec
+        zone = unit_time_zone(spec)
+        # a record's own seconds (a simulation's, from 0) as the unit's other lines give them, not as 1970
+        when = unit_clock(spec)(longest["t_s"]) if zone is None and longest["t_s"] < ABSOLUTE_FROM_S else \
+            time_text(longest["t_s"], zone)
         click.echo(f"  the longest gap: {longest['gap_s'] / 3600:.3g} h without data, before "
-                   f"{time_text(longest['t_s'], zone)}; the estimator restarted after it, f_hat held"
+                   f"{when}; the estimator restarted after it, f_hat held"
                    + (" (a day or more: a file skipped? data of that time can no longer be added, the unit "
                       "refuses data earlier than what it has seen)" if longest["gap_s"] >= 86400.0 else ""))
 
