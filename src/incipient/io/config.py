@@ -243,9 +243,9 @@ def check_training_data(cfg, model, data):
     conditions = cfg.validity_conditions()
     gated = None  # where the [validity] conditions hold, when the data carry their columns
     if conditions and all(c.column in data for c in conditions):
-        gated = np.ones(len(np.asarray(data[model.output])), dtype=bool)
-        for c in conditions:
-            gated &= c.holds(np.asarray(data[c.column], dtype=float))
+        from ..trust.validity import conditions_hold
+
+        gated = conditions_hold(conditions, data, len(np.asarray(data[model.output])))
     for name in (model.output, *model.input_names):
         v = np.asarray(data[name], dtype=float)
         var = model.variables[name]

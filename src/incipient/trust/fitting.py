@@ -34,7 +34,7 @@ from .folds import _length, _take, fold_runs, refit_like
 from .saturation import reachable_range, saturation_report
 from .tuning import surrogate_error, tune_estimator
 from .bias_map import judge_bias_map
-from .validity import ValidityRule, record_validity, settling_times, time_constants_s
+from .validity import ValidityRule, conditions_hold, record_validity, settling_times, time_constants_s
 
 __all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record", "FIT_PHASES",
            "trained_ranges"]
@@ -164,12 +164,7 @@ def trained_ranges(model, segments, conditions=()):
     training and held-out rows), on the rows where every validity condition holds (a fan's speed while it
     runs, not the zeros while it is off): the operating range the data showed the model where it
     estimates, which the monitor compares its valid samples with (values beyond it are said, not refused)."""
-    keep = []
-    for s in segments:
-        m = np.ones(_length(s), dtype=bool)
-        for c in conditions:
-            m &= c.holds(np.asarray(s[c.column], dtype=float))
-        keep.append(m)
+    keep = [conditions_hold(conditions, s, _length(s)) for s in segments]
     out = {}
     for c in (model.output, *model.input_names):
         v = np.concatenate([np.asarray(s[c], dtype=float)[k] for s, k in zip(segments, keep)])
@@ -209,13 +204,7 @@ def _arx_errors(arx, data, output, masks):
 
 def condition_masks(segments, conditions, max_lag):
     """Per segment (rows max_lag..), where every condition holds (all True without conditions)."""
-    out = []
-    for s in segments:
-        m = np.ones(_length(s) - max_lag, dtype=bool)
-        for c in conditions:
-            m &= c.holds(np.asarray(s[c.column], dtype=float)[max_lag:])
-        out.append(m)
-    return out
+    return [conditions_hold(conditions, s, _length(s), max_lag) for s in segments]
 
 
 def run_on_record(estimator, rule, record, t0_s=0.0):

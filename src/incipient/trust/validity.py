@@ -25,8 +25,8 @@ import numpy as np
 from .._validate import in_range, non_negative
 from .channel import channel_gain, channel_sensitivity
 
-__all__ = ["Condition", "ValidityRule", "sample_validity", "validity_with_history", "record_validity", "settling_times",
-           "time_constants_s"]
+__all__ = ["Condition", "conditions_hold", "ValidityRule", "sample_validity", "validity_with_history",
+           "record_validity", "settling_times", "time_constants_s"]
 
 _OPS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt, "==": operator.eq,
         "!=": operator.ne}
@@ -55,6 +55,15 @@ class Condition:
 
     def __str__(self):
         return f"{self.column} {self.op} {self.value:g}"
+
+
+def conditions_hold(conditions, data, n, skip=0):
+    """Rows ``skip`` .. ``n`` of ``data`` (a mapping of columns of ``n`` rows) where every one of
+    ``conditions`` holds (all True without conditions)."""
+    m = np.ones(n - skip, dtype=bool)
+    for c in conditions:
+        m &= c.holds(np.asarray(data[c.column], dtype=float)[skip:])
+    return m
 
 
 @dataclass(frozen=True)
