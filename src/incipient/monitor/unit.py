@@ -161,9 +161,8 @@ def _band_in_use(spec, learned):
     trust = spec.trust
     if trust is None or trust.band is None:
         return None
-    band = trust.band_without_map if learned and trust.bias_map is not None and trust.band_without_map is not None \
-        else trust.band
-    return {"half_width": float(band.half_width), "bias_map": bool(trust.bias_map is not None and not learned)}
+    return {"half_width": float(trust.band_in_use(learned).half_width),
+            "bias_map": bool(trust.bias_map is not None and not learned)}
 
 
 def fault_side(config):

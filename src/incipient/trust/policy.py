@@ -77,6 +77,11 @@ class EstimateTrust:
     def at_limit(self, f_hat):
         return at_limit(f_hat, self.reachable)
 
+    def band_in_use(self, learned=False):
+        """The band estimates carry: the fit's, or where ``learned`` (a model an MI update learned is in use,
+        and the bias map no longer applies) the one calibrated without the map, where there is one."""
+        return self.band_without_map if learned and self.band_without_map is not None else self.band
+
     def bounds(self, f_hat, f_hat_model=None, without_map=None):
         """(f_hat_lo, f_hat_hi): f_hat -+ the band's half-width, NaN without a band.  Where the estimator's
         own f_hat (``f_hat_model``, before the bias map; default ``f_hat``) sits at an edge of its reachable
@@ -89,8 +94,8 @@ class EstimateTrust:
             return nan, nan
         f = np.asarray(f_hat, dtype=float)
         half = self.band.half_width
-        if without_map is not None and self.band_without_map is not None and np.any(without_map):
-            half = np.where(without_map, self.band_without_map.half_width, half)
+        if without_map is not None and np.any(without_map):
+            half = np.where(without_map, self.band_in_use(learned=True).half_width, half)
         lo, hi = f - half, f + half
         low, high = limit_sides(f_hat if f_hat_model is None else f_hat_model, self.reachable)
         lo[low] = -np.inf
