@@ -259,6 +259,15 @@ def test_monitor_show_says_what_an_alarm_not_yet_active_needs(capsys):
     _echo_alarm({"active": 1, "raised_at_t_s": DAY, "pending_s": 0, "rule": rule, "events": []}, None, 0.13)
     out = capsys.readouterr().out
     assert "ACTIVE (positive fault) since day 1.00" in out and "raised once" not in out
+    _echo_alarm(None, None, 0.13)  # a band, but the default alarm out of reach: none armed, and why
+    assert ("alarm             none armed (the default threshold needs f_hat beyond what it can reach short of its "
+            "limit: give --alarm-threshold at monitor start)\n") in capsys.readouterr().out
+    _echo_alarm(None)
+    assert "alarm             none configured\n" in capsys.readouterr().out
+    from incipient.cli import _no_alarm_text
+
+    assert _no_alarm_text(None) == "none (the model has no band: give --alarm-threshold)"
+    assert _no_alarm_text(object()).endswith("short of its limit: give --alarm-threshold to watch anyway)")
     _echo_alarm({"active": 0, "pending_s": 0, "rule": rule, "events": []})  # no band: the rule's line alone
     out = capsys.readouterr().out
     assert "alarm             not active\n" in out and "raised when f̂ itself (the unit has no band)" in out

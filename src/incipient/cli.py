@@ -663,8 +663,9 @@ def _no_alarm_text(band):
     """Why a unit watches no alarm: it has no band, or its default would need f_hat beyond its reach."""
     if band is None:
         return "none (the model has no band: give --alarm-threshold)"
-    return ("none armed (the default threshold needs f_hat beyond what it can reach short of its limit: give "
-            "--alarm-threshold to watch anyway)")
+    from .monitor.alarms import unarmed_text
+
+    return unarmed_text(arm=": give --alarm-threshold to watch anyway")
 
 
 def _alarm_rule_text(a, has_band):
@@ -815,9 +816,10 @@ def monitor_show(state_path, as_json):
 def _echo_alarm(alarm, when=None, band_half_width=None):
     when = when or (lambda t: f"day {float(t) / 86_400.0:.2f}")
     if alarm is None:
+        from .monitor.alarms import unarmed_text
+
         click.echo("  alarm             " + ("none configured" if band_half_width is None else
-                                           "none armed (the default threshold needs f_hat beyond what it can reach "
-                                           "short of its limit: give --alarm-threshold at monitor start)"))
+                                           unarmed_text(arm=": give --alarm-threshold at monitor start")))
         return
     if alarm["active"]:
         since = alarm["raised_at_t_s"]

@@ -119,10 +119,11 @@ def show_command(fleet_dir, unit=None, top=20, as_json=False, echo=print):
          f"{state['dropped_rows']} rows dropped")
     alarm = state.get("alarm")
     if alarm is None:
+        from ..monitor.alarms import unarmed_text
+
         echo("  alarm            " + ("none (the model has no band and the manifest no alarm threshold)"
                                       if not state.get("band_in_use") else
-                                      "none armed (the default threshold needs f_hat beyond what it can reach short "
-                                      "of its limit; the manifest's alarm threshold arms one)"))
+                                      unarmed_text(arm="; the manifest's alarm threshold arms one")))
     else:
         from ..monitor.alarms import AlarmSpec
 

@@ -41,6 +41,13 @@ _KINDS = ("raised", "cleared")
 SIDES = {"both": 0, "positive": 1, "negative": -1}
 
 
+def unarmed_text(f_hat="f_hat", arm=None):
+    """Why a unit with a band watches no alarm (:func:`default_out_of_reach`), in words; ``f_hat`` how the
+    page writes f̂, ``arm`` how this user arms one."""
+    return (f"none armed (the default threshold needs {f_hat} beyond what it can reach short of its limit"
+            + (f"{arm})" if arm else ")"))
+
+
 def compared_text(has_band):
     """What an alarm rule compares with its threshold, in words: the band's bound nearest zero, or f̂
     itself where the unit has no band (:func:`scan_alarms`)."""
@@ -102,9 +109,14 @@ class AlarmSpec:
         return f"{mark}{value:.4g}"
 
     @property
+    def side_words(self):
+        """The rule's side in words: 'a positive fault only', 'a negative fault only', or '' for either."""
+        return {1: "a positive fault only", -1: "a negative fault only", 0: ""}[self.side]
+
+    @property
     def side_text(self):
-        """The rule's side in words, for a line of text: ' (a positive fault only)', or '' for either."""
-        return {1: " (a positive fault only)", -1: " (a negative fault only)", 0: ""}[self.side]
+        """:attr:`side_words` for a line of text: ' (a positive fault only)', or '' for either."""
+        return f" ({self.side_words})" if self.side else ""
 
     def to_dict(self):
         return asdict(self)

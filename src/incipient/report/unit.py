@@ -291,7 +291,7 @@ def _quality(trust, spec):
 def _settings(spec, forecast, learned=False):
     """The settings behind the estimates and the report, as (label, value) text (``learned``: the model in use
     is one an MI update learned, where the bias map no longer applies)."""
-    from ..monitor.alarms import compared_text
+    from ..monitor.alarms import compared_text, unarmed_text
 
     est = spec.estimator.to_dict()
     sw = est["switching"]
@@ -322,10 +322,10 @@ def _settings(spec, forecast, learned=False):
                                      f"spurious f̂ of data it was not fitted on by {100 * m.gain:.0f} %"))
     a = spec.alarm
     no_alarm = "none (no band and no threshold given)" if spec.trust is None or spec.trust.band is None else \
-        "none armed (the default threshold needs f̂ beyond what it can reach short of its limit)"
+        unarmed_text("f̂")
     rows.append(("alarm", no_alarm if a is None else
                  f"threshold {a.signed(a.threshold, '±')} ({a.basis}"
-                 + {1: "; a positive fault only", -1: "; a negative fault only", 0: ""}[a.side]
+                 + (f"; {a.side_words}" if a.side_words else "")
                  + f") on {compared_text(spec.trust is not None and spec.trust.band is not None)} for "
                  f"{a.persistence_s / 3600:g} valid h; cleared within ±{a.clear:.4g} for {a.clear_s / 3600:g} valid h"))
     if forecast is not None:
