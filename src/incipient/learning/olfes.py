@@ -159,6 +159,11 @@ class LearningState:
     buf_exog: tuple = ()
     fe_recent: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
+    @property
+    def in_first_mi(self):
+        """Whether the first MI stage has not ended yet: nothing has been estimated (f̂ is a held 0)."""
+        return self.stage == "MI" and self.mi_done == 0
+
     def buffered(self):
         """(y, exog) of the MI stage in progress, lag prefix included."""
         return (np.concatenate(self.buf_y) if self.buf_y else np.zeros(0),

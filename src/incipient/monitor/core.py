@@ -307,7 +307,7 @@ class FaultMonitor:
                     learning.estimator.with_model(lstate.model)
                 est_state = est.initial_state(seg[0, 0], seg[0, 1:1 + n_in], seg_t[0], f_hat0=f0)
             exog = np.ascontiguousarray(seg[:, 1:1 + n_in])
-            first_mi = lstate.mi_done == 0 and lstate.stage == "MI"  # nothing estimated yet: f_hat held at 0
+            first_mi = lstate.in_first_mi  # nothing estimated yet: f_hat held at 0
             out, gate, est_state, lstate, ups = self._learn(seg, exog, filled, est_state, lstate)
             off = out.pop("run_off")
             learned = out.pop("learned")
@@ -351,7 +351,7 @@ class FaultMonitor:
                           "output lags re-anchored on the measurement; a model that does this free-runs poorly on "
                           "these data (the fit's held-out free-run error, and its warnings, say how poorly)",
                           MonitorWarning, stacklevel=3)
-        if lstate is not None and lstate.mi_done == 0 and lstate.stage == "MI" and n_restarts and spec.schedule:
+        if lstate is not None and lstate.in_first_mi and n_restarts:
             # the first MI stage starts again after every long gap: where no stretch between gaps is as long as
             # the stage, it never ends, and nothing is ever estimated
             mi_h = spec.schedule.mi_s / 3600.0
