@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..io.tables import time_seconds
+from ..trust.validity import settled_after_run_off
 from ..units import time_text
 from .alarms import scan_alarms
 from .result import MonitorResult
@@ -316,7 +317,7 @@ class FaultMonitor:
             else:
                 out["valid"] = gate & (seg_t >= settled_from) & ~off
                 if off.any():  # after the model was re-anchored the estimator settles as after a restart
-                    since = np.maximum.accumulate(np.where(off, seg_t, -np.inf)) + trust.settle_restart_s
+                    since = settled_after_run_off(seg_t, off, trust.settle_restart_s)
                     out["valid"] &= seg_t >= since
                     settled_from = max(settled_from, float(since[-1]))
             if first_mi:  # the first MI stage's rows (up to its first FE row) hold a 0 that is no estimate

@@ -34,7 +34,8 @@ from .folds import _length, _take, fold_runs, refit_like
 from .saturation import reachable_range, saturation_report
 from .tuning import surrogate_error, tune_estimator
 from .bias_map import judge_bias_map
-from .validity import ValidityRule, conditions_hold, record_validity, settling_times, time_constants_s
+from .validity import (ValidityRule, conditions_hold, record_validity, settled_after_run_off, settling_times,
+                       time_constants_s)
 
 __all__ = ["FitOptions", "FitReport", "fit_for_estimation", "split_segments", "run_on_record", "FIT_PHASES",
            "trained_ranges"]
@@ -221,7 +222,7 @@ def run_on_record(estimator, rule, record, t0_s=0.0):
     off = out["run_off"]  # the monitor's rule: where the model ran off, held, then settling as after a restart
     valid = parts["gate"] & (t >= t0_s + settle) & ~off
     if off.any():
-        valid &= t >= np.maximum.accumulate(np.where(off, t, -np.inf)) + restart
+        valid &= t >= settled_after_run_off(t, off, restart)
     return t, out["f_hat"], valid, parts["gate"]
 
 

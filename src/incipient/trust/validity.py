@@ -25,7 +25,7 @@ import numpy as np
 from .._validate import in_range, non_negative
 from .channel import channel_gain, channel_sensitivity
 
-__all__ = ["Condition", "conditions_hold", "ValidityRule", "sample_validity", "validity_with_history",
+__all__ = ["Condition", "conditions_hold", "settled_after_run_off", "ValidityRule", "sample_validity", "validity_with_history",
            "record_validity", "settling_times", "time_constants_s"]
 
 _OPS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt, "==": operator.eq,
@@ -64,6 +64,12 @@ def conditions_hold(conditions, data, n, skip=0):
     for c in conditions:
         m &= c.holds(np.asarray(data[c.column], dtype=float)[skip:])
     return m
+
+
+def settled_after_run_off(t_s, run_off, settle_s):
+    """Per sample, the time from which the estimator has settled again after the model last ran off (it is
+    re-anchored there and settles as after a restart, ``settle_s``); -inf before any run-off."""
+    return np.maximum.accumulate(np.where(run_off, t_s, -np.inf)) + settle_s
 
 
 @dataclass(frozen=True)
