@@ -220,7 +220,7 @@ def test_a_units_alarm_events_are_saved_with_its_state_and_shown(hammerstein_uni
     # what the fleet summary says of the unit: active, and the raises so far (cleared ones would count too)
     from incipient.fleet.tasks import _standing
 
-    active, raised, _, sentence = _standing(unit)
+    active, _, raised, _, sentence = _standing(unit)
     assert active is True and raised == 1 and sentence is not None
     # the forecast toward the alarm's level, from the history's last 28 days: that of the whole run's estimates
     from incipient.monitor.forecast import unit_forecast

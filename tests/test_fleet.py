@@ -322,18 +322,25 @@ def test_a_bad_unit_fails_alone(sim, client, tmp_path):
     bad = [replace(good, id="no-column", data=(str(bad_dir / "no_u.parquet"),)),
            replace(good, id="missing-file", data=(str(bad_dir / "nothing-*.parquet"),)),
            replace(good, id="backwards", data=(str(bad_dir / "backwards.parquet"),)),
-           replace(good, id="no-time", data=(str(bad_dir / "no_time.parquet"),))]
+           replace(good, id="no-time", data=(str(bad_dir / "no_time.parquet"),)),
+           # a good file and a bad one: neither is applied (the bad one's time is not known), and it says so
+           replace(good, id="one-bad-of-two", data=(str(sim.out_dir / "data" / good.id / "day-0001.parquet"),
+                                                    str(bad_dir / "no_time.parquet")))]
     manifest = FleetManifest(tuple(m.units[:3]) + tuple(bad), "mixed.toml")
     out = tmp_path / "fleet"
     # through the cluster's address (as `--scheduler`), all in one task: each unit still fails alone
-    r = update_fleet(manifest, out, scheduler=client.scheduler.address, units_per_task=7)
+    r = update_fleet(manifest, out, scheduler=client.scheduler.address, units_per_task=8)
     assert r.run["cluster"] == "remote" and r.run["n_workers"] == 2
-    assert r.counts() == {"updated": 3, "up-to-date": 0, "failed": 4}
+    assert r.counts() == {"updated": 3, "up-to-date": 0, "failed": 5}
     errors = {o.unit: (o.error_type, o.error) for o in r.failed}
     assert errors["no-column"][0] == "ValueError" and "lacks column(s) ['u_v']" in errors["no-column"][1]
     assert errors["missing-file"][0] == "MissingDataError" and "nothing-*.parquet" in errors["missing-file"][1]
     assert errors["backwards"][0] == "DataOrderError"
     assert errors["no-time"][0] == "DataFileError" and "no time column 't_s'" in errors["no-time"][1]
+    assert "(none" not in errors["no-time"][1]
+    kind, text = errors["one-bad-of-two"]
+    assert kind == "DataFileError" and "no_time.parquet has no time column" in text
+    assert "none of the unit's 2 files was applied this run" in text
     for uid in errors:  # created, then refused: the unit is there, unchanged; a unit without data is not made
         if uid == "missing-file":
             assert not (out / "units" / f"{uid}.state").exists()
@@ -678,3 +685,38 @@ def test_a_unit_that_raised_and_cleared_alarms_says_so_in_the_summary_and_on_the
     assert not any("ahu-1" in line and "raised so far" in line for line in lines)
     html = render_fleet_html(build_fleet_report(tmp_path / "fleet"))
     assert html.count("(raised 2× before, cleared)") == 1 and "(raised 1×" not in html  # active: no note
+
+
+def test_a_unit_left_unarmed_is_told_apart_from_one_without_an_alarm_rule(tmp_path, monkeypatch):
+    """A unit with a band but no alarm (its default threshold out of f_hat's reach) is not one that has no
+    alarm rule because nothing could arm one: the summary keeps which, fleet show's note and the page say it."""
+    from types import SimpleNamespace
+
+    from incipient.fleet import tasks
+    from incipient.fleet.commands import format_summary
+    from incipient.fleet.summary import SUMMARY_FILE, FleetResult
+    from incipient.fleet.tasks import UnitOutcome
+    from incipient.report import build_fleet_report
+    from incipient.report.fleet import render_fleet_html
+
+    def unit(band):
+        return SimpleNamespace(spec=SimpleNamespace(alarm=None, trust=SimpleNamespace(band=band)))
+
+    monkeypatch.setattr(tasks, "_load", lambda path: unit(object()))
+    assert tasks._standing(tmp_path / "u.state") == (None, True, 0, None, None)
+    monkeypatch.setattr(tasks, "_load", lambda path: unit(None))
+    assert tasks._standing(tmp_path / "u.state") == (None, False, 0, None, None)
+    rows = (UnitOutcome("ahu-1", "updated", f_hat=0.09, samples=100, unarmed=True),
+            UnitOutcome("ahu-2", "updated", f_hat=0.05, samples=100))
+    (tmp_path / "fleet").mkdir()
+    FleetResult(rows, {}).save(tmp_path / "fleet" / SUMMARY_FILE)
+    back = read_summary(tmp_path / "fleet")
+    assert [o.unarmed for o in back.ranked()] == [True, False]
+    lines = format_summary(back, tmp_path / "fleet")
+    assert any("ahu-1" in line and "no alarm armed (the default threshold is out of f_hat's reach)" in line
+               for line in lines)
+    assert not any("ahu-2" in line and "armed" in line for line in lines)
+    html = render_fleet_html(build_fleet_report(tmp_path / "fleet"))
+    assert html.count("none armed (the default threshold is out of f̂&#39;s reach)") + \
+        html.count("none armed (the default threshold is out of f̂'s reach)") == 1
+    assert html.count("none configured") == 1

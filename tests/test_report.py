@@ -229,8 +229,9 @@ def test_the_fleet_summary_carries_the_alarm_and_the_forecast(unit, tmp_path):
     from incipient.report import build_unit_report
 
     tmp, state = unit
-    active, raised, days, sentence = _standing(state)
+    active, unarmed, raised, days, sentence = _standing(state)
     rep = build_unit_report(state)
+    assert unarmed is False  # a rule
     assert active == bool(rep.alarm["active"]) and sentence == rep.forecast.sentence()
     assert raised == sum(e["kind"] == "raised" for e in rep.events)
     assert (days is None) == (rep.forecast.status != "crossing")
@@ -238,7 +239,7 @@ def test_the_fleet_summary_carries_the_alarm_and_the_forecast(unit, tmp_path):
     pd.DataFrame({"t_s": r.t_s + 10.0, "u": r.u, "y": r.y, "fault": r.fault}).to_parquet(tmp_path / "d.parquet")
     neg = start_unit(spec_from_model_file(tmp / "hamm.npz"), tmp_path / "neg.state")
     update_unit(neg, tmp_path / "d.parquet")
-    active, raised, days, sentence = _standing(neg)
+    active, unarmed, raised, days, sentence = _standing(neg)
     assert active is True and raised >= 1 and sentence.startswith("limit -")
     rows = [UnitOutcome("neg", "updated", f_hat=-0.03, alarm=active, forecast_days=days, forecast=sentence),
             UnitOutcome("quiet", "updated", f_hat=0.0)]

@@ -59,7 +59,8 @@ def format_summary(result, fleet_dir, top=20):
         note = (o.error_type or "") if o.status == "failed" else (
             f"+{o.rows_added:,} rows" + (f", {o.files_skipped} file(s) seen before" if o.files_skipped else "")
             + (f", {len(o.warnings)} warning(s)" if o.warnings else "")
-            + (f", {o.alarms_raised} alarm(s) raised so far" if o.alarms_raised else ""))
+            + (f", {o.alarms_raised} alarm(s) raised so far" if o.alarms_raised else "")
+            + (", no alarm armed (the default threshold is out of f_hat's reach)" if o.unarmed else ""))
         lines.append(f"  {rank}  {o.unit:<{w}} {o.status:<10} {f_hat:>10}  {o.stage or '-':<5} {alarm:<6} "
                      f"{o.days_seen:>8.2f}  {note}")
     if top is not None and len(ranked) > top:

@@ -21,7 +21,7 @@ __all__ = ["FleetResult", "SUMMARY_COLUMNS", "SUMMARY_FILE", "read_summary"]
 
 SUMMARY_FILE = "summary.parquet"
 #: the summary's columns, in file order
-SUMMARY_COLUMNS = ("rank", "unit", "status", "f_hat", "stage", "alarm", "alarms_raised", "forecast_days", "forecast", "samples",
+SUMMARY_COLUMNS = ("rank", "unit", "status", "f_hat", "stage", "alarm", "unarmed", "alarms_raised", "forecast_days", "forecast", "samples",
                    "days_seen",
                    "last_t_s", "time_zone", "rows_added", "files_applied", "files_skipped", "mi_stages_added",
                    "restarts_added",
@@ -77,7 +77,8 @@ class FleetResult:
             rows.append(d)
         df = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
         types = {"rank": "Int64", "alarm": "boolean", "forecast_days": "float64", "f_hat": "float64",
-                 "last_t_s": "float64", "days_seen": "float64", "seconds": "float64", "created": "bool"}
+                 "last_t_s": "float64", "days_seen": "float64", "seconds": "float64", "created": "bool",
+                 "unarmed": "bool"}
         for c in ("samples", "rows_added", "files_applied", "files_skipped", "mi_stages_added", "restarts_added",
                   "attempts", "alarms_raised"):
             types[c] = "int64"

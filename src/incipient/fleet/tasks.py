@@ -87,6 +87,7 @@ class UnitOutcome:
     error: str | None = None
     error_type: str | None = None
     alarm: bool | None = None
+    unarmed: bool = False
     alarms_raised: int = 0
     forecast_days: float | None = None
     forecast: str | None = None
@@ -470,8 +471,9 @@ def _pick(s):
 
 
 def _standing(state_path):
-    """(alarm active or None without an alarm rule, alarms raised so far, forecast days or None, forecast
-    sentence or None) of the unit now: the forecast toward the alarm's level
+    """(alarm active or None without an alarm rule, unarmed, alarms raised so far, forecast days or None,
+    forecast sentence or None) of the unit now; ``unarmed``: no rule although the unit has a band (its default
+    threshold was out of reach, :func:`~incipient.monitor.alarms.default_out_of_reach`); the forecast toward the alarm's level
     (:func:`~incipient.monitor.unit.standing_forecast`, from the history's last window, read column by
     column); the raises counted in the unit's events table (cleared ones included: a healthy unit that
     raised and cleared an alarm is not one that never did)."""
@@ -479,15 +481,17 @@ def _standing(state_path):
     from ..monitor.unit import standing_forecast
 
     unit = _load(state_path)
-    if unit is None or unit.spec.alarm is None:
-        return None, 0, None, None
+    if unit is None:
+        return None, False, 0, None, None
+    if unit.spec.alarm is None:
+        return None, unit.spec.trust is not None and unit.spec.trust.band is not None, 0, None, None
     active = bool(unit.state.alarm.active) if getattr(unit.state, "alarm", None) is not None else False
     events = read_events(state_path, unit.parts)
     raised = int((events["kind"] == "raised").sum()) if len(events) else 0
     fc = standing_forecast(state_path, unit)
     if fc is None:
-        return active, raised, None, None
-    return active, raised, (float(fc.days) if fc.status == "crossing" else None), fc.sentence()
+        return active, False, raised, None, None
+    return active, False, raised, (float(fc.days) if fc.status == "crossing" else None), fc.sentence()
 
 
 # ---------------------------------------------------------------------------------------------- the update
@@ -588,7 +592,7 @@ def _update(task, unit, before, wait_s):
     from ..monitor import DataOrderError, FaultMonitor
     from ..monitor.store import Unit
     from ..monitor.unit import start_unit, update_unit
-    from .errors import DataOverlapError, MissingDataError
+    from .errors import DataFileError, DataOverlapError, MissingDataError
 
     state_path = Path(task.state_path)
     if task.missing:  # before the unit is created: a unit whose files are not there yet is not made
@@ -609,7 +613,15 @@ def _update(task, unit, before, wait_s):
     else:
         _settings_notes(unit.spec, task)
     dt = unit.spec.sample_time_s
-    ranges = sorted(zip(_time_ranges(task.files, unit.spec, state_path), task.files))
+    try:
+        ranges = sorted(zip(_time_ranges(task.files, unit.spec, state_path), task.files))
+    except (DataFileError, MissingDataError) as err:
+        if len(task.files) == 1:
+            raise
+        # the files go in time order, and a bad one's time is not known: none is applied (one applied past it
+        # would leave the bad file's samples behind the unit's last one, to be refused as seen for ever)
+        raise type(err)(f"{err} (none of the unit's {len(task.files)} files was applied this run: fix that file "
+                        "or take it out of the manifest, and the next run applies them)") from None
     now = _figures(unit, state_path)
     applied = skipped = 0
 
@@ -637,7 +649,7 @@ def _update(task, unit, before, wait_s):
             raise
         applied += 1
     status = "updated" if now["samples"] != (before or {"samples": 0})["samples"] else "up-to-date"
-    alarm, raised, days, sentence = _standing(state_path)
+    alarm, unarmed, raised, days, sentence = _standing(state_path)
     return UnitOutcome(task.id, status, files_applied=applied, files_skipped=skipped, created=before is None,
-                       alarm=alarm, alarms_raised=raised, forecast_days=days, forecast=sentence,
+                       alarm=alarm, unarmed=unarmed, alarms_raised=raised, forecast_days=days, forecast=sentence,
                        **_counted(before, now))

@@ -69,7 +69,7 @@ def build_fleet_report(fleet_dir, pages=None):
     rows = []
     for o in result.ranked():
         d = o.to_dict()
-        row = {k: d.get(k) for k in ("unit", "status", "f_hat", "stage", "alarm", "alarms_raised", "forecast_days",
+        row = {k: d.get(k) for k in ("unit", "status", "f_hat", "stage", "alarm", "unarmed", "alarms_raised", "forecast_days",
                                      "forecast",
                                      "days_seen", "last_t_s", "time_zone", "samples", "error", "error_type")}
         if not row["samples"]:  # a unit that has never been updated has no estimate, whatever the row holds
