@@ -790,6 +790,34 @@ def test_a_bridged_sample_is_not_valid_even_where_an_interpolated_status_passes_
     assert not r.valid[k + 1:].any()
 
 
+def test_a_column_near_its_low_end_only_while_the_plant_is_off_is_not_taken_for_other_units(coil_fit):
+    """The 'values move only near the low end: another unit?' check is judged where the gating conditions
+    hold: a fan off for a day logs a flow at zero, which says nothing of its units; squeezed while running,
+    it is said."""
+    import dataclasses
+    import warnings
+
+    from incipient.monitor import FaultMonitor, MonitorSpec, MonitorWarning
+    from incipient.trust import EstimateTrust
+
+    est = _single_rate(coil_fit.model)
+    rule = dataclasses.replace(coil_fit.rule, conditions=("occupied >= 0.5",))
+    spec = MonitorSpec.fe_only(est, trust=EstimateTrust.for_estimator(est, rule, coil_fit.band))
+    data = _coil_data(1, 7)
+    n = data["t_ao"].size
+    var = coil_fit.model.variables["m_air"]
+    low = var.lo + 0.005 * (var.hi - var.lo) * np.random.default_rng(0).random(n)  # near the low end, moving
+    data["t_s"] = 10.0 * np.arange(1, n + 1)
+    off = {**data, "m_air": low, "occupied": np.zeros(n)}  # a day with the fan off
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        FaultMonitor(spec).update(off, FaultMonitor(spec).start())
+    assert not [w for w in caught if "its values move" in str(w.message)]
+    on = {**off, "occupied": np.ones(n)}  # the same values with the fan running: another unit?
+    with pytest.warns(MonitorWarning, match=r"column 'm_air': its values move, but only within 2 % of its range"):
+        FaultMonitor(spec).update(on, FaultMonitor(spec).start())
+
+
 def test_refit_whole_keeps_the_model_before_it_when_the_refits_channel_is_refused(coil_train, monkeypatch):
     import incipient.trust.fitting as F
 
@@ -918,3 +946,28 @@ def test_held_out_parts_that_are_only_the_end_of_each_days_stretch_are_warned_ab
     assert "--validate FILE with whole days" in w
     assert fit_warnings(report([])) == [] and fit_warnings(report([3.5, 3.5])) == []
     assert fit_warnings(report([24.0] * 5)) == []
+
+
+def test_the_fits_advice_for_a_simpler_structure_fits_the_model(coil_fit):
+    """Fewer output lags is advised only to a model that has more than one."""
+    from types import SimpleNamespace
+
+    from incipient.io.fit import _simpler
+
+    assert "fewer output lags than its 2" in _simpler(coil_fit.model)  # t_ao at lags 1 and 2
+    one = SimpleNamespace(output="p", antecedents=(("n", 1), ("q", 1), ("p", 1)))
+    assert "output lags" not in _simpler(one) and "fewer sets or input lags" in _simpler(one)
+
+
+def test_the_fits_channel_line_says_what_its_gain_is(coil_fit):
+    """The fault channel's gain is said in the output's and the channel's terms: per unit of the channel for an
+    offset, the output's move for a 1 % share lost for a gain fault."""
+    from incipient.faults import FaultTerms
+    from incipient.io.fit import report_lines
+
+    span = coil_fit.model.variables[coil_fit.model.output].hi - coil_fit.model.variables[coil_fit.model.output].lo
+    g = abs(coil_fit.channel.median_gain)
+    offset = [x for x in report_lines(coil_fit, span) if "fault channel" in x][0]
+    assert f"steady-state change of 't_ao' per unit of {coil_fit.channel.channel!r}" in offset
+    gain = [x for x in report_lines(coil_fit, span, FaultTerms("gain")) if "fault channel" in x][0]
+    assert f"lost moves 't_ao' by {0.01 * g:.3g}" in gain

@@ -228,8 +228,7 @@ def fit_warnings(report):
         out.append(f"the held-out free-run error differs {max(runs) / min(runs):.1f}-fold between the parts of the "
                    f"record, each predicted by a model fitted without it ({', '.join(f'{r:.3g}' for r in runs)}; the "
                    "first is the model kept): the model depends on which weeks it was fitted on or tested on; the "
-                   "band pools them all, but a longer record or a simpler structure (fewer sets or lags) would make "
-                   "it steadier")
+                   f"band pools them all, but a longer record or {_simpler(report.model)} would make it steadier")
     if band is not None and band.half_width > 0 and len(band.part_quantiles) > 1:
         loud = [k for k, q in enumerate(band.part_quantiles) if q >= LOUD_PART * band.half_width]
         if loud:
@@ -239,7 +238,7 @@ def fit_warnings(report):
                        f"band (+-{band.half_width:.4g}; {100 * band.level:.0f} % quantiles of |f_hat| per part: {qs}, "
                        "the held-out part of the model kept first): the pooled band hides a stretch where the model "
                        "goes far wrong, and estimates in such a stretch will leave the band with no fault (look at "
-                       "that part's data; a simpler structure, such as fewer output lags, or a longer record)")
+                       f"that part's data; {_simpler(report.model)}, or a longer record)")
     hours = list(getattr(report, "held_out_hours", None) or [])
     if len(hours) >= 3 and float(np.median(hours)) < HELD_OUT_MIN_H:
         out.append(f"the held-out data are the last {len(hours)} parts of as many segments, {np.median(hours):.3g} h "
@@ -258,6 +257,28 @@ def _diverged(rmse, output_span):
     if output_span > 0 and not rmse <= output_span:
         return " (diverged: its free run leaves the output's range; a one-step error says little of it)"
     return ""
+
+
+def _gain_meaning(output, check, kind):
+    """What the fault channel's median gain of :class:`~incipient.trust.channel.ChannelCheck` ``check`` is,
+    in words, in the output's and the channel's own units (:func:`~incipient.trust.channel.channel_sensitivity`)."""
+    g = abs(check.median_gain)
+    if check.channel == "output":
+        return (f"the median of {output!r} itself: a 1 % share lost moves it by {0.01 * g:.3g}" if kind == "gain"
+                else "an offset on the output moves it one for one")
+    if kind == "gain":
+        return (f"the median steady-state d {output}/d {check.channel} x {check.channel}: a 1 % share of "
+                f"{check.channel!r} lost moves {output!r} by {0.01 * g:.3g}")
+    return f"the median steady-state change of {output!r} per unit of {check.channel!r}"
+
+
+def _simpler(model):
+    """A simpler structure to try, in words, for ``model``: fewer output lags where it has more than one,
+    else fewer sets or input lags."""
+    lags = sum(1 for v, _ in model.antecedents if v == model.output)
+    if lags > 1:
+        return f"a simpler structure (fewer output lags than its {lags}, or fewer sets)"
+    return "a simpler structure (fewer sets or input lags)"
 
 
 def report_lines(report, output_span, terms=None):
@@ -284,8 +305,10 @@ def report_lines(report, output_span, terms=None):
                     "models that did not see their data)" if report.refit_whole else ""))
     if report.channel is not None:
         c = report.channel
-        lines.append(f"  fault channel {c.channel!r}: gain {c.median_gain:.3g} per unit (median), right sign on "
-                     f"{100 * c.fraction_agree:.0f} % of the training samples, weak on {100 * c.fraction_weak:.0f} %")
+        lines.append(f"  fault channel {c.channel!r}: gain {c.median_gain:.3g} "
+                     f"({_gain_meaning(report.model.output, c, 'offset' if terms is None else terms.kind)}), right "
+                     f"sign on {100 * c.fraction_agree:.0f} % of the training samples, weak on "
+                     f"{100 * c.fraction_weak:.0f} %")
     if report.tuning is not None:
         t = report.tuning
         lines.append(f"  tuned on a surrogate plant (ramps to +-{t.expected_max:g} on the held-out records): error "

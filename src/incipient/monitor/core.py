@@ -97,7 +97,7 @@ class FaultMonitor:
                              "the file as the unit does (incipient.monitor.unit.update_unit, or "
                              "incipient.io.trendlog.read_trend_log(...).table()), or give the times as "
                              f"{spec.time_column!r}")
-        self._check_ranges(names[:1 + len(spec.inputs)], data, t)
+        self._check_ranges(names[:1 + len(spec.inputs)], data, t, self._running(names, data))
         truth = None
         if spec.truth_column is not None:
             if spec.truth_column in cols:
@@ -107,10 +107,23 @@ class FaultMonitor:
                               MonitorWarning, stacklevel=3)
         return names, data, t, truth
 
-    def _check_ranges(self, names, data, t=None):
+    def _running(self, names, data):
+        """Rows of ``data`` (columns ``names``) where the validity rule's gating conditions hold (a fan on),
+        or None without conditions."""
+        trust = self.spec.trust
+        if trust is None or not trust.rule.conditions:
+            return None
+        from ..trust.validity import conditions_hold
+
+        return conditions_hold(trust.rule.conditions, {c: data[:, j] for j, c in enumerate(names)}, len(data))
+
+    def _check_ranges(self, names, data, t=None, running=None):
         """Values outside a column's declared range: an error naming the first row (and its time ``t``) when
         the configuration says ``out_of_range = "error"``; a warning with the count when they lie far outside
-        (wrong units?).  (Within the range's margin the model clips them, as it did in training.)"""
+        (wrong units?).  (Within the range's margin the model clips them, as it did in training.)  A column
+        whose values move only near its range's low end is warned of too (a point logged in other units),
+        judged on the ``running`` rows (where the gating conditions hold) when given: a stopped fan's flow
+        sits at zero, which says nothing of its units."""
 
         def at(i):
             return f"row {i}" if t is None or not np.isfinite(t[i]) else f"row {i} ({self._when(t[i])})"
@@ -124,7 +137,12 @@ class FaultMonitor:
                 continue
             lo, hi = float(v.min()), float(v.max())  # most blocks lie inside: two reductions, no masks
             span = var.hi - var.lo
-            if v.size >= SQUEEZED_MIN_ROWS and var.lo <= lo < hi <= var.lo + SQUEEZED_FRACTION * span:
+            if running is None:
+                on, on_lo, on_hi = v.size, lo, hi
+            else:
+                on = int(running.sum())
+                on_lo, on_hi = (float(v[running].min()), float(v[running].max())) if on else (lo, hi)
+            if on >= SQUEEZED_MIN_ROWS and var.lo <= on_lo < on_hi <= var.lo + SQUEEZED_FRACTION * span:
                 # one message per column (a record read in blocks says it once): no counts or values in it
                 warnings.warn(f"column {c!r}: its values move, but only within {100 * SQUEEZED_FRACTION:g} % of its "
                               f"range [{var.lo:g}, {var.hi:g}] above its low end: a point logged in another unit "
