@@ -175,8 +175,8 @@ def test_values_outside_the_range_are_an_error_when_the_config_says_so(fitted, t
     data.loc[12, "u"] = 1.02  # just outside [0, 1]: the clipping model would take it silently
     res, out = _estimate(fitted, tmp_path, data, model=fitted["strict"])
     line = _one_error_line(res)
-    assert res.exit_code == 1 and re.search(r"column 'u' has 1.02 at row 12 \(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d UTC "
-                                            r"\([\d.e+]+ s\)\), outside its range \[0, 1\]", line), res.output
+    assert res.exit_code == 1 and re.search(r"column 'u' has 1.02 at row 12 \([\d.e+]+ s \(day [\d.]+\)\), outside its "
+                                            r"range \[0, 1\]", line), res.output
     assert not out.exists()
     res, out = _estimate(fitted, tmp_path, data)
     assert res.exit_code == 0 and "outside its range" not in res.output and out.exists(), res.output

@@ -122,7 +122,8 @@ def test_overlapping_or_earlier_data_are_refused(coil):
     cfg, model, df = coil
     mon = FaultMonitor(_spec(cfg, model, None))
     _, s = mon.update(df.iloc[:100], mon.start())
-    with pytest.raises(DataOrderError, match=r"already seen samples up to 1970-01-01 00:16:40 UTC \(1000 s\): "
+    # a record's own seconds (a simulation's, before 2001 as dates) are said as seconds and days, as `show` does
+    with pytest.raises(DataOrderError, match=r"already seen samples up to 1000 s \(day 0.01\): "
                                              r"overlapping .* its first 50 row\(s\) lie at or before that"):
         mon.update(df.iloc[50:200], s)
     with pytest.raises(DataOrderError, match=r"every row lies at or before that"):
@@ -145,7 +146,8 @@ def test_overlapping_or_earlier_data_are_refused(coil):
         mon.update(bad, s)
     off = df.iloc[100:200].copy()
     off["t_s"] += 3.0
-    with pytest.raises(ValueError, match="not on the 10 s sample grid"):
+    with pytest.raises(ValueError, match=r"row 0 at 1013 s \(day 0.01\) is not on the 10 s sample grid of the "
+                                         r"unit: 13 s after the previous sample \(1000 s \(day 0.01\)\), 3 s off"):
         mon.update(off, s)
 
 
@@ -286,9 +288,9 @@ def test_values_far_outside_the_range_warn_and_out_of_range_error_refuses(coil):
                                             r"\[0, 10\] above its low end: a point logged in another unit"):
         mon.update(squeezed, mon.start())
     kelvin = df.iloc[:500].assign(t_ao_degc=df["t_ao_degc"].iloc[:500] + 273.15)
-    first = pd.Timestamp(df["t_s"].iloc[0], unit="s").strftime("%Y-%m-%d %H:%M:%S")
+    first = f"{df['t_s'].iloc[0]:.10g}"
     with pytest.warns(MonitorWarning, match=rf"column 't_ao_degc': 500 value\(s\) far outside its range .*first at "
-                                            rf"row 0 \({first} UTC"):
+                                            rf"row 0 \({first} s \(day 0.00\)"):
         mon.update(kelvin, mon.start())
     import copy
 
@@ -300,7 +302,7 @@ def test_values_far_outside_the_range_warn_and_out_of_range_error_refuses(coil):
     mon2 = FaultMonitor(_spec(cfg, strict, None))
     bad = df.iloc[:500].copy()
     bad.loc[bad.index[7], "u_v"] = 10.5
-    with pytest.raises(ValueError, match=r"column 'u_v' has 10.5 at row 7 \(1970-01-01 00:01:20 UTC \(80 s\)\), "
+    with pytest.raises(ValueError, match=r"column 'u_v' has 10.5 at row 7 \(80 s \(day 0.00\)\), "
                                          r"outside its range \[0, 10\]"):
         mon2.update(bad, mon2.start())
 

@@ -110,14 +110,16 @@ def test_thirty_daily_updates_in_separate_processes_equal_one_update(units, tmp_
         states[name] = tmp_path / f"{name}.state"
         _cli("monitor", "start", "--model", model, "--out", states[name], *(["--online", online] if online else []))
     names = list(units)
+    said = {n: "" for n in names}
     for k in range(DAYS):
         for pair in (names[:2], names[2:]):
             procs = [subprocess.Popen([sys.executable, "-m", "incipient", "monitor", "update", str(states[n]),
                                        "--data", str(files[n][k])], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                       env=ENV) for n in pair]
-            for p in procs:
+            for n, p in zip(pair, procs):
                 out, err = p.communicate()
                 assert p.returncode == 0, (out + err).decode()
+                said[n] += out.decode()
     from incipient.monitor import schedule_from_text
 
     for seed, (name, (model, df, online)) in enumerate(units.items()):
@@ -140,6 +142,13 @@ def test_thirty_daily_updates_in_separate_processes_equal_one_update(units, tmp_
         assert s["metrics"]["rmse"] == pytest.approx(whole.metrics()["rmse"], rel=1e-12)
         if online:
             assert s["mi_stages_done"] == 2 and set(hist["stage"]) == {"MI", "FE"}
+            # each day an MI stage ended says what became of its update; show says whether one was kept
+            assert said[name].count("  on-line learning: 1 MI stage(s): ") == 2, said[name]
+            shown = _cli("monitor", "show", states[name]).stdout
+            assert ("the model in use was learned on line" if s["model_learned"] else
+                    "no update kept: the fitted model is in use") in shown
+        else:
+            assert "on-line learning" not in said[name]
         _cli("monitor", "plot", states[name], "--out", tmp_path / f"{name}.png")
         assert (tmp_path / f"{name}.png").stat().st_size > 10_000
 

@@ -100,6 +100,16 @@ def test_default_two_fold_check_keeps_only_updates_both_halves_agree_on(coil_cas
     assert first["free_run_rmse_new_first"] > first["free_run_rmse_old_first"]
     assert not any(u["accepted"] for u in r.updates)
     assert r.rmse() < 0.0065
+    from incipient.learning.olfes import updates_text
+
+    text = updates_text(r.updates)  # what estimate and monitor update print: nothing learned, and why
+    assert text.startswith("8 MI stage(s): 0 update(s) kept, 8 rejected, the model left as it was (the first: ")
+    assert (f"does not lower the free-run error on its first part: free-run RMSE "
+            f"{first['free_run_rmse_old_first']:.4g} -> {first['free_run_rmse_new_first']:.4g})") in text
+    assert updates_text([]) is None
+    assert updates_text([{"accepted": True, "accept": "two-fold"}]) == (
+        "1 MI stage(s): 1 update(s) kept (each lowered the free-run error on the stage's held-out part)")
+    assert "unchecked" in updates_text([{"accepted": True}])
 
 
 def test_two_fold_check_rejects_a_bias_that_the_last_quarter_confirms(coil_case):

@@ -523,6 +523,7 @@ def test_messages_give_a_trend_log_units_local_time_first():
 
     assert time_text(1763618400, "America/Chicago") == "2025-11-20 00:00:00 CST (2025-11-20 06:00:00 UTC, 1763618400 s)"
     assert time_text(1763618400) == "2025-11-20 06:00:00 UTC (1763618400 s)"
+    assert time_text(5356800.0) == "5356800 s (day 62.00)"  # a record's own seconds, as `monitor show` says them
 
 
 def test_a_fault_of_one_direction_alarms_and_forecasts_on_that_side(unit, tmp_path):

@@ -132,6 +132,12 @@ def test_valid_samples_beyond_the_range_the_fit_saw_are_said_once_per_column():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         mon.update({"t_s": t, "y": np.full(n, 0.61), "u": np.full(n, 0.71)}, mon.start())  # within 2 %
+    stray = np.full(n, 0.5)
+    stray[[100, 200]] = 0.8  # two samples of 300 beyond (under 1 % of the valid ones): counted, not warned of
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, state = mon.update({"t_s": t, "y": stray, "u": np.full(n, 0.5)}, mon.start())
+    assert state.beyond_trained == {"y": 2}
 
 
 def test_the_range_the_fit_saw_is_taken_where_the_validity_conditions_hold():

@@ -486,6 +486,11 @@ def estimate(model_path, data_path, out_path, online, points_path, time_column, 
                  label=_fault_terms(spec).axis_label(), scale=_fault_terms(spec).scale,
                  time_zone=unit_time_zone(spec))
     click.echo(f"{len(t):,} samples in {time.perf_counter() - t0:.1f} s -> {out_path}, {png}")
+    if online:
+        from .learning.olfes import updates_text
+
+        click.echo("  on-line learning: " + (updates_text([u for p in parts for u in p.updates]) or
+                                           "no MI stage ended in these data (nothing learned)"))
     for line in _trust_lines(f_hat, full, spec):
         click.echo(line)
     known = np.isfinite(truth)
@@ -705,8 +710,11 @@ def monitor_update(state_path, data_path, out_path, wait_s):
     _echo_warnings(caught)
     u = s["update"]
     click.echo(f"{state_path}: +{u['rows']:,} samples ({s['days_seen']:.2f} days seen), f_hat {s['f_hat']:.4g}, "
-               f"stage {s['stage']}" + (f", {u['mi_stages']} MI stage(s) learned" if u["mi_stages"] else "")
-               + (f", {len(u['restarts'])} restart(s) after gaps" if u["restarts"] else ""))
+               f"stage {s['stage']}" + (f", {len(u['restarts'])} restart(s) after gaps" if u["restarts"] else ""))
+    if u["mi_stages"]:
+        from .learning.olfes import updates_text
+
+        click.echo("  on-line learning: " + updates_text(u["mi_updates"]))
     from .trust.saturation import SATURATION_MAX_FRACTION
 
     if u["at_limit_fraction"] > SATURATION_MAX_FRACTION:
@@ -766,8 +774,10 @@ def monitor_show(state_path, as_json):
     if _fault_terms(unit.spec).named:
         click.echo("  fault             " + ("no valid estimate yet" if s["f_hat_last_valid"] is None else
                                           _fault_terms(unit.spec).format(f_hat)))
+    learned = "" if not s["mi_stages_done"] else ("; the model in use was learned on line" if s["model_learned"] else
+                                                  "; no update kept: the fitted model is in use")
     click.echo(f"  stage             {s['stage']} ({s['stage_samples_done']} samples in; {s['mi_stages_done']} MI "
-               "stages done)")
+               f"stages done{learned})")
     click.echo(f"  samples seen      {s['samples']:,} ({s['days_seen']:.2f} days)")
     from .monitor.unit import unit_clock
 

@@ -88,8 +88,11 @@ def local_day_index(t_s, time_zone):
 
 def time_text(t_s, time_zone=None):
     """:func:`utc_text`, led by the local time where ``time_zone`` names a zone other than UTC (a trend-log
-    unit's): '2025-11-20 00:00:00 CST (2025-11-20 06:00:00 UTC, 1763618400 s)'."""
+    unit's): '2025-11-20 00:00:00 CST (2025-11-20 06:00:00 UTC, 1763618400 s)'; without a zone, a time
+    before :data:`EPOCH_FROM_S` is a record's own seconds, with its day: '5356800 s (day 62.00)'."""
     if time_zone in (None, "UTC"):
+        if math.isfinite(t_s) and abs(t_s) < EPOCH_FROM_S and time_zone is None:
+            return f"{t_s:.10g} s (day {t_s / DAY_S:.2f})"
         return utc_text(t_s)
     import datetime as _dt
     from zoneinfo import ZoneInfo

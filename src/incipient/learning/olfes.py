@@ -551,3 +551,25 @@ def model_learned(model, fitted):
         return False
     a, b = getattr(model, "R_", None), getattr(fitted, "R_", None)
     return a is None or b is None or a.shape != b.shape or not np.array_equal(a, b)
+
+
+def updates_text(updates):
+    """What the MI stages of ``updates`` (their info dicts, :meth:`OnlineLearning.update`) did, in words: how
+    many updates were kept and rejected, and the free-run errors of a rejected one (the first), or None
+    without MI stages.  A stage whose update was rejected learned nothing: the model in use is unchanged."""
+    if not updates:
+        return None
+    kept = [u for u in updates if u.get("accepted", True)]
+    rejected = [u for u in updates if not u.get("accepted", True)]
+    text = f"{len(updates)} MI stage(s): "
+    if not rejected:
+        if any("accept" not in u for u in kept):  # mi_accept 'always': kept unchecked
+            return text + f"{len(kept)} update(s) kept (unchecked: mi_accept 'always')"
+        return text + f"{len(kept)} update(s) kept (each lowered the free-run error on the stage's held-out part)"
+    r = rejected[0]
+    why = str(r.get("reason") or "rejected")
+    part = "_first" if "free_run_rmse_new_first" in r else ""  # the two-fold check's mirror judged it
+    if f"free_run_rmse_old{part}" in r and f"free_run_rmse_new{part}" in r:
+        why += f": free-run RMSE {r[f'free_run_rmse_old{part}']:.4g} -> {r[f'free_run_rmse_new{part}']:.4g}"
+    return (text + f"{len(kept)} update(s) kept, {len(rejected)} rejected, the model left as it was "
+            f"({'the first: ' if len(rejected) > 1 else ''}{why})")

@@ -30,6 +30,9 @@ SQUEEZED_FRACTION = 0.02
 SQUEEZED_MIN_ROWS = 100
 #: valid samples further than this share of a column's declared range beyond the fault-free data's range are said
 TRAINED_MARGIN = 0.02
+#: ... in a warning when they are at least this share of the valid samples of the rows estimated (fewer are
+#: counted, for `monitor show` and the report, but not warned of: a stray minute a day is no season)
+BEYOND_WARN_SHARE = 0.01
 #: an update of at least this many rows, most of them further apart than the gap rule bridges, is refused
 SPACING_MIN_ROWS = 10
 
@@ -269,8 +272,10 @@ class FaultMonitor:
         off = np.abs(k - steps) > 1e-6 * np.maximum(1.0, steps)
         if off.any():
             i = int(np.argmax(off))
-            raise ValueError(f"row {i} at {t[i]:g} s is not on the {dt:g} s sample grid of the unit "
-                             f"(previous sample at {prev[i]:g} s)")
+            gap = t[i] - prev[i]
+            raise ValueError(f"row {i} at {self._when(t[i])} is not on the {dt:g} s sample grid of the unit: "
+                             f"{gap:.6g} s after the previous sample ({self._when(prev[i])}), "
+                             f"{abs(k[i] - steps[i]) * dt:.3g} s off the nearest whole number of samples")
         if state.t_next_s is None:
             steps[0] = 1
         return steps.astype(np.int64)
@@ -379,10 +384,12 @@ class FaultMonitor:
                           "long gap(s) in these rows, so nothing has been estimated yet (f_hat is held at 0, not "
                           "valid). For data that stop every night, use an MI stage shorter than the daily stretch "
                           "(--online MI_DAYS,FE_DAYS) or fault estimation alone", MonitorWarning, stacklevel=3)
-        for c in sorted(beyond):  # one message per column (a record read in blocks says it once): no counts
+        loud = {c: k for c, k in beyond.items() if k >= BEYOND_WARN_SHARE * n_valid}
+        for c in sorted(loud):  # one message per column (a record read in blocks says it once): no counts
             lo, hi = self._trained[c]
             warnings.warn(f"column {c!r}: valid samples lie beyond the range the fit's fault-free data covered "
-                          f"([{lo:.4g}, {hi:.4g}], by more than {100 * TRAINED_MARGIN:g} % of the column's range): the "
+                          f"([{lo:.4g}, {hi:.4g}], by more than {100 * TRAINED_MARGIN:g} % of the column's range, on "
+                          f"{100 * BEYOND_WARN_SHARE:g} % or more of the valid samples of these rows): the "
                           "model extrapolates there, and its estimates may not hold (a season or an operation the "
                           "training record did not show, or the fault itself moving the plant)", MonitorWarning,
                           stacklevel=3)

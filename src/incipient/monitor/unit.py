@@ -184,13 +184,14 @@ def unit_time_zone(spec):
 def unit_clock(spec):
     """How a unit's times are written for a person, as a function of t (s): for a unit that reads trend logs
     (its times are seconds since 1970 UTC) the date and time in its logs' time zone (:func:`unit_time_zone`,
-    with the zone's abbreviation), else the seconds and the day counted from 0 (a simulated record's)."""
-    from ..units import format_time
+    with the zone's abbreviation), else the seconds and the day counted from 0 (a simulated record's), or the
+    UTC date of seconds since 1970 (:func:`~incipient.units.time_text`)."""
+    from ..units import format_time, time_text
 
     zone = unit_time_zone(spec)
     if zone is not None:
         return lambda t: format_time(t, True, zone)
-    return lambda t: f"{float(t):.0f} s (day {float(t) / 86_400.0:.2f})"
+    return lambda t: time_text(float(t))  # a record's own seconds and day, or a date for seconds since 1970
 
 
 def alarm_reach(estimator):
@@ -382,7 +383,7 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
         _remove_stale_temporaries(path, *hist.glob("part-*.parquet"), hist / f"part-{part:06d}.parquet",
                                   *([out_path] if out_path is not None else []))
         writers = _Writers()
-        n_rows, mi, restarts, alarms, dropped = 0, 0, [], [], {}
+        n_rows, mi, restarts, alarms, dropped, mi_updates = 0, 0, [], [], {}, []
         n_valid = n_at_limit = 0
         try:
             for result, state in _estimate_batches(monitor, state, data_path, progress):
@@ -392,6 +393,7 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
                 n_valid += int(result.valid.sum())
                 n_at_limit += int((result.valid & result.at_limit).sum())
                 mi += len(result.updates)
+                mi_updates += result.updates
                 restarts += result.events
                 alarms += result.alarms
                 for k, v in result.dropped.items():
@@ -408,7 +410,8 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
             writers.abort()
             raise
     summary = unit_summary(Unit(unit.spec, state, part), path, metrics=False)
-    summary["update"] = {"rows": n_rows, "mi_stages": mi, "restarts": restarts, "alarms": alarms,
+    summary["update"] = {"rows": n_rows, "mi_stages": mi, "mi_updates": mi_updates, "restarts": restarts,
+                         "alarms": alarms,
                          "dropped": dropped, "part": part, "valid_rows": n_valid,
                          "at_limit_fraction": n_at_limit / n_valid if n_valid else 0.0}
     return summary
