@@ -271,3 +271,20 @@ def test_monitor_show_says_what_an_alarm_not_yet_active_needs(capsys):
     _echo_alarm({"active": 0, "pending_s": 0, "rule": rule, "events": []})  # no band: the rule's line alone
     out = capsys.readouterr().out
     assert "alarm             not active\n" in out and "raised when f̂ itself (the unit has no band)" in out
+
+
+def test_a_forecast_past_its_limit_while_the_alarm_waits_says_why():
+    """The default forecast's limit is the alarm's level: the daily mean can pass it before the band's bound has
+    stayed past the threshold for the persistence time; 'already reached' next to 'no alarm' then says why."""
+    from incipient.monitor.alarms import AlarmSpec, pending_text
+    from incipient.monitor.forecast import Forecast
+
+    rule = AlarmSpec(0.04, 0.02, 12 * 3600.0, 12 * 3600.0, "band x 1").to_dict()
+    beyond = Forecast("beyond", 0.08, last_mean=0.085)
+    text = pending_text({"rule": rule, "active": 0}, beyond)
+    assert text.startswith("the alarm is not raised yet: it needs the band's bound past +-0.04 for 12 valid h")
+    assert pending_text({"rule": rule, "active": 0}, beyond.to_dict(), "f_hat").endswith("f_hat has not stayed "
+                                                                                        "there that long")
+    assert pending_text({"rule": rule, "active": 1}, beyond) is None  # raised: nothing to explain
+    assert pending_text({"rule": rule, "active": 0}, Forecast("no trend", 0.08)) is None
+    assert pending_text(None, beyond) is None  # no rule: a limit given by hand

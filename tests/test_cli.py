@@ -200,6 +200,11 @@ def test_config_command_checks_a_file_and_prints_the_schema(tmp_path):
     assert res.exit_code == 0 and "valid; output 't_ao_degc'" in res.output and "525 rules" in res.output
     res = CliRunner().invoke(main, ["config", "--schema"])
     assert res.exit_code == 0 and "[fault]" in res.output and "injection_gain" in res.output
+    res = CliRunner().invoke(main, ["config", "--roles"])  # the roles a column may name, one a line
+    from incipient.io.points import BRICK_ROLES
+
+    assert res.exit_code == 0 and res.output.split() == sorted(BRICK_ROLES)
+    assert "Supply_Air_Temperature_Sensor" in res.output.split()
 
 
 def test_model_files_carry_a_marker_and_anything_else_is_named(tmp_path):

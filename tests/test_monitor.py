@@ -102,13 +102,27 @@ def test_update_changes_nothing_passed_in(coil):
     pd.testing.assert_frame_equal(df, copy_df)
 
 
-def test_truth_is_optional(coil):
+def test_truth_is_optional(coil, tmp_path):
     cfg, model, df = coil
     mon = FaultMonitor(_spec(cfg, model, None))
     no_truth = df.drop(columns=["fault_air_flow_reduction_kg_s"]).iloc[:DAY_ROWS]
     with pytest.warns(MonitorWarning, match="truth column 'fault_air_flow_reduction_kg_s' is not in the data"):
         r, _ = mon.update(no_truth, mon.start())
     assert r.fault is None and r.metrics() is None and "fault" not in r.to_dataframe()
+    # a file read in batches says it once, not once per batch
+    import warnings
+
+    from incipient.monitor.unit import BATCH_ROWS, estimate_file
+
+    rows = min(len(df), 2 * BATCH_ROWS + 10)
+    assert rows > BATCH_ROWS
+    path = tmp_path / "no_truth.parquet"
+    df.drop(columns=["fault_air_flow_reduction_kg_s"]).iloc[:rows].to_parquet(path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parts, _ = estimate_file(mon.spec, path)
+    assert len(parts) >= 2 and all(p.fault is None for p in parts)
+    assert sum("is not in the data" in str(w.message) for w in caught) == 1
     with_truth, _ = mon.update(df.iloc[:DAY_ROWS], mon.start())
     assert np.array_equal(with_truth.f_hat, r.f_hat) and with_truth.metrics()["rmse"] >= 0
     # a spec without a truth column never warns

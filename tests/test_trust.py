@@ -109,6 +109,17 @@ def test_a_model_that_runs_off_its_output_range_holds_the_estimate_and_is_re_anc
                                             r"more than a quarter of it\) on some samples"):
         r, _ = mon.update({"t_s": np.arange(n) * 10.0, "y": y, "u": u[:, 0]}, mon.start())
     assert not r.valid.any()
+    # where: one stretch over every sample, which estimate and monitor update print
+    assert r.run_offs == [{"t_s": 0.0, "t_last_s": 10.0 * (n - 1), "samples": n}]
+    from incipient.cli import _run_off_line
+    from incipient.monitor.core import _stretches
+
+    assert _run_off_line(r.run_offs, lambda t: f"{t:g} s") == (f"  the model ran off on {n} sample(s) in 1 "
+                                                               f"stretch(es), f_hat held there: the first from 0 s "
+                                                               f"to {10 * (n - 1)} s")
+    two = _stretches(np.arange(8) * 10.0, np.array([0, 1, 1, 0, 0, 1, 1, 1], bool))
+    assert two == [{"t_s": 10.0, "t_last_s": 20.0, "samples": 2}, {"t_s": 50.0, "t_last_s": 70.0, "samples": 3}]
+    assert "the longest (3 samples) from 50 s" in _run_off_line(two, lambda t: f"{t:g} s")
 
 
 def test_valid_samples_beyond_the_range_the_fit_saw_are_said_once_per_column():

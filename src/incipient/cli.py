@@ -486,6 +486,11 @@ def estimate(model_path, data_path, out_path, online, points_path, time_column, 
                  label=_fault_terms(spec).axis_label(), scale=_fault_terms(spec).scale,
                  time_zone=unit_time_zone(spec))
     click.echo(f"{len(t):,} samples in {time.perf_counter() - t0:.1f} s -> {out_path}, {png}")
+    run_offs = [r for p in parts for r in p.run_offs]
+    if run_offs:
+        from .monitor.unit import unit_clock
+
+        click.echo(_run_off_line(run_offs, unit_clock(spec)))
     if online:
         from .learning.olfes import updates_text
 
@@ -503,6 +508,19 @@ def estimate(model_path, data_path, out_path, online, points_path, time_column, 
             v = error_metrics(t[sel], truth[sel], f_hat[sel], float(t[sel][0]))
             line += f"; RMSE {v['rmse']:.4g} over the valid samples"
         click.echo(line)
+
+
+def _run_off_line(run_offs, when):
+    """Where the model ran off (:attr:`~incipient.monitor.MonitorResult.run_offs`), for a terminal: how often,
+    the first and the longest stretch, ``when`` writing a time."""
+    n = sum(r["samples"] for r in run_offs)
+    first = run_offs[0]
+    longest = max(run_offs, key=lambda r: r["samples"])
+    text = (f"  the model ran off on {n:,} sample(s) in {len(run_offs)} stretch(es), f_hat held there: the first "
+            f"from {when(first['t_s'])} to {when(first['t_last_s'])}")
+    if longest is not first:
+        text += f", the longest ({longest['samples']:,} samples) from {when(longest['t_s'])}"
+    return text
 
 
 def _bound(value):
@@ -725,6 +743,11 @@ def monitor_update(state_path, data_path, out_path, wait_s):
         click.echo(f"  WARNING: f_hat sat at the edge of its reachable range [{lo:.4g}, {hi:.4g}] for "
                    f"{100 * u['at_limit_fraction']:.1f} % of this update's valid time: the estimator's limit, not "
                    "the fault's size (a model far off in free run, or a fault beyond expected_max)")
+    if u["run_offs"]:
+        from .monitor.store import load_unit
+        from .monitor.unit import unit_clock
+
+        click.echo(_run_off_line(u["run_offs"], unit_clock(load_unit(state_path).spec)))
     if u["restarts"]:
         from .io.fit import ABSOLUTE_FROM_S
         from .monitor.store import load_unit
@@ -817,6 +840,11 @@ def monitor_show(state_path, as_json):
     if s.get("forecast") is not None:
         click.echo(f"  forecast          {s['forecast']['sentence']} (trend of the daily means of the last "
                    f"{s['forecast']['window_days']:g} days)")
+        from .monitor.alarms import pending_text
+
+        pending = pending_text(s.get("alarm"), s["forecast"], "f_hat")
+        if pending:
+            click.echo(f"                    {pending}")
     if "metrics" in s:
         m = s["metrics"]
         click.echo(f"  against the truth RMSE {m['rmse']:.4g}, mean absolute error {m['mean_abs_error']:.4g}, "
@@ -867,15 +895,22 @@ def monitor_plot(state_path, out_path):
         unit = load_unit(state_path)
     except (ValueError, OSError) as err:
         raise DataError(str(err)) from None
-    h = read_history(state_path, unit.parts, columns=["t_s", "f_hat", "stage", "residual", "fault"])
+    h = read_history(state_path, unit.parts, columns=["t_s", "f_hat", "stage", "residual", "fault"],
+                     optional=("valid", "f_hat_lo", "f_hat_hi"))
     if not len(h):
         raise click.UsageError(f"{state_path} has no history yet: run `incipient monitor update` first")
     every = max(len(h) // 20_000, 1)
     h = h.iloc[::every]
     from .monitor.unit import unit_time_zone
 
+    terms = _fault_terms(unit.spec)  # as estimate's picture: the band, held samples faded, the fault as stated
+    band = None
+    if "f_hat_lo" in h and "f_hat_hi" in h and np.isfinite(h["f_hat_lo"].to_numpy(dtype=float)).any():
+        band = (h["f_hat_lo"].to_numpy(dtype=float), h["f_hat_hi"].to_numpy(dtype=float))
     plot_monitor(h["t_s"].to_numpy(), h["f_hat"].to_numpy(), h["stage"].to_numpy(), h["residual"].to_numpy(),
                  out_path, fault=h["fault"].to_numpy(), title=f"{Path(state_path).stem}: fault estimate",
+                 band=band, valid=h["valid"].to_numpy(dtype=bool) if "valid" in h else None,
+                 label=terms.axis_label(), scale=terms.scale,
                  time_zone=unit_time_zone(unit.spec))
     click.echo(f"picture: {out_path}")
 
@@ -1018,9 +1053,18 @@ def fleet_simulate(n_units, days, out_dir, seed, daily, models, designs, train_d
 
 @main.command("config")
 @click.option("--schema", "show_schema", is_flag=True, help="Print every table and key of a model configuration.")
+@click.option("--roles", "show_roles", is_flag=True,
+              help="Print the point roles (Brick classes) a [columns] entry's role = ... may name.")
 @click.argument("config_path", required=False, type=click.Path(dir_okay=False))
-def config_command(show_schema, config_path):
-    """Check a model configuration file (TOML), or with --schema print the schema it must follow."""
+def config_command(show_schema, show_roles, config_path):
+    """Check a model configuration file (TOML), or with --schema print the schema it must follow (--roles: the
+    point roles a column may name)."""
+    if show_roles:
+        from .io.points import BRICK_ROLES
+
+        for role in sorted(BRICK_ROLES):
+            click.echo(role)
+        return
     from .io.schema import schema_reference
 
     if show_schema or config_path is None:

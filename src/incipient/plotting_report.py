@@ -46,7 +46,13 @@ def plot_unit_report(report, path=None, dpi=110):
     fill_band(ax, t, lo, hi, (f_hat, report.fault[::every] if report.fault is not None else ()), keep_limits=True,
               color="C0", alpha=0.18, lw=0, label="band (fault-free calibration)")
     name = "fault estimate" if report.fault_label == "fault" else report.fault_label
-    ax.set_ylabel(f"{name} [{report.fault_unit}]" if report.fault_unit else name)
+    if report.terms is not None and report.terms.kind == "gain":  # a share lost: in percent, as the user states it
+        from matplotlib.ticker import PercentFormatter
+
+        ax.yaxis.set_major_formatter(PercentFormatter(xmax=1.0))
+        ax.set_ylabel(f"{name} [%]")
+    else:
+        ax.set_ylabel(f"{name} [{report.fault_unit}]" if report.fault_unit else name)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8, ncols=2)
     days, frac = report.daily_valid

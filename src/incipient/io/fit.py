@@ -275,7 +275,8 @@ def _gain_meaning(output, check, kind):
 def _simpler(model):
     """A simpler structure to try, in words, for ``model``: fewer output lags where it has more than one,
     else fewer sets or input lags."""
-    lags = sum(1 for v, _ in model.antecedents if v == model.output)
+    output = getattr(model, "output", None)
+    lags = sum(1 for v, _ in getattr(model, "antecedents", ()) if v == output)
     if lags > 1:
         return f"a simpler structure (fewer output lags than its {lags}, or fewer sets)"
     return "a simpler structure (fewer sets or input lags)"

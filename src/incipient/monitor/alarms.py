@@ -48,6 +48,20 @@ def unarmed_text(f_hat="f_hat", arm=None):
             + (f"{arm})" if arm else ")"))
 
 
+def pending_text(alarm, forecast, f_hat="f̂"):
+    """Why a forecast says its limit is reached while the unit's alarm is not active, in words, or None: the
+    limit is the alarm's level (f̂ beyond the threshold plus the band's half-width), which the daily mean can
+    pass before the band's bound has stayed past the threshold for the rule's persistence time.  ``alarm``: a
+    unit summary's alarm (its ``rule`` and ``active``), ``forecast`` a :class:`~.forecast.Forecast` or its
+    ``to_dict()``."""
+    status = None if forecast is None else (forecast.get("status") if isinstance(forecast, dict) else forecast.status)
+    if not alarm or alarm.get("active") or status != "beyond":
+        return None
+    rule = AlarmSpec.from_dict(alarm["rule"])
+    return (f"the alarm is not raised yet: it needs the band's bound past {rule.signed(rule.threshold)} for "
+            f"{rule.persistence_s / 3600:g} valid h without a break, and {f_hat} has not stayed there that long")
+
+
 def compared_text(has_band):
     """What an alarm rule compares with its threshold, in words: the band's bound nearest zero, or f̂
     itself where the unit has no band (:func:`scan_alarms`)."""

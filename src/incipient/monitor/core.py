@@ -300,7 +300,7 @@ class FaultMonitor:
         if state.estimator is None:
             breaks = breaks[breaks != 0]
         bounds = [0, *breaks.tolist(), len(t)]
-        parts, updates, events = [], [], []
+        parts, updates, events, run_offs = [], [], [], []
         n_filled = n_restarts = n_off = 0
         beyond = {}
         for a, b in zip(bounds[:-1], bounds[1:]):
@@ -334,6 +334,7 @@ class FaultMonitor:
             first_mi = lstate.in_first_mi  # nothing estimated yet: f_hat held at 0
             out, gate, est_state, lstate, ups = self._learn(seg, exog, filled, est_state, lstate)
             off = out.pop("run_off")
+            run_offs += _stretches(seg_t, off)
             learned = out.pop("learned")
             if trust is None:
                 out["valid"] = ~off
@@ -393,7 +394,8 @@ class FaultMonitor:
                           "model extrapolates there, and its estimates may not hold (a season or an operation the "
                           "training record did not show, or the fault itself moving the plant)", MonitorWarning,
                           stacklevel=3)
-        result = MonitorResult.from_parts(parts, truth is not None, updates, events, self._describe, dropped, trust)
+        result = MonitorResult.from_parts(parts, truth is not None, updates, events, self._describe, dropped, trust,
+                                          run_offs)
         alarm = state.alarm
         if spec.alarm is not None:
             raised, alarm = scan_alarms(spec.alarm, dt, result.t_s, result.f_hat, result.f_hat_lo, result.f_hat_hi,
@@ -489,6 +491,17 @@ class FaultMonitor:
             rows[k - g + 1 : k] = prev + frac * (seg[i] - prev)
             times[k - g + 1 : k] = t[i] - dt * np.arange(g - 1, 0, -1)
         return rows, times, None if truth is None else tr, filled
+
+
+def _stretches(t, mask):
+    """The runs of True in ``mask`` as dicts: ``t_s`` and ``t_last_s`` (of ``t``) of each, its ``samples``."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return []
+    cut = np.flatnonzero(np.diff(idx) > 1)
+    first = idx[np.r_[0, cut + 1]]
+    last = idx[np.r_[cut, idx.size - 1]]
+    return [{"t_s": float(t[a]), "t_last_s": float(t[b]), "samples": int(b - a + 1)} for a, b in zip(first, last)]
 
 
 def _restart_learning(ls):

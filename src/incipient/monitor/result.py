@@ -49,6 +49,9 @@ class MonitorResult(TimeSeriesResult):
         One entry per MI stage completed in this update.
     events : list of dict
         Restarts after long gaps.
+    run_offs : list of dict
+        Each stretch of samples where the model's output ran off (``t_s`` of its first sample, ``t_last_s``
+        of its last, ``samples``): the estimate was held there and the model re-anchored.
     alarms : list of dict
         Alarms raised and cleared in this update (:func:`~incipient.monitor.alarms.scan_alarms`).
     dropped : dict
@@ -72,6 +75,7 @@ class MonitorResult(TimeSeriesResult):
     f_hat_model: np.ndarray | None = None
     updates: list = field(default_factory=list)
     events: list = field(default_factory=list)
+    run_offs: list = field(default_factory=list)
     alarms: list = field(default_factory=list)
     dropped: dict = field(default_factory=dict)
     spec: dict = field(default_factory=dict)
@@ -90,7 +94,7 @@ class MonitorResult(TimeSeriesResult):
                    spec=spec)
 
     @classmethod
-    def from_parts(cls, parts, with_truth, updates, events, spec, dropped, trust=None):
+    def from_parts(cls, parts, with_truth, updates, events, spec, dropped, trust=None, run_offs=()):
         """From (t, rows [y, exog...], truth, filled, learning output) segments; ``trust``
         (:class:`~incipient.trust.EstimateTrust` or None) gives the band and the reachable range."""
         def cat(get):
@@ -110,7 +114,7 @@ class MonitorResult(TimeSeriesResult):
             residual=cat(lambda p: p[4]["e"]), y=cat(lambda p: p[1][:, 0]), y_hat=cat(lambda p: p[4]["y_hat"]),
             filled=cat(lambda p: p[3]), valid=cat(lambda p: p[4]["valid"]), f_hat_lo=lo, f_hat_hi=hi,
             at_limit=limit, fault=cat(lambda p: p[2]) if with_truth else None, f_hat_model=own,
-            updates=updates, events=events, spec=spec, dropped=dropped)
+            updates=updates, events=events, spec=spec, dropped=dropped, run_offs=list(run_offs))
 
     def __len__(self):
         return len(self.t_s)
@@ -137,7 +141,7 @@ class MonitorResult(TimeSeriesResult):
 
     def _metadata(self):
         return {"spec": self.spec, "updates": self.updates, "events": self.events, "alarms": self.alarms,
-                "dropped": self.dropped}
+                "dropped": self.dropped, "run_offs": self.run_offs}
 
     @classmethod
     def _from_table(cls, df, meta):
@@ -145,7 +149,7 @@ class MonitorResult(TimeSeriesResult):
                    fault=df["fault"].to_numpy(dtype=float) if "fault" in df.columns else None,
                    f_hat_model=df[MAP_COLUMN].to_numpy(dtype=float) if MAP_COLUMN in df.columns else None,
                    updates=list(meta.get("updates", [])), events=list(meta.get("events", [])),
-                   alarms=list(meta.get("alarms", [])),
+                   alarms=list(meta.get("alarms", [])), run_offs=list(meta.get("run_offs", [])),
                    dropped=dict(meta.get("dropped", {})), spec=dict(meta.get("spec", {})))
 
     def metrics(self, start_s=None):

@@ -363,14 +363,18 @@ def history_parts(path, parts):
     return [d / f"part-{k:06d}.parquet" for k in range(1, parts + 1) if (d / f"part-{k:06d}.parquet").exists()]
 
 
-def read_history(path, parts, columns=None):
-    """The unit's history as a DataFrame (empty when it has none)."""
+def read_history(path, parts, columns=None, optional=()):
+    """The unit's history as a DataFrame (empty when it has none): ``columns`` (None: all), and those of
+    ``optional`` that every part holds (a history written before a column existed lacks it)."""
     import pandas as pd
     import pyarrow.parquet as pq
 
     files = history_parts(path, parts)
     if not files:
         return pd.DataFrame()
+    if optional and columns is not None:
+        held = set.intersection(*(set(pq.read_schema(f).names) for f in files))
+        columns = [*columns, *(c for c in optional if c in held and c not in columns)]
     return pd.concat([pq.read_table(f, columns=columns).to_pandas() for f in files], ignore_index=True)
 
 

@@ -266,6 +266,10 @@ def _estimate_batches(monitor, state, data_path, progress=None, points=None):
         return
     for batch in read_columns(data_path, wanted, optional, batch_rows=BATCH_ROWS):
         result, state = monitor.update(batch, state)
+        if spec.truth_column is not None and spec.truth_column not in batch:
+            # said once for the file (the first batch's warning), not once per batch
+            monitor = FaultMonitor(spec.replace(truth_column=None))
+            spec = monitor.spec
         if progress is not None:
             progress(len(next(iter(batch.values()))))
         yield result, state
@@ -383,7 +387,7 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
         _remove_stale_temporaries(path, *hist.glob("part-*.parquet"), hist / f"part-{part:06d}.parquet",
                                   *([out_path] if out_path is not None else []))
         writers = _Writers()
-        n_rows, mi, restarts, alarms, dropped, mi_updates = 0, 0, [], [], {}, []
+        n_rows, mi, restarts, alarms, dropped, mi_updates, run_offs = 0, 0, [], [], {}, [], []
         n_valid = n_at_limit = 0
         try:
             for result, state in _estimate_batches(monitor, state, data_path, progress):
@@ -394,6 +398,7 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
                 n_at_limit += int((result.valid & result.at_limit).sum())
                 mi += len(result.updates)
                 mi_updates += result.updates
+                run_offs += result.run_offs
                 restarts += result.events
                 alarms += result.alarms
                 for k, v in result.dropped.items():
@@ -410,7 +415,8 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
             writers.abort()
             raise
     summary = unit_summary(Unit(unit.spec, state, part), path, metrics=False)
-    summary["update"] = {"rows": n_rows, "mi_stages": mi, "mi_updates": mi_updates, "restarts": restarts,
+    summary["update"] = {"rows": n_rows, "mi_stages": mi, "mi_updates": mi_updates, "run_offs": run_offs,
+                         "restarts": restarts,
                          "alarms": alarms,
                          "dropped": dropped, "part": part, "valid_rows": n_valid,
                          "at_limit_fraction": n_at_limit / n_valid if n_valid else 0.0}

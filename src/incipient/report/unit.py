@@ -117,6 +117,14 @@ class UnitReport:
                 "alarm_text": None if level is None else self.in_user_terms(level), "alarm_reachable": reachable}
 
     @property
+    def forecast_pending(self):
+        """Why the forecast's limit is reached but the alarm not raised, in words, or None
+        (:func:`~incipient.monitor.alarms.pending_text`)."""
+        from ..monitor.alarms import pending_text
+
+        return pending_text(self.alarm, self.forecast)
+
+    @property
     def events(self):
         return [] if self.alarm is None else list(self.alarm.get("events", []))
 
