@@ -52,6 +52,20 @@ def test_out_of_range_policy():
     assert n_out == 2
 
 
+def test_values_clipped_to_the_ranges_are_counted_per_column():
+    """The fit counts the regressor values clipped per column (each lag counting), which `fit` prints: the
+    total alone does not say which column's range is too narrow."""
+    d = _hammerstein_data(2000, 5)
+    y = d["y"].copy()
+    y[[100, 200, 300]] = 1.2  # above the output's range [0, 1.05]: at lag 1, lag 2 and as the target
+    m = _model().fit({"u": d["u"], "y": y})
+    assert m.clipped_columns_ == {"y": 9} and m.n_clipped_ == 9  # 3 values x (target, y(n-1), y(n-2))
+    high = d["u"] + 0.5  # u beyond its range [0, 1] now, read at lags 1 and 2 (rows from max_lag = 2 on)
+    m.partial_fit({"u": high, "y": d["y"]})
+    assert m.clipped_columns_ == {"y": 9, "u": int((high[1:-1] > 1.0).sum() + (high[:-2] > 1.0).sum())}
+    assert sum(m.clipped_columns_.values()) == m.n_clipped_
+
+
 def test_free_run_accuracy_on_held_out_data():
     train, test = _hammerstein_data(100_000, 1), _hammerstein_data(20_000, 2)
     m = _model().fit(train)

@@ -416,7 +416,10 @@ def fit(data_paths, config_path, out_path, validate_paths, validation_fraction, 
 
     for line in report_lines(report, span, FaultTerms.from_config(cfg.raw.get("fault"))):
         click.echo(line)
-    click.echo(f"  unvisited rules {int(model.unvisited_.sum())}; values clipped to ranges {model.n_clipped_}")
+    by_column = getattr(model, "clipped_columns_", None) or {}
+    where = "" if not by_column else " (" + ", ".join(f"{c} {k:,}" for c, k in sorted(by_column.items())) + \
+        "; each lag of a column counts)"
+    click.echo(f"  unvisited rules {int(model.unvisited_.sum())}; values clipped to ranges {model.n_clipped_:,}{where}")
 
 
 def _echo_warnings(caught):

@@ -204,7 +204,9 @@ class FuzzyRelationalModel:
         return finite_array(f"column {name!r}", np.asarray(data[name], dtype=float))
 
     def _regressors(self, data, min_rows=None):
-        """Normalised antecedent rows X (N', n), output-set targets T (N', J), raw y, count clipped."""
+        """Normalised antecedent rows X (N', n), output-set targets T (N', J), raw y, and the values clipped
+        to their ranges per column ({column: count}, each lag of a column counting; columns without any left
+        out)."""
         cols = {v: self._series(data, v) for v in {*dict(self.antecedents), self.output}}
         lengths = {k: len(v) for k, v in cols.items()}
         if len(set(lengths.values())) != 1:
@@ -214,19 +216,19 @@ class FuzzyRelationalModel:
         if n - L < (self.min_samples if min_rows is None else min_rows):
             raise ValueError(f"too few samples: {n} rows give {n - L} regressor rows, need >= {self.min_samples}")
         X = np.empty((n - L, len(self.antecedents)))
-        clipped = 0
+        clipped = {}
         for i, (v, lag) in enumerate(self.antecedents):
             _, c = self.variables[v].normalise(cols[v][L - lag : n - lag], name=f"column {v!r}", out=X[:, i])
-            clipped += c
+            clipped[v] = clipped.get(v, 0) + c
         yn = np.empty(n - L)
         _, c = self.variables[self.output].normalise(cols[self.output][L:], name=f"column {self.output!r}", out=yn)
-        clipped += c
+        clipped[self.output] = clipped.get(self.output, 0) + c
         self.consequent.normalise(cols[self.output][L:], name=f"column {self.output!r}", out=yn)
         T = triangular_memberships(yn, self.consequent.breakpoints)
-        return X, T, cols, clipped
+        return X, T, cols, {k: v for k, v in clipped.items() if v}
 
     def _segment_regressors(self, data):
-        """X, T and the clipped count of one record or of a list of records (segments stacked)."""
+        """X, T and the values clipped per column of one record or of a list of records (segments stacked)."""
         if not isinstance(data, (list, tuple)):
             X, T, _, clipped = self._regressors(data)
             return X, T, clipped
@@ -234,7 +236,7 @@ class FuzzyRelationalModel:
             raise ValueError("no training segments given")
         parts = [self._regressors(d) for d in data]
         return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
-                sum(p[3] for p in parts))
+                _add_counts(*(p[3] for p in parts)))
 
     # ------------------------------------------------------------------ identification
     def _prior(self):
@@ -259,7 +261,8 @@ class FuzzyRelationalModel:
         rhs = B + ridge * self._prior()
         G[np.diag_indices(nr)] += ridge
         theta, P = _solve_regularised(G, rhs)
-        self._set_learned(theta, exc, clipped, X.shape[0], P=P)
+        self._set_learned(theta, exc, sum(clipped.values()), X.shape[0], P=P)
+        self.clipped_columns_ = clipped
         return self
 
     def partial_fit(self, data):
@@ -283,8 +286,9 @@ class FuzzyRelationalModel:
                    GRLS_FOLD_RANK)
         exc = np.zeros(self.n_rules)
         K.accumulate_excitation(X, bp, bp_off, strides, exc)
-        self._set_learned(self.theta_, self.excitation_ + exc, self.n_clipped_ + clipped,
+        self._set_learned(self.theta_, self.excitation_ + exc, self.n_clipped_ + sum(clipped.values()),
                           self.n_samples_ + X.shape[0], P=self.P_)
+        self.clipped_columns_ = _add_counts(getattr(self, "clipped_columns_", {}), clipped)
         self.last_errors_ = errors
         return self
 
@@ -637,3 +641,12 @@ def _fill_from_neighbours(R, unvisited, sizes):
         Rg[new] = acc[new] / cnt[new][:, None]
         kg = kg | new
     return Rg.reshape(R.shape)
+
+
+def _add_counts(*counts):
+    """The sum of {key: count} dicts."""
+    out = {}
+    for c in counts:
+        for k, v in c.items():
+            out[k] = out.get(k, 0) + v
+    return out
