@@ -102,6 +102,21 @@ def test_update_changes_nothing_passed_in(coil):
     pd.testing.assert_frame_equal(df, copy_df)
 
 
+def test_a_declared_missing_value_in_a_plain_table_is_a_dropped_row(coil):
+    """A column's missing_values (a sensor's error number) in a plain table: the rows holding it are dropped and
+    said, as rows with an empty cell are, not estimated on as a temperature of -273.15."""
+    cfg, model, df = coil
+    spec = _spec(cfg, model, None)
+    spec = spec.replace(config={**(spec.config or {}), "columns": {"t_ao_degc": {"missing_values": [-273.15]}}})
+    chunk = df.iloc[:500].copy()
+    chunk.loc[chunk.index[[10, 11, 12]], "t_ao_degc"] = -273.15
+    mon = FaultMonitor(spec)
+    with pytest.warns(MonitorWarning, match=r"3 row\(s\) with a missing or non-finite value dropped \(per column "
+                                            r"\{'t_ao_degc': 3\}; first at row 10\)"):
+        r, _ = mon.update(chunk, mon.start())
+    assert r.filled[10:13].all() and not np.isin(-273.15, r.y)
+
+
 def test_truth_is_optional(coil, tmp_path):
     cfg, model, df = coil
     mon = FaultMonitor(_spec(cfg, model, None))

@@ -519,6 +519,27 @@ def test_a_cov_point_holds_its_last_reading_up_to_the_hold_limit(tmp_path):
     assert log.cells["fan"].total == 1  # blanks of a COV column are no readings, not missing cells
 
 
+def test_a_long_file_without_a_row_of_a_cov_point_holds_its_last_reading_from_the_file_before(tmp_path):
+    """A long export writes a change-of-value point only when it changes: the file of a day it did not has no
+    row of it at all.  A unit holds the previous file's last reading into it (up to the hold limit); with no
+    reading to hold, the point's absence is still an error, and so is a fixed-interval point's."""
+    raw = _raw(format="long", points={"y": "Y", "u": "U"}, cov_hold_s=300.0)
+    raw["columns"]["u"]["cov"] = True
+    stamps = _minutes("2017-09-20 13:00", 10)
+    path = tmp_path / "day2.csv"
+    pd.DataFrame({"Time": stamps, "point": ["Y"] * 10, "value": [20.0] * 10}).to_csv(path, index=False)
+    seed = {"u": [_utc("2017-09-20 16:58"), 0.25]}  # 12:58 EDT, two minutes before the file starts
+    log, _ = _read(path, raw, cov_seed=seed)
+    assert log.values["u"][:4].tolist() == [0.25] * 4 and np.isnan(log.values["u"][4:]).all()  # 300 s hold
+    assert log.cov_last["u"] == seed["u"]  # still the last reading, for the file after
+    with pytest.raises(PointError, match=r"the point 'U' mapped to column 'u' is not in the file .*a change-of-value "
+                                         r"point with no row in this file: .* has none to hold here"):
+        _read(path, raw)
+    raw["columns"]["u"]["cov"] = False
+    with pytest.raises(PointError, match=r"the point 'U' mapped to column 'u' is not in the file"):
+        _read(path, raw, cov_seed=seed)
+
+
 # ---------------------------------------------------------------- roles and mapping files
 def _role_raw():
     raw = _raw()
@@ -1063,3 +1084,34 @@ def test_a_points_file_may_map_a_column_that_only_a_validity_condition_names():
     assert got == {"occupied": "FCU-3 OCC", "t_ao": "SA-T"}
     with pytest.raises(PointError, match="'occupid' is neither a column of the configuration nor a role"):
         resolve_points(mapping_columns(raw), {"occupid": "FCU-3 OCC"})
+
+
+def test_a_sensors_error_number_declared_as_missing_is_no_reading(tmp_path):
+    """A sensor that writes -273.15 (or 999) when it fails: declared in [columns] missing_values, those
+    cells are missing (counted, named), as an error text is; undeclared they are values."""
+    raw = _raw()
+    y = [20.0, -273.15, 21.0, 999.0, 22.0]
+    path = _csv(tmp_path, {"Time": _minutes("2017-09-20 13:00", 5), "y": y, "u": [0.5] * 5})
+    log, _ = _read(path, raw)
+    assert log.values["y"][1] == -273.15  # a value, as the file has it
+    raw["columns"]["y"]["missing_values"] = [-273.15, 999]
+    log, said = _read(path, raw)
+    assert np.isnan(log.values["y"][[1, 3]]).all() and log.values["y"][[0, 2, 4]].tolist() == [20.0, 21.0, 22.0]
+    assert log.cells["y"].missing == 2 and log.cells["y"].examples == {"-273.15": 1, "999": 1}
+    assert any("column 'y'" in w and "2 cell(s) missing (-273.15 x1, 999 x1)" in w for w in said)
+
+
+def test_missing_values_in_plain_tables_drop_their_rows_when_fitting_and_estimating(tmp_path):
+    """For a plain numeric table the declared error numbers are missing values too: the fit leaves their rows
+    out (the record split there, warned); the monitor drops them (tests/test_monitor.py)."""
+    from incipient.io.config import FitWarning, ModelConfig
+
+    raw = {k: v for k, v in _raw().items() if k != "reading"}
+    raw["columns"]["y"]["missing_values"] = [-273.15]
+    cfg = ModelConfig.from_dict(raw)
+    df = pd.DataFrame({"t_s": 60.0 * np.arange(6), "y": [20.0, -273.15, 21.0, 22.0, 21.0, 20.0], "u": [0.5] * 6})
+    with pytest.warns(FitWarning, match=r"1 row\(s\) hold a column's declared missing value"):
+        kept = cfg.without_missing_values(df)
+    assert kept["t_s"].tolist() == [0.0, 120.0, 180.0, 240.0, 300.0]
+    with pytest.raises(ValueError, match=r"row 1 holds a declared missing value .* without a 't_s' column"):
+        cfg.without_missing_values(df.drop(columns=["t_s"]))

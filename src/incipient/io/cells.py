@@ -55,6 +55,25 @@ class CellCounts:
         return self.missing + self.flagged
 
 
+def mark_missing(values, missing_values, counts=None):
+    """``values`` (floats) with those equal to one of ``missing_values`` (a point's error numbers, such as
+    -273.15 or 999) set to NaN; each counted in ``counts`` (a :class:`CellCounts`, when given) as a missing
+    cell under its number."""
+    v = np.asarray(values, dtype=float)
+    if not missing_values or v.size == 0:
+        return v
+    v = v.copy()
+    for x in missing_values:
+        hit = np.isclose(v, float(x), rtol=1e-12, atol=1e-12)
+        k = int(np.count_nonzero(hit))
+        if k:
+            v[hit] = np.nan
+            if counts is not None:
+                counts.missing += k
+                counts.examples[f"{float(x):g}"] = counts.examples.get(f"{float(x):g}", 0) + k
+    return v
+
+
 def parse_cells(values, name, first_row=0, rows=None, states=None, decimal="."):
     """(float array, :class:`CellCounts`) of the cells ``values`` of column ``name``; NaN where missing.
 

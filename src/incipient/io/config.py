@@ -180,6 +180,34 @@ class ModelConfig:
         seg = segs[0]
         return seg[self.output], np.column_stack([seg[c] for c in model.input_names])
 
+    def missing_values(self):
+        """{column: the numbers its point writes for no reading} of the [columns] that declare some."""
+        return {c: list(v["missing_values"]) for c, v in (self.raw.get("columns") or {}).items()
+                if v.get("missing_values")}
+
+    def without_missing_values(self, df):
+        """A plain table without the rows where a column holds one of its declared ``missing_values`` (a
+        sensor's error number): the rows are dropped, and the jump in ``t_s`` splits the record there as a
+        gap does (warned, with the count); without a ``t_s`` column to split on, an error naming the row."""
+        import warnings
+
+        from .cells import mark_missing
+
+        bad = np.zeros(len(df), dtype=bool)
+        for c, values in self.missing_values().items():
+            if c in df.columns:
+                v = numeric_column(df[c], c)
+                bad |= np.isnan(mark_missing(v, values)) & np.isfinite(v)
+        if not bad.any():
+            return df
+        if "t_s" not in df.columns:
+            raise ValueError(f"row {int(np.argmax(bad))} holds a declared missing value (missing_values), and without "
+                             "a 't_s' column the rows around it cannot be kept apart: add the time column, or leave "
+                             "those rows out")
+        warnings.warn(f"{int(bad.sum()):,} row(s) hold a column's declared missing value (missing_values): left out, "
+                      "the record split there", FitWarning, stacklevel=2)
+        return df.loc[~bad].reset_index(drop=True)
+
     def segments(self, df, model, extra_columns=()):
         """Training segments from a DataFrame: dicts of the model's columns (and ``extra_columns``), split
         where the time column ``t_s`` jumps by more than one sample (lags never cross a gap).  Times that do
@@ -266,6 +294,15 @@ def check_training_data(cfg, model, data):
             raise ValueError(
                 f"column {name!r}: {far:,} of {v.size:,} values ({100 * far / v.size:.1f} %) lie far outside its "
                 f"declared range [{var.lo:g}, {var.hi:g}] (the data span {np.min(v):g} to {np.max(v):g}); {hint}")
+        judged = outside if gated is None else outside & gated  # a stopped plant's values are not errors
+        if judged.any():  # too few to refuse, but fitted on as if at the range's edge: a sensor's error number?
+            far = int(np.count_nonzero(judged))
+            worst = float(v[judged][np.argmax(np.abs(v[judged] - 0.5 * (var.lo + var.hi)))])
+            warnings.warn(f"column {name!r}: {far:,} of {v.size:,} values lie far outside its declared range "
+                          f"[{var.lo:g}, {var.hi:g}] (as far as {worst:g}); the model is fitted on them clipped to "
+                          "the range. A sensor's error value (-273.15, 999)? Declare it in [columns."
+                          f"{name}] missing_values = [...] (read as missing, the record split there)",
+                          FitWarning, stacklevel=2)
     if fault_col in model.variables and fault_col != model.output:
         var = model.variables[fault_col]
         spread = float(np.ptp(data[fault_col])) / (var.hi - var.lo)

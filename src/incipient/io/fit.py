@@ -29,7 +29,7 @@ def _segments(cfg, model, paths, extra, spans=None):
             t = log.t_s[log.complete]
             y = np.column_stack([np.asarray(log.values[c])[log.complete] for c in names])
         else:
-            df = read_table(path)
+            df = cfg.without_missing_values(read_table(path))
             try:
                 segs += cfg.segments(df, model, extra)
             except ValueError as err:

@@ -64,6 +64,10 @@ class Column(_Strict):
     states: dict[str, float] = Field(default={}, description="the point's own status words and their values, e.g. "
                                                              "{Auto = 1, Hand = 2, Standby = 0.5} (any case; they "
                                                              "win over the built-in On/Off words)")
+    missing_values: list[float] = Field(default=[], description="numbers the point writes for no reading (a "
+                                                                "sensor's error value, e.g. [-273.15, 999], as the "
+                                                                "file writes them, before any unit conversion): "
+                                                                "read as missing cells, not as values")
 
     @field_validator("range")
     @classmethod

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cells import parse_cells
+from .cells import CellCounts, mark_missing, parse_cells
 from .points import PointError, mapping_columns, match_name, resolve_points
 
 __all__ = ["TrendLog", "TrendLogWarning", "read_trend_log", "uses_trend_log", "reading_settings", "UNIT_READING_KEYS",
@@ -568,7 +568,21 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
     series, cells, found, dropped, logged = {}, {}, {}, 0, {}
     for name in wanted:
         col = columns.get(name, {})
-        key = _point_for(name, col, resolved, available, source, name in required, columns)
+        try:
+            key = _point_for(name, col, resolved, available, source, name in required, columns)
+        except PointError as err:
+            if names is None or not col.get("cov"):
+                raise
+            if (cov_seed or {}).get(name) is None:
+                raise PointError(f"{err} (a change-of-value point with no row in this file: a unit holds the last "
+                                 "reading of its previous file into such a file, but has none to hold here)") from None
+            # a long export writes a change-of-value point only when it changes: a file of a day it did not (a
+            # valve shut all Sunday) has no row of it, and its last reading, from the file before, holds on (up
+            # to cov_hold_s, as within a file)
+            found[name] = (resolved or {}).get(name, name)
+            series[name], cells[name], logged[name] = (np.zeros(0, dtype=np.int64), np.zeros(0)), CellCounts(), \
+                np.zeros(0, dtype=np.int64)
+            continue
         if key is None:
             continue
         found[name] = available[key]
@@ -592,6 +606,7 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
                                     decimal=reading["decimal"])
         except ValueError as err:  # name the file and the point as the other messages do
             raise ValueError(f"{source}: {err} (point {available[key]!r})") from None
+        v = mark_missing(v, col.get("missing_values"), counts)  # a sensor's error numbers, as the file has them
         if unit_col is None:
             unit = _unit_of(name, col, counts, source, header_units.get(available[key]))
         else:

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..io.cells import mark_missing
 from ..io.tables import time_seconds
 from ..trust.validity import settled_after_run_off
 from ..units import time_text
@@ -66,6 +67,9 @@ class FaultMonitor:
         log = uses_trend_log(cfg)
         self._zone = str(reading_settings(cfg)["time_zone"]) if log else None  # a trend log's unit
         self._log_time = str(reading_settings(cfg)["time_column"]) if log else None
+        # a plain table's declared error numbers (a trend log's reader has set them missing already)
+        self._missing_values = {} if log else {c: v["missing_values"] for c, v in (cfg.get("columns") or {}).items()
+                                               if v.get("missing_values")}
 
     def _when(self, t_s):
         """A time for a message: the unit's local time first where its trend logs name a zone, then UTC."""
@@ -90,6 +94,8 @@ class FaultMonitor:
                 data[:, j] = np.asarray(table[c], dtype=float)
             except (TypeError, ValueError) as err:
                 raise ValueError(f"column {c!r} is not numeric ({err})") from None
+            if c in self._missing_values:  # a sensor's error number: a missing value (the row is dropped, said)
+                data[:, j] = mark_missing(data[:, j], self._missing_values[c])
         t = None
         if spec.time_column in cols:
             t = time_seconds(table[spec.time_column], spec.time_column)
