@@ -269,6 +269,12 @@ def test_frsmo_estimates_actuator_fault_with_identified_model():
     res = est.run(r.y, r.u[::10], fault=r.fault)
     assert 0.0 < res.f_hat[-1] < 2 * res.fault[-1]
     assert res.metrics()["rmse"] < 0.6 * res.fault[-1]
+    assert res.rmse() == res.metrics()["rmse"]  # as OlfesResult.rmse()
+    # the inputs by name, as a model takes them, give the same run; a mapping without one names it
+    by_name = est.run(r.y, {"u": r.u[::10]}, fault=r.fault)
+    assert np.array_equal(by_name.f_hat, res.f_hat)
+    with pytest.raises(ValueError, match=r"exog: a mapping of columns lacks the model's input\(s\) \['u'\]"):
+        est.run(r.y, {"v": r.u[::10]})
 
 
 @pytest.mark.parametrize("kw, match", [({"forgetting": 0.0}, "forgetting"), ({"forgetting": 1.5}, "forgetting"),

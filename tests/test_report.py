@@ -493,6 +493,14 @@ def test_monitor_update_and_show_say_when_f_hat_sits_at_its_limit(unit, tmp_path
     assert "WARNING: f_hat is at the edge of its reachable range" in shown, shown
     plain = _cli("monitor", "show", unit[1]).stdout
     assert "at the edge" not in plain
+    # with a bias map the limit is the estimator's own f_hat's, which the lines name (the f_hat reported, less
+    # the map's correction, can sit well inside the range)
+    from types import SimpleNamespace
+
+    from incipient.cli import _own
+
+    assert _own(SimpleNamespace(trust=SimpleNamespace(bias_map=object()))).startswith("the estimator's own f_hat")
+    assert _own(SimpleNamespace(trust=SimpleNamespace(bias_map=None))) == "f_hat" == _own(SimpleNamespace(trust=None))
 
 
 def test_a_figures_time_axis_counts_from_the_units_local_midnight():

@@ -423,7 +423,15 @@ def test_arx_yardstick_is_exact_on_a_linear_plant():
     ref = y_noisy.copy()
     for k in range(2, ref.size):
         ref[k] = arx.coef_ @ [u[k - 1], ref[k - 1], ref[k - 2], 1.0]
-    np.testing.assert_allclose(arx.predict({"u": u, "y": y_noisy}), ref[2:], atol=1e-8)
+    np.testing.assert_allclose(arx.predict({"u": u, "y": y_noisy}, "free-run"), ref[2:], atol=1e-8)
+    # one step ahead by default, as the FRM's predict; score and free_run_rmse take it as they take an FRM
+    one = {"u": u, "y": y_noisy}
+    np.testing.assert_allclose(arx.predict(one), arx.predict(one, "one-step"))
+    from incipient.models.free_run import free_run_rmse
+
+    assert arx.score(one) == pytest.approx(float(np.sqrt(np.mean((ref[2:] - y_noisy[2:]) ** 2))), rel=1e-9)
+    assert free_run_rmse(arx, one) == pytest.approx(arx.score(one), rel=1e-12)
+    assert free_run_rmse(arx, one, mode="one-step") == pytest.approx(arx.score(one, "one-step"), rel=1e-12)
 
 
 def test_arx_written_as_an_frm_reproduces_the_arx_model():

@@ -552,10 +552,18 @@ def _trust_lines(f_hat, cols, spec):
     lines.append(f"  valid {100 * h['valid_fraction']:.0f} % of the time")
     if h["saturated"] and spec.trust is not None:
         lo, hi = spec.trust.reachable
-        lines.append(f"  WARNING: f_hat sat at the edge of its reachable range [{lo:.4g}, {hi:.4g}] for "
+        lines.append(f"  WARNING: {_own(spec)} sat at the edge of its reachable range [{lo:.4g}, {hi:.4g}] for "
                      f"{100 * h['at_limit_fraction']:.1f} % of the valid time: the estimator's limit, not the fault's "
                      "size (raise injection_gain)")
     return lines
+
+
+def _own(spec):
+    """How a line names the f_hat that reaches the estimator's limit: f_hat itself, or with a bias map the
+    estimator's own before the map's correction (the f_hat reported can sit well inside the range then)."""
+    if spec.trust is not None and spec.trust.bias_map is not None:
+        return "the estimator's own f_hat (before the bias map's correction)"
+    return "f_hat"
 
 
 def _fault_terms(spec):
@@ -742,8 +750,9 @@ def monitor_update(state_path, data_path, out_path, wait_s):
         from .monitor.store import load_unit
         from .trust.saturation import reachable_range
 
-        lo, hi = reachable_range(load_unit(state_path).spec.estimator)
-        click.echo(f"  WARNING: f_hat sat at the edge of its reachable range [{lo:.4g}, {hi:.4g}] for "
+        spec = load_unit(state_path).spec
+        lo, hi = reachable_range(spec.estimator)
+        click.echo(f"  WARNING: {_own(spec)} sat at the edge of its reachable range [{lo:.4g}, {hi:.4g}] for "
                    f"{100 * u['at_limit_fraction']:.1f} % of this update's valid time: the estimator's limit, not "
                    "the fault's size (a model far off in free run, or a fault beyond expected_max)")
     if u["run_offs"]:
@@ -794,9 +803,11 @@ def monitor_show(state_path, as_json):
     from .trust.saturation import at_limit, reachable_range
 
     reach = reachable_range(unit.spec.estimator)
-    if s["f_hat_last_valid"] is not None and bool(at_limit(s["f_hat_last_valid_model"], reach)):  # the estimator's own
-        click.echo(f"  WARNING: f_hat is at the edge of its reachable range [{reach[0]:.4g}, {reach[1]:.4g}]: the "
-                   "estimator's limit, not the fault's size")
+    own = s["f_hat_last_valid_model"]
+    if s["f_hat_last_valid"] is not None and bool(at_limit(own, reach)):  # the estimator's own
+        mapped = "" if own == s["f_hat_last_valid"] else f" ({own:.6g})"
+        click.echo(f"  WARNING: {_own(unit.spec)}{mapped} is at the edge of its reachable range [{reach[0]:.4g}, "
+                   f"{reach[1]:.4g}]: the estimator's limit, not the fault's size")
     if _fault_terms(unit.spec).named:
         click.echo("  fault             " + ("no valid estimate yet" if s["f_hat_last_valid"] is None else
                                           _fault_terms(unit.spec).format(f_hat)))

@@ -240,6 +240,14 @@ class TimeSeriesResult:
         return error_metrics(t, truth[known], np.asarray(getattr(self, self.ESTIMATE))[known],
                              t[0] if start_s is None else start_s)
 
+    def rmse(self, start_s=None):
+        """RMSE of the estimate against the truth from ``start_s`` (``metrics()['rmse']``); an error naming
+        why where the truth is unknown."""
+        m = self.metrics(start_s)
+        if m is None:
+            raise ValueError(f"the true fault is unknown in this {type(self).__name__}; the RMSE needs ground truth")
+        return m["rmse"]
+
 
 class SimulatedRecord(TimeSeriesResult):
     """A simulated record: a ``columns`` dict (name -> 1-D array, ``t_s`` first) with the true faults in

@@ -176,7 +176,15 @@ class OlfesResult(TimeSeriesResult):
     output error; per MI stage what the update did (``updates``); ``model`` the model after the run (not
     written by :meth:`save`: save the model itself); ``run_off`` per model sample, where the model's own
     output ran off far outside the output's range and the estimator held f̂ and re-anchored it (all False
-    when not known, e.g. read back from a file: not written by :meth:`save`)."""
+    when not known, e.g. read back from a file: not written by :meth:`save`).
+
+    Each entry of ``updates`` is a dict: ``start_s`` (the stage's first sample), ``first`` (the first MI
+    stage), ``f_hat_held`` (the f̂ the fault input was held at), ``accepted`` (whether the model changed);
+    with a check (``mi_accept`` 'free-run' or 'two-fold') ``accept``, ``holdout_samples``,
+    ``free_run_rmse_old``/``free_run_rmse_new`` (the held-out last part, before and after) and, for
+    'two-fold', ``free_run_rmse_old_first``/``free_run_rmse_new_first`` (the mirror update on the first
+    part); ``reason`` where it was rejected; from the learning itself (guards 1-6) ``fault_input_error``,
+    ``rules_updated``, ``largest_change`` and ``scale``.  :func:`updates_text` says it in words."""
 
     t_s: np.ndarray
     fault: np.ndarray
@@ -202,13 +210,6 @@ class OlfesResult(TimeSeriesResult):
         return cls(df["t_s"].to_numpy(), df["fault"].to_numpy(dtype=float), df["f_hat"].to_numpy(),
                    df["stage"].to_numpy().astype(str), df["e"].to_numpy(), list(meta.get("updates", [])),
                    meta.get("settings", {}))
-
-    def rmse(self, start_s=None):
-        """RMSE of f̂ against the truth from ``start_s`` (default: the whole run)."""
-        m = self.metrics(start_s)
-        if m is None:
-            raise ValueError("the true fault is unknown in this result; the RMSE needs ground truth")
-        return m["rmse"]
 
     def offset(self, start_s=None):
         """Mean of f̂ - f from ``start_s`` on (default: after the first MI day of the run)."""

@@ -72,8 +72,9 @@ class LinearARX:
         gn = np.clip((value.ravel() - yv.lo) / (yv.hi - yv.lo), 0.0, 1.0)
         return triangular_memberships(gn, yv.breakpoints)
 
-    def predict(self, data, mode="free-run"):
-        """Predicted output for rows max_lag.. ('one-step' with measured lags, or 'free-run')."""
+    def predict(self, data, mode="one-step"):
+        """Predicted output for rows max_lag.. ('one-step' with measured lags, the default as for
+        :meth:`FuzzyRelationalModel.predict`, or 'free-run')."""
         cols = self._columns(data)
         L = self.max_lag
         if mode == "one-step":
@@ -96,3 +97,9 @@ class LinearARX:
                 x += c * cols[v][L - l: n - l]
         zi = lfiltic([1.0], a, y_meas[L - 1::-1][:L])  # the measured lags start the run
         return lfilter([1.0], a, x, zi=zi)[0]
+
+    def score(self, data, mode="free-run"):
+        """Root-mean-square prediction error in output units over rows max_lag.. (as
+        :meth:`FuzzyRelationalModel.score`: free run by default)."""
+        y = self._columns(data)[self.output][self.max_lag:]
+        return float(np.sqrt(np.mean((self.predict(data, mode) - y) ** 2)))

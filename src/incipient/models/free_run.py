@@ -53,13 +53,15 @@ def _segments(data):
 
 
 def free_run_rmse(model, data, masks=None, mode="free-run"):
-    """Free-run (or 'one-step') RMSE of ``model`` over one record or a list of segments (each run from its
-    own measured lags), pooled over the predicted samples, or over those ``masks`` (per segment, rows
-    max_lag..; None for all of a segment's) select."""
+    """Free-run (or 'one-step') RMSE of ``model`` (a :class:`~.fuzzy_relational.FuzzyRelationalModel` or a
+    :class:`~.arx.LinearARX`: anything with ``predict(data, mode)``, ``output`` and ``max_lag``) over one
+    record or a list of segments (each run from its own measured lags), pooled over the predicted samples,
+    or over those ``masks`` (per segment, rows max_lag..; None for all of a segment's) select."""
     sq, n = 0.0, 0
     for i, seg in enumerate(_segments(data)):
-        y = model._series(seg, model.output)[model.max_lag:]
-        e = model.predict(seg, mode) - y
+        e = model.predict(seg, mode)  # checks the columns, naming a missing one
+        y = np.asarray(seg[model.output], dtype=float)[model.max_lag:]
+        e = e - y
         if masks is not None and masks[i] is not None:
             e = e[np.asarray(masks[i], dtype=bool)]
         sq += float(np.sum(e * e))

@@ -338,9 +338,17 @@ class SlidingModeFaultEstimator:
     # ------------------------------------------------------------------ state and stepping
     def exog_rows(self, exog, name="exog"):
         """``exog`` as a float array (N, n_inputs), one row per model sample and one column per input of the
-        model (a 1-D array for a model of one input); an error naming the shape (a transposed array too),
-        or the row and column of a non-finite value."""
+        model (a 1-D array for a model of one input), or a mapping of columns by the inputs' names (a dict, a
+        DataFrame), taken in the model's order; an error naming the shape (a transposed array too), a missing
+        input, or the row and column of a non-finite value."""
         names = tuple(self.model.input_names)
+        if hasattr(exog, "keys"):  # a mapping of columns (a dict, a DataFrame): the array takes them in order
+            missing = [c for c in names if c not in exog]
+            if missing:
+                raise ValueError(f"{name}: a mapping of columns lacks the model's input(s) {missing} (has "
+                                 f"{list(exog.keys())}); give an array (N, {len(names)}) in the order {names}, or "
+                                 "the columns by those names")
+            exog = np.column_stack([np.asarray(exog[c], dtype=float) for c in names])
         a = np.asarray(exog, dtype=float)
         if a.ndim == 1 and len(names) == 1:
             a = a.reshape(-1, 1)
