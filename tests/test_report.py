@@ -568,3 +568,39 @@ def test_a_fault_of_one_direction_alarms_and_forecasts_on_that_side(unit, tmp_pa
     bad["fault"]["direction"] = "up"
     with pytest.raises(ConfigError, match="direction"):
         validate_config(bad, "c.toml")
+
+
+def test_a_file_whose_every_sample_lacks_a_value_is_a_gap_not_a_stop(unit, tmp_path):
+    """A daily file whose every row lacks a value of a model column (a sensor dead all day) has nothing to
+    estimate, but refusing it would stop the unit for good (a fleet tries it every run): it is counted as
+    dropped rows, said, and the unit goes on after it, restarting after the gap.  A file without rows is
+    still an error."""
+    import warnings
+
+    from incipient.monitor import MonitorWarning
+    from incipient.monitor.store import load_unit
+    from incipient.monitor.unit import spec_from_model_file, start_unit, update_unit
+
+    tmp, _ = unit
+    week1, week2 = pd.read_parquet(tmp / "week1.parquet"), pd.read_parquet(tmp / "week2.parquet")
+    day = week2.iloc[:8640]
+    dead = day.assign(u=np.nan)  # the input unread all day
+    dead.to_parquet(tmp_path / "dead.parquet")
+    week2.iloc[8640:].to_parquet(tmp_path / "after.parquet")
+    state = start_unit(spec_from_model_file(tmp / "hamm.npz"), tmp_path / "u.state")
+    update_unit(state, tmp / "week1.parquet")
+    before = load_unit(state)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        s = update_unit(state, tmp_path / "dead.parquet")
+    assert any(isinstance(w.message, MonitorWarning) and "every sample lacks a value of a model column: nothing "
+               "estimated" in str(w.message) for w in caught)
+    after = load_unit(state)
+    assert s["update"]["rows"] == 0 and after.parts == before.parts == 1
+    assert after.state.n_dropped == before.state.n_dropped + len(dead)
+    assert after.state.n_samples == before.state.n_samples == len(week1)
+    s = update_unit(state, tmp_path / "after.parquet")  # the day after: estimated, restarted after the gap
+    assert s["update"]["rows"] == len(week2) - 8640 and len(s["update"]["restarts"]) == 1
+    week2.iloc[:0].to_parquet(tmp_path / "empty.parquet")
+    with pytest.raises(ValueError, match="has no rows to estimate"):
+        update_unit(state, tmp_path / "empty.parquet")

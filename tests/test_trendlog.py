@@ -532,9 +532,19 @@ def test_a_long_file_without_a_row_of_a_cov_point_holds_its_last_reading_from_th
     log, _ = _read(path, raw, cov_seed=seed)
     assert log.values["u"][:4].tolist() == [0.25] * 4 and np.isnan(log.values["u"][4:]).all()  # 300 s hold
     assert log.cov_last["u"] == seed["u"]  # still the last reading, for the file after
+    # the last reading was a missing one (an error cell): the point is known, its value not; so it is here
+    log, _ = _read(path, raw, cov_seed={"u": None})
+    assert np.isnan(log.values["u"]).all() and log.cov_last["u"] is None
     with pytest.raises(PointError, match=r"the point 'U' mapped to column 'u' is not in the file .*a change-of-value "
-                                         r"point with no row in this file: .* has none to hold here"):
-        _read(path, raw)
+                                         r"point with no row in this file: .* has read none of this point before"):
+        _read(path, raw)  # never read (a first file, or a misspelt mapping): an error
+    # a fleet takes a file's time range before the update, without the unit's holds: the other columns' then
+    from types import SimpleNamespace
+
+    from incipient.fleet.tasks import _time_range
+
+    spec = SimpleNamespace(config=raw, output="y", inputs=("u",), extra_columns=(), truth_column=None)
+    assert _time_range(path, spec) == (_utc("2017-09-20 17:00"), _utc("2017-09-20 17:09"))
     raw["columns"]["u"]["cov"] = False
     with pytest.raises(PointError, match=r"the point 'U' mapped to column 'u' is not in the file"):
         _read(path, raw, cov_seed=seed)

@@ -355,11 +355,25 @@ def _time_range(path, spec):
 
     if not Path(path).is_file():
         raise MissingDataError(f"no such data file: {path}")
+    from ..io.points import PointError
+
+    wanted = [spec.output, *spec.inputs, *spec.extra_columns]
+    optional = [spec.truth_column] if spec.truth_column else []
+    cov = [c for c in wanted if ((spec.config or {}).get("columns") or {}).get(c, {}).get("cov")]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the update reads the file again and warns then
-            log = read_trend_log(path, spec.config, [spec.output, *spec.inputs, *spec.extra_columns],
-                                 [spec.truth_column] if spec.truth_column else [])
+            try:
+                log = read_trend_log(path, spec.config, wanted, optional)
+            except PointError:
+                if not cov:
+                    raise
+                log = None
+            if cov and (log is None or not log.complete.any()):
+                # a change-of-value point with no reading in this file (it did not change that day) is held from
+                # the file before, which is not read here: the range is the other columns' (the update says
+                # whether there is a reading to hold)
+                log = read_trend_log(path, spec.config, [c for c in wanted if c not in cov], optional)
     except (ValueError, OSError) as err:  # the reader's messages mostly name the file already
         name = Path(path).name
         raise DataFileError(str(err) if str(err).startswith(name) else f"{name}: {err}") from None

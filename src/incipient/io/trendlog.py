@@ -573,12 +573,13 @@ def read_trend_log(path, raw, required, optional=(), points=None, fitting=False,
         except PointError as err:
             if names is None or not col.get("cov"):
                 raise
-            if (cov_seed or {}).get(name) is None:
+            if name not in (cov_seed or {}):
                 raise PointError(f"{err} (a change-of-value point with no row in this file: a unit holds the last "
-                                 "reading of its previous file into such a file, but has none to hold here)") from None
+                                 "reading of its previous file into such a file, but this one has read none of this "
+                                 "point before)") from None
             # a long export writes a change-of-value point only when it changes: a file of a day it did not (a
             # valve shut all Sunday) has no row of it, and its last reading, from the file before, holds on (up
-            # to cov_hold_s, as within a file)
+            # to cov_hold_s, as within a file; a last reading that was missing holds nothing: unknown here too)
             found[name] = (resolved or {}).get(name, name)
             series[name], cells[name], logged[name] = (np.zeros(0, dtype=np.int64), np.zeros(0)), CellCounts(), \
                 np.zeros(0, dtype=np.int64)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..io.trendlog import UNIT_READING_KEYS
 from ..units import DAY_S
-from .core import FaultMonitor
+from .core import FaultMonitor, MonitorWarning
 from .spec import DEFAULT_MAX_GAP_S, MonitorSpec
 from .store import Unit, events_path, history_dir, history_parts, load_unit, read_events, read_history, save_unit, \
     unit_lock, write_events
@@ -406,11 +406,23 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
                 writers.add(hist / f"part-{part:06d}.parquet", _arrow(result, True))
                 if out_path is not None:
                     writers.add(out_path, _arrow(result, False))
-            if n_rows == 0:
-                raise ValueError(f"{data_path} has no rows to estimate")
-            writers.commit()
-            write_events(path, unit.parts, alarms, part)
-            save_unit(path, unit.spec, state, parts=part)
+            if n_rows == 0 and state is not unit.state:
+                # rows, but every one without a value of a model column (a sensor dead all day, a held point's
+                # last reading missing): nothing to estimate, and nothing to refuse; the rows are counted as
+                # dropped (a plain table's) or were gaps (a trend log's incomplete samples), the change-of-value
+                # holds go on, and the unit goes on after the gap (refused, the file would stop it for good).
+                # A file without rows at all leaves the state as it was (the same value): that is an error
+                warnings.warn(f"{Path(data_path).name}: every sample lacks a value of a model column: nothing "
+                              "estimated (its rows are counted as dropped; the estimator restarts after the gap)",
+                              MonitorWarning, stacklevel=2)
+                part = unit.parts
+                save_unit(path, unit.spec, state, parts=part)
+            else:
+                if n_rows == 0:
+                    raise ValueError(f"{data_path} has no rows to estimate")
+                writers.commit()
+                write_events(path, unit.parts, alarms, part)
+                save_unit(path, unit.spec, state, parts=part)
         except BaseException:
             writers.abort()
             raise
