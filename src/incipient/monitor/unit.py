@@ -413,8 +413,7 @@ def update_unit(path, data_path, out_path=None, wait_s=60.0, progress=None):
                 # holds go on, and the unit goes on after the gap (refused, the file would stop it for good).
                 # A file without rows at all leaves the state as it was (the same value): that is an error
                 warnings.warn(f"{Path(data_path).name}: every sample lacks a value of a model column: nothing "
-                              "estimated (its rows are counted as dropped; the estimator restarts after the gap)",
-                              MonitorWarning, stacklevel=2)
+                              "estimated (a gap; the estimator restarts after it)", MonitorWarning, stacklevel=2)
                 part = unit.parts
                 save_unit(path, unit.spec, state, parts=part)
             else:
