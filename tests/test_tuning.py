@@ -97,6 +97,15 @@ def test_tune_sizes_reach_and_stores_choice(tuned):
     est = cfg.estimator(report.model)
     assert reachable_range(est) == (lo, hi)
     assert report.trust_dict()["tuning"]["chosen"] == t.chosen
+    # the reasons say where a choice sits at the edge of what was tried, and what the relay's numbers are
+    for line in t.reasons:
+        if "(the largest tried" in line:
+            assert "a larger one, set by hand in [estimator], may do better" in line
+        if "(the smallest tried" in line:
+            assert "a smaller one, set by hand in [estimator], may do better" in line
+    assert "relay" in t.chosen  # this configuration's relay is tuned: its line says what the numbers are
+    assert any(line.startswith("relay switch on/off") and "hysteresis on the sliding surface S" in line
+               for line in t.reasons)
 
 
 def test_hand_settings_win(records, tmp_path):

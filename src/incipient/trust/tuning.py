@@ -282,11 +282,15 @@ def _reasons(chosen, start, candidates, spec, estimator_reach, eval_from_s, shor
         if key in candidates:
             vals = candidates[key]
             edge = (" (the configured value: none of those tried scored better)" if chosen[key] not in vals else
-                    " (the largest tried)" if chosen[key] == max(vals) and len(vals) > 1 else
-                    " (the smallest tried)" if chosen[key] == min(vals) and len(vals) > 1 else "")
+                    " (the largest tried: a larger one, set by hand in [estimator], may do better)"
+                    if chosen[key] == max(vals) and len(vals) > 1 else
+                    " (the smallest tried: a smaller one, set by hand in [estimator], may do better)"
+                    if chosen[key] == min(vals) and len(vals) > 1 else "")
             lines.append(f"{key} {chosen[key]:.4g} of {[round(v, 4) for v in vals]}{edge}")
     if "relay" in candidates:
-        lines.append(f"relay switch on/off {chosen['relay'][0]:.3g}/{chosen['relay'][1]:.3g}")
+        lines.append(f"relay switch on/off {chosen['relay'][0]:.3g}/{chosen['relay'][1]:.3g} (the hysteresis on the "
+                     f"sliding surface S, in output units; levels {chosen['relay'][2]:.3g}/{chosen['relay'][3]:.3g} "
+                     "kept)")
     for key in TUNABLE:
         if key in spec.fixed:
             lines.append(f"{key} {start.get(key)} given by hand: kept")
