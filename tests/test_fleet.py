@@ -713,10 +713,10 @@ def test_a_unit_left_unarmed_is_told_apart_from_one_without_an_alarm_rule(tmp_pa
     back = read_summary(tmp_path / "fleet")
     assert [o.unarmed for o in back.ranked()] == [True, False]
     lines = format_summary(back, tmp_path / "fleet")
-    assert any("ahu-1" in line and "no alarm armed (the default threshold is out of f_hat's reach)" in line
-               for line in lines)
+    from incipient.monitor.alarms import unarmed_text
+
+    assert any("ahu-1" in line and f"alarm {unarmed_text()}" in line for line in lines)
     assert not any("ahu-2" in line and "armed" in line for line in lines)
     html = render_fleet_html(build_fleet_report(tmp_path / "fleet"))
-    assert html.count("none armed (the default threshold is out of f̂&#39;s reach)") + \
-        html.count("none armed (the default threshold is out of f̂'s reach)") == 1
+    assert html.count(unarmed_text("f̂")) == 1  # the unarmed unit's reason, as monitor show and the report give it
     assert html.count("none configured") == 1

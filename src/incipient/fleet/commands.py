@@ -37,6 +37,8 @@ def update_command(manifest_path, out_dir, scheduler=None, workers=None, echo=pr
 
 def format_summary(result, fleet_dir, top=20):
     """Lines of text: the run, the units ranked by f̂ (``top`` of them; None for all), the failed units."""
+    from ..monitor.alarms import unarmed_text
+
     c = result.counts()
     run = result.run
     t = run.get("timing", {})
@@ -60,7 +62,7 @@ def format_summary(result, fleet_dir, top=20):
             f"+{o.rows_added:,} rows" + (f", {o.files_skipped} file(s) seen before" if o.files_skipped else "")
             + (f", {len(o.warnings)} warning(s)" if o.warnings else "")
             + (f", {o.alarms_raised} alarm(s) raised so far" if o.alarms_raised else "")
-            + (", no alarm armed (the default threshold is out of f_hat's reach)" if o.unarmed else ""))
+            + (f", alarm {unarmed_text()}" if o.unarmed else ""))
         lines.append(f"  {rank}  {o.unit:<{w}} {o.status:<10} {f_hat:>10}  {o.stage or '-':<5} {alarm:<6} "
                      f"{o.days_seen:>8.2f}  {note}")
     if top is not None and len(ranked) > top:

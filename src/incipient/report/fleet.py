@@ -64,6 +64,7 @@ def build_fleet_report(fleet_dir, pages=None):
     """The :class:`FleetReport` of ``fleet_dir`` from its summary; ``pages`` maps a unit id to the link of its
     own report (optional)."""
     from ..fleet import read_summary
+    from ..monitor.alarms import unarmed_text
 
     result = read_summary(fleet_dir)
     rows = []
@@ -72,6 +73,7 @@ def build_fleet_report(fleet_dir, pages=None):
         row = {k: d.get(k) for k in ("unit", "status", "f_hat", "stage", "alarm", "unarmed", "alarms_raised", "forecast_days",
                                      "forecast",
                                      "days_seen", "last_t_s", "time_zone", "samples", "error", "error_type")}
+        row["unarmed_text"] = unarmed_text("f̂") if row["unarmed"] else None  # why a unit with a band watches none
         if not row["samples"]:  # a unit that has never been updated has no estimate, whatever the row holds
             row.update(f_hat=None, last_t_s=None)
         rows.append(row | {"warnings": list(d.get("warnings") or ()), "page": (pages or {}).get(o.unit)})
