@@ -746,34 +746,32 @@ def monitor_update(state_path, data_path, out_path, wait_s):
         click.echo("  on-line learning: " + updates_text(u["mi_updates"]))
     from .trust.saturation import SATURATION_MAX_FRACTION
 
-    if u["at_limit_fraction"] > SATURATION_MAX_FRACTION:
-        from .monitor.store import load_unit
+    saturated = u["at_limit_fraction"] > SATURATION_MAX_FRACTION
+    if not (saturated or u["run_offs"] or u["restarts"]):
+        return
+    from .monitor.store import load_unit
+    from .monitor.unit import unit_clock
+
+    spec = load_unit(state_path).spec  # the unit's settings, read once for the lines below
+    when = unit_clock(spec)
+    if saturated:
         from .trust.saturation import reachable_range
 
-        spec = load_unit(state_path).spec
         lo, hi = reachable_range(spec.estimator)
         click.echo(f"  WARNING: {_own(spec)} sat at the edge of its reachable range [{lo:.4g}, {hi:.4g}] for "
                    f"{100 * u['at_limit_fraction']:.1f} % of this update's valid time: the estimator's limit, not "
                    "the fault's size (a model far off in free run, or a fault beyond expected_max)")
     if u["run_offs"]:
-        from .monitor.store import load_unit
-        from .monitor.unit import unit_clock
-
-        click.echo(_run_off_line(u["run_offs"], unit_clock(load_unit(state_path).spec)))
+        click.echo(_run_off_line(u["run_offs"], when))
     if u["restarts"]:
-        from .io.fit import ABSOLUTE_FROM_S
-        from .monitor.store import load_unit
-        from .monitor.unit import unit_clock, unit_time_zone
+        from .monitor.unit import unit_time_zone
         from .units import time_text
 
         longest = max(u["restarts"], key=lambda e: e["gap_s"])
-        spec = load_unit(state_path).spec
-        zone = unit_time_zone(spec)
-        # a record's own seconds (a simulation's, from 0) as the unit's other lines give them, not as 1970
-        when = unit_clock(spec)(longest["t_s"]) if zone is None and longest["t_s"] < ABSOLUTE_FROM_S else \
-            time_text(longest["t_s"], zone)
+        # to the second, in the unit's zone (a record's own seconds as seconds and days: time_text)
+        at = time_text(longest["t_s"], unit_time_zone(spec))
         click.echo(f"  the longest gap: {longest['gap_s'] / 3600:.3g} h without data, before "
-                   f"{when}; the estimator restarted after it, f_hat held"
+                   f"{at}; the estimator restarted after it, f_hat held"
                    + (" (a day or more: a file skipped? data of that time can no longer be added, the unit "
                       "refuses data earlier than what it has seen)" if longest["gap_s"] >= 86400.0 else ""))
 
